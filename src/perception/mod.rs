@@ -8,3 +8,4 @@
 //! (rows, boxes, per-item scores, the flagged item); the pipeline turns those into KB facts.
 
 pub mod cli;
+pub mod outlier;

@@ -1,0 +1,244 @@
+//! Outlier rules on per-item embeddings: the paper's row-wise sum of the pairwise distance
+//! matrix, flagged by the boxplot rule (score above Q3 + 1.5 IQR).
+//!
+//! Quartiles use linear interpolation between order statistics (the "type 7" method, as
+//! NumPy's default `np.percentile` and R's default `quantile`).
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Distance between two embeddings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum Metric {
+    /// Euclidean distance.
+    #[default]
+    Euclidean,
+    /// `1 - cos(a, b)`; zero vectors are at distance 1 from everything but themselves.
+    Cosine,
+}
+
+impl Metric {
+    /// The distance between `a` and `b` (same length).
+    pub fn distance(self, a: &[f32], b: &[f32]) -> f64 {
+        match self {
+            Metric::Euclidean => a
+                .iter()
+                .zip(b)
+                .map(|(x, y)| {
+                    let d = f64::from(*x) - f64::from(*y);
+                    d * d
+                })
+                .sum::<f64>()
+                .sqrt(),
+            Metric::Cosine => {
+                let (mut dot, mut na, mut nb) = (0.0f64, 0.0f64, 0.0f64);
+                for (x, y) in a.iter().zip(b) {
+                    let (x, y) = (f64::from(*x), f64::from(*y));
+                    dot += x * y;
+                    na += x * x;
+                    nb += y * y;
+                }
+                if na == 0.0 || nb == 0.0 {
+                    if na == nb {
+                        0.0
+                    } else {
+                        1.0
+                    }
+                } else {
+                    1.0 - dot / (na.sqrt() * nb.sqrt())
+                }
+            }
+        }
+    }
+}
+
+/// Why a row could not be judged.
+#[derive(Debug, Error, PartialEq)]
+pub enum OutlierError {
+    /// Fewer items than the rule needs.
+    #[error("not enough items: {found} in the row, the boxplot rule needs at least {needed}")]
+    NotEnoughItems {
+        /// Items given.
+        found: usize,
+        /// Items needed.
+        needed: usize,
+    },
+    /// Embeddings of different lengths.
+    #[error("embedding {index} has {found} dimensions, expected {expected}")]
+    DimensionMismatch {
+        /// Offending item.
+        index: usize,
+        /// Its length.
+        found: usize,
+        /// The first item's length.
+        expected: usize,
+    },
+    /// A NaN or infinite component.
+    #[error("embedding {index} has a non-finite component")]
+    NonFinite {
+        /// Offending item.
+        index: usize,
+    },
+}
+
+/// The result of an outlier rule on one row: per-item scores explain every flag.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OutlierReport {
+    /// One score per item (for the boxplot rule: the row sum of its distances to all others).
+    pub scores: Vec<f64>,
+    /// First quartile of the scores.
+    pub q1: f64,
+    /// Third quartile of the scores.
+    pub q3: f64,
+    /// The flagging threshold `Q3 + 1.5 IQR`.
+    pub threshold: f64,
+    /// Indices of flagged items, highest score first.
+    pub flagged: Vec<usize>,
+}
+
+impl OutlierReport {
+    /// The index of the highest-scoring item (the top-1 anomaly candidate).
+    pub fn top1(&self) -> Option<usize> {
+        self.scores
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .map(|(i, _)| i)
+    }
+}
+
+/// Quantile `q` in `[0, 1]` of sorted data, by linear interpolation (type 7).
+pub fn quantile_sorted(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let h = (sorted.len() - 1) as f64 * q.clamp(0.0, 1.0);
+    let lo = h.floor() as usize;
+    let hi = h.ceil() as usize;
+    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
+}
+
+/// Row-wise sum of the pairwise distance matrix.
+pub fn row_sums(embeddings: &[Vec<f32>], metric: Metric) -> Result<Vec<f64>, OutlierError> {
+    let expected = embeddings.first().map_or(0, Vec::len);
+    for (index, e) in embeddings.iter().enumerate() {
+        if e.len() != expected {
+            return Err(OutlierError::DimensionMismatch {
+                index,
+                found: e.len(),
+                expected,
+            });
+        }
+        if e.iter().any(|x| !x.is_finite()) {
+            return Err(OutlierError::NonFinite { index });
+        }
+    }
+    let n = embeddings.len();
+    let mut sums = vec![0.0; n];
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let d = metric.distance(&embeddings[i], &embeddings[j]);
+            sums[i] += d;
+            sums[j] += d;
+        }
+    }
+    Ok(sums)
+}
+
+/// The boxplot rule on scores: flag every score above `Q3 + 1.5 IQR`.
+///
+/// ```
+/// use shelfbot::perception::outlier::boxplot;
+/// let r = boxplot(&[1.0, 1.1, 0.9, 1.0, 5.0]).unwrap();
+/// assert_eq!(r.flagged, vec![4]);
+/// ```
+pub fn boxplot(scores: &[f64]) -> Result<OutlierReport, OutlierError> {
+    const NEEDED: usize = 3;
+    if scores.len() < NEEDED {
+        return Err(OutlierError::NotEnoughItems {
+            found: scores.len(),
+            needed: NEEDED,
+        });
+    }
+    let mut sorted = scores.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let q1 = quantile_sorted(&sorted, 0.25);
+    let q3 = quantile_sorted(&sorted, 0.75);
+    let threshold = q3 + 1.5 * (q3 - q1);
+    // A zero-variance row has threshold == every score: nothing is strictly above it.
+    let mut flagged: Vec<usize> = (0..scores.len())
+        .filter(|&i| scores[i] > threshold + 1e-12 * threshold.abs().max(1.0))
+        .collect();
+    flagged.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));
+    Ok(OutlierReport {
+        scores: scores.to_vec(),
+        q1,
+        q3,
+        threshold,
+        flagged,
+    })
+}
+
+/// The paper's rule: row sums of pairwise distances, then the boxplot rule.
+///
+/// ```
+/// use shelfbot::perception::outlier::{pairwise_boxplot, Metric};
+/// let row = vec![vec![1.0, 0.0], vec![1.0, 0.1], vec![0.9, 0.0], vec![1.0, 0.05], vec![0.0, 1.0]];
+/// let r = pairwise_boxplot(&row, Metric::Euclidean).unwrap();
+/// assert_eq!(r.flagged, vec![4]);
+/// ```
+pub fn pairwise_boxplot(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+) -> Result<OutlierReport, OutlierError> {
+    boxplot(&row_sums(embeddings, metric)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_match_numpy_type7() {
+        // np.percentile([1,2,3,4], [25,75]) == [1.75, 3.25]
+        let s = [1.0, 2.0, 3.0, 4.0];
+        assert!((quantile_sorted(&s, 0.25) - 1.75).abs() < 1e-12);
+        assert!((quantile_sorted(&s, 0.75) - 3.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn flags_the_odd_one_and_only_it() {
+        let mut row: Vec<Vec<f32>> = (0..7).map(|i| vec![1.0, 0.01 * i as f32]).collect();
+        row.insert(3, vec![-1.0, 2.0]);
+        let r = pairwise_boxplot(&row, Metric::Euclidean).unwrap();
+        assert_eq!(r.flagged, vec![3]);
+        assert_eq!(r.top1(), Some(3));
+        let r = pairwise_boxplot(&row, Metric::Cosine).unwrap();
+        assert_eq!(r.flagged, vec![3]);
+    }
+
+    #[test]
+    fn zero_variance_row_flags_nothing() {
+        let row = vec![vec![0.5f32, 0.5]; 6];
+        let r = pairwise_boxplot(&row, Metric::Euclidean).unwrap();
+        assert!(r.flagged.is_empty());
+    }
+
+    #[test]
+    fn bad_rows_are_errors_not_panics() {
+        assert_eq!(
+            pairwise_boxplot(&[vec![1.0]], Metric::Euclidean),
+            Err(OutlierError::NotEnoughItems {
+                found: 1,
+                needed: 3
+            })
+        );
+        let e = pairwise_boxplot(&[vec![1.0], vec![1.0, 2.0], vec![0.0]], Metric::Euclidean);
+        assert!(matches!(
+            e,
+            Err(OutlierError::DimensionMismatch { index: 1, .. })
+        ));
+        let e = pairwise_boxplot(&[vec![1.0], vec![f32::NAN], vec![0.0]], Metric::Euclidean);
+        assert_eq!(e, Err(OutlierError::NonFinite { index: 1 }));
+    }
+}
