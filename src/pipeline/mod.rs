@@ -1,8 +1,249 @@
 //! # pipeline: `shelfbot run`
 //!
-//! Joins the stages: scenario → perception → kb → planner → skills (on a driver), prints each
-//! stage as it happens and writes `report.json`.
+//! Joins the stages: scenario → perception → kb → planner → skills (on a driver), reports each
+//! stage as it happens through a callback, checks the outcome against the scenario's
+//! `expect:` and produces the [`Report`] written to `report.json`.
 //!
 //! May depend on: every stage (it is the top of the crate).
 
 pub mod cli;
+mod execute;
+pub mod knowledge;
+pub mod perceive;
+
+pub use execute::{ExecutedAction, Execution};
+pub use knowledge::Correction;
+pub use perceive::{Anomaly, Perception};
+
+use crate::planner::{self, PlanOutcome, SearchStats};
+use crate::scenario::Scenario;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::time::Instant;
+use thiserror::Error;
+
+/// Why a run could not be carried out at all (as opposed to a run that ended unsuccessfully,
+/// which is a [`Report`] with `success: false`).
+#[derive(Debug, Error)]
+pub enum PipelineError {
+    /// The scenario file is wrong.
+    #[error(transparent)]
+    Scenario(#[from] crate::scenario::ScenarioError),
+    /// The domain file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The domain has a PDDL error.
+    #[error(transparent)]
+    Pddl(#[from] crate::planner::PddlError),
+    /// The planner refused the task.
+    #[error(transparent)]
+    Planner(#[from] crate::planner::PlannerError),
+    /// The scenario's facts do not fit the domain.
+    #[error("knowledge base: {0}")]
+    Kb(#[from] crate::kb::KbError),
+    /// The robot backend could not be set up.
+    #[error("driver: {0}")]
+    Driver(#[from] crate::drivers::Error),
+}
+
+/// Something that happened during a run, in order (for live progress output).
+#[derive(Debug, Clone)]
+pub enum Event {
+    /// A stage began.
+    StageStarted(&'static str),
+    /// Perception flagged an item.
+    Anomaly(Anomaly),
+    /// A correction was decided.
+    Correction(Correction),
+    /// The planner returned a plan.
+    Plan(Vec<String>, f64),
+    /// An action finished (successfully or not).
+    Executed(ExecutedAction),
+    /// A stage ended, with its wall time in milliseconds.
+    StageFinished(&'static str, f64),
+}
+
+/// One `expect:` entry checked against the final world.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExpectResult {
+    /// The item.
+    pub item: String,
+    /// Where it had to be.
+    pub expected: String,
+    /// Where it is (`None`: on no row and not at the buffer).
+    pub found: Option<String>,
+    /// Whether they agree.
+    pub ok: bool,
+}
+
+/// The outcome of `shelfbot run`, written as `report.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// Scenario name.
+    pub scenario: String,
+    /// Whether every `expect:` entry holds.
+    pub success: bool,
+    /// Why not, when not.
+    pub reason: Option<String>,
+    /// What perception saw, row by row.
+    pub perception: Perception,
+    /// The flagged items.
+    pub anomalies: Vec<Anomaly>,
+    /// Where each flagged item was to go.
+    pub corrections: Vec<Correction>,
+    /// The plan, one action per entry, as `(name arg ...)`.
+    pub plan: Vec<String>,
+    /// The plan's cost.
+    pub plan_cost: f64,
+    /// Search statistics of the planner.
+    pub search: SearchStats,
+    /// Every executed action in order.
+    pub executed: Vec<ExecutedAction>,
+    /// The `expect:` checks.
+    pub expect: Vec<ExpectResult>,
+    /// Wall time of each stage in milliseconds.
+    pub stages_ms: BTreeMap<String, f64>,
+}
+
+/// Options of a run.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Planner configuration.
+    pub planner: planner::PlannerConfig,
+}
+
+/// Runs a scenario end to end on the in-process kinematic mock.
+///
+/// ```no_run
+/// let s = shelfbot::scenario::Scenario::load("scenarios/misplaced_item.yaml").unwrap();
+/// let report = shelfbot::pipeline::run(&s, &Default::default(), &mut |_| {}).unwrap();
+/// assert!(report.success);
+/// ```
+pub fn run(
+    scenario: &Scenario,
+    options: &RunOptions,
+    on_event: &mut dyn FnMut(&Event),
+) -> Result<Report, PipelineError> {
+    let mut stages_ms = BTreeMap::new();
+    let mut stage = |name: &'static str, on_event: &mut dyn FnMut(&Event)| {
+        on_event(&Event::StageStarted(name));
+        (name, Instant::now())
+    };
+    let finish = |(name, t): (&'static str, Instant),
+                  stages_ms: &mut BTreeMap<String, f64>,
+                  on_event: &mut dyn FnMut(&Event)| {
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        stages_ms.insert(name.to_string(), ms);
+        on_event(&Event::StageFinished(name, ms));
+    };
+
+    let s = stage("perception", on_event);
+    let perception = perceive::perceive(scenario);
+    for a in &perception.anomalies {
+        on_event(&Event::Anomaly(a.clone()));
+    }
+    finish(s, &mut stages_ms, on_event);
+
+    let s = stage("knowledge", on_event);
+    let domain_path = scenario.domain_path();
+    let domain_text = std::fs::read_to_string(&domain_path).map_err(|source| PipelineError::Io {
+        path: domain_path.display().to_string(),
+        source,
+    })?;
+    let domain = planner::parse_domain(&domain_text, &domain_path.display().to_string())?;
+    let mut kb = knowledge::store_kb(&domain, scenario)?;
+    let corrections = knowledge::add_goal(&mut kb, scenario, &perception)?;
+    for c in &corrections {
+        on_event(&Event::Correction(c.clone()));
+    }
+    let problem = kb.to_problem(&scenario.spec.name.replace(['_', ' '], "-"));
+    finish(s, &mut stages_ms, on_event);
+
+    let s = stage("planning", on_event);
+    let result = planner::Planner::new(options.planner.clone()).plan(&domain, &problem)?;
+    let (plan, search) = match result.outcome {
+        PlanOutcome::Found(plan) => (Some(plan), result.stats),
+        PlanOutcome::Unsolvable | PlanOutcome::LimitReached => (None, result.stats),
+    };
+    if let Some(p) = &plan {
+        on_event(&Event::Plan(
+            p.steps.iter().map(|s| s.to_string()).collect(),
+            p.cost,
+        ));
+    }
+    finish(s, &mut stages_ms, on_event);
+
+    let Some(plan) = plan else {
+        return Ok(Report {
+            scenario: scenario.spec.name.clone(),
+            success: false,
+            reason: Some("the planner found no plan".into()),
+            anomalies: perception.anomalies.clone(),
+            perception,
+            corrections,
+            plan: vec![],
+            plan_cost: 0.0,
+            search,
+            executed: vec![],
+            expect: vec![],
+            stages_ms,
+        });
+    };
+
+    let s = stage("execution", on_event);
+    let execution = execute::execute(scenario, &domain, &problem, &plan, on_event)?;
+    finish(s, &mut stages_ms, on_event);
+
+    let expect: Vec<ExpectResult> = scenario
+        .spec
+        .expect
+        .iter()
+        .map(|e| {
+            let found = execution.final_locations.get(&e.item.value).cloned().flatten();
+            ExpectResult {
+                item: e.item.value.clone(),
+                expected: e.at.value.clone(),
+                ok: found.as_deref() == Some(e.at.value.as_str()),
+                found,
+            }
+        })
+        .collect();
+    let failed: Vec<String> = expect
+        .iter()
+        .filter(|e| !e.ok)
+        .map(|e| {
+            format!(
+                "{} is at {} but should be at {}",
+                e.item,
+                e.found.as_deref().unwrap_or("no known location"),
+                e.expected
+            )
+        })
+        .collect();
+    let reason = if let Some(f) = &execution.failure {
+        Some(format!("execution failed: {f}"))
+    } else if !failed.is_empty() {
+        Some(failed.join("; "))
+    } else {
+        None
+    };
+    Ok(Report {
+        scenario: scenario.spec.name.clone(),
+        success: reason.is_none(),
+        reason,
+        anomalies: perception.anomalies.clone(),
+        perception,
+        corrections,
+        plan: plan.steps.iter().map(|s| s.to_string()).collect(),
+        plan_cost: plan.cost,
+        search,
+        executed: execution.executed,
+        expect,
+        stages_ms,
+    })
+}

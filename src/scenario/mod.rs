@@ -1,7 +1,319 @@
 //! # scenario: the scenario YAML and the world model
 //!
-//! Owns the scenario schema (store map, shelves, rows, slots, items, robot start, buffer,
-//! goal, `expect:`, `faults:`), loading with located errors (line and column; unknown keys
-//! rejected) and the world model the mock and the KB are built from.
+//! Owns the scenario schema ([`schema`]: store map, shelves, rows, slots, items, robot start,
+//! buffer, goal, `expect:`), loading with located errors (line and column; unknown keys and
+//! wrong types rejected by the YAML layer, dangling or duplicate ids by [`Scenario::load`]),
+//! and the [`World`] geometry the mock robot, the renderer and the KB are built from.
 //!
-//! May depend on: kb.
+//! May depend on: kb (the pipeline turns a [`Scenario`] into KB facts).
+//!
+//! YAML is read with `serde-saphyr`: `serde_yaml` is deprecated upstream, and serde-saphyr is
+//! maintained, panic-free on bad input and reports every error with line, column and a snippet.
+
+pub mod schema;
+mod world;
+
+pub use schema::*;
+pub use world::{Location, LocationKind, RowWorld, World, WorldItem};
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Why a scenario could not be loaded.
+#[derive(Debug, Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// YAML syntax, an unknown key or a wrong type (the message includes line, column and a
+    /// snippet).
+    #[error("{path}:{line}:{column}: {message}")]
+    Yaml {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line (0 when unknown).
+        line: u64,
+        /// 1-based column (0 when unknown).
+        column: u64,
+        /// The parser's report.
+        message: String,
+    },
+    /// A well-formed file that does not make sense (dangling reference, duplicate id, ...).
+    #[error("{path}:{line}:{column}: {message}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// 1-based column.
+        column: u64,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl ScenarioError {
+    /// The 1-based line the error points at, when known.
+    pub fn line(&self) -> Option<u64> {
+        match self {
+            ScenarioError::Yaml { line, .. } | ScenarioError::Invalid { line, .. } => {
+                (*line > 0).then_some(*line)
+            }
+            ScenarioError::Io { .. } => None,
+        }
+    }
+}
+
+/// A loaded, cross-checked scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Where it was read from.
+    pub path: PathBuf,
+    /// The file as written.
+    pub spec: ScenarioFile,
+    /// The geometry derived from it.
+    pub world: World,
+}
+
+impl Scenario {
+    /// Reads and checks a scenario file.
+    ///
+    /// ```
+    /// let s = shelfbot::scenario::Scenario::load("scenarios/misplaced_item.yaml").unwrap();
+    /// assert!(s.world.rows.len() >= 2);
+    /// ```
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
+        let path = path.as_ref().to_path_buf();
+        let text = std::fs::read_to_string(&path).map_err(|source| ScenarioError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        Self::from_str(&text, &path)
+    }
+
+    /// Parses and checks scenario text; `path` is used in messages and to resolve `domain:`.
+    pub fn from_str(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        let spec: ScenarioFile = serde_saphyr::from_str(text).map_err(|e| {
+            let (line, column) = e
+                .location()
+                .map(|l| (l.line(), l.column()))
+                .unwrap_or((0, 0));
+            ScenarioError::Yaml {
+                path: path.to_path_buf(),
+                line,
+                column,
+                message: e.to_string(),
+            }
+        })?;
+        check(&spec, path)?;
+        let world = World::build(&spec).map_err(|(loc, message)| ScenarioError::Invalid {
+            path: path.to_path_buf(),
+            line: loc.map_or(0, |l| l.line()),
+            column: loc.map_or(0, |l| l.column()),
+            message,
+        })?;
+        Ok(Scenario {
+            path: path.to_path_buf(),
+            spec,
+            world,
+        })
+    }
+
+    /// The PDDL domain file this scenario plans with.
+    pub fn domain_path(&self) -> PathBuf {
+        match &self.spec.domain {
+            Some(d) => self
+                .path
+                .parent()
+                .unwrap_or_else(|| Path::new("."))
+                .join(d),
+            None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("domains/retail.pddl"),
+        }
+    }
+}
+
+fn invalid(path: &Path, id: &Id, message: String) -> ScenarioError {
+    ScenarioError::Invalid {
+        path: path.to_path_buf(),
+        line: id.referenced.line(),
+        column: id.referenced.column(),
+        message,
+    }
+}
+
+/// Cross-reference checks: every id unique, every reference resolves, every item in one slot.
+fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
+    let mut ids: HashSet<&str> = HashSet::new();
+    let mut declare = |id: &Id, what: &str| -> Result<(), ScenarioError> {
+        if !is_pddl_name(&id.value) {
+            return Err(invalid(
+                path,
+                id,
+                format!(
+                    "{what} id `{}` is not a valid name (letters, digits, `-` and `_`, starting with a letter)",
+                    id.value
+                ),
+            ));
+        }
+        if !ids.insert(id.value.as_str()) {
+            return Err(invalid(
+                path,
+                id,
+                format!("duplicate id `{}` ({what})", id.value),
+            ));
+        }
+        Ok(())
+    };
+    for g in &spec.groups {
+        declare(&g.id, "group")?;
+    }
+    for s in &spec.shelves {
+        declare(&s.id, "shelf")?;
+        for r in &s.rows {
+            declare(&r.id, "row")?;
+        }
+    }
+    for i in &spec.items {
+        declare(&i.id, "item")?;
+    }
+    let groups: HashSet<&str> = spec.groups.iter().map(|g| g.id.value.as_str()).collect();
+    let items: HashSet<&str> = spec.items.iter().map(|i| i.id.value.as_str()).collect();
+    let rows: HashSet<&str> = spec
+        .shelves
+        .iter()
+        .flat_map(|s| s.rows.iter().map(|r| r.id.value.as_str()))
+        .collect();
+    for i in &spec.items {
+        if !groups.contains(i.group.value.as_str()) {
+            return Err(invalid(
+                path,
+                &i.group,
+                format!("item `{}`: unknown group `{}`", i.id.value, i.group.value),
+            ));
+        }
+    }
+    let mut placed: HashSet<&str> = HashSet::new();
+    for s in &spec.shelves {
+        for r in &s.rows {
+            if let Some(g) = &r.group {
+                if !groups.contains(g.value.as_str()) {
+                    return Err(invalid(
+                        path,
+                        g,
+                        format!("row `{}`: unknown group `{}`", r.id.value, g.value),
+                    ));
+                }
+            }
+            for slot in r.slots.iter().flatten() {
+                if !items.contains(slot.value.as_str()) {
+                    return Err(invalid(
+                        path,
+                        slot,
+                        format!("row `{}`: unknown item `{}`", r.id.value, slot.value),
+                    ));
+                }
+                if !placed.insert(slot.value.as_str()) {
+                    return Err(invalid(
+                        path,
+                        slot,
+                        format!("item `{}` is in two slots", slot.value),
+                    ));
+                }
+            }
+        }
+    }
+    for i in &spec.items {
+        if !placed.contains(i.id.value.as_str()) {
+            return Err(invalid(
+                path,
+                &i.id,
+                format!("item `{}` is in no slot", i.id.value),
+            ));
+        }
+    }
+    for e in &spec.expect {
+        if !items.contains(e.item.value.as_str()) {
+            return Err(invalid(
+                path,
+                &e.item,
+                format!("expect: unknown item `{}`", e.item.value),
+            ));
+        }
+        if !rows.contains(e.at.value.as_str()) && e.at.value != spec.buffer.id {
+            return Err(invalid(
+                path,
+                &e.at,
+                format!(
+                    "expect: `{}` is neither a row nor the buffer `{}`",
+                    e.at.value, spec.buffer.id
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A valid PDDL name: a letter, then letters, digits, `-` or `_`.
+pub fn is_pddl_name(s: &str) -> bool {
+    let mut c = s.chars();
+    c.next().is_some_and(|f| f.is_ascii_alphabetic())
+        && c.all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_')
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = include_str!("../../scenarios/misplaced_item.yaml");
+
+    fn load(text: &str) -> Result<Scenario, ScenarioError> {
+        Scenario::from_str(text, Path::new("test.yaml"))
+    }
+
+    #[test]
+    fn example_scenario_loads() {
+        let s = load(GOOD).unwrap();
+        assert_eq!(s.world.rows.len(), 2);
+        assert!(s.world.items.len() >= 10);
+    }
+
+    #[test]
+    fn unknown_key_is_an_error_with_its_line() {
+        let bad = GOOD.replacen("seed:", "colour: red\nseed:", 1);
+        let line = bad.lines().position(|l| l.starts_with("colour:")).unwrap() as u64 + 1;
+        let e = load(&bad).unwrap_err();
+        assert_eq!(e.line(), Some(line), "{e}");
+        assert!(e.to_string().contains("unknown field `colour`"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_is_an_error_with_its_line() {
+        let bad = GOOD.replacen("resolution: 0.5", "resolution: wide", 1);
+        let line = bad.lines().position(|l| l.contains("resolution: wide")).unwrap() as u64 + 1;
+        let e = load(&bad).unwrap_err();
+        assert_eq!(e.line(), Some(line), "{e}");
+    }
+
+    #[test]
+    fn dangling_item_reference_names_line_and_item() {
+        let bad = GOOD.replacen("[j1,", "[nosuch,", 1);
+        let line = bad.lines().position(|l| l.contains("nosuch")).unwrap() as u64 + 1;
+        let e = load(&bad).unwrap_err();
+        assert_eq!(e.line(), Some(line), "{e}");
+        assert!(e.to_string().contains("unknown item `nosuch`"), "{e}");
+    }
+
+    #[test]
+    fn names_are_checked() {
+        assert!(is_pddl_name("row-a_1"));
+        assert!(!is_pddl_name("1row"));
+        assert!(!is_pddl_name("row a"));
+        assert!(!is_pddl_name(""));
+    }
+}

@@ -1,0 +1,209 @@
+//! The scenario YAML schema. Unknown keys are rejected; every id keeps its source location so
+//! that cross-reference errors (an unknown item in a slot, a duplicate id) name a line.
+
+use serde::Deserialize;
+use serde_saphyr::Spanned;
+
+/// A located string (an id or a reference to one).
+pub type Id = Spanned<String>;
+
+/// A whole scenario file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Short name; the default output folder is `out/<name>`.
+    pub name: String,
+    /// What the scenario shows.
+    #[serde(default)]
+    pub description: String,
+    /// The PDDL domain, relative to the scenario file (default: the built-in retail domain).
+    #[serde(default)]
+    pub domain: Option<String>,
+    /// Seed for everything random in the run (appearance noise, rendering).
+    #[serde(default)]
+    pub seed: u64,
+    /// The store map.
+    pub map: MapSpec,
+    /// Product groups: what they look like (prior store knowledge says where they belong).
+    pub groups: Vec<GroupSpec>,
+    /// Shelves with rows and slots.
+    pub shelves: Vec<ShelfSpec>,
+    /// Items by id.
+    pub items: Vec<ItemSpec>,
+    /// The robot.
+    pub robot: RobotSpec,
+    /// The backroom buffer.
+    pub buffer: BufferSpec,
+    /// What to do with the anomalies found.
+    #[serde(default)]
+    pub goal: GoalSpec,
+    /// Where items must end up for the run to count as a success.
+    #[serde(default)]
+    pub expect: Vec<ExpectSpec>,
+}
+
+/// The store map: an occupancy grid drawn with characters.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapSpec {
+    /// Metres per cell.
+    pub resolution: f64,
+    /// Rows of the grid, top (y = max) first: `.` free floor, `#` wall, `S` shelf.
+    pub grid: Vec<String>,
+}
+
+/// A product group.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroupSpec {
+    /// Group id (a PDDL object of type `product-group`).
+    pub id: Id,
+    /// Package colour, 0-255 RGB.
+    pub colour: [u8; 3],
+    /// Optional class name of the Grocery Store dataset, for rendering real crops.
+    #[serde(default)]
+    pub class: Option<String>,
+}
+
+/// One shelf: a unit of rows facing an aisle.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShelfSpec {
+    /// Shelf id.
+    pub id: Id,
+    /// World position (metres) of the shelf front's left end.
+    pub origin: [f64; 2],
+    /// Direction the shelf front faces: `north`, `south`, `east` or `west`.
+    pub facing: Facing,
+    /// Width of one slot along the shelf (metres).
+    #[serde(default = "default_slot_width")]
+    pub slot_width: f64,
+    /// Depth of the boards (metres).
+    #[serde(default = "default_depth")]
+    pub depth: f64,
+    /// Rows, bottom first.
+    pub rows: Vec<RowSpec>,
+}
+
+fn default_slot_width() -> f64 {
+    0.1
+}
+
+fn default_depth() -> f64 {
+    0.3
+}
+
+/// Which way a shelf front faces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Facing {
+    /// +y.
+    North,
+    /// -y.
+    South,
+    /// +x.
+    East,
+    /// -x.
+    West,
+}
+
+/// One shelf row: a board at a height with slots.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RowSpec {
+    /// Row id (a PDDL object of type `shelf-row`).
+    pub id: Id,
+    /// Board height above the floor (metres).
+    pub height: f64,
+    /// The product group this row is meant for (prior store knowledge), if any.
+    #[serde(default)]
+    pub group: Option<Id>,
+    /// Slot contents left to right: an item id, or `~` for an empty slot.
+    pub slots: Vec<Option<Id>>,
+}
+
+/// An item on the shelves.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ItemSpec {
+    /// Item id (a PDDL object of type `item`).
+    pub id: Id,
+    /// The product group it is (ground truth: perception never reads it).
+    pub group: Id,
+    /// Package size (width, depth, height) in metres.
+    #[serde(default = "default_item_size")]
+    pub size: [f64; 3],
+}
+
+fn default_item_size() -> [f64; 3] {
+    [0.07, 0.07, 0.15]
+}
+
+/// The robot's id and start.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// Robot id (a PDDL object of type `robot`).
+    #[serde(default = "default_robot")]
+    pub id: String,
+    /// Start position (metres, world frame).
+    pub start: [f64; 2],
+}
+
+fn default_robot() -> String {
+    "robot".into()
+}
+
+/// The backroom buffer: a table where misplaced items can be dropped off.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BufferSpec {
+    /// Buffer id (a PDDL object of type `location`).
+    #[serde(default = "default_buffer")]
+    pub id: String,
+    /// Where the robot stands to use it (metres, world frame).
+    pub position: [f64; 2],
+    /// Centre of the table top (metres, world frame).
+    pub table: [f64; 2],
+    /// Table height (metres).
+    #[serde(default = "default_table")]
+    pub height: f64,
+}
+
+fn default_buffer() -> String {
+    "buffer".into()
+}
+
+fn default_table() -> f64 {
+    0.7
+}
+
+/// What to do with a flagged item.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Policy {
+    /// Take it to the backroom buffer (the paper's demo).
+    #[default]
+    Buffer,
+    /// Take it to a row of its own product group when the store knows one, else the buffer.
+    GroupRow,
+}
+
+/// The `goal:` section.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GoalSpec {
+    /// Where flagged items go.
+    #[serde(default)]
+    pub policy: Policy,
+}
+
+/// One `expect:` entry: an item must end at a location (a row id or the buffer id).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExpectSpec {
+    /// The item.
+    pub item: Id,
+    /// Row id or buffer id.
+    pub at: Id,
+}
