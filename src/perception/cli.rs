@@ -1,19 +1,490 @@
-//! `shelfbot perception train | eval | detect`.
+//! `shelfbot perception train | eval | detect | render`.
 
-use clap::Subcommand;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use image::{Rgb, RgbImage};
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
+use serde::{Deserialize, Serialize};
+
+use super::dataset::{load_crops, Dataset};
+use super::detect::{detect_row_anomalies, ItemBox, Localisation, RowResult, Rule, RuleKind};
+use super::encoder::{Concept, ConceptEncoder};
+use super::eval::{
+    calibrate_whisker, embed_bar, format_table, make_sets, score_sets, table_rules, ConfigResult,
+    Variant,
+};
+use super::outlier::{Linkage, Metric};
+use super::shelf::{load_rgb, render_shelf, BBox, ShelfSpec};
+use super::train::{train_command, TrainOptions};
+use super::vit::{ModelKind, VitConfig};
+use super::{load_encoder, ENCODERS};
 
 /// Perception subcommands.
 #[derive(Debug, Subcommand)]
 pub enum PerceptionCommand {
-    /// Train a concept encoder.
-    Train,
-    /// Print the paper's table on a split.
-    Eval,
+    /// Train a concept encoder (ViT-AE, ViT-CM, ViT-CM-DWT) on a dataset split.
+    Train(TrainArgs),
+    /// Print the paper's table (plus false alarms and the hard variant) on a split.
+    Eval(EvalArgs),
     /// Detect products and the anomaly in one shelf image.
-    Detect,
+    Detect(DetectArgs),
+    /// Render a shelf spec (JSON) to a PNG and its ground-truth boxes.
+    Render(RenderArgs),
+}
+
+/// `perception train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Dataset folder (Grocery Store layout).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// vit-ae, vit-cm or vit-cm-dwt.
+    #[arg(long)]
+    pub model: ModelKind,
+    /// Weights file (safetensors); the config goes to `<out>.json`, the loss to
+    /// `<out>.loss.csv` and `<out>.loss.png`.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Split to train on (default: train minus the held-out tuning third).
+    #[arg(long, default_value = "train-fit")]
+    pub split: String,
+    /// Epochs.
+    #[arg(long, default_value_t = 10)]
+    pub epochs: usize,
+    /// Stop after this many steps.
+    #[arg(long)]
+    pub max_steps: Option<usize>,
+    /// Use only this many photos (seeded shuffle).
+    #[arg(long)]
+    pub limit: Option<usize>,
+    /// Crops per step.
+    #[arg(long, default_value_t = 16)]
+    pub batch: usize,
+    /// Adam learning rate.
+    #[arg(long, default_value_t = 1e-4)]
+    pub lr: f64,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Transformer layers per encoder.
+    #[arg(long, default_value_t = 1)]
+    pub depth: usize,
+    /// Feed-forward hidden size.
+    #[arg(long, default_value_t = 2048)]
+    pub ff: usize,
+    /// Crop side in pixels (multiple of 16).
+    #[arg(long, default_value_t = 64)]
+    pub size: usize,
+}
+
+/// `perception eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Dataset folder.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// train-holdout (tuning), val, test, train-fit, train, or a list file.
+    #[arg(long, default_value = "train-holdout")]
+    pub split: String,
+    /// Sets per variant.
+    #[arg(long, default_value_t = 500)]
+    pub sets: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Majority size range `MIN..MAX` (inclusive) or a single number.
+    #[arg(long, default_value = "5..9")]
+    pub majority: String,
+    /// Folder with `vit-ae.safetensors`, `vit-cm.safetensors`, `vit-cm-dwt.safetensors`
+    /// (missing ones are skipped).
+    #[arg(long, default_value = "models")]
+    pub models: PathBuf,
+    /// Distance: euclidean or cosine.
+    #[arg(long, default_value = "euclidean")]
+    pub metric: String,
+    /// Tune the calibrated rule on this split for this false-alarm rate (e.g. 0.05).
+    #[arg(long)]
+    pub calibrate_fa: Option<f64>,
+    /// Apply calibrated whiskers from an earlier `--json` of a tuning run.
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// Write the results as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+/// `perception detect`.
+#[derive(Debug, Args)]
+pub struct DetectArgs {
+    /// Shelf image.
+    pub image: PathBuf,
+    /// Result JSON.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Annotated PNG (default: `<out>.png`): boxes green, flagged items red.
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+    /// Encoder: colour-histogram, vit-ae, vit-cm, vit-cm-dwt.
+    #[arg(long, default_value = "vit-cm-dwt")]
+    pub encoder: String,
+    /// Folder with the weights.
+    #[arg(long, default_value = "models")]
+    pub models: PathBuf,
+    /// Concept slice: colour, content, both.
+    #[arg(long, default_value = "colour")]
+    pub concept: Concept,
+    /// Boxplot whisker.
+    #[arg(long, default_value_t = 1.5)]
+    pub whisker: f64,
+    /// Rule: boxplot or agglomerative.
+    #[arg(long, default_value = "boxplot")]
+    pub rule: String,
+    /// Ground-truth boxes (JSON from `perception render --gt`) instead of the classical
+    /// detector.
+    #[arg(long)]
+    pub boxes: Option<PathBuf>,
+}
+
+/// `perception render`.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// Shelf spec (JSON, see `ShelfSpec`).
+    pub spec: PathBuf,
+    /// PNG to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Ground-truth boxes JSON to write.
+    #[arg(long)]
+    pub gt: Option<PathBuf>,
+}
+
+fn parse_majority(s: &str) -> anyhow::Result<(usize, usize)> {
+    let parse = |x: &str| {
+        x.trim()
+            .parse::<usize>()
+            .with_context(|| format!("bad majority `{s}`"))
+    };
+    let (a, b) = match s.split_once("..") {
+        Some((a, b)) => (parse(a)?, parse(b.trim_start_matches('='))?),
+        None => {
+            let k = parse(s)?;
+            (k, k)
+        }
+    };
+    anyhow::ensure!(a >= 2 && a <= b, "majority `{s}`: need 2 <= MIN <= MAX");
+    Ok((a, b))
+}
+
+fn parse_metric(s: &str) -> anyhow::Result<Metric> {
+    match s.to_ascii_lowercase().as_str() {
+        "euclidean" => Ok(Metric::Euclidean),
+        "cosine" => Ok(Metric::Cosine),
+        _ => anyhow::bail!("unknown metric `{s}` (euclidean, cosine)"),
+    }
+}
+
+/// The JSON written by `eval --json`.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct EvalJson {
+    /// Split evaluated.
+    pub split: String,
+    /// Sets per variant.
+    pub sets: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Majority range.
+    pub majority: (usize, usize),
+    /// Distance.
+    pub metric: Metric,
+    /// Calibrated whiskers, `model/concept -> whisker` (tuned on `calibrated_on`).
+    pub calibration: BTreeMap<String, f64>,
+    /// Split the whiskers were tuned on.
+    pub calibrated_on: Option<String>,
+    /// All results.
+    pub results: Vec<ConfigResult>,
+}
+
+fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
+    let majority = parse_majority(&a.majority)?;
+    let metric = parse_metric(&a.metric)?;
+    let ds = Dataset::open(&a.data)?;
+    let entries = ds.split(&a.split)?;
+    anyhow::ensure!(!entries.is_empty(), "split `{}` is empty", a.split);
+    eprintln!("split {}: {} photos", a.split, entries.len());
+    let mut rng = Pcg64::seed_from_u64(a.seed);
+    let other = make_sets(&entries, Variant::OtherCoarse, a.sets, majority, &mut rng)?;
+    let same = make_sets(&entries, Variant::SameCoarse, a.sets, majority, &mut rng)?;
+    let clean = make_sets(&entries, Variant::Clean, a.sets, majority, &mut rng)?;
+    let crops = load_crops(&entries, 64)?;
+    let (mut calibration, mut calibrated_on) = (BTreeMap::new(), None);
+    if let Some(p) = &a.calibration {
+        let text =
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+        let j: EvalJson =
+            serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
+        calibration = j.calibration;
+        calibrated_on = j.calibrated_on;
+    }
+    let mut results = Vec::new();
+    for name in ENCODERS {
+        let enc: Box<dyn ConceptEncoder> = match load_encoder(name, &a.models) {
+            Ok(e) => e,
+            Err(e) => {
+                eprintln!("skipping {name}: {e}");
+                continue;
+            }
+        };
+        let pb = embed_bar(crops.len(), name);
+        let mut emb = Vec::with_capacity(crops.len());
+        for chunk in crops.chunks(64) {
+            emb.extend(enc.encode(chunk)?);
+            pb.inc(chunk.len() as u64);
+        }
+        pb.finish_and_clear();
+        let concepts: &[Concept] = if *name == "vit-ae" {
+            &[Concept::Both]
+        } else {
+            &Concept::ALL
+        };
+        for &concept in concepts {
+            let key = format!("{name}/{}", concept.name());
+            let whisker = match a.calibrate_fa {
+                Some(t) => {
+                    let w = calibrate_whisker(&emb, &clean, concept, metric, t)?;
+                    calibration.insert(key.clone(), w);
+                    calibrated_on = Some(a.split.clone());
+                    Some(w)
+                }
+                None => calibration.get(&key).copied(),
+            };
+            for (rule_name, rule) in table_rules(concept, metric, whisker) {
+                results.push(ConfigResult {
+                    model: name.to_string(),
+                    concept,
+                    rule: rule_name,
+                    whisker: rule.whisker,
+                    other_coarse: score_sets(&emb, &other, &rule)?,
+                    same_coarse: score_sets(&emb, &same, &rule)?,
+                    clean: score_sets(&emb, &clean, &rule)?,
+                });
+            }
+        }
+    }
+    println!(
+        "Co-AD evaluation: split {} ({} photos), {} sets per variant, seed {}, rows of {}..={} + 1, {:?} distance",
+        a.split,
+        entries.len(),
+        a.sets,
+        a.seed,
+        majority.0,
+        majority.1,
+        metric
+    );
+    println!("success = exactly the anomaly flagged; other/same = anomaly from another/the same coarse class; false alarms = clean rows with any flag");
+    if let Some(on) = &calibrated_on {
+        println!("calibrated rule: top-1 boxplot, whisker tuned on `{on}` for <= 5 % false alarms");
+    }
+    print!("{}", format_table(&results));
+    if let Some(p) = &a.json {
+        let j = EvalJson {
+            split: a.split.clone(),
+            sets: a.sets,
+            seed: a.seed,
+            majority,
+            metric,
+            calibration,
+            calibrated_on,
+            results,
+        };
+        std::fs::write(p, serde_json::to_string_pretty(&j)?)
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    Ok(0)
+}
+
+fn train(a: &TrainArgs) -> anyhow::Result<u8> {
+    let config = VitConfig {
+        depth: a.depth,
+        ff: a.ff,
+        size: a.size,
+        ..VitConfig::paper(a.model)
+    };
+    let opts = TrainOptions {
+        epochs: a.epochs,
+        batch: a.batch,
+        lr: a.lr,
+        seed: a.seed,
+        max_steps: a.max_steps,
+        progress: true,
+    };
+    let s = train_command(&a.data, &a.split, a.limit, config, &a.out, &opts)?;
+    println!(
+        "trained {} on {} crops: {} steps in {:.0} s; loss colour {:.4} -> {:.4}, content {:.4} -> {:.4}",
+        a.model.name(),
+        s.crops,
+        s.steps,
+        s.seconds,
+        s.loss_first_last[0],
+        s.loss_first_last[1],
+        s.loss_first_last[2],
+        s.loss_first_last[3]
+    );
+    println!(
+        "wrote {}, {}, {}",
+        s.weights.display(),
+        s.csv.display(),
+        s.png.display()
+    );
+    Ok(0)
+}
+
+/// The JSON written by `detect`.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct DetectJson {
+    /// Input image.
+    pub image: PathBuf,
+    /// Encoder used.
+    pub encoder: String,
+    /// Rule used.
+    pub rule: Rule,
+    /// Rows.
+    pub rows: Vec<RowResult>,
+}
+
+/// Draws boxes: green, flagged red (3 px).
+pub fn annotate(img: &RgbImage, rows: &[RowResult]) -> RgbImage {
+    let mut out = img.clone();
+    let mut rect = |b: &BBox, c: [u8; 3], t: u32| {
+        for k in 0..t {
+            let (x0, y0) = (b.x.saturating_sub(k), b.y.saturating_sub(k));
+            let (x1, y1) = (
+                (b.x + b.w + k).min(out.width()),
+                (b.y + b.h + k).min(out.height()),
+            );
+            for x in x0..x1 {
+                for y in [y0, y1.saturating_sub(1)] {
+                    out.put_pixel(x, y, Rgb(c));
+                }
+            }
+            for y in y0..y1 {
+                for x in [x0, x1.saturating_sub(1)] {
+                    out.put_pixel(x, y, Rgb(c));
+                }
+            }
+        }
+    };
+    for r in rows {
+        for (i, it) in r.items.iter().enumerate() {
+            if !r.flagged.contains(&i) {
+                rect(&it.bbox, [40, 200, 40], 1);
+            }
+        }
+        for &i in &r.flagged {
+            if let Some(it) = r.items.get(i) {
+                rect(&it.bbox, [230, 20, 20], 3);
+            }
+        }
+    }
+    out
+}
+
+fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
+    let img = load_rgb(&a.image)?;
+    let enc = load_encoder(&a.encoder, &a.models)?;
+    let kind = match a.rule.as_str() {
+        "boxplot" => RuleKind::Boxplot,
+        "agglomerative" => RuleKind::Agglomerative {
+            linkage: Linkage::Average,
+        },
+        other => anyhow::bail!("unknown rule `{other}` (boxplot, agglomerative)"),
+    };
+    let rule = Rule {
+        kind,
+        concept: a.concept,
+        whisker: a.whisker,
+        ..Rule::default()
+    };
+    let loc = match &a.boxes {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let rows: Vec<Vec<ItemBox>> =
+                serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
+            Localisation::GroundTruth(rows)
+        }
+        None => Localisation::Classical,
+    };
+    let rows = detect_row_anomalies(&img, &loc, enc.as_ref(), &rule)?;
+    for r in &rows {
+        println!(
+            "row {}: {} items, flagged {:?}{}",
+            r.row,
+            r.items.len(),
+            r.flagged_ids(),
+            match r.status {
+                super::detect::RowStatus::NotEnoughItems { found, needed } =>
+                    format!(" (not enough items: {found}, need {needed})"),
+                _ => String::new(),
+            }
+        );
+    }
+    let png = a.png.clone().unwrap_or_else(|| a.out.with_extension("png"));
+    annotate(&img, &rows)
+        .save(&png)
+        .with_context(|| format!("writing {}", png.display()))?;
+    let j = DetectJson {
+        image: a.image.clone(),
+        encoder: enc.name().to_string(),
+        rule,
+        rows,
+    };
+    std::fs::write(&a.out, serde_json::to_string_pretty(&j)?)
+        .with_context(|| format!("writing {}", a.out.display()))?;
+    println!("wrote {} and {}", a.out.display(), png.display());
+    Ok(0)
+}
+
+fn render(a: &RenderArgs) -> anyhow::Result<u8> {
+    let text = std::fs::read_to_string(&a.spec)
+        .with_context(|| format!("reading {}", a.spec.display()))?;
+    let spec: ShelfSpec =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", a.spec.display()))?;
+    let shelf = render_shelf(&spec)?;
+    shelf
+        .image
+        .save(&a.out)
+        .with_context(|| format!("writing {}", a.out.display()))?;
+    if let Some(g) = &a.gt {
+        let rows: Vec<Vec<ItemBox>> = shelf
+            .rows
+            .iter()
+            .map(|r| {
+                r.boxes
+                    .iter()
+                    .map(|b| ItemBox {
+                        id: b.item_id.clone(),
+                        bbox: b.bbox,
+                    })
+                    .collect()
+            })
+            .collect();
+        std::fs::write(g, serde_json::to_string_pretty(&rows)?)
+            .with_context(|| format!("writing {}", g.display()))?;
+    }
+    println!("wrote {}", a.out.display());
+    Ok(0)
 }
 
 /// Runs a perception subcommand; returns the process exit code.
-pub fn run(_cmd: &PerceptionCommand) -> anyhow::Result<u8> {
-    anyhow::bail!("shelfbot perception: not built yet")
+pub fn run(cmd: &PerceptionCommand) -> anyhow::Result<u8> {
+    match cmd {
+        PerceptionCommand::Train(a) => train(a),
+        PerceptionCommand::Eval(a) => eval(a),
+        PerceptionCommand::Detect(a) => detect(a),
+        PerceptionCommand::Render(a) => render(a),
+    }
 }

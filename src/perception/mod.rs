@@ -6,6 +6,52 @@
 //!
 //! May depend on: image and ML crates only. It reports what it found in its own types
 //! (rows, boxes, per-item scores, the flagged item); the pipeline turns those into KB facts.
+//!
+//! The pipeline's entry points:
+//! - [`shelf::render_shelf`]: a [`shelf::ShelfSpec`] (rows of slots with item ids and
+//!   appearances) to an image with ground-truth boxes.
+//! - [`detect::detect_row_anomalies`]: image + [`detect::Localisation`] + a
+//!   [`encoder::ConceptEncoder`] + [`detect::Rule`] to one [`detect::RowResult`] per row.
+//!
+//! See `docs/perception.md` for the models, the evaluation protocol and measured results.
 
 pub mod cli;
+pub mod dataset;
+pub mod detect;
+pub mod dwt;
+pub mod encoder;
+pub mod error;
+pub mod eval;
+pub mod histogram;
+pub mod localise;
 pub mod outlier;
+pub mod shelf;
+pub mod train;
+pub mod vit;
+
+pub use detect::{detect_row_anomalies, Localisation, RowResult, Rule, RuleKind};
+pub use encoder::{Concept, ConceptEmbedding, ConceptEncoder};
+pub use error::PerceptionError;
+pub use histogram::ColourHistogram;
+pub use shelf::{render_shelf, Appearance, BBox, RenderedShelf, RowSpec, ShelfSpec, SlotSpec};
+
+/// Encoder names, in table order.
+pub const ENCODERS: &[&str] = &["colour-histogram", "vit-ae", "vit-cm", "vit-cm-dwt"];
+
+/// An encoder by name: `colour-histogram` (no weights), or `vit-ae` / `vit-cm` / `vit-cm-dwt`
+/// loaded from `models/<name>.safetensors`.
+pub fn load_encoder(
+    name: &str,
+    models: &std::path::Path,
+) -> Result<Box<dyn ConceptEncoder>, PerceptionError> {
+    match name {
+        "colour-histogram" | "histogram" => Ok(Box::new(ColourHistogram::default())),
+        "vit-ae" | "vit-cm" | "vit-cm-dwt" => Ok(Box::new(vit::VitEncoder::load(
+            &models.join(format!("{name}.safetensors")),
+        )?)),
+        other => Err(PerceptionError::Model(format!(
+            "unknown encoder `{other}` ({})",
+            ENCODERS.join(", ")
+        ))),
+    }
+}

@@ -120,19 +120,7 @@ pub fn quantile_sorted(sorted: &[f64], q: f64) -> f64 {
 
 /// Row-wise sum of the pairwise distance matrix.
 pub fn row_sums(embeddings: &[Vec<f32>], metric: Metric) -> Result<Vec<f64>, OutlierError> {
-    let expected = embeddings.first().map_or(0, Vec::len);
-    for (index, e) in embeddings.iter().enumerate() {
-        if e.len() != expected {
-            return Err(OutlierError::DimensionMismatch {
-                index,
-                found: e.len(),
-                expected,
-            });
-        }
-        if e.iter().any(|x| !x.is_finite()) {
-            return Err(OutlierError::NonFinite { index });
-        }
-    }
+    check(embeddings)?;
     let n = embeddings.len();
     let mut sums = vec![0.0; n];
     for i in 0..n {
@@ -153,6 +141,12 @@ pub fn row_sums(embeddings: &[Vec<f32>], metric: Metric) -> Result<Vec<f64>, Out
 /// assert_eq!(r.flagged, vec![4]);
 /// ```
 pub fn boxplot(scores: &[f64]) -> Result<OutlierReport, OutlierError> {
+    boxplot_whisker(scores, 1.5)
+}
+
+/// The boxplot rule with a chosen whisker: flag every score above `Q3 + whisker * IQR`
+/// (1.5 is Tukey's and the paper's; a larger whisker trades hits for fewer false alarms).
+pub fn boxplot_whisker(scores: &[f64], whisker: f64) -> Result<OutlierReport, OutlierError> {
     const NEEDED: usize = 3;
     if scores.len() < NEEDED {
         return Err(OutlierError::NotEnoughItems {
@@ -164,10 +158,11 @@ pub fn boxplot(scores: &[f64]) -> Result<OutlierReport, OutlierError> {
     sorted.sort_by(f64::total_cmp);
     let q1 = quantile_sorted(&sorted, 0.25);
     let q3 = quantile_sorted(&sorted, 0.75);
-    let threshold = q3 + 1.5 * (q3 - q1);
-    // A zero-variance row has threshold == every score: nothing is strictly above it.
+    let threshold = q3 + whisker * (q3 - q1);
+    // A zero-variance row has threshold == every score: nothing is strictly above it (with a
+    // relative tolerance of 1e-6, the precision of f32 embeddings).
     let mut flagged: Vec<usize> = (0..scores.len())
-        .filter(|&i| scores[i] > threshold + 1e-12 * threshold.abs().max(1.0))
+        .filter(|&i| scores[i] > threshold + 1e-6 * threshold.abs().max(1e-9))
         .collect();
     flagged.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));
     Ok(OutlierReport {
@@ -192,6 +187,146 @@ pub fn pairwise_boxplot(
     metric: Metric,
 ) -> Result<OutlierReport, OutlierError> {
     boxplot(&row_sums(embeddings, metric)?)
+}
+
+/// Linkage for agglomerative clustering.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Linkage {
+    /// Nearest pair.
+    Single,
+    /// Farthest pair.
+    Complete,
+    /// Mean of pairs (UPGMA).
+    #[default]
+    Average,
+    /// Ward's minimum variance (meaningful with Euclidean distances).
+    Ward,
+}
+
+impl std::str::FromStr for Linkage {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "single" => Ok(Linkage::Single),
+            "complete" => Ok(Linkage::Complete),
+            "average" => Ok(Linkage::Average),
+            "ward" => Ok(Linkage::Ward),
+            _ => Err(format!(
+                "unknown linkage `{s}` (single, complete, average, ward)"
+            )),
+        }
+    }
+}
+
+fn check(embeddings: &[Vec<f32>]) -> Result<(), OutlierError> {
+    let expected = embeddings.first().map_or(0, Vec::len);
+    for (index, e) in embeddings.iter().enumerate() {
+        if e.len() != expected {
+            return Err(OutlierError::DimensionMismatch {
+                index,
+                found: e.len(),
+                expected,
+            });
+        }
+        if e.iter().any(|x| !x.is_finite()) {
+            return Err(OutlierError::NonFinite { index });
+        }
+    }
+    Ok(())
+}
+
+/// Agglomerative clustering (kodama) cut into two clusters; the minority cluster is the
+/// anomaly when the last merge is an outlier among all merge heights (boxplot rule with
+/// `whisker` on the heights of the earlier merges), so that a homogeneous row flags nothing.
+///
+/// Per-item score: the mean distance of the item to the members of the majority cluster
+/// (excluding itself), so the report explains the flag like the boxplot rule does. `q1`, `q3`
+/// and `threshold` in the report are those of the merge heights.
+pub fn agglomerative(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+    linkage: Linkage,
+    whisker: f64,
+) -> Result<OutlierReport, OutlierError> {
+    const NEEDED: usize = 3;
+    let n = embeddings.len();
+    if n < NEEDED {
+        return Err(OutlierError::NotEnoughItems {
+            found: n,
+            needed: NEEDED,
+        });
+    }
+    check(embeddings)?;
+    let mut dist = vec![vec![0.0f64; n]; n];
+    let mut condensed = Vec::with_capacity(n * (n - 1) / 2);
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let d = metric.distance(&embeddings[i], &embeddings[j]);
+            dist[i][j] = d;
+            dist[j][i] = d;
+            condensed.push(d);
+        }
+    }
+    let method = match linkage {
+        Linkage::Single => kodama::Method::Single,
+        Linkage::Complete => kodama::Method::Complete,
+        Linkage::Average => kodama::Method::Average,
+        Linkage::Ward => kodama::Method::Ward,
+    };
+    let dend = kodama::linkage(&mut condensed, n, method);
+    let steps = dend.steps();
+    // Members of every cluster label (observations 0..n, step k creates label n + k).
+    let mut members: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
+    for s in steps {
+        let mut m = members.get(s.cluster1).cloned().unwrap_or_default();
+        m.extend(members.get(s.cluster2).cloned().unwrap_or_default());
+        members.push(m);
+    }
+    let (a, b) = steps
+        .last()
+        .map(|s| (s.cluster1, s.cluster2))
+        .unwrap_or((0, 1));
+    let (ca, cb) = (
+        members.get(a).cloned().unwrap_or_default(),
+        members.get(b).cloned().unwrap_or_default(),
+    );
+    let (minority, majority) = if ca.len() <= cb.len() {
+        (ca, cb)
+    } else {
+        (cb, ca)
+    };
+    let scores: Vec<f64> = (0..n)
+        .map(|i| {
+            let others: Vec<f64> = majority
+                .iter()
+                .filter(|&&j| j != i)
+                .map(|&j| dist[i][j])
+                .collect();
+            if others.is_empty() {
+                0.0
+            } else {
+                others.iter().sum::<f64>() / others.len() as f64
+            }
+        })
+        .collect();
+    let mut heights: Vec<f64> = steps.iter().map(|s| s.dissimilarity).collect();
+    let last = heights.pop().unwrap_or(0.0);
+    heights.sort_by(f64::total_cmp);
+    let q1 = quantile_sorted(&heights, 0.25);
+    let q3 = quantile_sorted(&heights, 0.75);
+    let threshold = q3 + whisker * (q3 - q1);
+    let split =
+        last > threshold + 1e-6 * threshold.abs().max(1e-9) && minority.len() < majority.len();
+    let mut flagged = if split { minority } else { Vec::new() };
+    flagged.sort_by(|&x, &y| scores[y].total_cmp(&scores[x]));
+    Ok(OutlierReport {
+        scores,
+        q1,
+        q3,
+        threshold,
+        flagged,
+    })
 }
 
 #[cfg(test)]
@@ -240,5 +375,48 @@ mod tests {
         ));
         let e = pairwise_boxplot(&[vec![1.0], vec![f32::NAN], vec![0.0]], Metric::Euclidean);
         assert_eq!(e, Err(OutlierError::NonFinite { index: 1 }));
+    }
+
+    #[test]
+    fn agglomerative_flags_minority_and_not_clean_rows() {
+        let mut row: Vec<Vec<f32>> = (0..7).map(|i| vec![1.0, 0.02 * i as f32]).collect();
+        row.insert(2, vec![-1.0, 2.0]);
+        for l in [
+            Linkage::Single,
+            Linkage::Complete,
+            Linkage::Average,
+            Linkage::Ward,
+        ] {
+            let r = agglomerative(&row, Metric::Euclidean, l, 1.5).unwrap();
+            assert_eq!(r.flagged, vec![2], "{l:?}");
+            assert_eq!(r.top1(), Some(2));
+        }
+        // Eight points evenly on a small circle: no cluster structure at all.
+        let clean: Vec<Vec<f32>> = (0..8)
+            .map(|i| {
+                let a = i as f32 * std::f32::consts::TAU / 8.0;
+                vec![1.0 + 0.1 * a.cos(), 0.1 * a.sin()]
+            })
+            .collect();
+        let r = agglomerative(&clean, Metric::Euclidean, Linkage::Single, 1.5).unwrap();
+        assert!(r.flagged.is_empty(), "{r:?}");
+        let flat = vec![vec![0.5f32, 0.5]; 5];
+        assert!(
+            agglomerative(&flat, Metric::Euclidean, Linkage::Average, 1.5)
+                .unwrap()
+                .flagged
+                .is_empty()
+        );
+        assert!(matches!(
+            agglomerative(&row[..2], Metric::Euclidean, Linkage::Average, 1.5),
+            Err(OutlierError::NotEnoughItems { found: 2, .. })
+        ));
+    }
+
+    #[test]
+    fn larger_whisker_flags_less() {
+        let s = [1.0, 1.1, 0.9, 1.0, 1.4];
+        assert_eq!(boxplot_whisker(&s, 1.5).unwrap().flagged, vec![4]);
+        assert!(boxplot_whisker(&s, 10.0).unwrap().flagged.is_empty());
     }
 }

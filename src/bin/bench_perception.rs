@@ -1,0 +1,81 @@
+//! Crops per second for each concept encoder on this machine.
+//!
+//! `cargo run --release --bin bench_perception -- [--crops N] [--models DIR] [--threads T]`
+//!
+//! The crops are 64x96 procedural packages (resized to the encoders' 64x64 input inside
+//! `encode`, which is timed too); each encoder gets one warm-up call, then the best of three
+//! timed calls over all crops is reported.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use shelfbot::perception::{
+    load_encoder, render_shelf, Appearance, RowSpec, ShelfSpec, SlotSpec, ENCODERS,
+};
+
+fn main() -> anyhow::Result<()> {
+    let mut crops_n = 240usize;
+    let mut models = PathBuf::from("models");
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--crops" => crops_n = args.next().and_then(|v| v.parse().ok()).unwrap_or(crops_n),
+            "--models" => models = args.next().map(PathBuf::from).unwrap_or(models),
+            other => anyhow::bail!("unknown argument `{other}` (--crops N, --models DIR)"),
+        }
+    }
+    // One shelf with 8 items per row; crop every box.
+    let rows = (0..crops_n.div_ceil(8))
+        .map(|r| RowSpec {
+            slots: (0..8)
+                .map(|s| SlotSpec {
+                    item_id: format!("r{r}s{s}"),
+                    appearance: Appearance::Procedural {
+                        group: format!("g{}", (r + s) % 5),
+                        colour: [(40 * r % 256) as u8, (70 * s % 256) as u8, 120],
+                    },
+                })
+                .collect(),
+        })
+        .collect();
+    let shelf = render_shelf(&ShelfSpec::new(rows))?;
+    let crops: Vec<image::RgbImage> = shelf
+        .rows
+        .iter()
+        .flat_map(|r| r.boxes.iter())
+        .take(crops_n)
+        .map(|b| {
+            image::imageops::crop_imm(&shelf.image, b.bbox.x, b.bbox.y, b.bbox.w, b.bbox.h)
+                .to_image()
+        })
+        .collect();
+    println!("| encoder | crops | best of 3 (s) | crops/s |");
+    println!("|---|---|---|---|");
+    for name in ENCODERS {
+        let enc = match load_encoder(name, &models) {
+            Ok(e) => e,
+            Err(e) => {
+                eprintln!("skipping {name}: {e}");
+                continue;
+            }
+        };
+        enc.encode(&crops[..crops.len().min(16)])?;
+        let mut best = f64::MAX;
+        for _ in 0..3 {
+            let t = Instant::now();
+            let e = enc.encode(&crops)?;
+            best = best.min(t.elapsed().as_secs_f64());
+            anyhow::ensure!(
+                e.len() == crops.len(),
+                "encoder returned {} embeddings",
+                e.len()
+            );
+        }
+        println!(
+            "| {name} | {} | {best:.3} | {:.0} |",
+            crops.len(),
+            crops.len() as f64 / best
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,248 @@
+//! Grocery-Store-style datasets: `classes.csv` and list files of `path, fine_id, coarse_id`.
+//!
+//! Splits: `train`, `val`, `test` (the list file `<split>.txt` in the dataset folder), any other
+//! list file by path, and two derived from `train.txt` by a fixed rule:
+//!
+//! **Held-out rule.** Walk `train.txt` in file order and number the images of each fine class
+//! 0, 1, 2, ...; image number `i` is *held out* when `i % 3 == 2`. `train-fit` (the other two
+//! thirds) is what encoders are trained on; `train-holdout` (whole photos never seen in
+//! training) is the tuning split for the decision rule. Nothing depends on image content.
+
+use std::collections::HashMap;
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+
+use image::RgbImage;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::encoder::prepare_crop;
+use super::error::PerceptionError;
+use super::shelf::load_rgb;
+
+/// One labelled photo.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Entry {
+    /// Full path to the image.
+    pub path: PathBuf,
+    /// Fine class id.
+    pub fine: u32,
+    /// Coarse class id.
+    pub coarse: u32,
+}
+
+/// A class from `classes.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClassInfo {
+    /// Fine class name.
+    pub name: String,
+    /// Fine id.
+    pub fine: u32,
+    /// Coarse class name.
+    pub coarse_name: String,
+    /// Coarse id.
+    pub coarse: u32,
+}
+
+/// A dataset folder.
+#[derive(Debug, Clone)]
+pub struct Dataset {
+    /// The folder.
+    pub root: PathBuf,
+    /// Classes by fine id order of `classes.csv`.
+    pub classes: Vec<ClassInfo>,
+}
+
+/// Holds out image `i` (0-based, per fine class, in list order) of `train.txt` when true.
+pub fn held_out(i: usize) -> bool {
+    i % 3 == 2
+}
+
+impl Dataset {
+    /// Reads `root/classes.csv` (a dataset without one is accepted: classes are then unnamed).
+    pub fn open(root: &Path) -> Result<Self, PerceptionError> {
+        if !root.is_dir() {
+            return Err(PerceptionError::Dataset(format!(
+                "{} is not a folder",
+                root.display()
+            )));
+        }
+        let mut classes = Vec::new();
+        let csv = root.join("classes.csv");
+        if csv.exists() {
+            let text = std::fs::read_to_string(&csv).map_err(|e| PerceptionError::io(&csv, e))?;
+            for (n, line) in text.lines().enumerate().skip(1) {
+                let f: Vec<&str> = line.split(',').map(str::trim).collect();
+                if f.len() < 4 {
+                    continue;
+                }
+                let parse = |s: &str| {
+                    s.parse::<u32>().map_err(|_| {
+                        PerceptionError::Dataset(format!(
+                            "{}:{}: `{s}` is not a class id",
+                            csv.display(),
+                            n + 1
+                        ))
+                    })
+                };
+                classes.push(ClassInfo {
+                    name: f[0].to_string(),
+                    fine: parse(f[1])?,
+                    coarse_name: f[2].to_string(),
+                    coarse: parse(f[3])?,
+                });
+            }
+        }
+        Ok(Dataset {
+            root: root.to_path_buf(),
+            classes,
+        })
+    }
+
+    /// Reads a list file of `path, fine_id, coarse_id` lines (paths relative to the dataset).
+    pub fn read_list(&self, list: &Path) -> Result<Vec<Entry>, PerceptionError> {
+        let text = std::fs::read_to_string(list).map_err(|e| PerceptionError::io(list, e))?;
+        let mut out = Vec::new();
+        for (n, line) in text.lines().enumerate() {
+            let line = line.trim();
+            if line.is_empty() {
+                continue;
+            }
+            let f: Vec<&str> = line.split(',').map(str::trim).collect();
+            let bad = || {
+                PerceptionError::Dataset(format!(
+                    "{}:{}: expected `path, fine_id, coarse_id`, got `{line}`",
+                    list.display(),
+                    n + 1
+                ))
+            };
+            if f.len() != 3 {
+                return Err(bad());
+            }
+            out.push(Entry {
+                path: self.root.join(f[0]),
+                fine: f[1].parse().map_err(|_| bad())?,
+                coarse: f[2].parse().map_err(|_| bad())?,
+            });
+        }
+        Ok(out)
+    }
+
+    /// The entries of a split: `train`, `val`, `test`, `train-fit`, `train-holdout`, or a path
+    /// to a list file.
+    pub fn split(&self, name: &str) -> Result<Vec<Entry>, PerceptionError> {
+        match name {
+            "train-fit" | "train-holdout" => {
+                let all = self.read_list(&self.root.join("train.txt"))?;
+                let want_held = name == "train-holdout";
+                let mut seen: HashMap<u32, usize> = HashMap::new();
+                Ok(all
+                    .into_iter()
+                    .filter(|e| {
+                        let c = seen.entry(e.fine).or_insert(0);
+                        let i = *c;
+                        *c += 1;
+                        held_out(i) == want_held
+                    })
+                    .collect())
+            }
+            "train" | "val" | "test" => self.read_list(&self.root.join(format!("{name}.txt"))),
+            other => {
+                let p = PathBuf::from(other);
+                let p = if p.is_absolute() || p.exists() {
+                    p
+                } else {
+                    self.root.join(other)
+                };
+                self.read_list(&p)
+            }
+        }
+    }
+
+    /// Fine class id of a class name.
+    pub fn class_id(&self, class: &str) -> Result<u32, PerceptionError> {
+        self.classes
+            .iter()
+            .find(|c| c.name.eq_ignore_ascii_case(class))
+            .map(|c| c.fine)
+            .ok_or_else(|| {
+                PerceptionError::Dataset(format!(
+                    "no class `{class}` in {}/classes.csv",
+                    self.root.display()
+                ))
+            })
+    }
+
+    /// A photo of `class` from `train.txt`, number `variant` modulo the class size.
+    pub fn photo_of_class(&self, class: &str, variant: u64) -> Result<PathBuf, PerceptionError> {
+        let id = self.class_id(class)?;
+        let photos: Vec<Entry> = self
+            .split("train")?
+            .into_iter()
+            .filter(|e| e.fine == id)
+            .collect();
+        if photos.is_empty() {
+            return Err(PerceptionError::Dataset(format!(
+                "class `{class}` has no photos in train.txt"
+            )));
+        }
+        Ok(photos[(variant % photos.len() as u64) as usize]
+            .path
+            .clone())
+    }
+}
+
+fn cache_key(entries: &[Entry], size: u32) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let mut feed = |b: &[u8]| {
+        for &x in b {
+            h = (h ^ u64::from(x)).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    feed(&size.to_le_bytes());
+    for e in entries {
+        feed(e.path.to_string_lossy().as_bytes());
+    }
+    h
+}
+
+/// Loads and resizes every photo of `entries` to `size` x `size`, with a progress bar.
+///
+/// Decoded crops are cached in `$SHELFBOT_CACHE` (default `target/perception-cache`), keyed by
+/// the list of paths and the size, so that repeated train/eval runs skip JPEG decoding.
+pub fn load_crops(entries: &[Entry], size: u32) -> Result<Vec<RgbImage>, PerceptionError> {
+    let dir = std::env::var_os("SHELFBOT_CACHE")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("target/perception-cache"));
+    let file = dir.join(format!("crops-{:016x}.bin", cache_key(entries, size)));
+    let n = (size * size * 3) as usize;
+    if let Ok(mut f) = std::fs::File::open(&file) {
+        let mut buf = Vec::new();
+        if f.read_to_end(&mut buf).is_ok() && buf.len() == n * entries.len() {
+            return Ok(buf
+                .chunks_exact(n)
+                .filter_map(|c| RgbImage::from_raw(size, size, c.to_vec()))
+                .collect());
+        }
+    }
+    let pb = ProgressBar::new(entries.len() as u64);
+    pb.set_style(
+        ProgressStyle::with_template("decoding {bar:30} {pos}/{len} photos ({eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut out = Vec::with_capacity(entries.len());
+    for e in entries {
+        out.push(prepare_crop(&load_rgb(&e.path)?, size)?);
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    if std::fs::create_dir_all(&dir).is_ok() {
+        if let Ok(mut f) = std::fs::File::create(&file) {
+            for c in &out {
+                if f.write_all(c.as_raw()).is_err() {
+                    break;
+                }
+            }
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,260 @@
+//! Row-wise anomaly detection on a shelf image: localise, crop, encode, apply the outlier rule.
+
+use image::RgbImage;
+use serde::{Deserialize, Serialize};
+
+use super::encoder::{check_nonempty, Concept, ConceptEmbedding, ConceptEncoder};
+use super::error::PerceptionError;
+use super::localise::{classical_detect, ClassicalParams};
+use super::outlier::{
+    agglomerative, boxplot_whisker, row_sums, Linkage, Metric, OutlierError, OutlierReport,
+};
+use super::shelf::{BBox, RowGt};
+
+/// Which outlier algorithm.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RuleKind {
+    /// Row-wise sum of pairwise distances, boxplot rule (the paper's best).
+    Boxplot,
+    /// Agglomerative clustering, minority cluster.
+    Agglomerative {
+        /// Linkage.
+        linkage: Linkage,
+    },
+}
+
+/// A decision rule: algorithm, distance, concept slice, whisker and flag limit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Rule {
+    /// Algorithm.
+    pub kind: RuleKind,
+    /// Distance.
+    pub metric: Metric,
+    /// Which concept slice of the embeddings.
+    pub concept: Concept,
+    /// Boxplot whisker (1.5 = Tukey/paper); calibrated values come from `perception eval`.
+    pub whisker: f64,
+    /// Keep at most this many flags (highest scores first); `None` keeps all.
+    pub max_flags: Option<usize>,
+}
+
+impl Default for Rule {
+    /// The paper's rule: colour features, Euclidean, boxplot at 1.5 IQR, all flags kept.
+    fn default() -> Self {
+        Rule {
+            kind: RuleKind::Boxplot,
+            metric: Metric::Euclidean,
+            concept: Concept::Colour,
+            whisker: 1.5,
+            max_flags: None,
+        }
+    }
+}
+
+impl Rule {
+    /// Applies the rule to one row's embeddings.
+    pub fn apply(&self, row: &[ConceptEmbedding]) -> Result<OutlierReport, OutlierError> {
+        let v: Vec<Vec<f32>> = row.iter().map(|e| e.slice(self.concept)).collect();
+        let mut r = match self.kind {
+            RuleKind::Boxplot => boxplot_whisker(&row_sums(&v, self.metric)?, self.whisker)?,
+            RuleKind::Agglomerative { linkage } => {
+                agglomerative(&v, self.metric, linkage, self.whisker)?
+            }
+        };
+        if let Some(m) = self.max_flags {
+            r.flagged.truncate(m);
+        }
+        Ok(r)
+    }
+}
+
+/// A box with an id (ground truth ids, or `r{row}s{slot}` for detected boxes).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ItemBox {
+    /// Item id.
+    pub id: String,
+    /// Box.
+    pub bbox: BBox,
+}
+
+/// Where the products are.
+#[derive(Debug, Clone)]
+pub enum Localisation {
+    /// Known boxes, row by row (e.g. from the renderer).
+    GroundTruth(Vec<Vec<ItemBox>>),
+    /// The classical detector ([`classical_detect`]).
+    Classical,
+}
+
+impl Localisation {
+    /// Ground truth from a rendered shelf.
+    pub fn from_rows(rows: &[RowGt]) -> Self {
+        Localisation::GroundTruth(
+            rows.iter()
+                .map(|r| {
+                    r.boxes
+                        .iter()
+                        .map(|b| ItemBox {
+                            id: b.item_id.clone(),
+                            bbox: b.bbox,
+                        })
+                        .collect()
+                })
+                .collect(),
+        )
+    }
+}
+
+/// One item's verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ItemResult {
+    /// Item id.
+    pub id: String,
+    /// Box.
+    pub bbox: BBox,
+    /// Outlier score (higher = more out of context); 0 when the row was not judged.
+    pub score: f64,
+}
+
+/// Whether a row could be judged.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "status")]
+pub enum RowStatus {
+    /// The rule ran.
+    Judged,
+    /// Too few items for the rule: nothing flagged, not an error.
+    NotEnoughItems {
+        /// Items in the row.
+        found: usize,
+        /// Items the rule needs.
+        needed: usize,
+    },
+}
+
+/// One row's verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RowResult {
+    /// Row index, top first.
+    pub row: usize,
+    /// Items, left to right.
+    pub items: Vec<ItemResult>,
+    /// Indices into `items` of the flagged ones, highest score first.
+    pub flagged: Vec<usize>,
+    /// Judged or not enough items.
+    pub status: RowStatus,
+    /// The rule's full report (scores, quartiles, threshold) when judged.
+    pub report: Option<OutlierReport>,
+}
+
+impl RowResult {
+    /// Ids of the flagged items.
+    pub fn flagged_ids(&self) -> Vec<&str> {
+        self.flagged
+            .iter()
+            .filter_map(|&i| self.items.get(i).map(|it| it.id.as_str()))
+            .collect()
+    }
+}
+
+/// Crops `bbox` out of `img`, checking it lies inside.
+pub fn crop(img: &RgbImage, bbox: &BBox, index: usize) -> Result<RgbImage, PerceptionError> {
+    let inside = bbox.w > 0
+        && bbox.h > 0
+        && bbox.x.checked_add(bbox.w).is_some_and(|r| r <= img.width())
+        && bbox
+            .y
+            .checked_add(bbox.h)
+            .is_some_and(|b| b <= img.height());
+    if !inside {
+        return Err(PerceptionError::BadBox {
+            index,
+            x: bbox.x,
+            y: bbox.y,
+            w: bbox.w,
+            h: bbox.h,
+            width: img.width(),
+            height: img.height(),
+        });
+    }
+    Ok(image::imageops::crop_imm(img, bbox.x, bbox.y, bbox.w, bbox.h).to_image())
+}
+
+/// Localises products, encodes each row's crops and applies the rule row by row.
+///
+/// Errors: an empty image, a box outside the image, an encoder failure. A row with fewer
+/// items than the rule needs is an explicit [`RowStatus::NotEnoughItems`] result.
+pub fn detect_row_anomalies(
+    image: &RgbImage,
+    localisation: &Localisation,
+    encoder: &dyn ConceptEncoder,
+    rule: &Rule,
+) -> Result<Vec<RowResult>, PerceptionError> {
+    check_nonempty(image)?;
+    let rows: Vec<Vec<ItemBox>> = match localisation {
+        Localisation::GroundTruth(rows) => rows.clone(),
+        Localisation::Classical => classical_detect(image, &ClassicalParams::default())?
+            .into_iter()
+            .enumerate()
+            .map(|(r, boxes)| {
+                boxes
+                    .into_iter()
+                    .enumerate()
+                    .map(|(s, bbox)| ItemBox {
+                        id: format!("r{r}s{s}"),
+                        bbox,
+                    })
+                    .collect()
+            })
+            .collect(),
+    };
+    let mut out = Vec::with_capacity(rows.len());
+    for (r, boxes) in rows.iter().enumerate() {
+        let crops = boxes
+            .iter()
+            .enumerate()
+            .map(|(i, b)| crop(image, &b.bbox, i))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut items: Vec<ItemResult> = boxes
+            .iter()
+            .map(|b| ItemResult {
+                id: b.id.clone(),
+                bbox: b.bbox,
+                score: 0.0,
+            })
+            .collect();
+        let embeddings = if crops.len() >= 3 {
+            encoder.encode(&crops)?
+        } else {
+            Vec::new()
+        };
+        let result = match rule.apply(&embeddings) {
+            Ok(report) => {
+                for (it, s) in items.iter_mut().zip(&report.scores) {
+                    it.score = *s;
+                }
+                tracing::debug!(row = r, flagged = ?report.flagged, "row judged");
+                RowResult {
+                    row: r,
+                    items,
+                    flagged: report.flagged.clone(),
+                    status: RowStatus::Judged,
+                    report: Some(report),
+                }
+            }
+            Err(OutlierError::NotEnoughItems { needed, .. }) => RowResult {
+                row: r,
+                items,
+                flagged: Vec::new(),
+                status: RowStatus::NotEnoughItems {
+                    found: boxes.len(),
+                    needed,
+                },
+                report: None,
+            },
+            Err(e) => return Err(e.into()),
+        };
+        out.push(result);
+    }
+    Ok(out)
+}

@@ -1,0 +1,112 @@
+//! The `ConceptEncoder` trait: product crops in, embeddings with named concept slices out.
+
+use image::{imageops::FilterType, RgbImage};
+use serde::{Deserialize, Serialize};
+
+use super::error::PerceptionError;
+
+/// Which part of a concept embedding an outlier rule looks at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Concept {
+    /// Colour features only.
+    #[default]
+    Colour,
+    /// Content (shape and texture) features only.
+    Content,
+    /// Both, each part scaled to unit L2 norm and concatenated.
+    Both,
+}
+
+impl Concept {
+    /// All three, in table order.
+    pub const ALL: [Concept; 3] = [Concept::Colour, Concept::Content, Concept::Both];
+
+    /// Lower-case name (`colour`, `content`, `both`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Concept::Colour => "colour",
+            Concept::Content => "content",
+            Concept::Both => "both",
+        }
+    }
+}
+
+impl std::str::FromStr for Concept {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "colour" | "color" => Ok(Concept::Colour),
+            "content" | "shape" => Ok(Concept::Content),
+            "both" => Ok(Concept::Both),
+            _ => Err(format!("unknown concept `{s}` (colour, content, both)")),
+        }
+    }
+}
+
+/// One crop's embedding, split into its concept parts.
+///
+/// Encoders with an entangled latent (ViT-AE) put the same vector in both parts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConceptEmbedding {
+    /// Colour features.
+    pub colour: Vec<f32>,
+    /// Content (shape/texture) features.
+    pub content: Vec<f32>,
+}
+
+fn unit(v: &[f32]) -> impl Iterator<Item = f32> + '_ {
+    let n = v.iter().map(|x| x * x).sum::<f32>().sqrt();
+    let s = if n > 0.0 { 1.0 / n } else { 0.0 };
+    v.iter().map(move |x| x * s)
+}
+
+impl ConceptEmbedding {
+    /// The features of one concept; `Both` is the concatenation of the unit-normalised parts
+    /// (so neither part dominates by scale).
+    pub fn slice(&self, concept: Concept) -> Vec<f32> {
+        match concept {
+            Concept::Colour => self.colour.clone(),
+            Concept::Content => self.content.clone(),
+            Concept::Both => {
+                if self.colour == self.content {
+                    return self.colour.clone();
+                }
+                unit(&self.colour).chain(unit(&self.content)).collect()
+            }
+        }
+    }
+}
+
+/// Crops in, one [`ConceptEmbedding`] per crop out, in order.
+pub trait ConceptEncoder: Send + Sync {
+    /// Short name for tables and logs, e.g. `colour-histogram`, `vit-cm-dwt`.
+    fn name(&self) -> &str;
+    /// Encodes a batch of crops. Empty crops are an error, never a panic.
+    fn encode(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError>;
+}
+
+/// Rejects an image without pixels.
+pub fn check_nonempty(img: &RgbImage) -> Result<(), PerceptionError> {
+    if img.width() == 0 || img.height() == 0 {
+        return Err(PerceptionError::EmptyImage {
+            width: img.width(),
+            height: img.height(),
+        });
+    }
+    Ok(())
+}
+
+/// Resizes a crop to `size` x `size` (aspect ratio is not kept: every product fills the input).
+pub fn prepare_crop(img: &RgbImage, size: u32) -> Result<RgbImage, PerceptionError> {
+    check_nonempty(img)?;
+    if img.width() == size && img.height() == size {
+        return Ok(img.clone());
+    }
+    Ok(image::imageops::resize(
+        img,
+        size,
+        size,
+        FilterType::Triangle,
+    ))
+}

@@ -1,0 +1,420 @@
+//! The paper's evaluation on labelled photos, extended with the hard variant and false alarms.
+//!
+//! A *set* is `k` photos of one fine class plus one photo of another class at a random
+//! position (`k` uniform in the majority range, 5..=9 by default), as in the paper. Variants:
+//! - `other-coarse`: the anomaly's coarse class differs from the majority's (the paper's case),
+//! - `same-coarse`: same coarse class, different fine class (the hard case),
+//! - `clean`: `k + 1` photos of one class; any flag is a false alarm.
+//!
+//! Success = exactly the anomalous photo is flagged; top-1 = the highest score is the anomaly.
+//! Photos inside one set are distinct. Everything is drawn from a seeded PCG64.
+//!
+//! **Calibrated rule** (documented decision rule, tuned on a tuning split only): keep at most
+//! one flag (the top score) and raise the boxplot whisker to the smallest value on a grid for
+//! which the false-alarm rate on the tuning split's clean rows is at most the target (5 %).
+//! `eval --calibrate-fa 0.05` on the tuning split (`train-holdout`) writes the whiskers into
+//! the JSON; `eval --calibration FILE` applies them unchanged on another split.
+
+use std::collections::{BTreeMap, HashMap};
+
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::seq::{IndexedRandom, SliceRandom};
+use rand::Rng;
+use rand_pcg::Pcg64;
+use serde::{Deserialize, Serialize};
+
+use super::dataset::Entry;
+use super::detect::{Rule, RuleKind};
+use super::encoder::{Concept, ConceptEmbedding};
+use super::error::PerceptionError;
+use super::outlier::{quantile_sorted, row_sums, Linkage, Metric};
+
+/// Set variant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variant {
+    /// Anomaly from another coarse class.
+    OtherCoarse,
+    /// Anomaly from the same coarse class.
+    SameCoarse,
+    /// No anomaly.
+    Clean,
+}
+
+/// One evaluation set: indices into the split's entries, and where the anomaly is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalSet {
+    /// Photos, in row order.
+    pub members: Vec<usize>,
+    /// Position of the anomaly in `members` (`None` for clean rows).
+    pub anomaly: Option<usize>,
+}
+
+/// Draws `n` sets of a variant. Errors when the split cannot provide them.
+pub fn make_sets(
+    entries: &[Entry],
+    variant: Variant,
+    n: usize,
+    majority: (usize, usize),
+    rng: &mut Pcg64,
+) -> Result<Vec<EvalSet>, PerceptionError> {
+    let mut by_class: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
+    let mut coarse_of: HashMap<u32, u32> = HashMap::new();
+    for (i, e) in entries.iter().enumerate() {
+        by_class.entry(e.fine).or_default().push(i);
+        coarse_of.insert(e.fine, e.coarse);
+    }
+    let (kmin, kmax) = (majority.0.max(2), majority.1.max(majority.0.max(2)));
+    let mut sets = Vec::with_capacity(n);
+    let mut tries = 0usize;
+    while sets.len() < n {
+        tries += 1;
+        if tries > 100 * n + 1000 {
+            return Err(PerceptionError::Dataset(format!(
+                "cannot draw {n} {variant:?} sets with majority {kmin}..={kmax} from {} photos in {} classes",
+                entries.len(),
+                by_class.len()
+            )));
+        }
+        let k = rng.random_range(kmin..=kmax);
+        let need = if variant == Variant::Clean { k + 1 } else { k };
+        let eligible: Vec<u32> = by_class
+            .iter()
+            .filter(|(c, v)| {
+                v.len() >= need
+                    && (variant != Variant::SameCoarse
+                        || by_class
+                            .keys()
+                            .any(|o| o != *c && coarse_of.get(o) == coarse_of.get(c)))
+            })
+            .map(|(c, _)| *c)
+            .collect();
+        let Some(&cls) = eligible.choose(rng) else {
+            continue;
+        };
+        let mut members: Vec<usize> = by_class[&cls].choose_multiple(rng, need).copied().collect();
+        let anomaly = match variant {
+            Variant::Clean => None,
+            _ => {
+                let others: Vec<u32> = by_class
+                    .keys()
+                    .filter(|&&o| {
+                        o != cls
+                            && match variant {
+                                Variant::SameCoarse => coarse_of.get(&o) == coarse_of.get(&cls),
+                                _ => coarse_of.get(&o) != coarse_of.get(&cls),
+                            }
+                    })
+                    .copied()
+                    .collect();
+                let Some(&a) = others.choose(rng) else {
+                    continue;
+                };
+                let Some(&photo) = by_class[&a].choose(rng) else {
+                    continue;
+                };
+                let pos = rng.random_range(0..=members.len());
+                members.insert(pos, photo);
+                Some(pos)
+            }
+        };
+        if variant == Variant::Clean {
+            members.shuffle(rng);
+        }
+        sets.push(EvalSet { members, anomaly });
+    }
+    Ok(sets)
+}
+
+/// Outcome counts of one configuration on one variant.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counts {
+    /// Sets.
+    pub sets: usize,
+    /// Exactly the anomaly flagged (for clean rows: nothing flagged).
+    pub success: usize,
+    /// Highest score is the anomaly.
+    pub top1: usize,
+    /// Anything flagged.
+    pub flagged_any: usize,
+}
+
+impl Counts {
+    fn rate(n: usize, d: usize) -> f64 {
+        if d == 0 {
+            0.0
+        } else {
+            100.0 * n as f64 / d as f64
+        }
+    }
+    /// Success rate in percent.
+    pub fn success_pct(&self) -> f64 {
+        Self::rate(self.success, self.sets)
+    }
+    /// Top-1 rate in percent.
+    pub fn top1_pct(&self) -> f64 {
+        Self::rate(self.top1, self.sets)
+    }
+    /// Rows with any flag, in percent (the false-alarm rate on clean rows).
+    pub fn flagged_pct(&self) -> f64 {
+        Self::rate(self.flagged_any, self.sets)
+    }
+}
+
+/// Scores a rule on sets.
+pub fn score_sets(
+    embeddings: &[ConceptEmbedding],
+    sets: &[EvalSet],
+    rule: &Rule,
+) -> Result<Counts, PerceptionError> {
+    let mut c = Counts::default();
+    for s in sets {
+        let row: Vec<ConceptEmbedding> = s.members.iter().map(|&i| embeddings[i].clone()).collect();
+        let r = rule.apply(&row)?;
+        c.sets += 1;
+        if !r.flagged.is_empty() {
+            c.flagged_any += 1;
+        }
+        match s.anomaly {
+            Some(a) => {
+                if r.flagged == vec![a] {
+                    c.success += 1;
+                }
+                if r.top1() == Some(a) {
+                    c.top1 += 1;
+                }
+            }
+            None => {
+                if r.flagged.is_empty() {
+                    c.success += 1;
+                }
+            }
+        }
+    }
+    Ok(c)
+}
+
+/// The whisker grid searched by calibration.
+pub const WHISKER_GRID: [f64; 24] = [
+    1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0, 5.5, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0, 12.0, 14.0, 16.0,
+    18.0, 20.0, 24.0, 28.0, 32.0, 40.0,
+];
+
+/// The smallest grid whisker whose top-1-only boxplot rule keeps the false-alarm rate on
+/// `clean` at or below `target` (a fraction); the largest grid value if none does.
+pub fn calibrate_whisker(
+    embeddings: &[ConceptEmbedding],
+    clean: &[EvalSet],
+    concept: Concept,
+    metric: Metric,
+    target: f64,
+) -> Result<f64, PerceptionError> {
+    // max over rows of (top score - Q3) / IQR decides the flag at each whisker.
+    let mut ratios = Vec::with_capacity(clean.len());
+    for s in clean {
+        let v: Vec<Vec<f32>> = s
+            .members
+            .iter()
+            .map(|&i| embeddings[i].slice(concept))
+            .collect();
+        let mut sums = row_sums(&v, metric)?;
+        sums.sort_by(f64::total_cmp);
+        let q1 = quantile_sorted(&sums, 0.25);
+        let q3 = quantile_sorted(&sums, 0.75);
+        let top = sums.last().copied().unwrap_or(0.0);
+        let iqr = q3 - q1;
+        ratios.push(if iqr > 0.0 {
+            (top - q3) / iqr
+        } else if top > q3 {
+            f64::INFINITY
+        } else {
+            0.0
+        });
+    }
+    for &w in &WHISKER_GRID {
+        let fa = ratios.iter().filter(|&&r| r > w * (1.0 + 1e-12)).count() as f64
+            / ratios.len().max(1) as f64;
+        if fa <= target {
+            return Ok(w);
+        }
+    }
+    Ok(WHISKER_GRID[WHISKER_GRID.len() - 1])
+}
+
+/// One line of the results table.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ConfigResult {
+    /// Encoder name.
+    pub model: String,
+    /// Concept slice.
+    pub concept: Concept,
+    /// `agglomerative`, `boxplot` (paper, whisker 1.5) or `boxplot-calibrated`.
+    pub rule: String,
+    /// Whisker used.
+    pub whisker: f64,
+    /// Other-coarse-class sets.
+    pub other_coarse: Counts,
+    /// Same-coarse-class sets.
+    pub same_coarse: Counts,
+    /// Clean rows (`flagged_pct` = false-alarm rate).
+    pub clean: Counts,
+}
+
+/// The rules of the table for one (model, concept): agglomerative (average linkage, 1.5),
+/// boxplot (1.5) and, with a whisker, the calibrated top-1 boxplot.
+pub fn table_rules(
+    concept: Concept,
+    metric: Metric,
+    calibrated: Option<f64>,
+) -> Vec<(String, Rule)> {
+    let mut v = vec![
+        (
+            "agglomerative".to_string(),
+            Rule {
+                kind: RuleKind::Agglomerative {
+                    linkage: Linkage::Average,
+                },
+                metric,
+                concept,
+                whisker: 1.5,
+                max_flags: None,
+            },
+        ),
+        (
+            "boxplot".to_string(),
+            Rule {
+                kind: RuleKind::Boxplot,
+                metric,
+                concept,
+                whisker: 1.5,
+                max_flags: None,
+            },
+        ),
+    ];
+    if let Some(w) = calibrated {
+        v.push((
+            "boxplot-calibrated".to_string(),
+            Rule {
+                kind: RuleKind::Boxplot,
+                metric,
+                concept,
+                whisker: w,
+                max_flags: Some(1),
+            },
+        ));
+    }
+    v
+}
+
+/// A progress bar for embedding photos.
+pub fn embed_bar(len: usize, name: &str) -> ProgressBar {
+    let pb = ProgressBar::new(len as u64);
+    pb.set_style(
+        ProgressStyle::with_template(&format!(
+            "embedding {name:<16} {{bar:30}} {{pos}}/{{len}} ({{per_sec}})"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb
+}
+
+/// Formats the results as the paper's table plus the extra columns.
+pub fn format_table(results: &[ConfigResult]) -> String {
+    let mut keys: Vec<(String, Concept)> = Vec::new();
+    for r in results {
+        if !keys.contains(&(r.model.clone(), r.concept)) {
+            keys.push((r.model.clone(), r.concept));
+        }
+    }
+    let find = |m: &str, c: Concept, rule: &str| {
+        results
+            .iter()
+            .find(|r| r.model == m && r.concept == c && r.rule == rule)
+    };
+    let mut s = String::new();
+    s.push_str("| model (features) | agglo. other | boxplot other | boxplot other top-1 | boxplot same | boxplot same top-1 | false alarms agglo. | false alarms boxplot | calibrated: whisker | other | same | false alarms |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for (m, c) in keys {
+        let a = find(&m, c, "agglomerative");
+        let b = find(&m, c, "boxplot");
+        let k = find(&m, c, "boxplot-calibrated");
+        let pct = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.1} %"));
+        s.push_str(&format!(
+            "| {m} ({}) | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            c.name(),
+            pct(a.map(|r| r.other_coarse.success_pct())),
+            pct(b.map(|r| r.other_coarse.success_pct())),
+            pct(b.map(|r| r.other_coarse.top1_pct())),
+            pct(b.map(|r| r.same_coarse.success_pct())),
+            pct(b.map(|r| r.same_coarse.top1_pct())),
+            pct(a.map(|r| r.clean.flagged_pct())),
+            pct(b.map(|r| r.clean.flagged_pct())),
+            k.map_or("-".to_string(), |r| format!("{}", r.whisker)),
+            pct(k.map(|r| r.other_coarse.success_pct())),
+            pct(k.map(|r| r.same_coarse.success_pct())),
+            pct(k.map(|r| r.clean.flagged_pct())),
+        ));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use std::path::PathBuf;
+
+    fn entries() -> Vec<Entry> {
+        // 4 fine classes in 2 coarse classes, 12 photos each.
+        (0..48)
+            .map(|i| Entry {
+                path: PathBuf::from(format!("{i}.jpg")),
+                fine: (i / 12) as u32,
+                coarse: (i / 24) as u32,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn sets_have_the_promised_structure() {
+        let e = entries();
+        let mut rng = Pcg64::seed_from_u64(1);
+        for v in [Variant::OtherCoarse, Variant::SameCoarse, Variant::Clean] {
+            let sets = make_sets(&e, v, 50, (5, 9), &mut rng).unwrap();
+            assert_eq!(sets.len(), 50);
+            for s in &sets {
+                let mut m = s.members.clone();
+                m.sort_unstable();
+                m.dedup();
+                assert_eq!(m.len(), s.members.len(), "distinct photos");
+                let cls = |i: usize| e[i].fine;
+                match s.anomaly {
+                    None => {
+                        assert_eq!(v, Variant::Clean);
+                        assert!((6..=10).contains(&s.members.len()));
+                        assert!(s.members.iter().all(|&i| cls(i) == cls(s.members[0])));
+                    }
+                    Some(a) => {
+                        assert!((6..=10).contains(&s.members.len()));
+                        let maj = s
+                            .members
+                            .iter()
+                            .enumerate()
+                            .find(|(j, _)| *j != a)
+                            .map(|(_, &i)| i)
+                            .unwrap();
+                        assert!(s
+                            .members
+                            .iter()
+                            .enumerate()
+                            .all(|(j, &i)| (j == a) != (cls(i) == cls(maj))));
+                        let same = e[s.members[a]].coarse == e[maj].coarse;
+                        assert_eq!(same, v == Variant::SameCoarse);
+                    }
+                }
+            }
+        }
+        // Too few photos: an error, not a hang.
+        assert!(make_sets(&e[..4], Variant::Clean, 5, (5, 9), &mut rng).is_err());
+    }
+}

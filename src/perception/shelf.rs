@@ -1,0 +1,369 @@
+//! Shelf images for scenarios: a renderer that composes rows of products (procedural packages,
+//! or photos from a Grocery-Store-style dataset) on a wall with shelf boards, under lighting
+//! noise, and returns the image with its ground-truth boxes.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use image::{imageops::FilterType, Rgb, RgbImage};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use serde::{Deserialize, Serialize};
+
+use super::dataset::Dataset;
+use super::error::PerceptionError;
+
+/// An axis-aligned box in pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct BBox {
+    /// Left.
+    pub x: u32,
+    /// Top.
+    pub y: u32,
+    /// Width.
+    pub w: u32,
+    /// Height.
+    pub h: u32,
+}
+
+impl BBox {
+    /// Intersection over union.
+    pub fn iou(&self, o: &BBox) -> f64 {
+        let x0 = self.x.max(o.x);
+        let y0 = self.y.max(o.y);
+        let x1 = (self.x + self.w).min(o.x + o.w);
+        let y1 = (self.y + self.h).min(o.y + o.h);
+        if x1 <= x0 || y1 <= y0 {
+            return 0.0;
+        }
+        let inter = f64::from(x1 - x0) * f64::from(y1 - y0);
+        let union = f64::from(self.w) * f64::from(self.h) + f64::from(o.w) * f64::from(o.h) - inter;
+        if union <= 0.0 {
+            0.0
+        } else {
+            inter / union
+        }
+    }
+
+    /// Horizontal centre.
+    pub fn cx(&self) -> f64 {
+        f64::from(self.x) + f64::from(self.w) / 2.0
+    }
+}
+
+/// How one product looks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Appearance {
+    /// A drawn package: `group` picks the label pattern, `colour` the base colour (RGB).
+    Procedural {
+        /// Product group (same group, same pattern).
+        group: String,
+        /// Base colour.
+        colour: [u8; 3],
+    },
+    /// A photo of fine class `class` (as named in `classes.csv`) from the dataset at `root`
+    /// (a folder laid out like `../shared/data/grocery`). `variant` picks the photo; without it
+    /// every facing of a class in one shelf uses the same photo, as on a real shelf.
+    Dataset {
+        /// Dataset folder.
+        root: PathBuf,
+        /// Fine class name, e.g. `Oatly-Oat-Milk`.
+        class: String,
+        /// Which photo of the class (any number; taken modulo the class size).
+        #[serde(default)]
+        variant: Option<u64>,
+    },
+}
+
+/// One slot: the item's id and appearance; `None` appearance is an empty slot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlotSpec {
+    /// Item id (reported back in the boxes).
+    pub item_id: String,
+    /// What the item looks like.
+    pub appearance: Appearance,
+}
+
+/// One shelf row, left to right.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RowSpec {
+    /// Slots.
+    pub slots: Vec<SlotSpec>,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+fn default_item() -> [u32; 2] {
+    [64, 96]
+}
+fn default_noise() -> f32 {
+    3.0
+}
+
+/// A shelf to render, top row first.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShelfSpec {
+    /// Rows, top first.
+    pub rows: Vec<RowSpec>,
+    /// Seed for jitter and noise (same spec and seed, same image).
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Nominal product size `[w, h]` in pixels.
+    #[serde(default = "default_item")]
+    pub item_size: [u32; 2],
+    /// Standard deviation of the per-pixel lighting noise (0-255 scale).
+    #[serde(default = "default_noise")]
+    pub noise: f32,
+}
+
+impl ShelfSpec {
+    /// A spec with default size, seed and noise.
+    pub fn new(rows: Vec<RowSpec>) -> Self {
+        ShelfSpec {
+            rows,
+            seed: default_seed(),
+            item_size: default_item(),
+            noise: default_noise(),
+        }
+    }
+}
+
+/// A ground-truth box.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BoxGt {
+    /// Item id from the spec.
+    pub item_id: String,
+    /// Where it is.
+    pub bbox: BBox,
+}
+
+/// A row's ground truth, left to right.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct RowGt {
+    /// Boxes.
+    pub boxes: Vec<BoxGt>,
+}
+
+/// A rendered shelf.
+#[derive(Debug, Clone)]
+pub struct RenderedShelf {
+    /// The picture.
+    pub image: RgbImage,
+    /// Ground truth, top row first.
+    pub rows: Vec<RowGt>,
+}
+
+const MARGIN: u32 = 16;
+const GAP: u32 = 14;
+const TOP_GAP: u32 = 14;
+const BOARD: u32 = 10;
+/// Wall colour (light beige).
+pub const WALL: [u8; 3] = [206, 201, 190];
+/// Shelf board colour (wood).
+pub const BOARD_COLOUR: [u8; 3] = [112, 84, 58];
+
+fn hash(s: &str) -> u64 {
+    // FNV-1a: stable across runs and platforms.
+    s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+fn gauss(rng: &mut Pcg64) -> f32 {
+    let u1: f32 = rng.random_range(1e-7f32..1.0);
+    let u2: f32 = rng.random::<f32>();
+    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+}
+
+fn mix(a: [u8; 3], b: [u8; 3], t: f32) -> [u8; 3] {
+    let f = |x: u8, y: u8| {
+        (f32::from(x) * (1.0 - t) + f32::from(y) * t)
+            .round()
+            .clamp(0.0, 255.0) as u8
+    };
+    [f(a[0], b[0]), f(a[1], b[1]), f(a[2], b[2])]
+}
+
+/// Draws a procedural package of `w x h`: base colour, a label band and stripes chosen by the
+/// group, a darker outline.
+fn procedural(group: &str, colour: [u8; 3], w: u32, h: u32) -> RgbImage {
+    let g = hash(group);
+    let label_top = 0.25 + 0.3 * ((g & 0xff) as f32 / 255.0);
+    let label_h = 0.15 + 0.2 * (((g >> 8) & 0xff) as f32 / 255.0);
+    let stripes = 1 + ((g >> 16) % 4) as u32;
+    let label_col = [
+        ((g >> 24) & 0xff) as u8,
+        ((g >> 32) & 0xff) as u8,
+        ((g >> 40) & 0xff) as u8,
+    ];
+    let label_col = mix(label_col, [255, 255, 255], 0.35);
+    let cap = ((g >> 48) % 3) as u32; // 0 flat, 1 narrow cap, 2 rounded shoulders
+    let dark = mix(colour, [0, 0, 0], 0.55);
+    RgbImage::from_fn(w, h, |x, y| {
+        let fx = x as f32 / w as f32;
+        let fy = y as f32 / h as f32;
+        // Cap region: above 12% height only the middle (cap 1) or shoulders (cap 2) are drawn,
+        // and the rest stays transparent-looking (wall colour).
+        if fy < 0.12 {
+            let inside = match cap {
+                1 => (0.3..0.7).contains(&fx),
+                2 => (fx - 0.5).abs() < 0.5 - (0.12 - fy) * 2.5,
+                _ => true,
+            };
+            if !inside {
+                return Rgb(WALL);
+            }
+            if cap == 1 {
+                return Rgb(dark);
+            }
+        }
+        if x < 2 || y < 2 || x + 2 >= w || y + 2 >= h {
+            return Rgb(dark);
+        }
+        if fy >= label_top && fy < label_top + label_h {
+            let band = ((fx * (2 * stripes) as f32) as u32) % 2 == 0;
+            return Rgb(if band {
+                label_col
+            } else {
+                mix(label_col, dark, 0.5)
+            });
+        }
+        // A gentle vertical shading of the base.
+        Rgb(mix(colour, [0, 0, 0], 0.12 * fy))
+    })
+}
+
+/// Renders the shelf. Dataset photos are read from disk (an error names a missing class or an
+/// unreadable file); procedural items need nothing.
+pub fn render_shelf(spec: &ShelfSpec) -> Result<RenderedShelf, PerceptionError> {
+    let [iw, ih] = spec.item_size;
+    if iw < 8 || ih < 8 || iw > 2048 || ih > 2048 {
+        return Err(PerceptionError::Spec(format!(
+            "item_size {iw}x{ih}: each side must be 8..=2048"
+        )));
+    }
+    if spec.rows.is_empty() {
+        return Err(PerceptionError::Spec(
+            "a shelf needs at least one row".into(),
+        ));
+    }
+    if !(0.0..=64.0).contains(&spec.noise) {
+        return Err(PerceptionError::Spec(format!(
+            "noise {} outside 0..=64",
+            spec.noise
+        )));
+    }
+    let mut rng = Pcg64::seed_from_u64(spec.seed);
+    let max_slots = spec
+        .rows
+        .iter()
+        .map(|r| r.slots.len())
+        .max()
+        .unwrap_or(0)
+        .max(1) as u32;
+    let jitter = (iw / 10).max(1);
+    let width = 2 * MARGIN + max_slots * (iw + jitter + GAP);
+    let row_h = TOP_GAP + ih + BOARD;
+    let height = MARGIN + spec.rows.len() as u32 * row_h + MARGIN;
+    let mut img = RgbImage::from_fn(width, height, |_, y| {
+        Rgb(mix(WALL, [150, 150, 150], 0.08 * y as f32 / height as f32))
+    });
+    let mut datasets: HashMap<PathBuf, Dataset> = HashMap::new();
+    let mut photos: HashMap<(PathBuf, String, u64), RgbImage> = HashMap::new();
+    let mut rows = Vec::with_capacity(spec.rows.len());
+    for (r, row) in spec.rows.iter().enumerate() {
+        let top = MARGIN + r as u32 * row_h;
+        let board_y = top + TOP_GAP + ih;
+        for y in board_y..board_y + BOARD {
+            for x in 0..width {
+                img.put_pixel(x, y, Rgb(BOARD_COLOUR));
+            }
+        }
+        let mut x = MARGIN;
+        let mut gt = RowGt::default();
+        for slot in &row.slots {
+            let w = iw - jitter / 2 + rng.random_range(0..=jitter);
+            let h = ih - rng.random_range(0..=(ih / 10).max(1));
+            let y = board_y - h;
+            let sprite = match &slot.appearance {
+                Appearance::Procedural { group, colour } => procedural(group, *colour, w, h),
+                Appearance::Dataset {
+                    root,
+                    class,
+                    variant,
+                } => {
+                    let v = variant.unwrap_or_else(|| spec.seed ^ hash(class));
+                    let key = (root.clone(), class.clone(), v);
+                    if !photos.contains_key(&key) {
+                        if !datasets.contains_key(root) {
+                            datasets.insert(root.clone(), Dataset::open(root)?);
+                        }
+                        let ds = datasets
+                            .get(root)
+                            .ok_or_else(|| PerceptionError::Dataset("dataset cache".into()))?;
+                        let p = ds.photo_of_class(class, v)?;
+                        photos.insert(key.clone(), load_rgb(&p)?);
+                    }
+                    let photo = photos
+                        .get(&key)
+                        .ok_or_else(|| PerceptionError::Dataset("photo cache".into()))?;
+                    image::imageops::resize(photo, w, h, FilterType::Triangle)
+                }
+            };
+            let gain = 1.0 + 0.06 * (rng.random::<f32>() - 0.5);
+            for (sx, sy, p) in sprite.enumerate_pixels() {
+                if p.0 == WALL {
+                    continue; // procedural transparency
+                }
+                let q = p.0.map(|c| (f32::from(c) * gain).clamp(0.0, 255.0) as u8);
+                img.put_pixel(x + sx, y + sy, Rgb(q));
+            }
+            gt.boxes.push(BoxGt {
+                item_id: slot.item_id.clone(),
+                bbox: BBox { x, y, w, h },
+            });
+            x += w + GAP;
+        }
+        rows.push(gt);
+    }
+    // Lighting: a soft left-to-right gain and per-pixel Gaussian noise.
+    let (g0, g1) = (
+        0.96 + 0.04 * rng.random::<f32>(),
+        0.96 + 0.04 * rng.random::<f32>(),
+    );
+    let sigma = spec.noise;
+    for (x, _, p) in img.enumerate_pixels_mut() {
+        let t = x as f32 / width as f32;
+        let gain = g0 * (1.0 - t) + g1 * t;
+        let n = if sigma > 0.0 {
+            sigma * gauss(&mut rng)
+        } else {
+            0.0
+        };
+        for c in 0..3 {
+            p.0[c] = (f32::from(p.0[c]) * gain + n).round().clamp(0.0, 255.0) as u8;
+        }
+    }
+    Ok(RenderedShelf { image: img, rows })
+}
+
+/// Opens an image file as RGB, with the path in the error.
+pub fn load_rgb(path: &Path) -> Result<RgbImage, PerceptionError> {
+    let img = image::open(path).map_err(|e| PerceptionError::ImageRead {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let rgb = img.to_rgb8();
+    if rgb.width() == 0 || rgb.height() == 0 {
+        return Err(PerceptionError::EmptyImage {
+            width: rgb.width(),
+            height: rgb.height(),
+        });
+    }
+    Ok(rgb)
+}

@@ -1,0 +1,484 @@
+//! The ViT encoders (burn, `flex` CPU backend): ViT-AE, ViT-CM and ViT-CM-DWT.
+//!
+//! Input: a crop resized to `size` x `size` (64 px by default: N = 16 patches of 16x16).
+//! Patch embedding: one conv 3 -> `dim` channels with kernel = stride = 16, implemented as
+//! patchify + linear (the same function: a conv whose kernel equals its stride is a linear map
+//! of each patch).
+//!
+//! - **ViT-AE**: embedding + position embedding, one transformer encoder (`dim` = 128), a
+//!   per-patch linear decoder to RGB. Latent (entangled) = all tokens, flattened.
+//! - **ViT-CM**: the 128 channels split into 64 content + 64 colour. Content: position
+//!   embedding + one transformer encoder. Colour: three encoders (R, G, B), no position
+//!   embedding. Decoder: per-patch linear 64 -> 16x16 for one channel.
+//! - **ViT-CM-DWT**: four content encoders (LL, LH, HL, HH bands of the gray image), each with
+//!   its per-patch linear decoder 64 -> 8x8 band values; the bands of a patch go through the
+//!   inverse Haar DWT ([`super::dwt`] conventions) back to the 16x16 patch.
+//!
+//! Colour embeddings modulate content embeddings by the Hadamard product. Training alternates
+//! (see [`VitModel::loss`]): colour step = content detached, modulated by R, G and B, against
+//! the RGB image; content step = content unmodulated, against the gray image. Every encoder:
+//! 4 heads, FFN 2048, GELU, pre-norm, no dropout.
+//!
+//! Concept slices: colour = the mean over patches of `[f_R, f_G, f_B]` (colour encoders have
+//! no position embedding, so their tokens are position-free); content = all content tokens
+//! flattened (position matters for shape).
+
+use std::path::Path;
+
+use burn::module::{Module, Param};
+use burn::nn::transformer::{
+    TransformerEncoder, TransformerEncoderConfig, TransformerEncoderInput,
+};
+use burn::nn::{Initializer, Linear, LinearConfig};
+use burn::store::{ModuleSnapshot, SafetensorsStore};
+use burn::tensor::{Device, Tensor, TensorData};
+use image::RgbImage;
+use serde::{Deserialize, Serialize};
+
+use super::encoder::{prepare_crop, ConceptEmbedding, ConceptEncoder};
+use super::error::PerceptionError;
+
+/// Which architecture.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelKind {
+    /// Plain ViT auto-encoder (entangled latent).
+    VitAe,
+    /// Concept mining: content + RGB colour encoders.
+    VitCm,
+    /// Concept mining with four DWT-band content encoders.
+    VitCmDwt,
+}
+
+impl ModelKind {
+    /// Kebab-case name (`vit-ae`, `vit-cm`, `vit-cm-dwt`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::VitAe => "vit-ae",
+            ModelKind::VitCm => "vit-cm",
+            ModelKind::VitCmDwt => "vit-cm-dwt",
+        }
+    }
+}
+
+impl std::str::FromStr for ModelKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "vit-ae" => Ok(ModelKind::VitAe),
+            "vit-cm" => Ok(ModelKind::VitCm),
+            "vit-cm-dwt" => Ok(ModelKind::VitCmDwt),
+            _ => Err(format!("unknown model `{s}` (vit-ae, vit-cm, vit-cm-dwt)")),
+        }
+    }
+}
+
+/// Architecture hyper-parameters (saved next to the weights as JSON).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VitConfig {
+    /// Architecture.
+    pub kind: ModelKind,
+    /// Crop side in pixels (a multiple of `patch`).
+    pub size: usize,
+    /// Patch side (16).
+    pub patch: usize,
+    /// Patch-embedding channels (128; split 64 content + 64 colour).
+    pub dim: usize,
+    /// Attention heads (4).
+    pub heads: usize,
+    /// Feed-forward hidden size (2048).
+    pub ff: usize,
+    /// Transformer layers per encoder.
+    pub depth: usize,
+}
+
+impl VitConfig {
+    /// The architecture at 64 px.
+    pub fn paper(kind: ModelKind) -> Self {
+        VitConfig {
+            kind,
+            size: 64,
+            patch: 16,
+            dim: 128,
+            heads: 4,
+            ff: 2048,
+            depth: 1,
+        }
+    }
+
+    /// Patches per crop.
+    pub fn tokens(&self) -> usize {
+        (self.size / self.patch) * (self.size / self.patch)
+    }
+
+    fn check(&self) -> Result<(), PerceptionError> {
+        let ok = self.patch >= 2
+            && self.patch % 2 == 0
+            && self.size >= self.patch
+            && self.size % self.patch == 0
+            && self.dim >= 2
+            && self.dim % 2 == 0
+            && self.heads >= 1
+            && (self.dim / 2) % self.heads == 0
+            && self.depth >= 1
+            && self.ff >= 1;
+        if ok {
+            Ok(())
+        } else {
+            Err(PerceptionError::Model(format!(
+                "invalid architecture {self:?}"
+            )))
+        }
+    }
+}
+
+/// The burn module (all three kinds; unused parts are empty vectors).
+#[derive(Module, Debug)]
+pub struct VitNet {
+    embed: Linear,
+    pos: Param<Tensor<3>>,
+    content: Vec<TransformerEncoder>,
+    colour: Vec<TransformerEncoder>,
+    decoders: Vec<Linear>,
+}
+
+/// A batch prepared for the network: normalised patches and the two targets.
+pub struct Batch {
+    /// `[B, N, 3 * p * p]`, channel-major inside a patch, `(x - 0.5) / 0.25`.
+    pub input: Tensor<3>,
+    /// RGB target in `[0, 1]`, same layout as `input`.
+    pub rgb: Tensor<3>,
+    /// Gray target `[B, N, p * p]` in `[0, 1]`.
+    pub gray: Tensor<3>,
+}
+
+/// Which half of the alternating schedule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Content detached, modulated by colour, RGB target (also ViT-AE's only phase).
+    Colour,
+    /// Content unmodulated, gray target.
+    Content,
+}
+
+/// A model: config, network and the device it lives on.
+#[derive(Debug)]
+pub struct VitModel {
+    /// Architecture.
+    pub config: VitConfig,
+    /// Network.
+    pub net: VitNet,
+    /// Device.
+    pub device: Device,
+}
+
+fn encoder(d: usize, cfg: &VitConfig, device: &Device) -> TransformerEncoder {
+    TransformerEncoderConfig::new(d, cfg.ff, cfg.heads, cfg.depth)
+        .with_dropout(0.0)
+        .with_norm_first(true)
+        .init(device)
+}
+
+impl VitModel {
+    /// A freshly initialised model (seed the device first for reproducibility).
+    pub fn new(config: VitConfig, device: &Device) -> Result<Self, PerceptionError> {
+        config.check()?;
+        let p = config.patch;
+        let n = config.tokens();
+        let half = config.dim / 2;
+        let (pos_dim, content, colour, decoders) = match config.kind {
+            ModelKind::VitAe => (
+                config.dim,
+                vec![encoder(config.dim, &config, device)],
+                vec![],
+                vec![LinearConfig::new(config.dim, 3 * p * p).init(device)],
+            ),
+            ModelKind::VitCm => (
+                half,
+                vec![encoder(half, &config, device)],
+                (0..3).map(|_| encoder(half, &config, device)).collect(),
+                vec![LinearConfig::new(half, p * p).init(device)],
+            ),
+            ModelKind::VitCmDwt => (
+                half,
+                (0..4).map(|_| encoder(half, &config, device)).collect(),
+                (0..3).map(|_| encoder(half, &config, device)).collect(),
+                (0..4)
+                    .map(|_| LinearConfig::new(half, (p / 2) * (p / 2)).init(device))
+                    .collect(),
+            ),
+        };
+        let net = VitNet {
+            embed: LinearConfig::new(3 * p * p, config.dim).init(device),
+            pos: Initializer::Normal {
+                mean: 0.0,
+                std: 0.02,
+            }
+            .init([1, n, pos_dim], device),
+            content,
+            colour,
+            decoders,
+        };
+        Ok(VitModel {
+            config,
+            net,
+            device: device.clone(),
+        })
+    }
+
+    /// Patchifies crops (already `size` x `size`) into a batch on this model's device.
+    pub fn batch(&self, crops: &[RgbImage], flip: &[bool]) -> Batch {
+        let p = self.config.patch;
+        let s = self.config.size;
+        let g = s / p;
+        let n = g * g;
+        let b = crops.len();
+        let mut rgb = vec![0f32; b * n * 3 * p * p];
+        let mut gray = vec![0f32; b * n * p * p];
+        for (bi, img) in crops.iter().enumerate() {
+            let fl = flip.get(bi).copied().unwrap_or(false);
+            for y in 0..s {
+                for x in 0..s {
+                    let sx = if fl { s - 1 - x } else { x };
+                    let px = img.get_pixel(sx as u32, y as u32).0;
+                    let tok = (y / p) * g + (x / p);
+                    let off = (y % p) * p + (x % p);
+                    let v = px.map(|c| f32::from(c) / 255.0);
+                    for (c, val) in v.iter().enumerate() {
+                        rgb[((bi * n + tok) * 3 + c) * p * p + off] = *val;
+                    }
+                    gray[(bi * n + tok) * p * p + off] = 0.299 * v[0] + 0.587 * v[1] + 0.114 * v[2];
+                }
+            }
+        }
+        let input: Vec<f32> = rgb.iter().map(|v| (v - 0.5) / 0.25).collect();
+        let dev = &self.device;
+        Batch {
+            input: Tensor::from_data(TensorData::new(input, [b, n, 3 * p * p]), dev),
+            rgb: Tensor::from_data(TensorData::new(rgb, [b, n, 3 * p * p]), dev),
+            gray: Tensor::from_data(TensorData::new(gray, [b, n, p * p]), dev),
+        }
+    }
+
+    /// Content tokens (1 or 4 tensors `[B, N, 64]`, or the AE's `[B, N, 128]`) and colour
+    /// tokens (3 tensors `[B, N, 64]`, none for the AE).
+    fn features(&self, input: Tensor<3>) -> (Vec<Tensor<3>>, Vec<Tensor<3>>) {
+        let e = self.net.embed.forward(input);
+        let pos = self.net.pos.val();
+        if self.config.kind == ModelKind::VitAe {
+            let h = self.net.content[0].forward(TransformerEncoderInput::new(e + pos));
+            return (vec![h], vec![]);
+        }
+        let half = self.config.dim / 2;
+        let c_in = e.clone().narrow(2, 0, half) + pos;
+        let k_in = e.narrow(2, half, half);
+        let content = self
+            .net
+            .content
+            .iter()
+            .map(|enc| enc.forward(TransformerEncoderInput::new(c_in.clone())))
+            .collect();
+        let colour = self
+            .net
+            .colour
+            .iter()
+            .map(|enc| enc.forward(TransformerEncoderInput::new(k_in.clone())))
+            .collect();
+        (content, colour)
+    }
+
+    /// Decodes content tokens (possibly modulated) to one channel's patches `[B, N, p*p]`.
+    fn decode(&self, feats: &[Tensor<3>]) -> Tensor<3> {
+        match self.config.kind {
+            ModelKind::VitAe | ModelKind::VitCm => self.net.decoders[0].forward(feats[0].clone()),
+            ModelKind::VitCmDwt => {
+                let [b, n, _] = feats[0].dims();
+                let h = self.config.patch / 2;
+                let bands: Vec<Tensor<4>> = self
+                    .net
+                    .decoders
+                    .iter()
+                    .zip(feats)
+                    .map(|(d, f)| d.forward(f.clone()).reshape([b, n, h, h]))
+                    .collect();
+                let (ll, lh, hl, hh) = (&bands[0], &bands[1], &bands[2], &bands[3]);
+                let a = (ll.clone() + lh.clone() + hl.clone() + hh.clone()).mul_scalar(0.5);
+                let bb = (ll.clone() + lh.clone() - hl.clone() - hh.clone()).mul_scalar(0.5);
+                let c = (ll.clone() - lh.clone() + hl.clone() - hh.clone()).mul_scalar(0.5);
+                let d = (ll.clone() - lh.clone() - hl.clone() + hh.clone()).mul_scalar(0.5);
+                let top: Tensor<5> = Tensor::stack(vec![a, bb], 4);
+                let bot: Tensor<5> = Tensor::stack(vec![c, d], 4);
+                let full: Tensor<6> = Tensor::stack(vec![top, bot], 3);
+                full.reshape([b, n, 4 * h * h])
+            }
+        }
+    }
+
+    /// The reconstruction loss (MSE) of one phase of the alternating schedule.
+    pub fn loss(&self, batch: &Batch, phase: Phase) -> Tensor<1> {
+        let (content, colour) = self.features(batch.input.clone());
+        if self.config.kind == ModelKind::VitAe {
+            let rec = self.net.decoders[0].forward(content[0].clone());
+            return (rec - batch.rgb.clone()).powi_scalar(2).mean();
+        }
+        match phase {
+            Phase::Colour => {
+                let [b, n, _] = content[0].dims();
+                let pp = self.config.patch * self.config.patch;
+                let channels: Vec<Tensor<3>> = colour
+                    .iter()
+                    .map(|k| {
+                        let m: Vec<Tensor<3>> = content
+                            .iter()
+                            .map(|f| f.clone().detach() * k.clone())
+                            .collect();
+                        self.decode(&m)
+                    })
+                    .collect();
+                let rec: Tensor<4> = Tensor::stack(channels, 2);
+                let rec = rec.reshape([b, n, 3 * pp]);
+                (rec - batch.rgb.clone()).powi_scalar(2).mean()
+            }
+            Phase::Content => {
+                let rec = self.decode(&content);
+                (rec - batch.gray.clone()).powi_scalar(2).mean()
+            }
+        }
+    }
+
+    /// Embeddings of crops already at `size` x `size`.
+    pub fn embed(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
+        if crops.is_empty() {
+            return Ok(Vec::new());
+        }
+        let batch = self.batch(crops, &[]);
+        let (content, colour) = self.features(batch.input);
+        let b = crops.len();
+        let to_vec = |t: Tensor<2>| -> Result<Vec<f32>, PerceptionError> {
+            t.into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| PerceptionError::Model(format!("tensor readback: {e:?}")))
+        };
+        let c: Tensor<3> = Tensor::cat(content, 2);
+        let [_, n, d] = c.dims();
+        let content_flat = to_vec(c.reshape([b, n * d]))?;
+        let colour_flat = if colour.is_empty() {
+            content_flat.clone()
+        } else {
+            let k: Tensor<3> = Tensor::cat(colour, 2);
+            let kd = k.dims()[2];
+            to_vec(k.mean_dim(1).reshape([b, kd]))?
+        };
+        let (cd, kd) = (content_flat.len() / b, colour_flat.len() / b);
+        Ok((0..b)
+            .map(|i| ConceptEmbedding {
+                colour: colour_flat[i * kd..(i + 1) * kd].to_vec(),
+                content: content_flat[i * cd..(i + 1) * cd].to_vec(),
+            })
+            .collect())
+    }
+
+    /// Writes the weights (safetensors) and the config (`<path>.json`).
+    pub fn save(&self, path: &Path) -> Result<(), PerceptionError> {
+        if let Some(dir) = path.parent() {
+            if !dir.as_os_str().is_empty() {
+                std::fs::create_dir_all(dir).map_err(|e| PerceptionError::io(dir, e))?;
+            }
+        }
+        let mut store = SafetensorsStore::from_file(path)
+            .overwrite(true)
+            .metadata("shelfbot-model", self.config.kind.name());
+        self.net
+            .valid()
+            .save_into(&mut store)
+            .map_err(|e| PerceptionError::Model(format!("saving {}: {e:?}", path.display())))?;
+        let cfg = config_path(path);
+        let json = serde_json::to_string_pretty(&self.config)
+            .map_err(|e| PerceptionError::Model(e.to_string()))?;
+        std::fs::write(&cfg, json).map_err(|e| PerceptionError::io(&cfg, e))
+    }
+
+    /// Loads weights saved by [`VitModel::save`] onto `device`.
+    pub fn load(path: &Path, device: &Device) -> Result<Self, PerceptionError> {
+        let cfg = config_path(path);
+        let text = std::fs::read_to_string(&cfg).map_err(|e| PerceptionError::io(&cfg, e))?;
+        let config: VitConfig = serde_json::from_str(&text)
+            .map_err(|e| PerceptionError::Model(format!("{}: {e}", cfg.display())))?;
+        let mut model = VitModel::new(config, device)?;
+        if !path.is_file() {
+            return Err(PerceptionError::Model(format!(
+                "no weights at {} (train them with `shelfbot perception train`)",
+                path.display()
+            )));
+        }
+        let mut store = SafetensorsStore::from_file(path);
+        let result = model
+            .net
+            .load_from(&mut store)
+            .map_err(|e| PerceptionError::Model(format!("loading {}: {e:?}", path.display())))?;
+        if !result.missing.is_empty() {
+            return Err(PerceptionError::Model(format!(
+                "{}: missing tensors {:?}",
+                path.display(),
+                result.missing
+            )));
+        }
+        Ok(model)
+    }
+}
+
+/// `models/x.safetensors` -> `models/x.json`.
+pub fn config_path(weights: &Path) -> std::path::PathBuf {
+    weights.with_extension("json")
+}
+
+/// A trained ViT as a [`ConceptEncoder`] (inference on the flex CPU device).
+#[derive(Debug)]
+pub struct VitEncoder {
+    model: VitModel,
+    name: String,
+    /// Crops per forward pass.
+    pub batch: usize,
+}
+
+impl VitEncoder {
+    /// Wraps a model.
+    pub fn new(model: VitModel) -> Self {
+        let name = model.config.kind.name().to_string();
+        VitEncoder {
+            model,
+            name,
+            batch: 64,
+        }
+    }
+
+    /// Loads `path` on the flex CPU device.
+    pub fn load(path: &Path) -> Result<Self, PerceptionError> {
+        Ok(Self::new(VitModel::load(path, &Device::flex())?))
+    }
+
+    /// The model.
+    pub fn model(&self) -> &VitModel {
+        &self.model
+    }
+}
+
+// The burn module holds tensors behind the dispatch device, which are Send + Sync.
+impl ConceptEncoder for VitEncoder {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn encode(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
+        let size = self.model.config.size as u32;
+        let prepared = crops
+            .iter()
+            .map(|c| prepare_crop(c, size))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut out = Vec::with_capacity(crops.len());
+        for chunk in prepared.chunks(self.batch.max(1)) {
+            out.extend(self.model.embed(chunk)?);
+        }
+        Ok(out)
+    }
+}
