@@ -6,8 +6,7 @@ use image::RgbImage;
 use shelfbot::perception::train::{train_on_crops, TrainOptions};
 use shelfbot::perception::vit::{ModelKind, VitConfig, VitEncoder, VitModel};
 use shelfbot::perception::{
-    detect_row_anomalies, load_encoder, render_shelf, Appearance, Concept, ConceptEncoder,
-    Localisation, RowSpec, Rule, ShelfSpec, SlotSpec,
+    render_shelf, Appearance, ConceptEncoder, RowSpec, ShelfSpec, SlotSpec,
 };
 
 fn tiny(kind: ModelKind) -> VitConfig {

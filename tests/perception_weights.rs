@@ -1,8 +1,8 @@
 //! The committed ViT weights (models/*.safetensors) load and encode.
 
 use shelfbot::perception::{
-    detect_row_anomalies, load_encoder, render_shelf, Appearance, Concept, Localisation, RowSpec, Rule,
-    ShelfSpec, SlotSpec,
+    detect_row_anomalies, load_encoder, render_shelf, Appearance, Concept, Localisation, RowSpec,
+    Rule, ShelfSpec, SlotSpec,
 };
 
 #[test]
@@ -13,7 +13,11 @@ fn committed_weights_load_and_flag_a_colour_outlier() {
             .map(|i| SlotSpec {
                 item_id: format!("i{i}"),
                 appearance: Appearance::Procedural {
-                    group: if i == 3 { "other".into() } else { "cola".into() },
+                    group: if i == 3 {
+                        "other".into()
+                    } else {
+                        "cola".into()
+                    },
                     colour: if i == 3 { odd } else { [200, 30, 30] },
                 },
             })
@@ -24,7 +28,13 @@ fn committed_weights_load_and_flag_a_colour_outlier() {
         concept: Concept::Colour,
         ..Rule::default()
     };
-    let rows = detect_row_anomalies(&shelf.image, &Localisation::from_rows(&shelf.rows), enc.as_ref(), &rule).unwrap();
+    let rows = detect_row_anomalies(
+        &shelf.image,
+        &Localisation::from_rows(&shelf.rows),
+        enc.as_ref(),
+        &rule,
+    )
+    .unwrap();
     let report = rows[0].report.as_ref().unwrap();
     assert_eq!(report.top1(), Some(3), "{report:?}");
 }

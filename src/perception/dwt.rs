@@ -36,7 +36,7 @@ pub struct HaarBands {
 /// Forward transform of a row-major `height x width` image; both sides must be even and
 /// positive.
 pub fn haar_dwt2(x: &[f32], width: usize, height: usize) -> Result<HaarBands, PerceptionError> {
-    if width == 0 || height == 0 || width % 2 != 0 || height % 2 != 0 {
+    if width == 0 || height == 0 || !width.is_multiple_of(2) || !height.is_multiple_of(2) {
         return Err(PerceptionError::Model(format!(
             "Haar DWT needs even, positive sides, got {width}x{height}"
         )));

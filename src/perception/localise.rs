@@ -59,8 +59,8 @@ fn wall_colour(img: &RgbImage) -> [u8; 3] {
             | (usize::from(p.0[1] >> 3) << 5)
             | usize::from(p.0[2] >> 3);
         if k == best {
-            for c in 0..3 {
-                sum[c] += u64::from(p.0[c]);
+            for (s, v) in sum.iter_mut().zip(p.0) {
+                *s += u64::from(v);
             }
             n += 1;
         }
@@ -80,8 +80,8 @@ pub fn foreground_mask(img: &RgbImage, params: &ClassicalParams) -> Vec<bool> {
         // Row median colour, channel by channel.
         let mut med = [0u8; 3];
         for (c, m) in med.iter_mut().enumerate() {
-            for x in 0..w {
-                chan[x] = img.get_pixel(x as u32, y as u32).0[c];
+            for (x, v) in chan.iter_mut().enumerate() {
+                *v = img.get_pixel(x as u32, y as u32).0[c];
             }
             chan.sort_unstable();
             *m = chan[w / 2];

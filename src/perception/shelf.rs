@@ -226,7 +226,7 @@ fn procedural(group: &str, colour: [u8; 3], w: u32, h: u32) -> RgbImage {
             return Rgb(dark);
         }
         if fy >= label_top && fy < label_top + label_h {
-            let band = ((fx * (2 * stripes) as f32) as u32) % 2 == 0;
+            let band = ((fx * (2 * stripes) as f32) as u32).is_multiple_of(2);
             return Rgb(if band {
                 label_col
             } else {

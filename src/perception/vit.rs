@@ -113,13 +113,13 @@ impl VitConfig {
 
     fn check(&self) -> Result<(), PerceptionError> {
         let ok = self.patch >= 2
-            && self.patch % 2 == 0
+            && self.patch.is_multiple_of(2)
             && self.size >= self.patch
-            && self.size % self.patch == 0
+            && self.size.is_multiple_of(self.patch)
             && self.dim >= 2
-            && self.dim % 2 == 0
+            && self.dim.is_multiple_of(2)
             && self.heads >= 1
-            && (self.dim / 2) % self.heads == 0
+            && (self.dim / 2).is_multiple_of(self.heads)
             && self.depth >= 1
             && self.ff >= 1;
         if ok {
