@@ -17,11 +17,13 @@
 //! - [`kb`]: the typed knowledge base, checked against a PDDL domain; PDDL problem emission.
 //! - [`planner`]: the PDDL front end (nom), grounding, search and heuristics.
 //! - [`skills`]: the behaviour-tree engine, skills, motion, plan execution and replanning.
+//! - [`kinematics`]: robot models: UR5e DH parameters and forward kinematics; depends on nothing.
 //! - [`drivers`]: the `Robot` trait and its backends (in-process mock, RTDE, ur_rtde).
 //! - [`pipeline`]: `shelfbot run`: the stages joined into one run with a report.
 
 pub mod drivers;
 pub mod kb;
+pub mod kinematics;
 pub mod perception;
 pub mod pipeline;
 pub mod planner;

@@ -1,0 +1,893 @@
+//! [`MockRobot`]: the in-process kinematic simulator of a mobile UR5e with a gripper and a
+//! world of named items.
+//!
+//! Simulated time advances only in [`Robot::wait`], in fixed 2 ms steps, so runs are
+//! deterministic. Every command is recorded ([`MockRobot::commands`]) and faults can be
+//! injected ([`Fault`]). [`MockRobot::instant`] builds one whose motions complete at once,
+//! for behaviour-tree and execution tests.
+//!
+//! ```
+//! use shelfbot::drivers::{mock::MockRobot, Robot, GripperCommand, wait_until_settled};
+//! use std::time::Duration;
+//! let mut robot = MockRobot::new();
+//! let tcp = robot.tcp_world();
+//! robot.add_item("soap", [tcp[0], tcp[1], tcp[2]], [0.05, 0.05, 0.1]);
+//! robot.gripper(GripperCommand::Close { force: 20.0 }).unwrap();
+//! assert_eq!(robot.state().unwrap().gripper.holding.as_deref(), Some("soap"));
+//! let mut q = robot.state().unwrap().q;
+//! q[0] += 0.5;
+//! robot.move_j(&q, 1.0, 2.0).unwrap();
+//! wait_until_settled(&mut robot, Duration::from_secs(5), Duration::from_millis(10)).unwrap();
+//! let soap = robot.item_position("soap").unwrap();
+//! let tcp = robot.tcp_world();
+//! assert!((soap[0] - tcp[0]).abs() < 1e-9 && (soap[1] - tcp[1]).abs() < 1e-9);
+//! ```
+
+use super::sim::{ArmSim, BaseSim};
+use super::{
+    BasePose, Error, GripperCommand, GripperState, Joints, Robot, RobotMode, RobotState, SafetyMode,
+};
+use crate::kinematics;
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+/// The simulation step (s): 500 Hz, a UR e-series control cycle.
+pub const STEP: f64 = 0.002;
+/// Gripper opening when open (m), a Robotiq 2F-85.
+pub const GRIPPER_OPEN_WIDTH: f64 = 0.085;
+
+/// A command the mock received, in order.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Command {
+    /// `move_j`.
+    MoveJ {
+        /// Target.
+        target: Joints,
+        /// Speed.
+        speed: f64,
+        /// Acceleration.
+        accel: f64,
+    },
+    /// `move_l`.
+    MoveL {
+        /// Target pose.
+        pose: [f64; 6],
+        /// Speed.
+        speed: f64,
+        /// Acceleration.
+        accel: f64,
+    },
+    /// `stop_j`.
+    StopJ {
+        /// Deceleration.
+        decel: f64,
+    },
+    /// `gripper`.
+    Gripper(GripperCommand),
+    /// `move_base`.
+    MoveBase {
+        /// Waypoints.
+        waypoints: Vec<BasePose>,
+        /// Speed.
+        speed: f64,
+    },
+    /// `recover`.
+    Recover,
+}
+
+/// A recorded command with the simulated time it arrived.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recorded {
+    /// Simulated time (s).
+    pub time: f64,
+    /// The command.
+    pub command: Command,
+    /// Whether it was accepted (`Ok`).
+    pub accepted: bool,
+}
+
+/// A fault to inject. Motion commands (`move_j`, `move_l`, `move_base`) and gripper closes are
+/// counted from 1 over the robot's lifetime.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Fault {
+    /// A protective stop `after` seconds into motion command number `motion`.
+    ProtectiveStop {
+        /// Which motion command (1-based).
+        motion: usize,
+        /// Seconds into it.
+        after: f64,
+    },
+    /// A protective stop at simulated time `time`.
+    ProtectiveStopAt {
+        /// Simulated time (s).
+        time: f64,
+    },
+    /// Gripper close number `attempt` grasps nothing even with an item between the fingers.
+    GraspSlip {
+        /// Which close (1-based).
+        attempt: usize,
+    },
+    /// The held item slips out of the gripper at simulated time `time`.
+    DropAt {
+        /// Simulated time (s).
+        time: f64,
+    },
+    /// Motion command number `motion` never completes (`moving` stays true).
+    Stall {
+        /// Which motion command (1-based).
+        motion: usize,
+    },
+    /// The next `calls` calls of any `Robot` method fail with [`Error::Disconnected`].
+    Disconnect {
+        /// How many calls fail.
+        calls: usize,
+    },
+    /// `recover` fails `times` times (with [`Error::Rejected`]) before it succeeds.
+    RecoverFails {
+        /// How many attempts fail.
+        times: usize,
+    },
+}
+
+#[derive(Debug, Clone)]
+struct Item {
+    /// Box centre in the world.
+    pos: Vector3<f64>,
+    size: [f64; 3],
+    /// While held: the centre in the TCP frame.
+    in_tcp: Option<Point3<f64>>,
+}
+
+/// The in-process kinematic mobile UR5e.
+#[derive(Debug, Clone)]
+pub struct MockRobot {
+    name: String,
+    time: f64,
+    arm: ArmSim,
+    base: BaseSim,
+    mount: Isometry3<f64>,
+    gripper: GripperState,
+    items: BTreeMap<String, Item>,
+    instant: bool,
+    safety_mode: SafetyMode,
+    robot_mode: RobotMode,
+    commands: Vec<Recorded>,
+    faults: Vec<Fault>,
+    motions: usize,
+    closes: usize,
+    /// (fire time) of a pending protective stop.
+    pending_stop: Option<f64>,
+    disconnect_calls: usize,
+    recover_failures: usize,
+}
+
+impl Default for MockRobot {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl MockRobot {
+    /// A kinematic mock at the UR5e's usual home (`[0, -pi/2, pi/2, -pi/2, -pi/2, 0]`), the
+    /// base at the world origin, the arm mounted 0.5 m above the base origin, gripper open.
+    pub fn new() -> Self {
+        Self {
+            name: "mock".into(),
+            time: 0.0,
+            arm: ArmSim::default(),
+            base: BaseSim::default(),
+            mount: Isometry3::translation(0.0, 0.0, 0.5),
+            gripper: GripperState {
+                width: GRIPPER_OPEN_WIDTH,
+                object_detected: false,
+                holding: None,
+            },
+            items: BTreeMap::new(),
+            instant: false,
+            safety_mode: SafetyMode::Normal,
+            robot_mode: RobotMode::Running,
+            commands: Vec::new(),
+            faults: Vec::new(),
+            motions: 0,
+            closes: 0,
+            pending_stop: None,
+            disconnect_calls: 0,
+            recover_failures: 0,
+        }
+    }
+
+    /// A mock whose motions complete at once (time still advances only in `wait`).
+    pub fn instant() -> Self {
+        Self {
+            instant: true,
+            ..Self::new()
+        }
+    }
+
+    /// Sets the arm's mounting on the base (base frame to arm base frame).
+    pub fn with_mount(mut self, mount: Isometry3<f64>) -> Self {
+        self.mount = mount;
+        self
+    }
+
+    /// Sets the tool offset from the flange (the TCP).
+    pub fn with_tool(mut self, tool: Isometry3<f64>) -> Self {
+        self.arm.tool = tool;
+        self
+    }
+
+    /// Puts the arm at rest at `q` (not recorded, no limit check).
+    pub fn set_q(&mut self, q: Joints) {
+        self.arm.set_q(q);
+        self.update_held();
+    }
+
+    /// Puts the base at `pose` (not recorded).
+    pub fn set_base(&mut self, pose: BasePose) {
+        self.base.set_pose(pose);
+        self.update_held();
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Every command received, in order.
+    pub fn commands(&self) -> &[Recorded] {
+        &self.commands
+    }
+
+    /// Forgets the recorded commands.
+    pub fn clear_commands(&mut self) {
+        self.commands.clear();
+    }
+
+    /// Injects a fault.
+    pub fn inject(&mut self, fault: Fault) {
+        match fault {
+            Fault::Disconnect { calls } => self.disconnect_calls += calls,
+            Fault::RecoverFails { times } => self.recover_failures += times,
+            Fault::ProtectiveStopAt { time } if time <= self.time => self.protective_stop(),
+            f => self.faults.push(f),
+        }
+    }
+
+    /// Triggers a protective stop now: the arm and base halt; motion commands fail with
+    /// [`Error::ProtectiveStop`] until [`Robot::recover`].
+    pub fn protective_stop(&mut self) {
+        tracing::debug!(time = self.time, "mock: protective stop");
+        self.arm.halt();
+        self.base.halt();
+        self.pending_stop = None;
+        self.safety_mode = SafetyMode::ProtectiveStop;
+    }
+
+    /// Adds (or replaces) an item: a box with centre `position` in the world and full extents
+    /// `size` (m).
+    pub fn add_item(&mut self, name: &str, position: [f64; 3], size: [f64; 3]) {
+        self.items.insert(
+            name.to_string(),
+            Item {
+                pos: Vector3::from(position),
+                size,
+                in_tcp: None,
+            },
+        );
+    }
+
+    /// Removes an item.
+    pub fn remove_item(&mut self, name: &str) -> bool {
+        if self.gripper.holding.as_deref() == Some(name) {
+            self.gripper.holding = None;
+            self.gripper.object_detected = false;
+        }
+        self.items.remove(name).is_some()
+    }
+
+    /// An item's centre in the world.
+    pub fn item_position(&self, name: &str) -> Option<[f64; 3]> {
+        self.items.get(name).map(|i| [i.pos.x, i.pos.y, i.pos.z])
+    }
+
+    /// The names of all items.
+    pub fn item_names(&self) -> impl Iterator<Item = &str> {
+        self.items.keys().map(String::as_str)
+    }
+
+    /// The arm's base frame in the world: base pose times mounting.
+    pub fn arm_base_world(&self) -> Isometry3<f64> {
+        base_iso(&self.base.pose()) * self.mount
+    }
+
+    /// The TCP in the world as an isometry.
+    pub fn tcp_world_iso(&self) -> Isometry3<f64> {
+        self.arm_base_world() * self.arm.tcp()
+    }
+
+    /// The TCP (finger point) position in the world.
+    pub fn tcp_world(&self) -> [f64; 3] {
+        let p = self.tcp_world_iso().translation.vector;
+        [p.x, p.y, p.z]
+    }
+
+    /// The arm's TCP pose in its own base frame for a world point and orientation: helps tests
+    /// aim at items (`world_pose` is `[x, y, z, rx, ry, rz]` in the world).
+    pub fn world_to_arm(&self, world_pose: &[f64; 6]) -> [f64; 6] {
+        kinematics::iso_to_pose(
+            &(self.arm_base_world().inverse() * kinematics::pose_to_iso(world_pose)),
+        )
+    }
+
+    fn record(&mut self, command: Command, result: &Result<(), Error>) {
+        self.commands.push(Recorded {
+            time: self.time,
+            command,
+            accepted: result.is_ok(),
+        });
+    }
+
+    fn check_link(&mut self) -> Result<(), Error> {
+        if self.disconnect_calls > 0 {
+            self.disconnect_calls -= 1;
+            return Err(Error::Disconnected {
+                reason: "mock: injected disconnect".into(),
+            });
+        }
+        Ok(())
+    }
+
+    fn check_ready(&mut self) -> Result<(), Error> {
+        self.check_link()?;
+        if self.safety_mode == SafetyMode::ProtectiveStop {
+            return Err(Error::ProtectiveStop);
+        }
+        Ok(())
+    }
+
+    /// Called when a motion command has been accepted: counts it and arms its faults.
+    fn motion_started(&mut self) {
+        self.motions += 1;
+        let n = self.motions;
+        let mut stall = false;
+        for f in &self.faults {
+            match f {
+                Fault::ProtectiveStop { motion, after } if *motion == n => {
+                    self.pending_stop = Some(self.time + after.max(0.0));
+                }
+                Fault::Stall { motion } if *motion == n => stall = true,
+                _ => {}
+            }
+        }
+        if stall {
+            self.arm.stall();
+        }
+    }
+
+    fn start_move_j(&mut self, target: &Joints, speed: f64, accel: f64) -> Result<(), Error> {
+        self.check_ready()?;
+        self.arm.move_j(target, speed, accel)?;
+        self.motion_started();
+        if self.instant && self.arm.is_moving() && self.pending_stop.is_none() {
+            if self
+                .faults
+                .iter()
+                .any(|f| matches!(f, Fault::Stall { motion } if *motion == self.motions))
+            {
+                return Ok(());
+            }
+            self.arm.set_q(*target);
+            self.update_held();
+        }
+        Ok(())
+    }
+
+    fn start_move_l(&mut self, pose: &[f64; 6], speed: f64, accel: f64) -> Result<(), Error> {
+        self.check_ready()?;
+        self.arm.move_l(pose, speed, accel)?;
+        self.motion_started();
+        if self.instant && self.arm.is_moving() && self.pending_stop.is_none() {
+            if self
+                .faults
+                .iter()
+                .any(|f| matches!(f, Fault::Stall { motion } if *motion == self.motions))
+            {
+                return Ok(());
+            }
+            // Run the path to its end in one go.
+            while self.arm.is_moving() {
+                self.arm.step(STEP);
+            }
+            self.update_held();
+        }
+        Ok(())
+    }
+
+    fn start_move_base(&mut self, waypoints: &[BasePose], speed: f64) -> Result<(), Error> {
+        self.check_ready()?;
+        self.base.start(waypoints, speed)?;
+        self.motions += 1;
+        let n = self.motions;
+        let stall = self
+            .faults
+            .iter()
+            .any(|f| matches!(f, Fault::Stall { motion } if *motion == n));
+        for f in &self.faults {
+            if let Fault::ProtectiveStop { motion, after } = f {
+                if *motion == n {
+                    self.pending_stop = Some(self.time + after.max(0.0));
+                }
+            }
+        }
+        if stall {
+            self.base.stall();
+        } else if self.instant && self.pending_stop.is_none() {
+            self.base.finish();
+            self.update_held();
+        }
+        Ok(())
+    }
+
+    fn do_gripper(&mut self, cmd: GripperCommand) -> Result<(), Error> {
+        self.check_ready()?;
+        match cmd {
+            GripperCommand::Open => {
+                if let Some(name) = self.gripper.holding.take() {
+                    if let Some(item) = self.items.get_mut(&name) {
+                        item.in_tcp = None;
+                    }
+                    tracing::debug!(item = %name, "mock: released");
+                }
+                self.gripper.width = GRIPPER_OPEN_WIDTH;
+                self.gripper.object_detected = false;
+            }
+            GripperCommand::Close { force } => {
+                if !(force.is_finite() && force >= 0.0) {
+                    return Err(Error::InvalidArgument {
+                        name: "force",
+                        value: force,
+                    });
+                }
+                self.closes += 1;
+                let n = self.closes;
+                let slip = self
+                    .faults
+                    .iter()
+                    .any(|f| matches!(f, Fault::GraspSlip { attempt } if *attempt == n));
+                if self.gripper.holding.is_some() {
+                    return Ok(());
+                }
+                let tcp = self.tcp_world_iso();
+                let finger = tcp.translation.vector;
+                let hit = self
+                    .items
+                    .iter()
+                    .filter(|(_, it)| {
+                        (0..3).all(|k| (finger[k] - it.pos[k]).abs() <= it.size[k] / 2.0 + 1e-9)
+                            && it.size[0].min(it.size[1]) <= GRIPPER_OPEN_WIDTH
+                    })
+                    .map(|(n, it)| (n.clone(), it.size))
+                    .next();
+                match hit {
+                    Some((name, size)) if !slip => {
+                        if let Some(item) = self.items.get_mut(&name) {
+                            item.in_tcp =
+                                Some(tcp.inverse_transform_point(&Point3::from(item.pos)));
+                        }
+                        tracing::debug!(item = %name, "mock: grasped");
+                        self.gripper.width = size[0].min(size[1]);
+                        self.gripper.object_detected = true;
+                        self.gripper.holding = Some(name);
+                    }
+                    _ => {
+                        self.gripper.width = 0.0;
+                        self.gripper.object_detected = false;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn update_held(&mut self) {
+        let Some(name) = self.gripper.holding.clone() else {
+            return;
+        };
+        let tcp = self.tcp_world_iso();
+        if let Some(item) = self.items.get_mut(&name) {
+            if let Some(p) = item.in_tcp {
+                item.pos = (tcp * p).coords;
+            }
+        }
+    }
+
+    fn step(&mut self, dt: f64) {
+        self.time += dt;
+        if let Some(at) = self.pending_stop {
+            if self.time + 1e-12 >= at {
+                self.protective_stop();
+            }
+        }
+        let t = self.time;
+        if self
+            .faults
+            .iter()
+            .any(|f| matches!(f, Fault::ProtectiveStopAt { time } if *time <= t))
+            && self.safety_mode != SafetyMode::ProtectiveStop
+        {
+            self.faults
+                .retain(|f| !matches!(f, Fault::ProtectiveStopAt { time } if *time <= t));
+            self.protective_stop();
+        }
+        if self
+            .faults
+            .iter()
+            .any(|f| matches!(f, Fault::DropAt { time } if *time <= t))
+        {
+            self.faults
+                .retain(|f| !matches!(f, Fault::DropAt { time } if *time <= t));
+            if let Some(name) = self.gripper.holding.take() {
+                tracing::debug!(item = %name, "mock: injected drop");
+                if let Some(item) = self.items.get_mut(&name) {
+                    item.in_tcp = None;
+                }
+                self.gripper.object_detected = false;
+                self.gripper.width = 0.0;
+            }
+        }
+        self.arm.step(dt);
+        self.step_base(dt);
+        self.update_held();
+    }
+
+    fn step_base(&mut self, dt: f64) {
+        self.base.step(dt);
+    }
+}
+
+fn base_iso(b: &BasePose) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(b.x, b.y, 0.0),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), b.theta),
+    )
+}
+
+impl Robot for MockRobot {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn state(&mut self) -> Result<RobotState, Error> {
+        self.check_link()?;
+        Ok(RobotState {
+            time: self.time,
+            q: self.arm.q(),
+            qd: self.arm.qd(),
+            tcp_pose: self.arm.tcp_pose(),
+            base: self.base.pose(),
+            gripper: self.gripper.clone(),
+            moving: self.arm.is_moving() || self.base.is_moving(),
+            robot_mode: self.robot_mode,
+            safety_mode: self.safety_mode,
+        })
+    }
+
+    fn move_j(&mut self, target: &Joints, speed: f64, accel: f64) -> Result<(), Error> {
+        let r = self.start_move_j(target, speed, accel);
+        self.record(
+            Command::MoveJ {
+                target: *target,
+                speed,
+                accel,
+            },
+            &r,
+        );
+        r
+    }
+
+    fn move_l(&mut self, pose: &[f64; 6], speed: f64, accel: f64) -> Result<(), Error> {
+        let r = self.start_move_l(pose, speed, accel);
+        self.record(
+            Command::MoveL {
+                pose: *pose,
+                speed,
+                accel,
+            },
+            &r,
+        );
+        r
+    }
+
+    fn stop_j(&mut self, decel: f64) -> Result<(), Error> {
+        let r = self.check_link().and_then(|()| {
+            self.arm.stop_j(decel)?;
+            if self.instant {
+                self.arm.halt();
+            }
+            Ok(())
+        });
+        self.record(Command::StopJ { decel }, &r);
+        r
+    }
+
+    fn gripper(&mut self, cmd: GripperCommand) -> Result<(), Error> {
+        let r = self.do_gripper(cmd);
+        self.record(Command::Gripper(cmd), &r);
+        r
+    }
+
+    fn move_base(&mut self, waypoints: &[BasePose], speed: f64) -> Result<(), Error> {
+        let r = self.start_move_base(waypoints, speed);
+        self.record(
+            Command::MoveBase {
+                waypoints: waypoints.to_vec(),
+                speed,
+            },
+            &r,
+        );
+        r
+    }
+
+    fn wait(&mut self, dt: Duration) -> Result<(), Error> {
+        self.check_link()?;
+        let mut left = dt.as_secs_f64();
+        while left > 1e-12 {
+            let h = left.min(STEP);
+            self.step(h);
+            left -= h;
+        }
+        Ok(())
+    }
+
+    fn recover(&mut self) -> Result<(), Error> {
+        let r = self.check_link().and_then(|()| {
+            if self.recover_failures > 0 {
+                self.recover_failures -= 1;
+                return Err(Error::Rejected {
+                    command: "unlock protective stop".into(),
+                    reply: "Cannot unlock protective stop until 5s after occurrence. Always inspect cause of protective stop before unlocking".into(),
+                });
+            }
+            self.safety_mode = SafetyMode::Normal;
+            Ok(())
+        });
+        self.record(Command::Recover, &r);
+        r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::drivers::wait_until_settled;
+
+    const POLL: Duration = Duration::from_millis(10);
+
+    fn settle(r: &mut MockRobot) -> Result<RobotState, Error> {
+        wait_until_settled(r, Duration::from_secs(30), POLL)
+    }
+
+    #[test]
+    fn move_j_takes_time_and_arrives() {
+        let mut r = MockRobot::new();
+        let mut q = r.state().unwrap().q;
+        q[0] += 1.0;
+        r.move_j(&q, 1.0, 2.0).unwrap();
+        assert!(r.state().unwrap().moving);
+        r.wait(Duration::from_millis(500)).unwrap();
+        let mid = r.state().unwrap();
+        assert!(
+            mid.moving && mid.q[0] > 0.0 && mid.q[0] < 1.0,
+            "{:?}",
+            mid.q
+        );
+        let end = settle(&mut r).unwrap();
+        assert_eq!(end.q, q);
+        // 1 rad at 1 rad/s, 2 rad/s^2: 1.5 s plus the jerk ramps.
+        assert!(end.time > 1.5 && end.time < 1.7, "{}", end.time);
+        assert!(matches!(r.commands()[0].command, Command::MoveJ { speed, .. } if speed == 1.0));
+    }
+
+    #[test]
+    fn out_of_limit_is_structured_and_recorded() {
+        let mut r = MockRobot::new();
+        let err = r
+            .move_j(&[0.0, 0.0, 4.0, 0.0, 0.0, 0.0], 1.0, 1.0)
+            .unwrap_err();
+        match err {
+            Error::OutOfLimit {
+                joint,
+                position,
+                limit,
+            } => {
+                assert_eq!(joint, 2);
+                assert_eq!(position, 4.0);
+                assert!((limit - std::f64::consts::PI).abs() < 1e-12);
+            }
+            e => panic!("{e}"),
+        }
+        assert!(!r.commands()[0].accepted);
+    }
+
+    #[test]
+    fn instant_mode_completes_at_once() {
+        let mut r = MockRobot::instant();
+        let q = [0.1, -1.0, 1.0, -1.0, -1.5, 0.0];
+        r.move_j(&q, 1.0, 1.0).unwrap();
+        let st = r.state().unwrap();
+        assert!(!st.moving);
+        assert_eq!(st.q, q);
+        r.move_base(
+            &[BasePose {
+                x: 1.0,
+                y: 2.0,
+                theta: 0.5,
+            }],
+            0.5,
+        )
+        .unwrap();
+        assert_eq!(
+            r.state().unwrap().base,
+            BasePose {
+                x: 1.0,
+                y: 2.0,
+                theta: 0.5
+            }
+        );
+    }
+
+    #[test]
+    fn base_follows_the_polyline_at_speed() {
+        let mut r = MockRobot::new();
+        let wps = [
+            BasePose {
+                x: 1.0,
+                y: 0.0,
+                theta: 0.0,
+            },
+            BasePose {
+                x: 1.0,
+                y: 1.0,
+                theta: 0.0,
+            },
+        ];
+        r.move_base(&wps, 0.5).unwrap();
+        r.wait(Duration::from_secs(1)).unwrap();
+        let b = r.state().unwrap().base;
+        assert!((b.x - 0.5).abs() < 1e-9 && b.y.abs() < 1e-9, "{b:?}");
+        r.wait(Duration::from_secs(2)).unwrap();
+        let b = r.state().unwrap().base;
+        assert!(
+            (b.x - 1.0).abs() < 1e-9 && (b.y - 0.5).abs() < 1e-9,
+            "{b:?}"
+        );
+        let st = settle(&mut r).unwrap();
+        assert_eq!(st.base, wps[1]);
+        assert!((st.time - 4.0).abs() < 0.02, "{}", st.time);
+    }
+
+    #[test]
+    fn grasp_carry_release() {
+        let mut r = MockRobot::new();
+        let tcp = r.tcp_world();
+        r.add_item("far", [5.0, 5.0, 0.0], [0.05, 0.05, 0.1]);
+        r.add_item(
+            "soap",
+            [tcp[0] + 0.01, tcp[1], tcp[2] - 0.02],
+            [0.05, 0.05, 0.1],
+        );
+        r.gripper(GripperCommand::Close { force: 10.0 }).unwrap();
+        let g = r.state().unwrap().gripper;
+        assert_eq!(g.holding.as_deref(), Some("soap"));
+        assert!(g.object_detected && (g.width - 0.05).abs() < 1e-12);
+        r.move_base(
+            &[BasePose {
+                x: 1.0,
+                y: 0.0,
+                theta: 0.0,
+            }],
+            1.0,
+        )
+        .unwrap();
+        settle(&mut r).unwrap();
+        let p = r.item_position("soap").unwrap();
+        assert!(
+            (p[0] - (tcp[0] + 1.01)).abs() < 1e-9 && (p[2] - (tcp[2] - 0.02)).abs() < 1e-9,
+            "{p:?}"
+        );
+        r.gripper(GripperCommand::Open).unwrap();
+        r.move_base(&[BasePose::default()], 1.0).unwrap();
+        settle(&mut r).unwrap();
+        assert_eq!(
+            r.item_position("soap").unwrap(),
+            p,
+            "released item stays put"
+        );
+        assert_eq!(r.item_position("far").unwrap(), [5.0, 5.0, 0.0]);
+        assert!(r.state().unwrap().gripper.holding.is_none());
+    }
+
+    #[test]
+    fn close_on_nothing_detects_nothing() {
+        let mut r = MockRobot::new();
+        r.add_item("soap", [9.0, 0.0, 0.0], [0.05, 0.05, 0.1]);
+        r.gripper(GripperCommand::Close { force: 10.0 }).unwrap();
+        let g = r.state().unwrap().gripper;
+        assert!(!g.object_detected && g.holding.is_none() && g.width == 0.0);
+    }
+
+    #[test]
+    fn grasp_slip_on_second_attempt() {
+        let mut r = MockRobot::new();
+        let tcp = r.tcp_world();
+        r.add_item("soap", tcp, [0.05, 0.05, 0.1]);
+        r.inject(Fault::GraspSlip { attempt: 2 });
+        r.gripper(GripperCommand::Close { force: 10.0 }).unwrap();
+        assert!(r.state().unwrap().gripper.holding.is_some());
+        r.gripper(GripperCommand::Open).unwrap();
+        r.gripper(GripperCommand::Close { force: 10.0 }).unwrap();
+        assert!(
+            r.state().unwrap().gripper.holding.is_none(),
+            "attempt 2 slips"
+        );
+        r.gripper(GripperCommand::Open).unwrap();
+        r.gripper(GripperCommand::Close { force: 10.0 }).unwrap();
+        assert!(r.state().unwrap().gripper.holding.is_some());
+    }
+
+    #[test]
+    fn protective_stop_mid_motion_and_recover() {
+        let mut r = MockRobot::new();
+        r.inject(Fault::ProtectiveStop {
+            motion: 1,
+            after: 0.3,
+        });
+        let mut q = r.state().unwrap().q;
+        q[0] += 1.0;
+        r.move_j(&q, 1.0, 2.0).unwrap();
+        assert!(matches!(settle(&mut r), Err(Error::ProtectiveStop)));
+        let st = r.state().unwrap();
+        assert_eq!(st.safety_mode, SafetyMode::ProtectiveStop);
+        assert!(!st.moving && st.q[0] > 0.0 && st.q[0] < 0.2, "{:?}", st.q);
+        assert!(matches!(r.move_j(&q, 1.0, 2.0), Err(Error::ProtectiveStop)));
+        r.recover().unwrap();
+        r.move_j(&q, 1.0, 2.0).unwrap();
+        assert_eq!(settle(&mut r).unwrap().q, q);
+    }
+
+    #[test]
+    fn stall_times_out_and_disconnect_fails_calls() {
+        let mut r = MockRobot::new();
+        r.inject(Fault::Stall { motion: 1 });
+        let mut q = r.state().unwrap().q;
+        q[0] += 0.1;
+        r.move_j(&q, 1.0, 2.0).unwrap();
+        let err = wait_until_settled(&mut r, Duration::from_secs(2), POLL).unwrap_err();
+        assert!(matches!(err, Error::Timeout { .. }), "{err}");
+        r.inject(Fault::Disconnect { calls: 2 });
+        assert!(matches!(r.state(), Err(Error::Disconnected { .. })));
+        assert!(matches!(r.stop_j(1.0), Err(Error::Disconnected { .. })));
+        assert!(r.state().is_ok());
+    }
+
+    #[test]
+    fn move_l_reaches_pose_and_drop_fault() {
+        let mut r = MockRobot::new();
+        let mut pose = r.state().unwrap().tcp_pose;
+        pose[2] -= 0.1;
+        r.move_l(&pose, 0.25, 1.2).unwrap();
+        let st = settle(&mut r).unwrap();
+        for i in 0..6 {
+            assert!((st.tcp_pose[i] - pose[i]).abs() < 1e-6);
+        }
+        let tcp = r.tcp_world();
+        r.add_item("x", tcp, [0.04, 0.04, 0.04]);
+        r.gripper(GripperCommand::Close { force: 5.0 }).unwrap();
+        r.inject(Fault::DropAt {
+            time: st.time + 0.1,
+        });
+        r.wait(Duration::from_millis(200)).unwrap();
+        assert!(r.state().unwrap().gripper.holding.is_none());
+    }
+}

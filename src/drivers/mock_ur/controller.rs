@@ -1,0 +1,1060 @@
+//! The emulated controller behind `mock-ur`: the kinematic arm, the register file, robot and
+//! safety modes, and the control programs the mock recognises and emulates cycle by cycle.
+
+use crate::drivers::rtde::value::{Value, VarType};
+use crate::drivers::rtde::vars;
+use crate::drivers::sim::ArmSim;
+use crate::drivers::{RobotMode, SafetyMode};
+use crate::kinematics;
+
+/// `runtime_state` values.
+pub mod runtime {
+    /// Stopping.
+    pub const STOPPING: u32 = 0;
+    /// Stopped.
+    pub const STOPPED: u32 = 1;
+    /// Playing.
+    pub const PLAYING: u32 = 2;
+    /// Pausing.
+    pub const PAUSING: u32 = 3;
+    /// Paused.
+    pub const PAUSED: u32 = 4;
+    /// Resuming.
+    pub const RESUMING: u32 = 5;
+}
+
+/// Seconds between a program arriving and `runtime_state` reaching PLAYING.
+pub const PROGRAM_START_DELAY: f64 = 0.1;
+/// Seconds after a protective stop before it can be unlocked (as on a real controller).
+pub const UNLOCK_DELAY: f64 = 5.0;
+/// Joint speed limit of servoJ tracking (rad/s): the UR5e's joint speed limit.
+pub const SERVO_MAX_SPEED: f64 = std::f64::consts::PI;
+
+/// shelfbot's control program register map (upper range, so ur_rtde's I/O interface, which
+/// uses registers 18-23, can run beside it). See `shelfbot_control.script`.
+pub mod shelfbot_regs {
+    /// input int: command id.
+    pub const CMD: usize = 24;
+    /// input int: command sequence number; a new value starts a command.
+    pub const SEQ: usize = 25;
+    /// input int: watchdog heartbeat (must be written at >= `WATCHDOG_HZ`).
+    pub const HEARTBEAT: usize = 26;
+    /// input doubles 24..32: arguments (6 targets, speed, accel).
+    pub const ARG0: usize = 24;
+    /// output int: last sequence number accepted.
+    pub const ACK: usize = 24;
+    /// output int: status ([`super::shelfbot_status`]).
+    pub const STATUS: usize = 25;
+    /// output int: error code of the last command (0 none, 1 out of limits, 2 unreachable).
+    pub const ERROR: usize = 26;
+    /// output int: gripper object detected (0/1).
+    pub const GRIP_DETECTED: usize = 27;
+    /// output double: gripper width (m).
+    pub const GRIP_WIDTH: usize = 24;
+    /// Watchdog minimum frequency (Hz) on the heartbeat register.
+    pub const WATCHDOG_HZ: f64 = 5.0;
+}
+
+/// shelfbot program status values (`output_int_register_25`).
+pub mod shelfbot_status {
+    /// Idle, ready.
+    pub const IDLE: i32 = 0;
+    /// Executing.
+    pub const BUSY: i32 = 1;
+    /// Last command finished.
+    pub const DONE: i32 = 2;
+    /// Last command failed (see the error register).
+    pub const ERROR: i32 = 3;
+}
+
+/// shelfbot program command ids (`input_int_register_24`).
+pub mod shelfbot_cmd {
+    /// movej(q, a, v).
+    pub const MOVEJ: i32 = 1;
+    /// movel(pose, a, v).
+    pub const MOVEL: i32 = 2;
+    /// stopj(a).
+    pub const STOPJ: i32 = 3;
+    /// Gripper close (tool digital out 0 high).
+    pub const GRIP_CLOSE: i32 = 4;
+    /// Gripper open.
+    pub const GRIP_OPEN: i32 = 5;
+    /// End the program.
+    pub const STOP_PROGRAM: i32 = 255;
+}
+
+/// A control program the mock can emulate.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ProgramKind {
+    /// ur_rtde's `rtde_control` script with its register offset (0 or 24).
+    UrRtde {
+        /// Register offset.
+        offset: usize,
+    },
+    /// shelfbot's own control program.
+    Shelfbot,
+}
+
+/// Recognises a URScript program by its signature.
+pub fn recognise(script: &str) -> Option<ProgramKind> {
+    if script.contains("def rtde_control():") {
+        let offset = script
+            .lines()
+            .find_map(|l| l.trim().strip_prefix("global reg_offset_int ="))
+            .and_then(|v| v.trim().parse::<usize>().ok())
+            .unwrap_or(0);
+        Some(ProgramKind::UrRtde {
+            offset: if offset == 24 { 24 } else { 0 },
+        })
+    } else if script.contains("def shelfbot_control():") {
+        Some(ProgramKind::Shelfbot)
+    } else {
+        None
+    }
+}
+
+#[derive(Debug, Clone, Default)]
+struct UrRtdeEmu {
+    offset: usize,
+    executing: bool,
+    /// Blocked in a synchronous motion (or stop).
+    busy: bool,
+    async_running: bool,
+    async_op_id: i32,
+}
+
+#[derive(Debug, Clone, Default)]
+struct ShelfbotEmu {
+    last_seq: i32,
+    busy: bool,
+}
+
+#[derive(Debug, Clone)]
+enum Program {
+    None,
+    UrRtde(UrRtdeEmu),
+    Shelfbot(ShelfbotEmu),
+}
+
+#[derive(Debug, Clone)]
+struct Watchdog {
+    var: String,
+    min_freq: f64,
+}
+
+/// A copy of everything the controller publishes, taken once per cycle.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    /// Cycle counter.
+    pub tick: u64,
+    /// Controller time (s).
+    pub time: f64,
+    q: [f64; 6],
+    qd: [f64; 6],
+    target_q: [f64; 6],
+    tcp: [f64; 6],
+    robot_mode: i32,
+    safety_mode: i32,
+    runtime_state: u32,
+    out_int: [i32; 48],
+    out_double: [f64; 48],
+    out_bits: u64,
+    in_int: [i32; 48],
+    in_double: [f64; 48],
+    in_bits: u64,
+    in_bits_lo: u64,
+    out_bits_lo: u64,
+    digital_out: u64,
+    speed_fraction: f64,
+}
+
+/// A resolved output variable (resolved once at setup, read every cycle).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum OutVar {
+    /// timestamp.
+    Timestamp,
+    /// actual_q.
+    ActualQ,
+    /// actual_qd.
+    ActualQd,
+    /// target_q.
+    TargetQ,
+    /// target_qd.
+    TargetQd,
+    /// actual_TCP_pose / target_TCP_pose.
+    TcpPose,
+    /// actual_TCP_speed / target_TCP_speed (zero here).
+    Zero(VarType),
+    /// robot_mode.
+    RobotMode,
+    /// safety_mode / safety_status.
+    SafetyMode,
+    /// runtime_state.
+    RuntimeState,
+    /// robot_status_bits.
+    RobotStatusBits,
+    /// safety_status_bits.
+    SafetyStatusBits,
+    /// joint_mode.
+    JointMode,
+    /// speed_scaling.
+    SpeedScaling,
+    /// target_speed_fraction.
+    SpeedFraction,
+    /// actual_digital_output_bits.
+    DigitalOut,
+    /// output_int_register_N.
+    OutInt(usize),
+    /// output_double_register_N.
+    OutDouble(usize),
+    /// output_bit_register_N (64..127).
+    OutBit(usize),
+    /// output_bit_registers0_to_31 / 32_to_63.
+    OutBitsLo(bool),
+    /// input_int_register_N.
+    InInt(usize),
+    /// input_double_register_N.
+    InDouble(usize),
+    /// input_bit_register_N.
+    InBit(usize),
+    /// input_bit_registers0_to_31 / 32_to_63.
+    InBitsLo(bool),
+    /// A constant double (voltages, temperatures).
+    Const(f64),
+    /// A constant vector.
+    Const6(f64),
+}
+
+fn reg_index(name: &str, prefix: &str) -> Option<usize> {
+    name.strip_prefix(prefix)?.parse().ok()
+}
+
+impl OutVar {
+    /// Resolves an output name; `None` if it is not in the table.
+    pub fn resolve(name: &str) -> Option<(OutVar, VarType)> {
+        let t = vars::outputs().get(name)?;
+        let v = match name {
+            "timestamp" => OutVar::Timestamp,
+            "actual_q" => OutVar::ActualQ,
+            "actual_qd" => OutVar::ActualQd,
+            "target_q" => OutVar::TargetQ,
+            "target_qd" => OutVar::TargetQd,
+            "actual_TCP_pose" | "target_TCP_pose" => OutVar::TcpPose,
+            "robot_mode" => OutVar::RobotMode,
+            "safety_mode" | "safety_status" => OutVar::SafetyMode,
+            "runtime_state" => OutVar::RuntimeState,
+            "robot_status_bits" => OutVar::RobotStatusBits,
+            "safety_status_bits" => OutVar::SafetyStatusBits,
+            "joint_mode" => OutVar::JointMode,
+            "speed_scaling" => OutVar::SpeedScaling,
+            "target_speed_fraction" => OutVar::SpeedFraction,
+            "actual_digital_output_bits" => OutVar::DigitalOut,
+            "actual_main_voltage" | "actual_robot_voltage" => OutVar::Const(48.0),
+            "joint_temperatures" => OutVar::Const6(32.0),
+            "output_bit_registers0_to_31" => OutVar::OutBitsLo(false),
+            "output_bit_registers32_to_63" => OutVar::OutBitsLo(true),
+            "input_bit_registers0_to_31" => OutVar::InBitsLo(false),
+            "input_bit_registers32_to_63" => OutVar::InBitsLo(true),
+            n => {
+                if let Some(i) = reg_index(n, "output_int_register_") {
+                    OutVar::OutInt(i)
+                } else if let Some(i) = reg_index(n, "output_double_register_") {
+                    OutVar::OutDouble(i)
+                } else if let Some(i) = reg_index(n, "output_bit_register_") {
+                    OutVar::OutBit(i)
+                } else if let Some(i) = reg_index(n, "input_int_register_") {
+                    OutVar::InInt(i)
+                } else if let Some(i) = reg_index(n, "input_double_register_") {
+                    OutVar::InDouble(i)
+                } else if let Some(i) = reg_index(n, "input_bit_register_") {
+                    OutVar::InBit(i)
+                } else {
+                    OutVar::Zero(t)
+                }
+            }
+        };
+        Some((v, t))
+    }
+}
+
+impl Snapshot {
+    /// The value of a resolved variable, in the table's type.
+    pub fn value(&self, v: OutVar, t: VarType) -> Value {
+        let get = |a: &[i32; 48], i: usize| a.get(i).copied().unwrap_or(0);
+        let getd = |a: &[f64; 48], i: usize| a.get(i).copied().unwrap_or(0.0);
+        match v {
+            OutVar::Timestamp => Value::Double(self.time),
+            OutVar::ActualQ => Value::Vector6d(self.q),
+            OutVar::ActualQd => Value::Vector6d(self.qd),
+            OutVar::TargetQ => Value::Vector6d(self.target_q),
+            OutVar::TargetQd => Value::Vector6d(self.qd),
+            OutVar::TcpPose => Value::Vector6d(self.tcp),
+            OutVar::Zero(t) => t.zero(),
+            OutVar::RobotMode => Value::I32(self.robot_mode),
+            OutVar::SafetyMode => Value::I32(self.safety_mode),
+            OutVar::RuntimeState => Value::U32(self.runtime_state),
+            OutVar::RobotStatusBits => {
+                let mut b = 0u32;
+                if self.robot_mode >= RobotMode::PowerOn.as_i32() {
+                    b |= 1;
+                }
+                if self.runtime_state == runtime::PLAYING {
+                    b |= 2;
+                }
+                Value::U32(b)
+            }
+            OutVar::SafetyStatusBits => Value::U32(match SafetyMode::from_i32(self.safety_mode) {
+                SafetyMode::Normal => 1,
+                SafetyMode::Reduced => 2,
+                SafetyMode::ProtectiveStop => 4 | 1 << 10,
+                SafetyMode::Recovery => 8,
+                SafetyMode::SafeguardStop => 16 | 1 << 10,
+                SafetyMode::SystemEmergencyStop => 32 | 128 | 1 << 10,
+                SafetyMode::RobotEmergencyStop => 64 | 128 | 1 << 10,
+                SafetyMode::Violation => 256 | 1 << 10,
+                SafetyMode::Fault => 512 | 1 << 10,
+                SafetyMode::Unknown(_) => 0,
+            }),
+            OutVar::JointMode => {
+                Value::Vector6Int32([if self.robot_mode == 7 { 253 } else { 236 }; 6])
+            }
+            OutVar::SpeedScaling => Value::Double(1.0),
+            OutVar::SpeedFraction => Value::Double(self.speed_fraction),
+            OutVar::DigitalOut => Value::U64(self.digital_out),
+            OutVar::OutInt(i) => Value::I32(get(&self.out_int, i)),
+            OutVar::OutDouble(i) => Value::Double(getd(&self.out_double, i)),
+            OutVar::OutBit(i) => {
+                Value::Bool(i >= 64 && i < 128 && self.out_bits >> (i - 64) & 1 == 1)
+            }
+            OutVar::OutBitsLo(hi) => {
+                Value::U32((self.out_bits_lo >> if hi { 32 } else { 0 }) as u32)
+            }
+            OutVar::InInt(i) => Value::I32(get(&self.in_int, i)),
+            OutVar::InDouble(i) => Value::Double(getd(&self.in_double, i)),
+            OutVar::InBit(i) => {
+                Value::Bool(i >= 64 && i < 128 && self.in_bits >> (i - 64) & 1 == 1)
+            }
+            OutVar::InBitsLo(hi) => Value::U32((self.in_bits_lo >> if hi { 32 } else { 0 }) as u32),
+            OutVar::Const(c) => match t {
+                VarType::Double => Value::Double(c),
+                t => t.zero(),
+            },
+            OutVar::Const6(c) => match t {
+                VarType::Vector6d => Value::Vector6d([c; 6]),
+                t => t.zero(),
+            },
+        }
+    }
+
+    /// Controller time.
+    pub fn runtime_state(&self) -> u32 {
+        self.runtime_state
+    }
+}
+
+/// Controller faults that the server (not the controller) acts on.
+#[derive(Debug, Clone, Default)]
+pub struct DataFaults {
+    /// No data packages until this controller time.
+    pub gap_until: f64,
+    /// Publish only every Nth cycle (slow data); 0 or 1 for every cycle.
+    pub every: u64,
+}
+
+/// The emulated controller.
+#[derive(Debug)]
+pub struct Controller {
+    /// The arm.
+    pub arm: ArmSim,
+    tick: u64,
+    time: f64,
+    robot_mode: RobotMode,
+    safety_mode: SafetyMode,
+    pstop_time: f64,
+    runtime_state: u32,
+    program: Program,
+    pending: Option<(f64, ProgramKind)>,
+    last_program: Option<ProgramKind>,
+    in_int: [i32; 48],
+    in_double: [f64; 48],
+    in_bits: u64,
+    in_bits_lo: u64,
+    out_int: [i32; 48],
+    out_double: [f64; 48],
+    out_bits: u64,
+    out_bits_lo: u64,
+    std_out: u8,
+    conf_out: u8,
+    tool_out: u8,
+    speed_fraction: f64,
+    watchdog: Option<Watchdog>,
+    watchdog_last: f64,
+    /// Data faults for the server.
+    pub data: DataFaults,
+    /// Text the controller would show (for logs and tests).
+    pub log: Vec<String>,
+}
+
+impl Default for Controller {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+fn arr6(a: &[f64], at: usize) -> [f64; 6] {
+    std::array::from_fn(|i| a.get(at + i).copied().unwrap_or(0.0))
+}
+
+impl Controller {
+    /// A controller with the arm at home, powered, brakes released, no program.
+    pub fn new() -> Self {
+        Self {
+            arm: ArmSim::default(),
+            tick: 0,
+            time: 0.0,
+            robot_mode: RobotMode::Running,
+            safety_mode: SafetyMode::Normal,
+            pstop_time: f64::NEG_INFINITY,
+            runtime_state: runtime::STOPPED,
+            program: Program::None,
+            pending: None,
+            last_program: None,
+            in_int: [0; 48],
+            in_double: [0.0; 48],
+            in_bits: 0,
+            in_bits_lo: 0,
+            out_int: [0; 48],
+            out_double: [0.0; 48],
+            out_bits: 0,
+            out_bits_lo: 0,
+            std_out: 0,
+            conf_out: 0,
+            tool_out: 0,
+            speed_fraction: 1.0,
+            watchdog: None,
+            watchdog_last: 0.0,
+            data: DataFaults::default(),
+            log: Vec::new(),
+        }
+    }
+
+    /// Controller time (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Robot mode.
+    pub fn robot_mode(&self) -> RobotMode {
+        self.robot_mode
+    }
+
+    /// Safety mode.
+    pub fn safety_mode(&self) -> SafetyMode {
+        self.safety_mode
+    }
+
+    /// `runtime_state`.
+    pub fn runtime_state(&self) -> u32 {
+        self.runtime_state
+    }
+
+    /// An output int register.
+    pub fn out_int(&self, i: usize) -> i32 {
+        self.out_int.get(i).copied().unwrap_or(0)
+    }
+
+    /// Starts powered off (robot mode POWER_OFF).
+    pub fn set_powered_off(&mut self) {
+        self.robot_mode = RobotMode::PowerOff;
+    }
+
+    fn say(&mut self, msg: impl Into<String>) {
+        let m = msg.into();
+        tracing::debug!(time = self.time, "controller: {m}");
+        if self.log.len() < 10_000 {
+            self.log.push(m);
+        }
+    }
+
+    /// Writes one input variable (from a client's data package).
+    pub fn write_input(&mut self, name: &str, v: &Value) {
+        if let Some(w) = &self.watchdog {
+            if w.var == name {
+                self.watchdog_last = self.time;
+            }
+        }
+        let as_u8 = |v: &Value| v.as_i64().unwrap_or(0) as u8;
+        if let Some(i) = reg_index(name, "input_int_register_") {
+            if let (Some(r), Some(x)) = (self.in_int.get_mut(i), v.as_i64()) {
+                *r = x as i32;
+            }
+        } else if let Some(i) = reg_index(name, "input_double_register_") {
+            if let (Some(r), Some(x)) = (self.in_double.get_mut(i), v.as_f64()) {
+                *r = x;
+            }
+        } else if let Some(i) = reg_index(name, "input_bit_register_") {
+            if (64..128).contains(&i) {
+                let bit = 1u64 << (i - 64);
+                if matches!(v, Value::Bool(true)) {
+                    self.in_bits |= bit;
+                } else {
+                    self.in_bits &= !bit;
+                }
+            }
+        } else {
+            match name {
+                "input_bit_registers0_to_31" => {
+                    self.in_bits_lo = (self.in_bits_lo & !0xffff_ffff)
+                        | (v.as_i64().unwrap_or(0) as u64 & 0xffff_ffff)
+                }
+                "input_bit_registers32_to_63" => {
+                    self.in_bits_lo =
+                        (self.in_bits_lo & 0xffff_ffff) | ((v.as_i64().unwrap_or(0) as u64) << 32)
+                }
+                "speed_slider_fraction" => {
+                    self.speed_fraction = v.as_f64().unwrap_or(1.0).clamp(0.0, 1.0)
+                }
+                "standard_digital_output" => self.std_out = as_u8(v),
+                "configurable_digital_output" => self.conf_out = as_u8(v),
+                "tool_digital_output" => self.tool_out = as_u8(v),
+                _ => {}
+            }
+        }
+    }
+
+    /// Applies a whole input recipe: masks first (`*_mask` selects the bits to change).
+    pub fn write_inputs(&mut self, names: &[String], values: &[Value]) {
+        let mask_of = |key: &str| -> Option<u8> {
+            names
+                .iter()
+                .position(|n| n == key)
+                .and_then(|i| values.get(i))
+                .map(|v| v.as_i64().unwrap_or(0) as u8)
+        };
+        for (n, v) in names.iter().zip(values) {
+            match n.as_str() {
+                "standard_digital_output"
+                | "configurable_digital_output"
+                | "tool_digital_output" => {
+                    let mask = mask_of(&format!("{n}_mask")).unwrap_or(0xff);
+                    let cur = match n.as_str() {
+                        "standard_digital_output" => self.std_out,
+                        "configurable_digital_output" => self.conf_out,
+                        _ => self.tool_out,
+                    };
+                    let new = (cur & !mask) | (v.as_i64().unwrap_or(0) as u8 & mask);
+                    self.write_input(n, &Value::U8(new));
+                }
+                "speed_slider_fraction" => {
+                    if mask_of("speed_slider_mask").unwrap_or(1) & 1 == 1 {
+                        self.write_input(n, v);
+                    }
+                }
+                _ => self.write_input(n, v),
+            }
+        }
+    }
+
+    /// A URScript program arrived on a script port.
+    pub fn load_script(&mut self, script: &str) {
+        match recognise(script) {
+            Some(kind) => {
+                self.say(format!("program received: {kind:?}"));
+                if self.robot_mode != RobotMode::Running {
+                    self.say("program not started: robot is not running (power on, brake release)");
+                    return;
+                }
+                if self.safety_mode != SafetyMode::Normal {
+                    self.say("program not started: robot is not in normal safety mode");
+                    return;
+                }
+                // A new program replaces the running one.
+                self.stop_program("replaced by a new program");
+                self.pending = Some((self.time + PROGRAM_START_DELAY, kind));
+            }
+            None => {
+                let first = script
+                    .lines()
+                    .find(|l| !l.trim().is_empty())
+                    .unwrap_or("")
+                    .trim();
+                tracing::warn!(first_line = first, "mock-ur: unrecognised URScript ignored");
+                self.say(format!("unrecognised script ignored: {first}"));
+            }
+        }
+    }
+
+    fn start_program(&mut self, kind: ProgramKind) {
+        self.say(format!("program started: {kind:?}"));
+        self.last_program = Some(kind.clone());
+        self.runtime_state = runtime::PLAYING;
+        self.watchdog = None;
+        match kind {
+            ProgramKind::UrRtde { offset } => {
+                self.out_int[offset] = 1; // signal_ready
+                self.out_int[offset + 2] = 0; // reset_async_progress
+                self.program = Program::UrRtde(UrRtdeEmu {
+                    offset,
+                    ..Default::default()
+                });
+            }
+            ProgramKind::Shelfbot => {
+                use shelfbot_regs as r;
+                self.out_int[r::STATUS] = shelfbot_status::IDLE;
+                self.out_int[r::ACK] = self.in_int[r::SEQ];
+                self.out_int[r::ERROR] = 0;
+                self.out_double[r::GRIP_WIDTH] = if self.tool_out & 1 == 1 { 0.0 } else { 0.085 };
+                self.watchdog = Some(Watchdog {
+                    var: format!("input_int_register_{}", r::HEARTBEAT),
+                    min_freq: r::WATCHDOG_HZ,
+                });
+                self.watchdog_last = self.time;
+                self.program = Program::Shelfbot(ShelfbotEmu {
+                    last_seq: self.in_int[r::SEQ],
+                    busy: false,
+                });
+            }
+        }
+    }
+
+    /// Stops the running program (the arm decelerates as after a script end).
+    pub fn stop_program(&mut self, why: &str) {
+        if !matches!(self.program, Program::None) || self.runtime_state == runtime::PLAYING {
+            self.say(format!("program stopped: {why}"));
+        }
+        self.program = Program::None;
+        self.pending = None;
+        self.watchdog = None;
+        self.runtime_state = runtime::STOPPED;
+        if self.arm.is_moving() {
+            let _ = self.arm.stop_j(4.0);
+        }
+    }
+
+    /// Dashboard `play`: restarts the last program. `false` if there is none or the robot
+    /// cannot run.
+    pub fn play(&mut self) -> bool {
+        match self.last_program.clone() {
+            Some(k)
+                if self.robot_mode == RobotMode::Running
+                    && self.safety_mode == SafetyMode::Normal =>
+            {
+                self.pending = Some((self.time + PROGRAM_START_DELAY, k));
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Triggers a protective stop: the arm halts and the program stops.
+    pub fn protective_stop(&mut self) {
+        self.arm.halt();
+        self.safety_mode = SafetyMode::ProtectiveStop;
+        self.pstop_time = self.time;
+        self.stop_program("protective stop");
+        self.arm.halt();
+    }
+
+    /// Dashboard `unlock protective stop`: `Err(reply)` within 5 s of the stop.
+    pub fn unlock_protective_stop(&mut self) -> Result<(), &'static str> {
+        if self.safety_mode == SafetyMode::ProtectiveStop
+            && self.time - self.pstop_time < UNLOCK_DELAY
+        {
+            return Err(crate::drivers::dashboard::UNLOCK_TOO_EARLY);
+        }
+        if self.safety_mode == SafetyMode::ProtectiveStop {
+            self.safety_mode = SafetyMode::Normal;
+            self.say("protective stop unlocked");
+        }
+        Ok(())
+    }
+
+    /// Dashboard `power on`.
+    pub fn power_on(&mut self) {
+        if matches!(
+            self.robot_mode,
+            RobotMode::PowerOff | RobotMode::Disconnected
+        ) {
+            self.robot_mode = RobotMode::Idle;
+        }
+    }
+
+    /// Dashboard `power off`.
+    pub fn power_off(&mut self) {
+        self.stop_program("power off");
+        self.arm.halt();
+        self.robot_mode = RobotMode::PowerOff;
+    }
+
+    /// Dashboard `brake release`.
+    pub fn brake_release(&mut self) {
+        if matches!(self.robot_mode, RobotMode::Idle | RobotMode::PowerOn) {
+            self.robot_mode = RobotMode::Running;
+        }
+    }
+
+    /// One controller cycle of `dt` seconds: program, then arm, then watchdog.
+    pub fn step(&mut self, dt: f64) -> Snapshot {
+        self.tick += 1;
+        self.time += dt;
+        if let Some((at, kind)) = self.pending.clone() {
+            if self.time + 1e-12 >= at {
+                self.pending = None;
+                self.start_program(kind);
+            }
+        }
+        self.run_program();
+        self.arm.step(dt);
+        if let Some(w) = &self.watchdog {
+            if self.time - self.watchdog_last > 1.0 / w.min_freq {
+                let var = w.var.clone();
+                self.stop_program(&format!("RTDE watchdog: {var} not updated"));
+            }
+        }
+        self.snapshot()
+    }
+
+    /// The published state now.
+    pub fn snapshot(&self) -> Snapshot {
+        let digital_out = u64::from(self.std_out)
+            | u64::from(self.conf_out) << 8
+            | u64::from(self.tool_out & 3) << 16;
+        Snapshot {
+            tick: self.tick,
+            time: self.time,
+            q: self.arm.q(),
+            qd: self.arm.qd(),
+            target_q: self.arm.target_q(),
+            tcp: self.arm.tcp_pose(),
+            robot_mode: self.robot_mode.as_i32(),
+            safety_mode: self.safety_mode.as_i32(),
+            runtime_state: self.runtime_state,
+            out_int: self.out_int,
+            out_double: self.out_double,
+            out_bits: self.out_bits,
+            in_int: self.in_int,
+            in_double: self.in_double,
+            in_bits: self.in_bits,
+            in_bits_lo: self.in_bits_lo,
+            out_bits_lo: self.out_bits_lo,
+            digital_out,
+            speed_fraction: self.speed_fraction,
+        }
+    }
+
+    fn run_program(&mut self) {
+        match std::mem::replace(&mut self.program, Program::None) {
+            Program::None => {}
+            Program::UrRtde(mut emu) => {
+                let keep = self.run_ur_rtde(&mut emu);
+                if keep
+                    && matches!(self.program, Program::None)
+                    && self.runtime_state == runtime::PLAYING
+                {
+                    self.program = Program::UrRtde(emu);
+                }
+            }
+            Program::Shelfbot(mut emu) => {
+                let keep = self.run_shelfbot(&mut emu);
+                if keep
+                    && matches!(self.program, Program::None)
+                    && self.runtime_state == runtime::PLAYING
+                {
+                    self.program = Program::Shelfbot(emu);
+                }
+            }
+        }
+    }
+
+    /// One cycle of ur_rtde's control script main loop. Returns `false` when it ends.
+    fn run_ur_rtde(&mut self, emu: &mut UrRtdeEmu) -> bool {
+        let off = emu.offset;
+        if emu.async_running && !self.arm.is_moving() {
+            emu.async_running = false;
+            self.write_async_progress(emu, -1);
+        }
+        if emu.busy {
+            if self.arm.is_moving() {
+                return true;
+            }
+            emu.busy = false;
+            self.out_int[off] = 2; // signal_done_with_cmd
+            emu.executing = true;
+            return true;
+        }
+        let cmd = self.in_int[off];
+        const REALTIME: [i32; 16] = [24, 11, 9, 10, 6, 25, 26, 27, 38, 58, 66, 67, 68, 69, 70, 71];
+        if REALTIME.contains(&cmd) {
+            let keep = self.ur_rtde_cmd(emu, cmd);
+            self.out_int[off] = 1;
+            keep
+        } else if cmd == 0 {
+            emu.executing = false;
+            self.out_int[off] = 1;
+            true
+        } else if !emu.executing {
+            let keep = self.ur_rtde_cmd(emu, cmd);
+            emu.executing = true;
+            keep
+        } else {
+            true
+        }
+    }
+
+    fn write_async_progress(&mut self, emu: &mut UrRtdeEmu, value: i32) {
+        if value == 0 {
+            emu.async_op_id = (emu.async_op_id + 1) % 128;
+        }
+        let mut reg = emu.async_op_id * 16_777_216;
+        if value >= 0 {
+            reg += value.min(32767) + 32768;
+        }
+        self.out_int[emu.offset + 2] = reg;
+    }
+
+    /// ur_rtde's `process_cmd`. Returns `false` when the script ends.
+    fn ur_rtde_cmd(&mut self, emu: &mut UrRtdeEmu, cmd: i32) -> bool {
+        let off = emu.offset;
+        let d = self.in_double;
+        let async_flag = self.in_int[off + 1] == 1;
+        let args6 = arr6(&d, off);
+        let (v, a) = (d[off + 6], d[off + 7]);
+        let result: Result<(), String> = match cmd {
+            1 | 2 | 3 | 4 => {
+                let r = match cmd {
+                    1 => self.arm.move_j(&args6, v, a),
+                    2 => match self.arm.ik(&kinematics::pose_to_iso(&args6), &self.arm.q()) {
+                        Some(q) => self.arm.move_j(&q, v, a),
+                        None => Err(crate::drivers::Error::Unreachable { pose: args6 }),
+                    },
+                    3 => self.arm.move_l(&args6, v, a),
+                    _ => {
+                        let pose =
+                            kinematics::iso_to_pose(&(kinematics::ur5e_fk(&args6) * self.arm.tool));
+                        self.arm.move_l(&pose, v, a)
+                    }
+                };
+                match r {
+                    Ok(()) if async_flag => {
+                        emu.async_running = true;
+                        self.write_async_progress(emu, 0);
+                        Ok(())
+                    }
+                    Ok(()) => {
+                        emu.busy = true;
+                        Ok(())
+                    }
+                    Err(e) => Err(e.to_string()),
+                }
+            }
+            9 => self
+                .arm
+                .speed_j(&args6, d[off + 6].max(1e-3))
+                .map_err(|e| e.to_string()),
+            11 => {
+                let mut q = args6;
+                for (x, l) in q.iter_mut().zip(self.arm.limits) {
+                    *x = x.clamp(-l, l);
+                }
+                self.arm
+                    .servo_j(&q, SERVO_MAX_SPEED)
+                    .map_err(|e| e.to_string())
+            }
+            15 => self.arm.stop_j(d[off].max(0.1)).map_err(|e| e.to_string()),
+            16 => self
+                .arm
+                .servo_stop(d[off].max(0.1))
+                .map_err(|e| e.to_string()),
+            31 => {
+                self.protective_stop();
+                return false;
+            }
+            33 | 34 => match self.arm.stop_j(d[off].max(0.1)) {
+                Ok(()) => {
+                    if async_flag {
+                        emu.async_running = true;
+                        self.write_async_progress(emu, 0);
+                    } else if self.arm.is_moving() {
+                        emu.busy = true;
+                    }
+                    Ok(())
+                }
+                Err(e) => Err(e.to_string()),
+            },
+            35 => {
+                self.watchdog = Some(Watchdog {
+                    var: format!("input_int_register_{off}"),
+                    min_freq: d[off].max(1e-3),
+                });
+                self.watchdog_last = self.time;
+                Ok(())
+            }
+            255 => {
+                self.say("Received stop script!");
+                self.stop_program("stopScript");
+                return false;
+            }
+            other => {
+                tracing::debug!(
+                    cmd = other,
+                    "mock-ur: ur_rtde command not emulated; acknowledged"
+                );
+                Ok(())
+            }
+        };
+        if let Err(e) = result {
+            // On a real controller a failing movej/movel is a runtime error: the script stops.
+            self.stop_program(&format!("script error: {e}"));
+            return false;
+        }
+        if !emu.busy {
+            self.out_int[off] = 2; // signal_done_with_cmd
+        }
+        true
+    }
+
+    /// One cycle of shelfbot's control program. Returns `false` when it ends.
+    fn run_shelfbot(&mut self, emu: &mut ShelfbotEmu) -> bool {
+        use shelfbot_regs as r;
+        if emu.busy && !self.arm.is_moving() {
+            emu.busy = false;
+            self.out_int[r::STATUS] = shelfbot_status::DONE;
+        }
+        let seq = self.in_int[r::SEQ];
+        if seq == emu.last_seq {
+            return true;
+        }
+        emu.last_seq = seq;
+        let cmd = self.in_int[r::CMD];
+        let d = self.in_double;
+        let args6 = arr6(&d, r::ARG0);
+        let (v, a) = (d[r::ARG0 + 6], d[r::ARG0 + 7]);
+        self.out_int[r::ACK] = seq;
+        self.out_int[r::ERROR] = 0;
+        let res = match cmd {
+            shelfbot_cmd::MOVEJ => self.arm.move_j(&args6, v, a),
+            shelfbot_cmd::MOVEL => self.arm.move_l(&args6, v, a),
+            shelfbot_cmd::STOPJ => self.arm.stop_j(d[r::ARG0].max(0.1)),
+            shelfbot_cmd::GRIP_CLOSE => {
+                self.tool_out |= 1;
+                self.out_double[r::GRIP_WIDTH] = 0.0;
+                self.out_int[r::GRIP_DETECTED] = 0;
+                Ok(())
+            }
+            shelfbot_cmd::GRIP_OPEN => {
+                self.tool_out &= !1;
+                self.out_double[r::GRIP_WIDTH] = 0.085;
+                self.out_int[r::GRIP_DETECTED] = 0;
+                Ok(())
+            }
+            shelfbot_cmd::STOP_PROGRAM => {
+                self.stop_program("shelfbot stop program");
+                return false;
+            }
+            _ => Ok(()),
+        };
+        match res {
+            Ok(()) => {
+                emu.busy = self.arm.is_moving();
+                self.out_int[r::STATUS] = if emu.busy {
+                    shelfbot_status::BUSY
+                } else {
+                    shelfbot_status::DONE
+                };
+            }
+            Err(e) => {
+                self.say(format!("shelfbot command {cmd} refused: {e}"));
+                self.out_int[r::STATUS] = shelfbot_status::ERROR;
+                self.out_int[r::ERROR] = match e {
+                    crate::drivers::Error::OutOfLimit { .. } => 1,
+                    crate::drivers::Error::Unreachable { .. } => 2,
+                    _ => 3,
+                };
+            }
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(c: &mut Controller, secs: f64) {
+        for _ in 0..(secs / 0.002).round() as usize {
+            c.step(0.002);
+        }
+    }
+
+    #[test]
+    fn recognises_programs() {
+        assert_eq!(
+            recognise("def rtde_control():\n    global reg_offset_int = 24\nend\n"),
+            Some(ProgramKind::UrRtde { offset: 24 })
+        );
+        assert_eq!(
+            recognise("def rtde_control():\nend"),
+            Some(ProgramKind::UrRtde { offset: 0 })
+        );
+        assert_eq!(
+            recognise(include_str!("../shelfbot_control.script")),
+            Some(ProgramKind::Shelfbot)
+        );
+        assert_eq!(recognise("movej([0,0,0,0,0,0])"), None);
+    }
+
+    #[test]
+    fn ur_rtde_handshake_sync_movej() {
+        let mut c = Controller::new();
+        c.load_script("def rtde_control():\nend\n");
+        run(&mut c, 0.2);
+        assert_eq!(c.runtime_state(), runtime::PLAYING);
+        assert_eq!(c.out_int(0), 1);
+        let q = [0.2, -1.4, 1.4, -1.5, -1.5, 0.1];
+        for (i, x) in q.iter().enumerate() {
+            c.write_input(&format!("input_double_register_{i}"), &Value::Double(*x));
+        }
+        c.write_input("input_double_register_6", &Value::Double(1.0));
+        c.write_input("input_double_register_7", &Value::Double(2.0));
+        c.write_input("input_int_register_1", &Value::I32(0));
+        c.write_input("input_int_register_0", &Value::I32(1));
+        c.step(0.002);
+        assert!(c.arm.is_moving());
+        assert_ne!(c.out_int(0), 2, "done only after the motion");
+        run(&mut c, 2.0);
+        assert_eq!(c.out_int(0), 2);
+        assert_eq!(c.arm.q(), q);
+        c.write_input("input_int_register_0", &Value::I32(0));
+        c.step(0.002);
+        assert_eq!(c.out_int(0), 1);
+    }
+
+    #[test]
+    fn protective_stop_unlock_waits_five_seconds() {
+        let mut c = Controller::new();
+        c.load_script("def rtde_control():\nend\n");
+        run(&mut c, 0.2);
+        c.protective_stop();
+        assert_eq!(c.runtime_state(), runtime::STOPPED);
+        run(&mut c, 1.0);
+        assert!(c.unlock_protective_stop().is_err());
+        run(&mut c, 4.1);
+        assert!(c.unlock_protective_stop().is_ok());
+        assert_eq!(c.safety_mode(), SafetyMode::Normal);
+    }
+
+    #[test]
+    fn shelfbot_watchdog_stops_the_program() {
+        let mut c = Controller::new();
+        c.load_script(include_str!("../shelfbot_control.script"));
+        run(&mut c, 0.15);
+        assert_eq!(c.runtime_state(), runtime::PLAYING);
+        for _ in 0..10 {
+            c.write_input("input_int_register_26", &Value::I32(1));
+            run(&mut c, 0.1);
+        }
+        assert_eq!(c.runtime_state(), runtime::PLAYING);
+        run(&mut c, 0.3);
+        assert_eq!(c.runtime_state(), runtime::STOPPED);
+    }
+}
