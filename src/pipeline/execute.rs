@@ -52,6 +52,12 @@ const PRE_GRASP: f64 = 0.12;
 /// Lift after grasping (m).
 const LIFT: f64 = 0.03;
 const SETTLE: Duration = Duration::from_secs(60);
+/// Simulation step while waiting for a motion to end.
+const POLL: Duration = Duration::from_millis(10);
+/// Where the arm's base sits on the mobile base (forward, left, up; metres).
+pub const ARM_MOUNT: [f64; 3] = [0.15, 0.0, 0.55];
+/// Flange to finger point of the parallel gripper (metres along the tool axis).
+pub const TOOL_LENGTH: f64 = 0.15;
 
 struct Ctx<'a> {
     scenario: &'a Scenario,
@@ -73,16 +79,19 @@ pub fn execute(
         .locations
         .get(&format!("{}-start", scenario.spec.robot.id))
         .map_or([0.0; 3], |l| l.stand);
-    let mut robot = MockRobot::new(
-        BasePose {
-            x: start[0],
-            y: start[1],
-            theta: start[2],
-        },
-        STOW,
-    );
+    let mut robot = MockRobot::new()
+        .with_mount(Isometry3::translation(ARM_MOUNT[0], ARM_MOUNT[1], ARM_MOUNT[2]))
+        .with_tool(Isometry3::translation(0.0, 0.0, TOOL_LENGTH));
+    robot.set_base(BasePose {
+        x: start[0],
+        y: start[1],
+        theta: start[2],
+    });
+    robot.set_q(STOW);
     for it in &world.items {
-        robot.add_item(&it.id, it.position, it.size);
+        // the mock keeps box centres; the world keeps bottom centres
+        let c = [it.position[0], it.position[1], it.position[2] + it.size[2] / 2.0];
+        robot.add_item(&it.id, c, it.size);
     }
     let mut ctx = Ctx {
         scenario,
@@ -131,10 +140,7 @@ pub fn execute(
         .items
         .iter()
         .map(|it| {
-            let loc = ctx
-                .robot
-                .item_position(&it.id)
-                .and_then(|p| world.locate(p));
+            let loc = item_bottom(&ctx, &it.id).and_then(|p| world.locate(p));
             (it.id.clone(), loc)
         })
         .collect();
@@ -156,7 +162,9 @@ fn run_step(ctx: &mut Ctx<'_>, step: &PlanStep) -> Result<String, String> {
 }
 
 fn settle(robot: &mut MockRobot) -> Result<(), String> {
-    wait_until_settled(robot, SETTLE).map_err(|e| e.to_string())
+    wait_until_settled(robot, SETTLE, POLL)
+        .map(|_| ())
+        .map_err(|e| e.to_string())
 }
 
 fn navigate(ctx: &mut Ctx<'_>, to: &str) -> Result<String, String> {
@@ -198,8 +206,9 @@ fn grasp_pose(centre: [f64; 3], dir: [f64; 2]) -> Isometry3<f64> {
 /// Moves the arm so that the tool reaches `world_pose`, by analytic IK nearest the current q.
 fn reach(ctx: &mut Ctx<'_>, world_pose: &Isometry3<f64>) -> Result<(), String> {
     let st = ctx.robot.state().map_err(|e| e.to_string())?;
-    let arm_base = ctx.robot.arm_base_in_world();
-    let target = arm_base.inverse() * world_pose;
+    let arm_base = ctx.robot.arm_base_world();
+    let tool = Isometry3::translation(0.0, 0.0, TOOL_LENGTH);
+    let target = arm_base.inverse() * world_pose * tool.inverse();
     let sols = ur5e::ik(&target, &st.q);
     let q = sols.first().ok_or_else(|| {
         format!(
@@ -217,16 +226,20 @@ fn offset(p: &Isometry3<f64>, d: Vector3<f64>) -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::from(p.translation.vector + d), p.rotation)
 }
 
+/// Bottom centre of an item in the mock world.
+fn item_bottom(ctx: &Ctx<'_>, item: &str) -> Option<[f64; 3]> {
+    let c = ctx.robot.item_position(item)?;
+    let h = ctx.scenario.world.item(item).map_or(0.0, |i| i.size[2]);
+    Some([c[0], c[1], c[2] - h / 2.0])
+}
+
 fn row_of<'a>(ctx: &Ctx<'a>, id: &str) -> Option<&'a RowWorld> {
     ctx.scenario.world.row(id)
 }
 
 fn pick(ctx: &mut Ctx<'_>, item: &str, at: &str) -> Result<String, String> {
-    let p = ctx
-        .robot
-        .item_position(item)
-        .ok_or_else(|| format!("item `{item}` is not in the world"))?;
     let size = ctx.scenario.world.item(item).map_or([0.07, 0.07, 0.15], |i| i.size);
+    let p = item_bottom(ctx, item).ok_or_else(|| format!("item `{item}` is not in the world"))?;
     let dir = match row_of(ctx, at) {
         Some(r) => [-r.facing[0], -r.facing[1]],
         None => approach_dir(ctx, p),
@@ -256,7 +269,7 @@ fn pick(ctx: &mut Ctx<'_>, item: &str, at: &str) -> Result<String, String> {
 }
 
 /// Horizontal direction from the robot base towards a point.
-fn approach_dir(ctx: &Ctx<'_>, p: [f64; 3]) -> [f64; 2] {
+fn approach_dir(ctx: &mut Ctx<'_>, p: [f64; 3]) -> [f64; 2] {
     let b = ctx.robot.state().map(|s| s.base).unwrap_or_default();
     let (dx, dy) = (p[0] - b.x, p[1] - b.y);
     let n = (dx * dx + dy * dy).sqrt().max(1e-9);
@@ -272,7 +285,7 @@ fn place(ctx: &mut Ctx<'_>, item: &str, at: &str) -> Result<String, String> {
             .items
             .iter()
             .filter(|i| i.id != item)
-            .filter_map(|i| ctx.robot.item_position(&i.id))
+            .filter_map(|i| item_bottom(ctx, &i.id))
             .collect();
         let free = row
             .slots
@@ -309,10 +322,7 @@ fn place(ctx: &mut Ctx<'_>, item: &str, at: &str) -> Result<String, String> {
     if at == ctx.scenario.world.buffer_id {
         ctx.buffer_count += 1;
     }
-    let where_now = ctx
-        .robot
-        .item_position(item)
-        .and_then(|p| ctx.scenario.world.locate(p));
+    let where_now = item_bottom(ctx, item).and_then(|p| ctx.scenario.world.locate(p));
     if where_now.as_deref() != Some(at) {
         return Err(format!(
             "placed `{item}` but it is at {:?}, not `{at}`",

@@ -32,9 +32,11 @@ pub fn store_kb(domain: &Domain, scenario: &Scenario) -> Result<KnowledgeBase, K
     for g in &scenario.spec.groups {
         kb.add_object(&g.id.value, "product-group")?;
     }
+    let has_buffer_type = domain.types.iter().any(|t| t.name.name == "buffer");
     for loc in world.locations.values() {
         let ty = match loc.kind {
             LocationKind::Row => "shelf-row",
+            LocationKind::Buffer if has_buffer_type => "buffer",
             LocationKind::Buffer | LocationKind::Start => "location",
         };
         kb.add_object(&loc.id, ty)?;

@@ -149,7 +149,7 @@ fn invalid(path: &Path, id: &Id, message: String) -> ScenarioError {
 
 /// Cross-reference checks: every id unique, every reference resolves, every item in one slot.
 fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
-    let mut ids: HashSet<&str> = HashSet::new();
+    let mut ids: HashSet<String> = HashSet::new();
     let mut declare = |id: &Id, what: &str| -> Result<(), ScenarioError> {
         if !is_pddl_name(&id.value) {
             return Err(invalid(
@@ -161,7 +161,7 @@ fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
                 ),
             ));
         }
-        if !ids.insert(id.value.as_str()) {
+        if !ids.insert(id.value.clone()) {
             return Err(invalid(
                 path,
                 id,
