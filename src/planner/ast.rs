@@ -160,8 +160,8 @@ pub struct PredicateDecl {
     pub params: Vec<Typed>,
 }
 
-/// An `(:action ...)`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// An `(:action ...)`. Equality ignores the span.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Action {
     /// Name.
     pub name: Ident,
@@ -173,6 +173,15 @@ pub struct Action {
     pub effect: Option<Effect>,
     /// The whole action.
     pub span: Span,
+}
+
+impl PartialEq for Action {
+    fn eq(&self, o: &Self) -> bool {
+        self.name == o.name
+            && self.params == o.params
+            && self.precondition == o.precondition
+            && self.effect == o.effect
+    }
 }
 
 /// A `(:derived (p ?x) body)` axiom.

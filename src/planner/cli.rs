@@ -1,7 +1,25 @@
 //! `shelfbot check`, `shelfbot plan`, `shelfbot validate`.
+//!
+//! Exit codes (grouped as in Fast Downward): 0 plan found / input valid, 1 input error or
+//! invalid plan, 10 proven unsolvable, 11 time or memory limit reached.
 
+use super::{
+    check_files, parse_domain, parse_problem, PlanOutcome, PlanStep, Planner, PlannerConfig,
+    SearchKind, Validator,
+};
+use anyhow::Context;
 use clap::Args;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Exit code: plan found (or input valid).
+pub const EXIT_OK: u8 = 0;
+/// Exit code: input error, or an invalid plan for `validate`.
+pub const EXIT_INPUT_ERROR: u8 = 1;
+/// Exit code: the task is proven unsolvable.
+pub const EXIT_UNSOLVABLE: u8 = 10;
+/// Exit code: time or memory limit reached.
+pub const EXIT_LIMIT: u8 = 11;
 
 /// `shelfbot check DOMAIN [PROBLEM]`.
 #[derive(Debug, Args)]
@@ -10,6 +28,9 @@ pub struct CheckArgs {
     pub domain: PathBuf,
     /// An optional problem file.
     pub problem: Option<PathBuf>,
+    /// Do not print warnings.
+    #[arg(long)]
+    pub no_warnings: bool,
 }
 
 /// `shelfbot plan DOMAIN PROBLEM`.
@@ -19,6 +40,25 @@ pub struct PlanArgs {
     pub domain: PathBuf,
     /// The problem file.
     pub problem: PathBuf,
+    /// Search engine: astar, wastar, gbfs, lazy-gbfs (default: lazy-gbfs with preferred
+    /// operators, a lama-first-like configuration).
+    #[arg(long, default_value = "lazy-gbfs")]
+    pub search: SearchKind,
+    /// Heuristic: blind, goalcount, hmax, hadd, ff, lmcut.
+    #[arg(long, default_value = "ff")]
+    pub heuristic: String,
+    /// Weight for weighted A*.
+    #[arg(long, default_value_t = 5.0)]
+    pub weight: f64,
+    /// Time limit in seconds (grounding and search).
+    #[arg(long)]
+    pub timeout: Option<f64>,
+    /// Memory limit for the search in MiB.
+    #[arg(long = "memory-limit")]
+    pub memory_limit: Option<u64>,
+    /// Also write the plan (IPC format) to this file.
+    #[arg(long = "plan-file")]
+    pub plan_file: Option<PathBuf>,
 }
 
 /// `shelfbot validate DOMAIN PROBLEM PLAN`.
@@ -32,17 +72,174 @@ pub struct ValidateArgs {
     pub plan: PathBuf,
 }
 
+fn read(path: &Path) -> anyhow::Result<String> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(String::from_utf8_lossy(&bytes).into_owned())
+}
+
 /// Runs `check`; returns the process exit code.
-pub fn check(_args: &CheckArgs) -> anyhow::Result<u8> {
-    anyhow::bail!("shelfbot check: not built yet")
+pub fn check(args: &CheckArgs) -> anyhow::Result<u8> {
+    let dsrc = read(&args.domain)?;
+    let dname = args.domain.display().to_string();
+    let psrc = match &args.problem {
+        Some(p) => Some((read(p)?, p.display().to_string())),
+        None => None,
+    };
+    let diags = check_files(
+        &dsrc,
+        &dname,
+        psrc.as_ref().map(|(s, n)| (s.as_str(), n.as_str())),
+    );
+    let errors = diags.iter().filter(|d| !d.is_warning()).count();
+    let warnings = diags.len() - errors;
+    for d in &diags {
+        if d.is_warning() && args.no_warnings {
+            continue;
+        }
+        eprintln!("{}", d.render());
+    }
+    println!(
+        "{}: {errors} error{}, {warnings} warning{}",
+        match &psrc {
+            Some((_, n)) => format!("{dname} + {n}"),
+            None => dname.clone(),
+        },
+        if errors == 1 { "" } else { "s" },
+        if warnings == 1 { "" } else { "s" }
+    );
+    Ok(if errors > 0 { EXIT_INPUT_ERROR } else { EXIT_OK })
+}
+
+fn load(
+    domain: &Path,
+    problem: &Path,
+) -> anyhow::Result<Result<(super::ast::Domain, super::ast::Problem), u8>> {
+    let dsrc = read(domain)?;
+    let psrc = read(problem)?;
+    let d = match parse_domain(&dsrc, &domain.display().to_string()) {
+        Ok(d) => d,
+        Err(e) => {
+            eprintln!("{}", e.render());
+            return Ok(Err(EXIT_INPUT_ERROR));
+        }
+    };
+    let pname = problem.display().to_string();
+    let p = match parse_problem(&psrc, &pname) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("{}", e.render());
+            return Ok(Err(EXIT_INPUT_ERROR));
+        }
+    };
+    if let Err(e) = super::check_problem(&d, &p, &psrc, &pname) {
+        eprintln!("{}", e.render());
+        return Ok(Err(EXIT_INPUT_ERROR));
+    }
+    Ok(Ok((d, p)))
 }
 
 /// Runs `plan`; returns the process exit code.
-pub fn plan(_args: &PlanArgs) -> anyhow::Result<u8> {
-    anyhow::bail!("shelfbot plan: not built yet")
+pub fn plan(args: &PlanArgs) -> anyhow::Result<u8> {
+    let (d, p) = match load(&args.domain, &args.problem)? {
+        Ok(x) => x,
+        Err(code) => return Ok(code),
+    };
+    if !super::heuristic::REGISTRY
+            .iter()
+            .any(|(n, _)| *n == args.heuristic)
+    {
+        eprintln!(
+            "error: unknown heuristic `{}`; known:\n{}",
+            args.heuristic,
+            super::heuristic::REGISTRY
+                .iter()
+                .map(|(n, doc)| format!("  {n:10} {doc}"))
+                .collect::<Vec<_>>()
+                .join("\n")
+        );
+        return Ok(EXIT_INPUT_ERROR);
+    }
+    let config = PlannerConfig {
+        search: args.search,
+        heuristic: args.heuristic.clone(),
+        weight: args.weight,
+        timeout: args
+            .timeout
+            .filter(|t| t.is_finite() && *t >= 0.0)
+            .map(Duration::from_secs_f64),
+        memory_limit_mb: args.memory_limit,
+        ..PlannerConfig::default()
+    };
+    let result = match Planner::new(config).plan(&d, &p) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Ok(EXIT_INPUT_ERROR);
+        }
+    };
+    let code = match &result.outcome {
+        PlanOutcome::Found(plan) => {
+            let text = plan.to_ipc();
+            print!("{text}");
+            if let Some(f) = &args.plan_file {
+                std::fs::write(f, &text)
+                    .with_context(|| format!("cannot write {}", f.display()))?;
+            }
+            EXIT_OK
+        }
+        PlanOutcome::Unsolvable => {
+            println!("; no plan: the task is unsolvable");
+            EXIT_UNSOLVABLE
+        }
+        PlanOutcome::LimitReached => {
+            println!("; no plan: time or memory limit reached");
+            EXIT_LIMIT
+        }
+    };
+    println!("{}", result.stats);
+    Ok(code)
 }
 
 /// Runs `validate`; returns the process exit code.
-pub fn validate(_args: &ValidateArgs) -> anyhow::Result<u8> {
-    anyhow::bail!("shelfbot validate: not built yet")
+pub fn validate(args: &ValidateArgs) -> anyhow::Result<u8> {
+    let (d, p) = match load(&args.domain, &args.problem)? {
+        Ok(x) => x,
+        Err(code) => return Ok(code),
+    };
+    let text = read(&args.plan)?;
+    let steps = match PlanStep::parse_plan(&text) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("{}: {e}", args.plan.display());
+            return Ok(EXIT_INPUT_ERROR);
+        }
+    };
+    let report = match Validator::validate(&d, &p, &steps) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Ok(EXIT_INPUT_ERROR);
+        }
+    };
+    match report.failed_step {
+        Some(i) => println!(
+            "{}: step {} {} fails: unmet {}",
+            args.plan.display(),
+            i + 1,
+            steps[i],
+            report.unmet.join(", ")
+        ),
+        None if !report.valid => println!(
+            "{}: goal not reached; unmet goal facts: {}",
+            args.plan.display(),
+            report.unmet_goals.join(", ")
+        ),
+        None => println!(
+            "{}: plan valid ({} steps, cost {})",
+            args.plan.display(),
+            steps.len(),
+            report.cost
+        ),
+    }
+    Ok(if report.valid { EXIT_OK } else { EXIT_INPUT_ERROR })
 }

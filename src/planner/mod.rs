@@ -8,11 +8,133 @@
 //! drivers, skills, perception and scenario must never be imported here.)
 //!
 //! Translation is separate from search, as in Fast Downward: `parse` → `check` → `ground`
-//! produce a [`GroundTask`]-like value with no link back to the AST, and search depends on it
-//! alone.
+//! produce a [`GroundTask`] with no link back to the AST, and search depends on it alone.
+//!
+//! ```
+//! use shelfbot::planner::{parse_domain, parse_problem, Planner, PlannerConfig, PlanOutcome};
+//! let d = parse_domain("(define (domain sw) (:predicates (on) (off))
+//!     (:action flip :parameters () :precondition (off) :effect (and (on) (not (off)))))", "sw.pddl").unwrap();
+//! let p = parse_problem("(define (problem p) (:domain sw) (:init (off)) (:goal (on)))", "p.pddl").unwrap();
+//! let r = Planner::new(PlannerConfig::default()).plan(&d, &p).unwrap();
+//! let PlanOutcome::Found(plan) = r.outcome else { panic!("no plan") };
+//! assert_eq!(plan.steps[0].to_string(), "(flip)");
+//! ```
+#![warn(missing_docs)]
 
+mod api;
 pub mod ast;
+pub(crate) mod check;
 pub mod cli;
+mod error;
+pub mod ground;
+pub mod heuristic;
+pub(crate) mod parse;
+mod print;
+pub mod search;
 pub mod span;
+pub mod state;
 
+pub use api::{
+    Plan, PlanOutcome, PlanResult, PlanStep, Planner, PlannerConfig, SearchKind, Simulator,
+    State, Unmet, ValidationReport, Validator,
+};
+pub use error::{PddlError, PlannerError, Severity};
+pub use ground::{ground, GroundLimits, GroundTask};
+pub use print::{print_domain, print_problem};
+pub use search::{CancelToken, SearchStats};
 pub use span::Span;
+
+use error::SourceFile;
+
+/// Parses a domain and checks its meaning (undeclared names, arity, types, duplicates).
+///
+/// Returns the first error, located in `file`; `shelfbot check` reports all of them.
+///
+/// ```
+/// let err = shelfbot::planner::parse_domain("(define (domain d)\n  (:predicates (p ?x)", "d.pddl")
+///     .unwrap_err();
+/// assert_eq!(err.to_string(), "d.pddl:2:22: error: expected `)`, found end of file");
+/// ```
+pub fn parse_domain(source: &str, file: &str) -> Result<ast::Domain, PddlError> {
+    let sf = SourceFile::new(file, source);
+    let d = parse::domain(source).map_err(|e| e.into_public(&sf))?;
+    if let Some(e) = check::domain_errors(&d).into_iter().next() {
+        return Err(e.into_public(&sf));
+    }
+    Ok(d)
+}
+
+/// Parses a problem (syntax only; [`check_problem`] checks it against a domain).
+pub fn parse_problem(source: &str, file: &str) -> Result<ast::Problem, PddlError> {
+    let sf = SourceFile::new(file, source);
+    parse::problem(source).map_err(|e| e.into_public(&sf))
+}
+
+/// All diagnostics (errors, then warnings) of a domain source, and of a problem source
+/// against it when given: what `shelfbot check` prints.
+///
+/// ```
+/// use shelfbot::planner::check_files;
+/// let diags = check_files("(define (domain d) (:predicates (p) (q)) (:action a :parameters () :effect (p)))",
+///     "d.pddl", None);
+/// assert!(diags.iter().all(|d| d.is_warning()));
+/// assert!(diags[0].message().contains("`q` is never used"));
+/// ```
+pub fn check_files(
+    domain_src: &str,
+    domain_file: &str,
+    problem: Option<(&str, &str)>,
+) -> Vec<PddlError> {
+    let dsf = SourceFile::new(domain_file, domain_src);
+    let d = match parse::domain(domain_src) {
+        Ok(d) => d,
+        Err(e) => return vec![e.into_public(&dsf)],
+    };
+    let mut out: Vec<PddlError> = check::domain_errors(&d)
+        .into_iter()
+        .map(|e| e.into_public(&dsf))
+        .collect();
+    let mut parsed_problem = None;
+    if let Some((psrc, pfile)) = problem {
+        let psf = SourceFile::new(pfile, psrc);
+        match parse::problem(psrc) {
+            Ok(p) => {
+                if out.is_empty() {
+                    out.extend(
+                        check::problem_diags(&d, &p)
+                            .into_iter()
+                            .map(|e| e.into_public(&psf)),
+                    );
+                }
+                parsed_problem = Some((p, psf));
+            }
+            Err(e) => out.push(e.into_public(&psf)),
+        }
+    }
+    if out.iter().any(|e| !e.is_warning()) {
+        return out;
+    }
+    out.extend(
+        check::domain_warnings(&d, parsed_problem.as_ref().map(|(p, _)| p))
+            .into_iter()
+            .map(|e| e.into_public(&dsf)),
+    );
+    out
+}
+
+/// Checks a problem against a domain; returns the first error.
+pub fn check_problem(
+    d: &ast::Domain,
+    p: &ast::Problem,
+    source: &str,
+    file: &str,
+) -> Result<(), PddlError> {
+    let sf = SourceFile::new(file, source);
+    match check::problem_diags(d, p)
+        .into_iter()
+        .find(|e| e.severity == Severity::Error)
+    {
+        Some(e) => Err(e.into_public(&sf)),
+        None => Ok(()),
+    }
+}

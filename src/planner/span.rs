@@ -38,6 +38,16 @@ impl Span {
         }
     }
 
+    /// Length in bytes.
+    pub fn len(self) -> usize {
+        self.end.saturating_sub(self.start) as usize
+    }
+
+    /// True for an empty span.
+    pub fn is_empty(self) -> bool {
+        self.end <= self.start
+    }
+
     /// The byte range, for slicing the source.
     pub fn to_range(self) -> std::ops::Range<usize> {
         self.start as usize..self.end as usize

@@ -1,0 +1,491 @@
+//! Search engines over a [`GroundTask`]: one eager best-first engine (A*, weighted A*, greedy
+//! are configurations of it) and lazy greedy best-first search with preferred operators.
+//! Every engine fills the same [`SearchStats`] and checks an injected deadline, cancel token and
+//! memory limit.
+
+use super::ground::GroundTask;
+use super::heuristic::{Estimate, Heuristic};
+use super::state::StateSpace;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+use std::sync::atomic::{AtomicBool, Ordering as AtOrd};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Uniform search statistics, printed the same way for every engine.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SearchStats {
+    /// States expanded.
+    pub expanded: u64,
+    /// Successor states generated.
+    pub generated: u64,
+    /// Heuristic evaluations.
+    pub evaluated: u64,
+    /// Steps of the plan (0 without a plan).
+    pub plan_length: usize,
+    /// Cost of the plan (0 without a plan).
+    pub cost: f64,
+    /// Parsing-to-ground-task time in milliseconds.
+    pub translate_ms: f64,
+    /// Search time in milliseconds.
+    pub search_ms: f64,
+    /// Peak resident memory of the process in KiB (0 where unknown).
+    pub peak_memory_kb: u64,
+}
+
+impl std::fmt::Display for SearchStats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "; expanded:       {}", self.expanded)?;
+        writeln!(f, "; generated:      {}", self.generated)?;
+        writeln!(f, "; evaluated:      {}", self.evaluated)?;
+        writeln!(f, "; plan length:    {}", self.plan_length)?;
+        writeln!(f, "; cost:           {}", self.cost)?;
+        writeln!(f, "; translate time: {:.1} ms", self.translate_ms)?;
+        writeln!(f, "; search time:    {:.1} ms", self.search_ms)?;
+        write!(f, "; peak memory:    {} KB", self.peak_memory_kb)
+    }
+}
+
+/// Peak resident memory (`VmHWM`) of this process in KiB; 0 where unavailable.
+pub fn peak_memory_kb() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
+        })
+        .unwrap_or(0)
+}
+
+/// A cooperative cancel token, shared between the caller and a running search.
+///
+/// ```
+/// let t = shelfbot::planner::CancelToken::new();
+/// let t2 = t.clone();
+/// t2.cancel();
+/// assert!(t.is_cancelled());
+/// ```
+#[derive(Debug, Clone, Default)]
+pub struct CancelToken(Arc<AtomicBool>);
+
+impl CancelToken {
+    /// A fresh, not cancelled token.
+    pub fn new() -> Self {
+        Self::default()
+    }
+    /// Asks the search to stop (it returns `LimitReached`).
+    pub fn cancel(&self) {
+        self.0.store(true, AtOrd::Relaxed)
+    }
+    /// Whether [`cancel`](Self::cancel) was called.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(AtOrd::Relaxed)
+    }
+}
+
+/// What stops a search early.
+#[derive(Debug, Clone, Default)]
+pub struct Limits {
+    /// Wall-clock deadline.
+    pub deadline: Option<Instant>,
+    /// Memory budget for the search's own data, in bytes.
+    pub memory_bytes: Option<usize>,
+    /// Cancel token.
+    pub cancel: Option<CancelToken>,
+}
+
+/// The result of a search on a ground task.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SearchOutcome {
+    /// Operator indices of a plan.
+    Plan(Vec<u32>),
+    /// The search space was exhausted.
+    Unsolvable,
+    /// Time, memory or cancellation.
+    LimitReached,
+}
+
+/// Stores states compactly and maps them to ids.
+struct Registry {
+    words: usize,
+    data: Vec<u64>,
+    table: hashbrown::HashTable<u32>,
+}
+
+fn hash_words(w: &[u64]) -> u64 {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for &x in w {
+        h = (h.rotate_left(5) ^ x).wrapping_mul(0x517cc1b727220a95);
+    }
+    h ^ (h >> 29)
+}
+
+impl Registry {
+    fn new(words: usize) -> Self {
+        Registry {
+            words,
+            data: Vec::new(),
+            table: hashbrown::HashTable::new(),
+        }
+    }
+    fn get(&self, id: u32) -> &[u64] {
+        let s = id as usize * self.words;
+        &self.data[s..s + self.words]
+    }
+    /// Returns (id, is_new).
+    fn insert(&mut self, s: &[u64]) -> (u32, bool) {
+        let h = hash_words(s);
+        let words = self.words;
+        let data = &self.data;
+        if let Some(&id) = self
+            .table
+            .find(h, |&id| &data[id as usize * words..(id as usize + 1) * words] == s)
+        {
+            return (id, false);
+        }
+        let id = (self.data.len() / self.words) as u32;
+        self.data.extend_from_slice(s);
+        let data = &self.data;
+        self.table.insert_unique(h, id, |&id| {
+            hash_words(&data[id as usize * words..(id as usize + 1) * words])
+        });
+        (id, true)
+    }
+    fn len(&self) -> usize {
+        self.data.len() / self.words
+    }
+    fn bytes(&self) -> usize {
+        self.data.capacity() * 8 + self.table.capacity() * 8
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Node {
+    parent: u32,
+    op: u32,
+    g: f64,
+    h: f64,
+    closed: bool,
+}
+
+#[derive(PartialEq)]
+struct Entry {
+    f: f64,
+    h: f64,
+    order: u64,
+    id: u32,
+    g: f64,
+}
+
+impl Eq for Entry {}
+
+impl Ord for Entry {
+    fn cmp(&self, o: &Self) -> Ordering {
+        // BinaryHeap is a max-heap: reverse for min f, then min h, then LIFO order
+        o.f.total_cmp(&self.f)
+            .then(o.h.total_cmp(&self.h))
+            .then(self.order.cmp(&o.order))
+    }
+}
+
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+fn extract(nodes: &[Node], mut id: u32) -> Vec<u32> {
+    let mut ops = Vec::new();
+    while nodes[id as usize].parent != u32::MAX {
+        ops.push(nodes[id as usize].op);
+        id = nodes[id as usize].parent;
+    }
+    ops.reverse();
+    ops
+}
+
+struct Checker<'l> {
+    limits: &'l Limits,
+    tick: u32,
+}
+
+impl Checker<'_> {
+    fn stop(&mut self, bytes: impl FnOnce() -> usize) -> bool {
+        self.tick += 1;
+        if self.tick & 255 != 0 {
+            return false;
+        }
+        if let Some(d) = self.limits.deadline {
+            if Instant::now() >= d {
+                return true;
+            }
+        }
+        if let Some(c) = &self.limits.cancel {
+            if c.is_cancelled() {
+                return true;
+            }
+        }
+        if let Some(m) = self.limits.memory_bytes {
+            if bytes() > m {
+                return true;
+            }
+        }
+        false
+    }
+}
+
+/// Eager best-first search with priority `wg * g + wh * h` (A*: 1, 1; weighted A*: 1, w;
+/// greedy: 0, 1). With `reopen`, closed states reached more cheaply are expanded again.
+pub fn eager(
+    task: &GroundTask,
+    h: &mut dyn Heuristic,
+    wg: f64,
+    wh: f64,
+    reopen: bool,
+    limits: &Limits,
+    stats: &mut SearchStats,
+) -> SearchOutcome {
+    let space = StateSpace::new(task);
+    let mut reg = Registry::new(space.words);
+    let mut nodes: Vec<Node> = Vec::new();
+    let mut open = BinaryHeap::new();
+    let init = space.initial(task);
+    let (root, _) = reg.insert(&init);
+    stats.evaluated += 1;
+    let h0 = match h.estimate(&init, None) {
+        Estimate::DeadEnd => return SearchOutcome::Unsolvable,
+        Estimate::Value(v) => v,
+    };
+    nodes.push(Node {
+        parent: u32::MAX,
+        op: u32::MAX,
+        g: 0.0,
+        h: h0,
+        closed: false,
+    });
+    let mut order = 0u64;
+    open.push(Entry {
+        f: wh * h0,
+        h: h0,
+        order,
+        id: root,
+        g: 0.0,
+    });
+    let mut succ = vec![0u64; space.words];
+    let mut app = Vec::new();
+    let mut state = vec![0u64; space.words];
+    let mut check = Checker { limits, tick: 0 };
+    while let Some(e) = open.pop() {
+        let id = e.id;
+        let n = nodes[id as usize];
+        if e.g > n.g || (n.closed && !reopen) {
+            continue;
+        }
+        if n.closed && e.g >= n.g {
+            continue;
+        }
+        nodes[id as usize].closed = true;
+        state.copy_from_slice(reg.get(id));
+        if space.is_goal(task, &state) {
+            return SearchOutcome::Plan(extract(&nodes, id));
+        }
+        if check.stop(|| reg.bytes() + nodes.capacity() * 40 + open.len() * 40) {
+            return SearchOutcome::LimitReached;
+        }
+        stats.expanded += 1;
+        app.clear();
+        space.applicable_ops(task, &state, &mut app);
+        for &o in &app {
+            let op = &task.ops[o as usize];
+            space.apply_into(task, &state, op, &mut succ);
+            stats.generated += 1;
+            let g = n.g + op.cost;
+            let (sid, new) = reg.insert(&succ);
+            let hv = if new {
+                stats.evaluated += 1;
+                match h.estimate(&succ, None) {
+                    Estimate::DeadEnd => {
+                        nodes.push(Node {
+                            parent: id,
+                            op: o,
+                            g,
+                            h: f64::INFINITY,
+                            closed: true,
+                        });
+                        continue;
+                    }
+                    Estimate::Value(v) => {
+                        nodes.push(Node {
+                            parent: id,
+                            op: o,
+                            g,
+                            h: v,
+                            closed: false,
+                        });
+                        v
+                    }
+                }
+            } else {
+                let m = &mut nodes[sid as usize];
+                if !m.h.is_finite() || g >= m.g {
+                    continue;
+                }
+                if m.closed && !reopen {
+                    continue;
+                }
+                m.g = g;
+                m.parent = id;
+                m.op = o;
+                m.h
+            };
+            order += 1;
+            open.push(Entry {
+                f: wg * g + wh * hv,
+                h: hv,
+                order,
+                id: sid,
+                g,
+            });
+        }
+    }
+    SearchOutcome::Unsolvable
+}
+
+#[derive(PartialEq, Eq)]
+struct LazyEntry {
+    h: u64,
+    order: u64,
+    parent: u32,
+    op: u32,
+}
+
+impl Ord for LazyEntry {
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.h.cmp(&self.h).then(o.order.cmp(&self.order))
+    }
+}
+
+impl PartialOrd for LazyEntry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+/// Lazy greedy best-first search with preferred operators and a boosted preferred queue
+/// (Fast Downward's `lazy_greedy([h], preferred=[h], boost=1000)`).
+pub fn lazy_greedy(
+    task: &GroundTask,
+    h: &mut dyn Heuristic,
+    use_preferred: bool,
+    limits: &Limits,
+    stats: &mut SearchStats,
+) -> SearchOutcome {
+    let space = StateSpace::new(task);
+    let mut reg = Registry::new(space.words);
+    let mut nodes: Vec<Node> = Vec::new();
+    let init = space.initial(task);
+    let mut state = vec![0u64; space.words];
+    let mut regular: BinaryHeap<LazyEntry> = BinaryHeap::new();
+    let mut preferred: BinaryHeap<LazyEntry> = BinaryHeap::new();
+    let mut pref_ops: Vec<u32> = Vec::new();
+    let mut app: Vec<u32> = Vec::new();
+    let (mut pri_regular, mut pri_pref) = (0i64, 0i64);
+    let mut best_h = f64::INFINITY;
+    let mut order = 0u64;
+    let mut check = Checker { limits, tick: 0 };
+    // the pseudo-entry for the initial state
+    let mut current: Option<(u32, u32)> = Some((u32::MAX, u32::MAX));
+    loop {
+        let (parent, o) = match current.take() {
+            Some(x) => x,
+            None => {
+                let use_pref = !preferred.is_empty()
+                    && (regular.is_empty() || pri_pref >= pri_regular);
+                let e = if use_pref {
+                    pri_pref -= 1;
+                    preferred.pop()
+                } else {
+                    pri_regular -= 1;
+                    regular.pop()
+                };
+                match e {
+                    Some(e) => (e.parent, e.op),
+                    None => return SearchOutcome::Unsolvable,
+                }
+            }
+        };
+        if check.stop(|| reg.bytes() + nodes.capacity() * 40 + (regular.len() + preferred.len()) * 24) {
+            return SearchOutcome::LimitReached;
+        }
+        let g;
+        if parent == u32::MAX {
+            state.copy_from_slice(&init);
+            g = 0.0;
+        } else {
+            let opr = &task.ops[o as usize];
+            let ps: Vec<u64> = reg.get(parent).to_vec();
+            space.apply_into(task, &ps, opr, &mut state);
+            g = nodes[parent as usize].g + opr.cost;
+            stats.generated += 1;
+        }
+        let (id, new) = reg.insert(&state);
+        if !new {
+            continue;
+        }
+        nodes.push(Node {
+            parent,
+            op: o,
+            g,
+            h: 0.0,
+            closed: true,
+        });
+        if space.is_goal(task, &state) {
+            return SearchOutcome::Plan(extract(&nodes, id));
+        }
+        pref_ops.clear();
+        stats.evaluated += 1;
+        let hv = match h.estimate(&state, if use_preferred { Some(&mut pref_ops) } else { None }) {
+            Estimate::DeadEnd => continue,
+            Estimate::Value(v) => v,
+        };
+        nodes[id as usize].h = hv;
+        if hv < best_h {
+            best_h = hv;
+            if use_preferred {
+                pri_pref += 1000;
+            }
+        }
+        stats.expanded += 1;
+        app.clear();
+        space.applicable_ops(task, &state, &mut app);
+        let hk = hv.to_bits();
+        for &a in &app {
+            order += 1;
+            regular.push(LazyEntry {
+                h: hk,
+                order,
+                parent: id,
+                op: a,
+            });
+            if use_preferred && pref_ops.binary_search(&a).is_ok() {
+                preferred.push(LazyEntry {
+                    h: hk,
+                    order,
+                    parent: id,
+                    op: a,
+                });
+            }
+        }
+    }
+}
+
+/// Number of distinct states a registry holds (used by tests).
+#[doc(hidden)]
+pub fn _registry_len_for_tests(words: usize, states: &[Vec<u64>]) -> usize {
+    let mut r = Registry::new(words);
+    for s in states {
+        r.insert(s);
+    }
+    r.len()
+}
