@@ -23,15 +23,22 @@ pub fn pairs(dir: &Path) -> Vec<(PathBuf, Vec<PathBuf>)> {
     let is_domain = |p: &Path| p.file_name().unwrap().to_string_lossy().contains("domain");
     let domains: Vec<PathBuf> = files.iter().filter(|p| is_domain(p)).cloned().collect();
     let problems: Vec<PathBuf> = files.iter().filter(|p| !is_domain(p)).cloned().collect();
-    let mut out: Vec<(PathBuf, Vec<PathBuf>)> = domains.iter().map(|d| (d.clone(), Vec::new())).collect();
+    let mut out: Vec<(PathBuf, Vec<PathBuf>)> =
+        domains.iter().map(|d| (d.clone(), Vec::new())).collect();
     for p in problems {
         let name = p.file_name().unwrap().to_string_lossy().to_string();
         // pNN-domain.pddl belongs to pNN-*.pddl; otherwise domain.pddl
-        let own = name.split('-').next().map(|pre| format!("{pre}-domain.pddl"));
+        let own = name
+            .split('-')
+            .next()
+            .map(|pre| format!("{pre}-domain.pddl"));
         let idx = out
             .iter()
             .position(|(d, _)| Some(d.file_name().unwrap().to_string_lossy().to_string()) == own)
-            .or_else(|| out.iter().position(|(d, _)| d.file_name().unwrap() == "domain.pddl"))
+            .or_else(|| {
+                out.iter()
+                    .position(|(d, _)| d.file_name().unwrap() == "domain.pddl")
+            })
             .expect("a domain file");
         out[idx].1.push(p);
     }
@@ -50,7 +57,11 @@ fn every_ipc_file_parses_checks_and_roundtrips() {
         .filter(|p| p.is_dir())
         .collect();
     dirs.sort();
-    assert!(dirs.len() >= 20, "expected the 20 IPC domains, found {}", dirs.len());
+    assert!(
+        dirs.len() >= 20,
+        "expected the 20 IPC domains, found {}",
+        dirs.len()
+    );
     let mut failures = Vec::new();
     let mut total = 0;
     for d in &dirs {
@@ -91,8 +102,16 @@ fn every_ipc_file_parses_checks_and_roundtrips() {
             }
         }
         total += count;
-        println!("{:28} {count:4} files ok", d.file_name().unwrap().to_string_lossy());
+        println!(
+            "{:28} {count:4} files ok",
+            d.file_name().unwrap().to_string_lossy()
+        );
     }
     println!("total {total} files ok, {} failures", failures.len());
-    assert!(failures.is_empty(), "{} failures:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} failures:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
 }

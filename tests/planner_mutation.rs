@@ -10,7 +10,11 @@ fn corpus() -> Vec<String> {
         std::fs::read_to_string("domains/retail.pddl").unwrap(),
         std::fs::read_to_string("domains/retail-example.pddl").unwrap(),
     ];
-    let dir = std::env::var_os("SHELFBOT_PDDL_DATA").map(std::path::PathBuf::from).unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/pddl"));
+    let dir = std::env::var_os("SHELFBOT_PDDL_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/pddl")
+        });
     for f in [
         "blocks/domain.pddl",
         "blocks/probBLOCKS-4-0.pddl",

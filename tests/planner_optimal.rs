@@ -51,11 +51,17 @@ fn agree(filter: impl Fn(&str) -> bool, heuristics: &[&str]) {
             let PlanOutcome::Found(plan) = r.outcome else {
                 panic!("{prob} astar({h}): no plan: {:?}", r.outcome)
             };
-            assert_eq!(plan.cost, fd_cost, "{prob} astar({h}) cost vs Fast Downward");
+            assert_eq!(
+                plan.cost, fd_cost,
+                "{prob} astar({h}) cost vs Fast Downward"
+            );
             let report = Validator::validate(&d, &p, &plan.steps).unwrap();
             assert!(report.valid, "{prob} astar({h}): {report}");
             assert_eq!(report.cost, fd_cost);
-            println!("{prob:45} {h:6} cost {} expanded {}", plan.cost, r.stats.expanded);
+            println!(
+                "{prob:45} {h:6} cost {} expanded {}",
+                plan.cost, r.stats.expanded
+            );
         }
         checked += 1;
     }
@@ -73,7 +79,10 @@ const FAST: &[&str] = &[
 
 #[test]
 fn astar_configs_agree_with_fast_downward_fast_subset() {
-    agree(|p| FAST.iter().any(|f| p.starts_with(f)), &["lmcut", "hmax", "blind"]);
+    agree(
+        |p| FAST.iter().any(|f| p.starts_with(f)),
+        &["lmcut", "hmax", "blind"],
+    );
 }
 
 #[test]

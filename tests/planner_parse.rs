@@ -14,14 +14,26 @@ fn err(src: &str) -> PddlError {
 
 fn assert_at(e: &PddlError, line: usize, col: usize, msg: &str) {
     assert_eq!((e.line(), e.column()), (line, col), "{e}");
-    assert!(e.message().contains(msg), "message `{}` lacks `{msg}`", e.message());
-    assert!(e.to_string().starts_with(&format!("t.pddl:{line}:{col}: error: ")), "{e}");
+    assert!(
+        e.message().contains(msg),
+        "message `{}` lacks `{msg}`",
+        e.message()
+    );
+    assert!(
+        e.to_string()
+            .starts_with(&format!("t.pddl:{line}:{col}: error: ")),
+        "{e}"
+    );
 }
 
 fn roundtrip(src: &str) {
     let d = parse_domain(src, "t.pddl").unwrap();
     let printed = print_domain(&d);
-    assert_eq!(parse_domain(&printed, "printed.pddl").unwrap(), d, "{printed}");
+    assert_eq!(
+        parse_domain(&printed, "printed.pddl").unwrap(),
+        d,
+        "{printed}"
+    );
 }
 
 const STRIPS: &str = "(define (domain s)
@@ -69,7 +81,10 @@ fn typing_parses() {
 
 #[test]
 fn typing_undeclared_type_is_located() {
-    let e = err(&TYPED.replace("?b - block ?s - surface)\n    :effect", "?b - blok ?s - surface)\n    :effect"));
+    let e = err(&TYPED.replace(
+        "?b - block ?s - surface)\n    :effect",
+        "?b - blok ?s - surface)\n    :effect",
+    ));
     assert_at(&e, 6, 23, "undeclared type `blok`");
 }
 
@@ -180,10 +195,12 @@ fn wrong_arity_and_duplicates_are_located() {
 
 #[test]
 fn argument_of_wrong_type_is_located() {
-    let e = err(&CONSTANTS.replace("(:types room)", "(:types room car)").replace(
-        "(:constants hall kitchen - room)",
-        "(:constants hall - room kitchen - car)",
-    ));
+    let e = err(&CONSTANTS
+        .replace("(:types room)", "(:types room car)")
+        .replace(
+            "(:constants hall kitchen - room)",
+            "(:constants hall - room kitchen - car)",
+        ));
     assert_at(&e, 9, 17, "argument `kitchen` of type `car` does not fit");
 }
 
@@ -216,7 +233,11 @@ fn problem_roundtrip_and_errors() {
     let p = parse_problem(src, "p.pddl").unwrap();
     assert_eq!(p.objects.len(), 2);
     assert_eq!(parse_problem(&print_problem(&p), "x").unwrap(), p);
-    let diags = check_files(STRIPS, "t.pddl", Some((&src.replace("(q b)", "(q c)"), "p.pddl")));
+    let diags = check_files(
+        STRIPS,
+        "t.pddl",
+        Some((&src.replace("(q b)", "(q c)"), "p.pddl")),
+    );
     let e = diags.iter().find(|d| !d.is_warning()).unwrap();
     assert_eq!((e.file(), e.line(), e.column()), ("p.pddl", 2, 38));
     assert!(e.message().contains("undeclared constant or object `c`"));
@@ -226,6 +247,10 @@ fn problem_roundtrip_and_errors() {
 fn retail_domain_and_example_check_clean() {
     let d = std::fs::read_to_string("domains/retail.pddl").unwrap();
     let p = std::fs::read_to_string("domains/retail-example.pddl").unwrap();
-    let diags = check_files(&d, "domains/retail.pddl", Some((&p, "domains/retail-example.pddl")));
+    let diags = check_files(
+        &d,
+        "domains/retail.pddl",
+        Some((&p, "domains/retail-example.pddl")),
+    );
     assert!(diags.iter().all(|d| d.is_warning()), "{diags:?}");
 }

@@ -2,15 +2,17 @@
 //! validated by the `Validator`, and optimal searches agree on cost.
 
 use shelfbot::planner::{
-    parse_domain, parse_problem, ast, PlanOutcome, PlanStep, Planner, PlannerConfig, SearchKind,
+    ast, parse_domain, parse_problem, PlanOutcome, PlanStep, Planner, PlannerConfig, SearchKind,
     Simulator, Validator,
 };
-use std::path::Path;
 
 fn load(d: &str, p: &str) -> (ast::Domain, ast::Problem) {
     let ds = std::fs::read_to_string(d).unwrap();
     let ps = std::fs::read_to_string(p).unwrap();
-    (parse_domain(&ds, d).unwrap(), parse_problem(&ps, p).unwrap())
+    (
+        parse_domain(&ds, d).unwrap(),
+        parse_problem(&ps, p).unwrap(),
+    )
 }
 
 fn configs() -> Vec<(SearchKind, &'static str)> {
@@ -58,7 +60,9 @@ fn retail_example_all_configs() {
     // move start->row1 (4), pick (1), move row1->row2 (1), put (1)
     run_all(&d, &p, Some(7.0));
     let r = Planner::new(PlannerConfig::default()).plan(&d, &p).unwrap();
-    let PlanOutcome::Found(plan) = r.outcome else { panic!() };
+    let PlanOutcome::Found(plan) = r.outcome else {
+        panic!()
+    };
     assert_eq!(
         plan.steps,
         vec![
@@ -79,23 +83,43 @@ fn simulator_tracks_the_gripper() {
     let pick = PlanStep::new("pick-up", &["robot1", "item3", "shelf1-row1"]);
     let e = sim.check(&s0, &pick).unwrap_err();
     assert_eq!(e.unmet, vec!["(robot-at robot1 shelf1-row1)"]);
-    let s1 = sim.apply(&s0, &PlanStep::new("move", &["robot1", "start", "shelf1-row1"])).unwrap();
+    let s1 = sim
+        .apply(
+            &s0,
+            &PlanStep::new("move", &["robot1", "start", "shelf1-row1"]),
+        )
+        .unwrap();
     let s2 = sim.apply(&s1, &pick).unwrap();
     assert!(sim.holds(&s2, "holding", &["robot1", "item3"]));
     // at most one item in the gripper
-    let e = sim.check(&s2, &PlanStep::new("pick-up", &["robot1", "item1", "shelf1-row1"])).unwrap_err();
+    let e = sim
+        .check(
+            &s2,
+            &PlanStep::new("pick-up", &["robot1", "item1", "shelf1-row1"]),
+        )
+        .unwrap_err();
     assert_eq!(e.unmet, vec!["(hand-empty robot1)"]);
-    assert!(sim.check(&s2, &PlanStep::new("fly", &["robot1"])).unwrap_err().unknown_action);
+    assert!(
+        sim.check(&s2, &PlanStep::new("fly", &["robot1"]))
+            .unwrap_err()
+            .unknown_action
+    );
     let atoms = sim.true_atoms(&s2);
     assert!(atoms.contains(&("belongs".into(), vec!["item3".into(), "cereals".into()])));
     assert!(!sim.is_goal(&s2));
     assert_eq!(sim.unmet_goals(&s2), vec!["(item-at item3 shelf1-row2)"]);
-    assert!(sim.applicable(&s2).contains(&PlanStep::new("put-down", &["robot1", "item3", "shelf1-row1"])));
+    assert!(sim.applicable(&s2).contains(&PlanStep::new(
+        "put-down",
+        &["robot1", "item3", "shelf1-row1"]
+    )));
 }
 
 #[test]
 fn cancel_token_stops_search() {
-    let (d, p) = load("domains/retail.pddl", "tests/fixtures/planner/retail-many.pddl");
+    let (d, p) = load(
+        "domains/retail.pddl",
+        "tests/fixtures/planner/retail-many.pddl",
+    );
     let planner = Planner::new(PlannerConfig::astar("blind"));
     planner.cancel_token().cancel();
     let r = planner.plan(&d, &p).unwrap();
@@ -104,15 +128,24 @@ fn cancel_token_stops_search() {
 
 #[test]
 fn retail_many_default_config_is_valid() {
-    let (d, p) = load("domains/retail.pddl", "tests/fixtures/planner/retail-many.pddl");
+    let (d, p) = load(
+        "domains/retail.pddl",
+        "tests/fixtures/planner/retail-many.pddl",
+    );
     let r = Planner::new(PlannerConfig::default()).plan(&d, &p).unwrap();
-    let PlanOutcome::Found(plan) = r.outcome else { panic!("{:?}", r.outcome) };
+    let PlanOutcome::Found(plan) = r.outcome else {
+        panic!("{:?}", r.outcome)
+    };
     assert!(Validator::validate(&d, &p, &plan.steps).unwrap().valid);
     assert!(plan.steps.len() >= 4 * 4, "{} steps", plan.steps.len());
 }
 
 fn ipc(dom: &str, prob: &str) -> Option<(ast::Domain, ast::Problem)> {
-    let dir = std::env::var_os("SHELFBOT_PDDL_DATA").map(std::path::PathBuf::from).unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/pddl"));
+    let dir = std::env::var_os("SHELFBOT_PDDL_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/pddl")
+        });
     if !dir.is_dir() {
         eprintln!("SKIPPED: no IPC data");
         return None;
@@ -127,14 +160,26 @@ fn adl_and_derived_domains_plan_and_validate() {
     // conditional effects + quantifiers (miconic-simpleadl, miconic-fulladl, assembly),
     // derived predicates (psr-small)
     for (dom, prob) in [
-        ("miconic-simpleadl/domain.pddl", "miconic-simpleadl/s2-0.pddl"),
-        ("psr-small/p01-domain.pddl", "psr-small/p01-s2-n1-l2-f50.pddl"),
+        (
+            "miconic-simpleadl/domain.pddl",
+            "miconic-simpleadl/s2-0.pddl",
+        ),
+        ("miconic-fulladl/domain.pddl", "miconic-fulladl/f2-0.pddl"),
+        (
+            "psr-small/p01-domain.pddl",
+            "psr-small/p01-s2-n1-l2-f50.pddl",
+        ),
         ("schedule/domain.pddl", "schedule/probschedule-2-0.pddl"),
-        ("elevators-sat08-strips/domain.pddl", "elevators-sat08-strips/p01.pddl"),
+        (
+            "elevators-sat08-strips/domain.pddl",
+            "elevators-sat08-strips/p01.pddl",
+        ),
     ] {
         let Some((d, p)) = ipc(dom, prob) else { return };
         let r = Planner::new(PlannerConfig::default()).plan(&d, &p).unwrap();
-        let PlanOutcome::Found(plan) = r.outcome else { panic!("{prob}: {:?}", r.outcome) };
+        let PlanOutcome::Found(plan) = r.outcome else {
+            panic!("{prob}: {:?}", r.outcome)
+        };
         let report = Validator::validate(&d, &p, &plan.steps).unwrap();
         assert!(report.valid, "{prob}: {report}");
     }

@@ -51,7 +51,9 @@ impl PlanStep {
         let inner = line
             .strip_prefix('(')
             .and_then(|l| l.trim_end().strip_suffix(')'))
-            .ok_or_else(|| PlannerError::Invalid(format!("plan line `{line}` is not `(action args...)`")))?;
+            .ok_or_else(|| {
+                PlannerError::Invalid(format!("plan line `{line}` is not `(action args...)`"))
+            })?;
         let mut words = inner.split_whitespace();
         let action = words
             .next()
@@ -111,7 +113,11 @@ impl Plan {
         s.push_str(&format!(
             "; cost = {} ({})\n",
             self.cost,
-            if self.unit_cost { "unit cost" } else { "general cost" }
+            if self.unit_cost {
+                "unit cost"
+            } else {
+                "general cost"
+            }
         ));
         s
     }
@@ -158,7 +164,11 @@ impl std::str::FromStr for SearchKind {
             "wastar" => SearchKind::Wastar,
             "gbfs" => SearchKind::Gbfs,
             "lazy-gbfs" => SearchKind::LazyGbfs,
-            _ => return Err(format!("unknown search `{s}` (astar, wastar, gbfs, lazy-gbfs)")),
+            _ => {
+                return Err(format!(
+                    "unknown search `{s}` (astar, wastar, gbfs, lazy-gbfs)"
+                ))
+            }
         })
     }
 }
@@ -289,7 +299,9 @@ impl Planner {
             SearchOutcome::Unsolvable
         } else {
             match self.config.search {
-                SearchKind::Astar => search::eager(task, h.as_mut(), 1.0, 1.0, true, &limits, &mut stats),
+                SearchKind::Astar => {
+                    search::eager(task, h.as_mut(), 1.0, 1.0, true, &limits, &mut stats)
+                }
                 SearchKind::Wastar => search::eager(
                     task,
                     h.as_mut(),
@@ -299,7 +311,9 @@ impl Planner {
                     &limits,
                     &mut stats,
                 ),
-                SearchKind::Gbfs => search::eager(task, h.as_mut(), 0.0, 1.0, false, &limits, &mut stats),
+                SearchKind::Gbfs => {
+                    search::eager(task, h.as_mut(), 0.0, 1.0, false, &limits, &mut stats)
+                }
                 SearchKind::LazyGbfs => {
                     let pref = h.properties().preferred_operators;
                     search::lazy_greedy(task, h.as_mut(), pref, &limits, &mut stats)
@@ -423,7 +437,13 @@ impl Evaluator {
         !exists
     }
     /// Unmet literals of a condition (conjunctions are split).
-    fn unmet(&self, c: &Condition, env: &mut Vec<(String, String)>, facts: &AtomSet, out: &mut Vec<String>) {
+    fn unmet(
+        &self,
+        c: &Condition,
+        env: &mut Vec<(String, String)>,
+        facts: &AtomSet,
+        out: &mut Vec<String>,
+    ) {
         match c {
             Condition::And(cs) => cs.iter().for_each(|c| self.unmet(c, env, facts, out)),
             Condition::Atom(a) => {
@@ -448,8 +468,15 @@ impl Evaluator {
                         ..Default::default()
                     };
                     let printed = super::print_problem(&tmp);
-                    if let Some(g) = printed.lines().find(|l| l.trim_start().starts_with("(:goal")) {
-                        s = g.trim().trim_start_matches("(:goal ").trim_end_matches(')').to_string();
+                    if let Some(g) = printed
+                        .lines()
+                        .find(|l| l.trim_start().starts_with("(:goal"))
+                    {
+                        s = g
+                            .trim()
+                            .trim_start_matches("(:goal ")
+                            .trim_end_matches(')')
+                            .to_string();
                     }
                     // substitute bound variables for readability
                     for (n, o) in env.iter() {
@@ -567,7 +594,13 @@ impl Simulator {
     }
 
     fn find(&self, s: &State, step: &PlanStep) -> Result<u32, Unmet> {
-        let key = (step.action.to_ascii_lowercase(), step.args.iter().map(|a| a.to_ascii_lowercase()).collect::<Vec<_>>());
+        let key = (
+            step.action.to_ascii_lowercase(),
+            step.args
+                .iter()
+                .map(|a| a.to_ascii_lowercase())
+                .collect::<Vec<_>>(),
+        );
         if let Some(ops) = self.by_label.get(&key) {
             if let Some(&o) = ops
                 .iter()
@@ -598,9 +631,10 @@ impl Simulator {
         for (prm, obj) in a.params.iter().zip(&key.1) {
             match self.eval.objects.iter().find(|(o, _)| o == obj) {
                 None => unmet.push(format!("unknown object `{obj}`")),
-                Some((_, ty)) if !self.eval.types.fits(ty, &prm.ty) => {
-                    unmet.push(format!("`{obj}` is not of type `{}`", prm.ty.names().join(" ")))
-                }
+                Some((_, ty)) if !self.eval.types.fits(ty, &prm.ty) => unmet.push(format!(
+                    "`{obj}` is not of type `{}`",
+                    prm.ty.names().join(" ")
+                )),
                 _ => {}
             }
         }
@@ -648,7 +682,8 @@ impl Simulator {
     pub fn unmet_goals(&self, s: &State) -> Vec<String> {
         let mut out = Vec::new();
         if let Some(g) = &self.problem.goal {
-            self.eval.unmet(g, &mut Vec::new(), &self.facts(s), &mut out);
+            self.eval
+                .unmet(g, &mut Vec::new(), &self.facts(s), &mut out);
         }
         if out.is_empty() && !self.is_goal(s) {
             out.push("(goal)".into());
@@ -679,15 +714,15 @@ impl Simulator {
     /// Whether the ground fact `(pred args)` holds in `s` (static facts included).
     pub fn holds(&self, s: &State, pred: &str, args: &[&str]) -> bool {
         let idx = self.task.facts.iter().position(|a| {
-            a.predicate == pred && a.args.len() == args.len() && a.args.iter().zip(args).all(|(x, y)| x == y)
+            a.predicate == pred
+                && a.args.len() == args.len()
+                && a.args.iter().zip(args).all(|(x, y)| x == y)
         });
         match idx {
             Some(f) => holds(&s.0, f as u32),
-            None => self
-                .task
-                .static_facts
-                .iter()
-                .any(|a| a.predicate == pred && a.args.iter().map(|s| s.as_str()).eq(args.iter().copied())),
+            None => self.task.static_facts.iter().any(|a| {
+                a.predicate == pred && a.args.iter().map(|s| s.as_str()).eq(args.iter().copied())
+            }),
         }
     }
 }

@@ -86,7 +86,10 @@ fn type_name(t: &TypeRef) -> String {
         TypeRef::Named(n) => n.name.clone(),
         TypeRef::Either(ts) => format!(
             "(either {})",
-            ts.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(" ")
+            ts.iter()
+                .map(|t| t.name.as_str())
+                .collect::<Vec<_>>()
+                .join(" ")
         ),
     }
 }
@@ -133,8 +136,11 @@ impl<'d> Checker<'d> {
         for t in &d.types {
             if let Some(prev) = seen_types.insert(&t.name.name, t.name.span) {
                 c.diags.push(
-                    Diag::new(t.name.span, format!("type `{}` is declared twice", t.name.name))
-                        .label(prev, "first declared here"),
+                    Diag::new(
+                        t.name.span,
+                        format!("type `{}` is declared twice", t.name.name),
+                    )
+                    .label(prev, "first declared here"),
                 );
             }
         }
@@ -176,7 +182,11 @@ impl<'d> Checker<'d> {
             TypeRef::Either(ts) => ts.as_slice(),
         } {
             if !self.types.declared(&n.name) {
-                if self.preds.get(n.name.as_str()).is_some_and(|p| p.params.len() == 1) {
+                if self
+                    .preds
+                    .get(n.name.as_str())
+                    .is_some_and(|p| p.params.len() == 1)
+                {
                     self.diags.push(Diag::warning(
                         n.span,
                         format!(
@@ -213,8 +223,11 @@ impl<'d> Checker<'d> {
             self.check_type(&p.ty);
             if let Some(prev) = seen.insert(&p.name.name, p.name.span) {
                 self.diags.push(
-                    Diag::new(p.name.span, format!("variable `?{}` is declared twice", p.name.name))
-                        .label(prev, "first declared here"),
+                    Diag::new(
+                        p.name.span,
+                        format!("variable `?{}` is declared twice", p.name.name),
+                    )
+                    .label(prev, "first declared here"),
                 );
             }
         }
@@ -225,8 +238,10 @@ impl<'d> Checker<'d> {
             Term::Var(v) => match scope.iter().rev().find(|(n, _)| *n == v.name) {
                 Some((_, ty)) => Some(ty.clone()),
                 None => {
-                    self.diags
-                        .push(Diag::new(v.span, format!("undeclared variable `?{}`", v.name)));
+                    self.diags.push(Diag::new(
+                        v.span,
+                        format!("undeclared variable `?{}`", v.name),
+                    ));
                     None
                 }
             },
@@ -267,11 +282,16 @@ impl<'d> Checker<'d> {
             let Some(ty) = self.term_type(t, scope) else {
                 continue;
             };
-            let undeclared = ty.names().iter().chain(p.ty.names().iter()).any(|n| !self.types.declared(n));
-            let ok = undeclared || match t {
-                Term::Const(_) => self.types.fits(&ty, &p.ty),
-                Term::Var(_) => self.types.overlaps(&ty, &p.ty),
-            };
+            let undeclared = ty
+                .names()
+                .iter()
+                .chain(p.ty.names().iter())
+                .any(|n| !self.types.declared(n));
+            let ok = undeclared
+                || match t {
+                    Term::Const(_) => self.types.fits(&ty, &p.ty),
+                    Term::Var(_) => self.types.overlaps(&ty, &p.ty),
+                };
             if !ok {
                 let name = match t {
                     Term::Var(v) => format!("?{}", v.name),
@@ -371,10 +391,9 @@ impl<'d> Checker<'d> {
                     self.fluent(t, scope);
                 }
                 match v {
-                    NumExpr::Number(x) if *x < 0.0 => self.diags.push(Diag::new(
-                        t.span,
-                        "action costs must not be negative",
-                    )),
+                    NumExpr::Number(x) if *x < 0.0 => self
+                        .diags
+                        .push(Diag::new(t.span, "action costs must not be negative")),
                     NumExpr::Number(_) => {}
                     NumExpr::Fluent(f) => self.fluent(f, scope),
                 }
@@ -396,8 +415,11 @@ fn domain_checker(d: &Domain) -> Checker<'_> {
     for a in &d.actions {
         if let Some(prev) = seen.insert(&a.name.name, a.name.span) {
             c.diags.push(
-                Diag::new(a.name.span, format!("action `{}` is declared twice", a.name.name))
-                    .label(prev, "first declared here"),
+                Diag::new(
+                    a.name.span,
+                    format!("action `{}` is declared twice", a.name.name),
+                )
+                .label(prev, "first declared here"),
             );
         }
         c.check_params(&a.params);
@@ -412,7 +434,12 @@ fn domain_checker(d: &Domain) -> Checker<'_> {
     for x in &d.derived {
         let head = Atom {
             predicate: x.head.name.clone(),
-            args: x.head.params.iter().map(|p| Term::Var(p.name.clone())).collect(),
+            args: x
+                .head
+                .params
+                .iter()
+                .map(|p| Term::Var(p.name.clone()))
+                .collect(),
             span: x.head.name.span,
         };
         c.check_params(&x.head.params);
@@ -452,7 +479,10 @@ pub(crate) fn domain_warnings(d: &Domain, p: Option<&Problem>) -> Vec<Diag> {
         if !c.used_preds.contains(&decl.name.name) {
             out.push(Diag::warning(
                 decl.name.span,
-                format!("predicate `{}` is never used by an action, axiom or goal", decl.name.name),
+                format!(
+                    "predicate `{}` is never used by an action, axiom or goal",
+                    decl.name.name
+                ),
             ));
         }
     }

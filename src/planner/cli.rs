@@ -107,7 +107,11 @@ pub fn check(args: &CheckArgs) -> anyhow::Result<u8> {
         if errors == 1 { "" } else { "s" },
         if warnings == 1 { "" } else { "s" }
     );
-    Ok(if errors > 0 { EXIT_INPUT_ERROR } else { EXIT_OK })
+    Ok(if errors > 0 {
+        EXIT_INPUT_ERROR
+    } else {
+        EXIT_OK
+    })
 }
 
 fn load(
@@ -145,8 +149,8 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<u8> {
         Err(code) => return Ok(code),
     };
     if !super::heuristic::REGISTRY
-            .iter()
-            .any(|(n, _)| *n == args.heuristic)
+        .iter()
+        .any(|(n, _)| *n == args.heuristic)
     {
         eprintln!(
             "error: unknown heuristic `{}`; known:\n{}",
@@ -241,5 +245,9 @@ pub fn validate(args: &ValidateArgs) -> anyhow::Result<u8> {
             report.cost
         ),
     }
-    Ok(if report.valid { EXIT_OK } else { EXIT_INPUT_ERROR })
+    Ok(if report.valid {
+        EXIT_OK
+    } else {
+        EXIT_INPUT_ERROR
+    })
 }

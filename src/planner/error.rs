@@ -159,16 +159,23 @@ impl PddlError {
             "{gutter} | {line_text}\n{} | {}{}",
             " ".repeat(gutter.len()),
             " ".repeat(self.column.saturating_sub(1)),
-            "^".repeat(width.min(line_text.chars().count().saturating_sub(self.column - 1).max(1)))
+            "^".repeat(
+                width.min(
+                    line_text
+                        .chars()
+                        .count()
+                        .saturating_sub(self.column - 1)
+                        .max(1)
+                )
+            )
         )
     }
     /// The full report with miette's graphical handler (no colours): message, file:line:col,
     /// the snippet with the caret and labels.
     pub fn render(&self) -> String {
         let mut out = String::new();
-        let handler = miette::GraphicalReportHandler::new_themed(
-            miette::GraphicalTheme::unicode_nocolor(),
-        );
+        let handler =
+            miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor());
         if handler.render_report(&mut out, self).is_err() {
             return format!("{self}\n{}", self.snippet());
         }
@@ -210,10 +217,11 @@ impl Diagnostic for PddlError {
     }
     fn labels(&self) -> Option<Box<dyn Iterator<Item = LabeledSpan> + '_>> {
         let primary = LabeledSpan::new_primary_with_span(
-            Some(self.expected.as_ref().map_or_else(
-                || "here".to_string(),
-                |e| format!("expected {e}"),
-            )),
+            Some(
+                self.expected
+                    .as_ref()
+                    .map_or_else(|| "here".to_string(), |e| format!("expected {e}")),
+            ),
             (self.span.start as usize, self.span.len()),
         );
         let rest = self
@@ -248,6 +256,10 @@ mod tests {
 
     #[test]
     fn diag_stays_small() {
-        assert!(std::mem::size_of::<Diag>() <= 80, "{}", std::mem::size_of::<Diag>());
+        assert!(
+            std::mem::size_of::<Diag>() <= 80,
+            "{}",
+            std::mem::size_of::<Diag>()
+        );
     }
 }

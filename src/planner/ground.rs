@@ -210,7 +210,9 @@ struct Ctx<'a> {
     type_objs: Vec<Vec<u32>>,
     type_members: Vec<Vec<bool>>,
     type_key: HashMap<String, u32>,
-    pred_ids: HashMap<&'a str, u32>,
+    pred_ids: HashMap<String, u32>,
+    aux: Vec<AuxDef>,
+    _marker: std::marker::PhantomData<&'a ()>,
     pred_names: Vec<String>,
     limits: GroundLimits,
 }
@@ -253,6 +255,104 @@ impl<'a> Ctx<'a> {
             .copied()
             .ok_or_else(|| PlannerError::Invalid(format!("undeclared predicate `{name}`")))
     }
+}
+
+/// An auxiliary derived predicate that stands for a sub-formula (keeps DNFs small).
+#[derive(Debug, Clone)]
+struct AuxDef {
+    pred: u32,
+    head_vars: Vec<u32>,
+    var_types: Vec<u32>,
+    dnf: Vec<Vec<NLit>>,
+}
+
+/// Products of DNFs larger than this are avoided by an auxiliary derived predicate.
+const AUX_THRESHOLD: usize = 16;
+
+impl<'a> Ctx<'a> {
+    /// Replaces a DNF by one literal over a fresh derived predicate; variables allocated at
+    /// or after `start` are local to it.
+    fn make_aux(&mut self, d: Dnf, start: usize, var_types: &[u32]) -> NLit {
+        let mut vars = Vec::new();
+        for conj in &d {
+            referenced_vars(conj, &mut vars);
+        }
+        let mut head_vars: Vec<u32> = vars.into_iter().filter(|&v| (v as usize) < start).collect();
+        head_vars.sort_unstable();
+        let name = format!("__aux{}", self.aux.len());
+        let pred = self.pred_names.len() as u32;
+        self.pred_names.push(name.clone());
+        self.pred_ids.insert(name, pred);
+        self.aux.push(AuxDef {
+            pred,
+            head_vars: head_vars.clone(),
+            var_types: var_types.to_vec(),
+            dnf: d,
+        });
+        NLit::Atom(
+            true,
+            NAtom {
+                pred,
+                args: head_vars.into_iter().map(NT::Var).collect(),
+            },
+        )
+    }
+}
+
+fn remap_lit(l: &NLit, map: &HashMap<u32, u32>) -> NLit {
+    let t = |x: &NT| match x {
+        NT::Var(v) => NT::Var(map.get(v).copied().unwrap_or(*v)),
+        o => *o,
+    };
+    match l {
+        NLit::Atom(s, a) => NLit::Atom(
+            *s,
+            NAtom {
+                pred: a.pred,
+                args: a.args.iter().map(t).collect(),
+            },
+        ),
+        NLit::Eq(s, a, b) => NLit::Eq(*s, t(a), t(b)),
+    }
+}
+
+/// The axiom rules of the auxiliary predicates.
+fn aux_rules(ctx: &Ctx<'_>) -> Vec<Rule> {
+    let mut out = Vec::new();
+    for a in &ctx.aux {
+        let mut map: HashMap<u32, u32> = HashMap::new();
+        let mut vt = Vec::new();
+        for &v in &a.head_vars {
+            map.insert(v, vt.len() as u32);
+            vt.push(a.var_types[v as usize]);
+        }
+        let mut locals = Vec::new();
+        for conj in &a.dnf {
+            referenced_vars(conj, &mut locals);
+        }
+        for v in locals {
+            if let std::collections::hash_map::Entry::Vacant(e) = map.entry(v) {
+                e.insert(vt.len() as u32);
+                vt.push(a.var_types[v as usize]);
+            }
+        }
+        let d: Dnf = a
+            .dnf
+            .iter()
+            .map(|c| c.iter().map(|l| remap_lit(l, &map)).collect())
+            .collect();
+        let head = NAtom {
+            pred: a.pred,
+            args: (0..a.head_vars.len() as u32).map(NT::Var).collect(),
+        };
+        out.extend(make_rules(
+            d,
+            a.head_vars.len(),
+            &vt,
+            RuleKind::Axiom { head },
+        ));
+    }
+    out
 }
 
 type Env = Vec<(String, NT)>;
@@ -329,7 +429,11 @@ fn dnf(
             if conj {
                 let mut acc: Dnf = vec![vec![]];
                 for c in cs {
-                    let d = dnf(ctx, env, c, pos, var_types)?;
+                    let start = var_types.len();
+                    let mut d = dnf(ctx, env, c, pos, var_types)?;
+                    if d.len() > 1 && acc.len() * d.len() > AUX_THRESHOLD {
+                        d = vec![vec![ctx.make_aux(d, start, var_types)]];
+                    }
                     acc = and_dnf(acc, d, max)?;
                     if acc.is_empty() {
                         break;
@@ -371,6 +475,37 @@ fn dnf(
                 env.truncate(n);
                 r?
             } else {
+                // a universally quantified disjunction: not (exists x: not body), with the
+                // existential part as an auxiliary derived predicate
+                let start = var_types.len();
+                let n = env.len();
+                for v in vs {
+                    let t = ctx.type_id(&v.ty);
+                    let idx = var_types.len() as u32;
+                    var_types.push(t);
+                    env.push((v.name.name.clone(), NT::Var(idx)));
+                }
+                let probe = dnf(ctx, env, body, pos, var_types);
+                env.truncate(n);
+                let probe = probe?;
+                if probe.len() > 1 {
+                    var_types.truncate(start);
+                    let n = env.len();
+                    for v in vs {
+                        let t = ctx.type_id(&v.ty);
+                        let idx = var_types.len() as u32;
+                        var_types.push(t);
+                        env.push((v.name.name.clone(), NT::Var(idx)));
+                    }
+                    let neg = dnf(ctx, env, body, !pos, var_types);
+                    env.truncate(n);
+                    let lit = ctx.make_aux(neg?, start, var_types);
+                    let NLit::Atom(_, a) = lit else {
+                        return Err(PlannerError::Invalid("internal: auxiliary literal".into()));
+                    };
+                    return Ok(vec![vec![NLit::Atom(false, a)]]);
+                }
+                var_types.truncate(start);
                 // expand over the objects of each variable's type
                 let mut acc: Dnf = vec![vec![]];
                 let lists: Vec<Vec<u32>> = vs
@@ -425,7 +560,9 @@ fn predicate_types(
     let mut vars = Vec::new();
     for v in vs {
         match &v.ty {
-            TypeRef::Named(t) if !ctx.types.declared(&t.name) && ctx.pred_ids.contains_key(t.name.as_str()) => {
+            TypeRef::Named(t)
+                if !ctx.types.declared(&t.name) && ctx.pred_ids.contains_key(t.name.as_str()) =>
+            {
                 guards.push(Condition::Atom(ast::Atom {
                     predicate: t.clone(),
                     args: vec![Term::Var(v.name.clone())],
@@ -447,7 +584,10 @@ fn predicate_types(
         Condition::Exists(..) => {
             Condition::Exists(vars, Box::new(Condition::And(vec![guard, body.clone()])))
         }
-        _ => Condition::Forall(vars, Box::new(Condition::Imply(Box::new(guard), Box::new(body.clone())))),
+        _ => Condition::Forall(
+            vars,
+            Box::new(Condition::Imply(Box::new(guard), Box::new(body.clone()))),
+        ),
     })
 }
 
@@ -869,6 +1009,8 @@ pub fn ground(
         pred_ids: HashMap::new(),
         pred_names: Vec::new(),
         limits,
+        aux: Vec::new(),
+        _marker: std::marker::PhantomData,
     };
     for o in d.constants.iter().chain(&p.objects) {
         if ctx.obj_ids.contains_key(&o.name.name) {
@@ -881,19 +1023,19 @@ pub fn ground(
     }
     for pd in &d.predicates {
         let id = ctx.pred_names.len() as u32;
-        if ctx.pred_ids.insert(pd.name.name.as_str(), id).is_none() {
+        if ctx.pred_ids.insert(pd.name.name.clone(), id).is_none() {
             ctx.pred_names.push(pd.name.name.clone());
         }
     }
     for x in &d.derived {
         if !ctx.pred_ids.contains_key(x.head.name.name.as_str()) {
             let id = ctx.pred_names.len() as u32;
-            ctx.pred_ids.insert(x.head.name.name.as_str(), id);
+            ctx.pred_ids.insert(x.head.name.name.clone(), id);
             ctx.pred_names.push(x.head.name.name.clone());
         }
     }
     let goal_pred = ctx.pred_names.len() as u32;
-    ctx.pred_ids.insert(GOAL_PRED, goal_pred);
+    ctx.pred_ids.insert(GOAL_PRED.to_string(), goal_pred);
     ctx.pred_names.push(GOAL_PRED.into());
 
     let use_costs = p.metric.is_some();
@@ -948,7 +1090,12 @@ pub fn ground(
             args: (0..x.head.params.len() as u32).map(NT::Var).collect(),
         };
         let body = dnf(&mut ctx, &mut env, &x.body, true, &mut var_types)?;
-        rules.extend(make_rules(body, x.head.params.len(), &var_types, RuleKind::Axiom { head }));
+        rules.extend(make_rules(
+            body,
+            x.head.params.len(),
+            &var_types,
+            RuleKind::Axiom { head },
+        ));
     }
     // goal: direct when a single variable-free conjunction, else an axiom for `__goal`
     let mut goal_vt = Vec::new();
@@ -967,6 +1114,7 @@ pub fn ground(
         None
     };
 
+    rules.extend(aux_rules(&ctx));
     let npreds = ctx.pred_names.len();
     let mut is_fluent = vec![false; npreds];
     let mut is_derived_pred = vec![false; npreds];
@@ -1068,7 +1216,10 @@ pub fn ground(
             fact_id.insert((pred as u32, args.clone()), task.facts.len() as u32);
             task.facts.push(GroundAtom {
                 predicate: ctx.pred_names[pred].clone(),
-                args: args.iter().map(|&o| ctx.obj_names[o as usize].clone()).collect(),
+                args: args
+                    .iter()
+                    .map(|&o| ctx.obj_names[o as usize].clone())
+                    .collect(),
             });
             task.is_derived.push(is_derived_pred[pred]);
         }
@@ -1077,7 +1228,10 @@ pub fn ground(
         for args in list {
             task.static_facts.push(GroundAtom {
                 predicate: ctx.pred_names[pred].clone(),
-                args: args.iter().map(|&o| ctx.obj_names[o as usize].clone()).collect(),
+                args: args
+                    .iter()
+                    .map(|&o| ctx.obj_names[o as usize].clone())
+                    .collect(),
             });
         }
     }
@@ -1205,8 +1359,14 @@ pub fn ground(
                         // conditions already implied by the precondition are dropped
                         ce.cond_pos.retain(|f| op.pre_pos.binary_search(f).is_err());
                         ce.cond_neg.retain(|f| op.pre_neg.binary_search(f).is_err());
-                        if ce.cond_pos.iter().any(|f| op.pre_neg.binary_search(f).is_ok())
-                            || ce.cond_neg.iter().any(|f| op.pre_pos.binary_search(f).is_ok())
+                        if ce
+                            .cond_pos
+                            .iter()
+                            .any(|f| op.pre_neg.binary_search(f).is_ok())
+                            || ce
+                                .cond_neg
+                                .iter()
+                                .any(|f| op.pre_pos.binary_search(f).is_ok())
                         {
                             continue;
                         }
@@ -1264,7 +1424,9 @@ pub fn ground(
     let axioms: Vec<Axiom> = order.iter().map(|&i| task.axioms[i].clone()).collect();
     let mut strata = vec![0];
     for i in 1..order.len() {
-        if level[axiom_heads_pred[order[i]] as usize] != level[axiom_heads_pred[order[i - 1]] as usize] {
+        if level[axiom_heads_pred[order[i]] as usize]
+            != level[axiom_heads_pred[order[i - 1]] as usize]
+        {
             strata.push(i);
         }
     }

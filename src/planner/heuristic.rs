@@ -68,11 +68,20 @@ pub trait Heuristic {
 
 /// Names and one-line docs of the registered heuristics.
 pub const REGISTRY: &[(&str, &str)] = &[
-    ("blind", "0 for goal states, else the cheapest action cost (admissible)"),
+    (
+        "blind",
+        "0 for goal states, else the cheapest action cost (admissible)",
+    ),
     ("goalcount", "number of unsatisfied goal facts"),
-    ("hmax", "max-cost of the goal in the delete relaxation (admissible)"),
+    (
+        "hmax",
+        "max-cost of the goal in the delete relaxation (admissible)",
+    ),
     ("hadd", "additive cost of the goal in the delete relaxation"),
-    ("ff", "cost of a relaxed plan from h_add supporters; preferred operators"),
+    (
+        "ff",
+        "cost of a relaxed plan from h_add supporters; preferred operators",
+    ),
     ("lmcut", "landmark-cut (admissible)"),
 ];
 
@@ -114,8 +123,17 @@ pub struct Blind {
 impl Blind {
     fn new(task: &GroundTask) -> Self {
         Blind {
-            min_cost: task.ops.iter().map(|o| o.cost).fold(f64::INFINITY, f64::min).min(1e300),
-            task_goal: (task.goal_pos.clone(), task.goal_neg.clone(), task.goal_impossible),
+            min_cost: task
+                .ops
+                .iter()
+                .map(|o| o.cost)
+                .fold(f64::INFINITY, f64::min)
+                .min(1e300),
+            task_goal: (
+                task.goal_pos.clone(),
+                task.goal_neg.clone(),
+                task.goal_impossible,
+            ),
         }
     }
 }

@@ -35,8 +35,8 @@ pub mod span;
 pub mod state;
 
 pub use api::{
-    Plan, PlanOutcome, PlanResult, PlanStep, Planner, PlannerConfig, SearchKind, Simulator,
-    State, Unmet, ValidationReport, Validator,
+    Plan, PlanOutcome, PlanResult, PlanStep, Planner, PlannerConfig, SearchKind, Simulator, State,
+    Unmet, ValidationReport, Validator,
 };
 pub use error::{PddlError, PlannerError, Severity};
 pub use ground::{ground, GroundLimits, GroundTask};

@@ -114,8 +114,8 @@ pub(crate) fn read_sexprs(src: &str) -> R<Vec<Sx<'_>>> {
             }
             i = rest;
         } else {
-            let (rest, t) = word(i)
-                .map_err(|_| Diag::new(Span::new(off, off + 1), "unreadable character"))?;
+            let (rest, t) =
+                word(i).map_err(|_| Diag::new(Span::new(off, off + 1), "unreadable character"))?;
             let sx = Sx::Atom(t, Span::new(off, off + t.len()));
             match stack.last_mut() {
                 Some((_, v)) => v.push(sx),
@@ -184,7 +184,11 @@ fn keyword(sx: &Sx<'_>, kw: &str) -> R<()> {
     if sx.is_kw(kw) {
         Ok(())
     } else {
-        Err(Diag::expected(sx.span(), &format!("`{kw}`"), &sx.describe()))
+        Err(Diag::expected(
+            sx.span(),
+            &format!("`{kw}`"),
+            &sx.describe(),
+        ))
     }
 }
 
@@ -204,7 +208,11 @@ fn variable(sx: &Sx<'_>) -> R<Ident> {
             name: t[1..].to_ascii_lowercase(),
             span: *span,
         }),
-        _ => Err(Diag::expected(sx.span(), "a variable `?name`", &sx.describe())),
+        _ => Err(Diag::expected(
+            sx.span(),
+            "a variable `?name`",
+            &sx.describe(),
+        )),
     }
 }
 
@@ -236,7 +244,11 @@ fn typed_list(items: &[Sx<'_>], vars: bool) -> R<Vec<Typed>> {
         if sx.is_kw("-") {
             let Some(t) = items.get(i + 1) else {
                 let e = sx.span().end as usize;
-                return Err(Diag::expected(Span::new(e, e + 1), "a type after `-`", "`)`"));
+                return Err(Diag::expected(
+                    Span::new(e, e + 1),
+                    "a type after `-`",
+                    "`)`",
+                ));
             };
             if pending.is_empty() {
                 return Err(Diag::new(sx.span(), "`-` with no names before it"));
@@ -308,14 +320,22 @@ fn one_more<'b, 'a>(c: &mut Cur<'b, 'a>, what: &str) -> R<&'b Sx<'a>> {
 
 fn condition(sx: &Sx<'_>) -> R<Condition> {
     let Sx::List(items, span) = sx else {
-        return Err(Diag::expected(sx.span(), "a condition `(...)`", &sx.describe()));
+        return Err(Diag::expected(
+            sx.span(),
+            "a condition `(...)`",
+            &sx.describe(),
+        ));
     };
     let mut c = Cur::new(items, *span);
     let Some(head) = c.peek() else {
         return Ok(Condition::And(Vec::new()));
     };
     let Some(h) = head.atom() else {
-        return Err(Diag::expected(head.span(), "a predicate or connective", "`(`"));
+        return Err(Diag::expected(
+            head.span(),
+            "a predicate or connective",
+            "`(`",
+        ));
     };
     let h = h.to_ascii_lowercase();
     match h.as_str() {
@@ -343,7 +363,11 @@ fn condition(sx: &Sx<'_>) -> R<Condition> {
             c.pos = 1;
             let vars = c.next("a variable list `(?x - t)`")?;
             let Sx::List(vitems, _) = vars else {
-                return Err(Diag::expected(vars.span(), "a variable list `(?x - t)`", &vars.describe()));
+                return Err(Diag::expected(
+                    vars.span(),
+                    "a variable list `(?x - t)`",
+                    &vars.describe(),
+                ));
             };
             let vars = typed_list(vitems, true)?;
             let body = condition(one_more(&mut c, "a condition")?)?;
@@ -389,14 +413,22 @@ fn num_expr(sx: &Sx<'_>) -> R<NumExpr> {
 
 fn effect(sx: &Sx<'_>) -> R<Effect> {
     let Sx::List(items, span) = sx else {
-        return Err(Diag::expected(sx.span(), "an effect `(...)`", &sx.describe()));
+        return Err(Diag::expected(
+            sx.span(),
+            "an effect `(...)`",
+            &sx.describe(),
+        ));
     };
     let mut c = Cur::new(items, *span);
     let Some(head) = c.peek() else {
         return Ok(Effect::And(Vec::new()));
     };
     let Some(h) = head.atom() else {
-        return Err(Diag::expected(head.span(), "a predicate or effect keyword", "`(`"));
+        return Err(Diag::expected(
+            head.span(),
+            "a predicate or effect keyword",
+            "`(`",
+        ));
     };
     let h = h.to_ascii_lowercase();
     c.pos = 1;
@@ -408,7 +440,11 @@ fn effect(sx: &Sx<'_>) -> R<Effect> {
         "forall" => {
             let vars = c.next("a variable list `(?x - t)`")?;
             let Sx::List(vitems, _) = vars else {
-                return Err(Diag::expected(vars.span(), "a variable list `(?x - t)`", &vars.describe()));
+                return Err(Diag::expected(
+                    vars.span(),
+                    "a variable list `(?x - t)`",
+                    &vars.describe(),
+                ));
             };
             let vars = typed_list(vitems, true)?;
             let body = effect(one_more(&mut c, "an effect")?)?;
@@ -463,11 +499,18 @@ fn requirements(c: &mut Cur<'_, '_>) -> R<Vec<String>> {
     let mut out = Vec::new();
     for r in c.rest() {
         let Some(t) = r.atom().filter(|t| t.starts_with(':')) else {
-            return Err(Diag::expected(r.span(), "a requirement such as `:strips`", &r.describe()));
+            return Err(Diag::expected(
+                r.span(),
+                "a requirement such as `:strips`",
+                &r.describe(),
+            ));
         };
         let flag = t[1..].to_ascii_lowercase();
         if UNSUPPORTED_REQUIREMENTS.contains(&flag.as_str()) {
-            return Err(Diag::new(r.span(), format!("not supported: requirement `{t}`")));
+            return Err(Diag::new(
+                r.span(),
+                format!("not supported: requirement `{t}`"),
+            ));
         }
         if !REQUIREMENTS.contains(&flag.as_str()) {
             return Err(Diag::new(r.span(), format!("unknown requirement `{t}`")));
@@ -500,7 +543,11 @@ fn action(c: &mut Cur<'_, '_>, span: Span) -> R<Action> {
             Some(":parameters") => {
                 let v = c.next("a parameter list `(?x - t)`")?;
                 let Sx::List(items, _) = v else {
-                    return Err(Diag::expected(v.span(), "a parameter list `(?x - t)`", &v.describe()));
+                    return Err(Diag::expected(
+                        v.span(),
+                        "a parameter list `(?x - t)`",
+                        &v.describe(),
+                    ));
                 };
                 a.params = typed_list(items, true)?;
             }
@@ -531,7 +578,10 @@ fn header<'b, 'a>(top: &'b [Sx<'a>], kind: &str) -> R<(Cur<'b, 'a>, Ident)> {
     if let Some(extra) = top.get(1) {
         return Err(Diag::new(
             extra.span(),
-            format!("unexpected {} after the {kind} definition", extra.describe()),
+            format!(
+                "unexpected {} after the {kind} definition",
+                extra.describe()
+            ),
         ));
     }
     let mut c = list(first, "`(define`")?;
@@ -539,7 +589,10 @@ fn header<'b, 'a>(top: &'b [Sx<'a>], kind: &str) -> R<(Cur<'b, 'a>, Ident)> {
     let h = c.next(&format!("`({kind} NAME)`"))?;
     let mut hc = list(h, &format!("`({kind} NAME)`"))?;
     keyword(hc.next(&format!("`{kind}`"))?, kind)?;
-    let n = name(hc.next(&format!("a {kind} name"))?, &format!("a {kind} name"))?;
+    let n = name(
+        hc.next(&format!("a {kind} name"))?,
+        &format!("a {kind} name"),
+    )?;
     hc.done()?;
     Ok((c, n))
 }
@@ -548,7 +601,11 @@ fn section_head<'b, 'a>(sx: &'b Sx<'a>) -> R<(Cur<'b, 'a>, String, Span)> {
     let mut c = list(sx, "a section `(:keyword ...)`")?;
     let k = c.next("a section keyword")?;
     let Some(t) = k.atom().filter(|t| t.starts_with(':')) else {
-        return Err(Diag::expected(k.span(), "a section keyword such as `:action`", &k.describe()));
+        return Err(Diag::expected(
+            k.span(),
+            "a section keyword such as `:action`",
+            &k.describe(),
+        ));
     };
     Ok((c, t.to_ascii_lowercase(), k.span()))
 }

@@ -138,10 +138,9 @@ impl Registry {
         let h = hash_words(s);
         let words = self.words;
         let data = &self.data;
-        if let Some(&id) = self
-            .table
-            .find(h, |&id| &data[id as usize * words..(id as usize + 1) * words] == s)
-        {
+        if let Some(&id) = self.table.find(h, |&id| {
+            &data[id as usize * words..(id as usize + 1) * words] == s
+        }) {
             return (id, false);
         }
         let id = (self.data.len() / self.words) as u32;
@@ -400,8 +399,8 @@ pub fn lazy_greedy(
         let (parent, o) = match current.take() {
             Some(x) => x,
             None => {
-                let use_pref = !preferred.is_empty()
-                    && (regular.is_empty() || pri_pref >= pri_regular);
+                let use_pref =
+                    !preferred.is_empty() && (regular.is_empty() || pri_pref >= pri_regular);
                 let e = if use_pref {
                     pri_pref -= 1;
                     preferred.pop()
@@ -415,7 +414,9 @@ pub fn lazy_greedy(
                 }
             }
         };
-        if check.stop(|| reg.bytes() + nodes.capacity() * 40 + (regular.len() + preferred.len()) * 24) {
+        if check
+            .stop(|| reg.bytes() + nodes.capacity() * 40 + (regular.len() + preferred.len()) * 24)
+        {
             return SearchOutcome::LimitReached;
         }
         let g;
@@ -445,7 +446,14 @@ pub fn lazy_greedy(
         }
         pref_ops.clear();
         stats.evaluated += 1;
-        let hv = match h.estimate(&state, if use_preferred { Some(&mut pref_ops) } else { None }) {
+        let hv = match h.estimate(
+            &state,
+            if use_preferred {
+                Some(&mut pref_ops)
+            } else {
+                None
+            },
+        ) {
             Estimate::DeadEnd => continue,
             Estimate::Value(v) => v,
         };

@@ -1,0 +1,154 @@
+//! The planner benchmark binary (run it with `--release`; `scripts/planner_bench.py` runs it
+//! beside Fast Downward and prints the comparison table).
+//!
+//! ```text
+//! planner-bench [--config NAME] [--timeout SECONDS] DOMAIN PROBLEM [DOMAIN PROBLEM ...]
+//! planner-bench --parse DIR            # parser throughput over every .pddl file under DIR
+//! ```
+//! Configurations: `default` (lazy greedy hFF with preferred operators), `astar-blind`,
+//! `astar-hmax`, `astar-lmcut`, `gbfs-ff`. One JSON object per problem on stdout.
+
+use shelfbot::planner::{
+    ground, parse_domain, parse_problem, PlanOutcome, Planner, PlannerConfig, SearchKind, Validator,
+};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+fn config(name: &str) -> Option<PlannerConfig> {
+    let (search, h) = match name {
+        "default" => return Some(PlannerConfig::default()),
+        "astar-blind" => (SearchKind::Astar, "blind"),
+        "astar-hmax" => (SearchKind::Astar, "hmax"),
+        "astar-lmcut" => (SearchKind::Astar, "lmcut"),
+        "gbfs-ff" => (SearchKind::Gbfs, "ff"),
+        _ => return None,
+    };
+    Some(PlannerConfig {
+        search,
+        heuristic: h.into(),
+        ..PlannerConfig::default()
+    })
+}
+
+fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(&p, out);
+            } else if p.extension().is_some_and(|x| x == "pddl") {
+                out.push(p);
+            }
+        }
+    }
+}
+
+fn parse_bench(dir: &Path) {
+    let mut files = Vec::new();
+    walk(dir, &mut files);
+    files.sort();
+    let texts: Vec<(String, String)> = files
+        .iter()
+        .filter_map(|f| {
+            std::fs::read_to_string(f)
+                .ok()
+                .map(|t| (f.display().to_string(), t))
+        })
+        .collect();
+    let bytes: usize = texts.iter().map(|t| t.1.len()).sum();
+    let t = Instant::now();
+    let mut ok = 0;
+    for (name, text) in &texts {
+        let is_domain = name.contains("domain");
+        let r = if is_domain {
+            parse_domain(text, name).is_ok()
+        } else {
+            parse_problem(text, name).is_ok()
+        };
+        ok += usize::from(r);
+    }
+    let s = t.elapsed().as_secs_f64();
+    println!(
+        "{{\"parse_files\": {}, \"parsed_ok\": {ok}, \"bytes\": {bytes}, \"seconds\": {s:.3}, \"mb_per_s\": {:.1}}}",
+        texts.len(),
+        bytes as f64 / 1e6 / s
+    );
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut cfg_name = "default".to_string();
+    let mut timeout = 60.0;
+    let mut files = Vec::new();
+    let mut i = 0;
+    while i < args.len() {
+        match args[i].as_str() {
+            "--config" => {
+                cfg_name = args.get(i + 1).cloned().unwrap_or_default();
+                i += 2;
+            }
+            "--timeout" => {
+                timeout = args.get(i + 1).and_then(|t| t.parse().ok()).unwrap_or(60.0);
+                i += 2;
+            }
+            "--parse" => {
+                parse_bench(Path::new(
+                    args.get(i + 1).map(|s| s.as_str()).unwrap_or("."),
+                ));
+                return;
+            }
+            _ => {
+                files.push(args[i].clone());
+                i += 1;
+            }
+        }
+    }
+    let Some(mut cfg) = config(&cfg_name) else {
+        eprintln!("unknown config {cfg_name}");
+        std::process::exit(1);
+    };
+    cfg.timeout = Some(Duration::from_secs_f64(timeout));
+    for pair in files.chunks(2) {
+        let [dfile, pfile] = pair else {
+            eprintln!("problems come in DOMAIN PROBLEM pairs");
+            std::process::exit(1);
+        };
+        let t0 = Instant::now();
+        let d = std::fs::read_to_string(dfile)
+            .map_err(|e| e.to_string())
+            .and_then(|s| parse_domain(&s, dfile).map_err(|e| e.to_string()));
+        let p = std::fs::read_to_string(pfile)
+            .map_err(|e| e.to_string())
+            .and_then(|s| parse_problem(&s, pfile).map_err(|e| e.to_string()));
+        let (d, p) = match (d, p) {
+            (Ok(d), Ok(p)) => (d, p),
+            (Err(e), _) | (_, Err(e)) => {
+                println!("{{\"problem\": {:?}, \"config\": {cfg_name:?}, \"outcome\": \"error\", \"error\": {e:?}}}", pfile);
+                continue;
+            }
+        };
+        let planner = Planner::new(cfg.clone());
+        let r = planner.plan(&d, &p);
+        let wall = t0.elapsed().as_secs_f64();
+        match r {
+            Err(e) => println!("{{\"problem\": {pfile:?}, \"config\": {cfg_name:?}, \"outcome\": \"error\", \"error\": {:?}}}", e.to_string()),
+            Ok(r) => {
+                let (outcome, cost, valid) = match &r.outcome {
+                    PlanOutcome::Found(plan) => {
+                        let valid = Validator::validate(&d, &p, &plan.steps).map(|v| v.valid).unwrap_or(false);
+                        ("solved", plan.cost, valid)
+                    }
+                    PlanOutcome::Unsolvable => ("unsolvable", 0.0, true),
+                    PlanOutcome::LimitReached => ("limit", 0.0, true),
+                };
+                let s = &r.stats;
+                let exp_s = if s.search_ms > 0.0 { s.expanded as f64 / (s.search_ms / 1e3) } else { 0.0 };
+                println!(
+                    "{{\"problem\": {pfile:?}, \"config\": {cfg_name:?}, \"outcome\": \"{outcome}\", \"valid\": {valid}, \"wall_s\": {wall:.3}, \"translate_ms\": {:.1}, \"search_ms\": {:.1}, \"expanded\": {}, \"generated\": {}, \"evaluated\": {}, \"cost\": {cost}, \"plan_length\": {}, \"expansions_per_s\": {exp_s:.0}, \"peak_memory_kb\": {}}}",
+                    s.translate_ms, s.search_ms, s.expanded, s.generated, s.evaluated, s.plan_length, s.peak_memory_kb
+                );
+            }
+        }
+        let _ = ground::GroundLimits::default();
+    }
+}
