@@ -116,7 +116,7 @@ fn exit_1_on_bad_input_with_location() {
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("tests/fixtures/planner/bad-syntax.pddl:5:"),
+        err.contains("tests/fixtures/planner/bad-syntax.pddl:6:1:"),
         "{err}"
     );
     let out = shelfbot()

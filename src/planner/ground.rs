@@ -1443,9 +1443,9 @@ pub fn ground(
     task.init.dedup();
     match direct_goal {
         Some(lits) => {
-            if !lits_hold_static(&is_static, &statics, &lits, &[]) {
-                task.goal_impossible = true;
-            } else if !inst(&lits, &[], &mut task.goal_pos, &mut task.goal_neg) {
+            if !lits_hold_static(&is_static, &statics, &lits, &[])
+                || !inst(&lits, &[], &mut task.goal_pos, &mut task.goal_neg)
+            {
                 task.goal_impossible = true;
             }
         }
