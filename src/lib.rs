@@ -14,6 +14,7 @@
 //! ## Layout
 //! - [`scenario`]: the scenario YAML schema, loading with located errors, the world model.
 //! - [`perception`]: shelf images, localisation, concept encoders, outlier rules (Co-AD).
+//! - [`math`]: shared geometry aliases (`Pose`, `Joints`, `Point3`) and UR pose conversion.
 //! - [`kb`]: the typed knowledge base, checked against a PDDL domain; PDDL problem emission.
 //! - [`planner`]: the PDDL front end (nom), grounding, search and heuristics.
 //! - [`skills`]: the behaviour-tree engine, skills, motion, plan execution and replanning.
@@ -22,6 +23,7 @@
 
 pub mod drivers;
 pub mod kb;
+pub mod math;
 pub mod perception;
 pub mod pipeline;
 pub mod planner;

@@ -1,0 +1,172 @@
+//! Motion benchmarks: analytic IK, numeric IK success within 5 ms, 6-DoF trajectory calculation.
+//!
+//! Run optimised: `cargo run --release --bin bench_motion [-- --quick]`. Seeds are fixed
+//! (`Pcg64Mcg`), so the inputs are identical on every run; prints a Markdown table.
+
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+use shelfbot::math::{pose_error, Joints};
+use shelfbot::skills::motion::numeric::{NumericIk, NumericIkOptions};
+use shelfbot::skills::motion::trajectory::{plan_move, JointState, MoveRequest};
+use shelfbot::skills::motion::{ur5e, JointLimits};
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+fn random_joints(rng: &mut Pcg64Mcg, l: &JointLimits) -> Joints {
+    let mut q = [0.0; 6];
+    for j in 0..6 {
+        q[j] = rng.random_range(l.min_position[j]..l.max_position[j]);
+    }
+    q
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v[v.len() / 2]
+}
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+fn main() -> anyhow::Result<()> {
+    let quick = std::env::args().any(|a| a == "--quick");
+    let l = JointLimits::default();
+
+    // 1. Analytic IK, all solutions, 10,000 random configurations.
+    let n_ik = if quick { 1_000 } else { 10_000 };
+    let mut rng = Pcg64Mcg::seed_from_u64(5);
+    let qs: Vec<Joints> = (0..n_ik).map(|_| random_joints(&mut rng, &l)).collect();
+    let poses: Vec<_> = qs.iter().map(ur5e::fk).collect();
+    let mut worst = (0.0f64, 0.0f64);
+    let mut orig_found = 0;
+    let mut nsol = 0;
+    for (q, p) in qs.iter().zip(&poses) {
+        let s = ur5e::ik(p, q);
+        nsol += s.len();
+        for x in &s {
+            let (dt, dr) = pose_error(&ur5e::fk(x), p);
+            worst = (worst.0.max(dt), worst.1.max(dr));
+        }
+        if s.first()
+            .map(|f| shelfbot::math::joints_max_diff(f, q) <= 1e-6)
+            == Some(true)
+        {
+            orig_found += 1;
+        }
+    }
+    let reps = if quick { 3 } else { 10 };
+    let mut per_pose = Vec::new();
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        for (q, p) in qs.iter().zip(&poses) {
+            black_box(ur5e::ik(black_box(p), q));
+        }
+        per_pose.push(t0.elapsed().as_secs_f64() * 1e6 / n_ik as f64);
+    }
+    let ik_us = median(&mut per_pose);
+    let mut fk_t = Vec::new();
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        for q in &qs {
+            black_box(ur5e::fk(black_box(q)));
+        }
+        fk_t.push(t0.elapsed().as_secs_f64() * 1e6 / n_ik as f64);
+    }
+    let fk_us = median(&mut fk_t);
+
+    // 2. Numeric IK (k chain + LM, random restarts), 5 ms budget, random seeds.
+    let n_num = if quick { 200 } else { 1_000 };
+    let solver = NumericIk::ur5e()?;
+    let mut rng = Pcg64Mcg::seed_from_u64(6);
+    let mut ok = 0;
+    let mut times = Vec::new();
+    let mut attempts = Vec::new();
+    for i in 0..n_num {
+        let target = ur5e::fk(&random_joints(&mut rng, &l));
+        let mut seed = [0.0; 6];
+        for s in seed.iter_mut() {
+            *s = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+        }
+        let opts = NumericIkOptions {
+            timeout: Duration::from_millis(5),
+            seed: i as u64,
+            ..Default::default()
+        };
+        let t0 = Instant::now();
+        let r = solver.solve(&target, &seed, &opts);
+        let el = t0.elapsed();
+        if let Ok(sol) = r {
+            if el <= Duration::from_millis(5) {
+                ok += 1;
+            }
+            attempts.push(sol.attempts as f64);
+        }
+        times.push(el.as_secs_f64() * 1e6);
+    }
+    let num_med = median(&mut times);
+    let num_att = median(&mut attempts);
+
+    // 3. 6-DoF trajectories: the 1,000 random cases of the ruckig fixture.
+    let text = include_str!("../../tests/fixtures/motion/ruckig_6dof.jsonl");
+    let mut reqs = Vec::new();
+    for line in text.lines() {
+        let v: serde_json::Value = serde_json::from_str(line)?;
+        let g = |k: &str| -> anyhow::Result<Joints> { Ok(serde_json::from_value(v[k].clone())?) };
+        reqs.push(MoveRequest {
+            start: JointState {
+                q: g("q0")?,
+                qd: g("v0")?,
+                qdd: g("a0")?,
+            },
+            target: JointState {
+                q: g("q1")?,
+                qd: g("v1")?,
+                qdd: g("a1")?,
+            },
+            max_velocity: g("vmax")?,
+            max_acceleration: g("amax")?,
+            max_jerk: g("jmax")?,
+            position_limits: None,
+        });
+    }
+    let mut traj_t = Vec::new();
+    for _ in 0..(if quick { 1 } else { 5 }) {
+        for r in &reqs {
+            let t0 = Instant::now();
+            let t = plan_move(black_box(r));
+            traj_t.push(t0.elapsed().as_secs_f64() * 1e6);
+            black_box(t.ok());
+        }
+    }
+    let traj_med = median(&mut traj_t);
+    let traj_p99 = percentile(&mut traj_t, 0.99);
+
+    let mode = if cfg!(debug_assertions) {
+        "debug build (not representative)"
+    } else {
+        "release build"
+    };
+    println!(
+        "Motion benchmarks ({mode}, {} cores available)",
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    );
+    println!();
+    println!("| benchmark | cases | result | target |");
+    println!("| --- | --- | --- | --- |");
+    println!("| analytic IK, all solutions | {n_ik} random configs, seed 5 | {ik_us:.2} us/pose (median of {reps} passes), {:.2} solutions/pose | <= 5 us |", nsol as f64 / n_ik as f64);
+    println!("| analytic IK exactness | {n_ik} | worst FK error {:.1e} m / {:.1e} rad; original first in {orig_found}/{n_ik} | 1e-9 |", worst.0, worst.1);
+    println!("| FK | {n_ik} | {fk_us:.3} us/pose | - |");
+    println!("| numeric IK (k + LM, restarts), 5 ms budget | {n_num} random targets, random seeds, seed 6 | {:.1} % success, median {num_med:.0} us, median {num_att:.0} attempts | >= 99 % |", 100.0 * ok as f64 / n_num as f64);
+    println!("| 6-DoF trajectory (rsruckig) | {} fixture cases x {} | median {traj_med:.2} us, p99 {traj_p99:.2} us | <= 10 us |", reqs.len(), if quick { 1 } else { 5 });
+    Ok(())
+}
