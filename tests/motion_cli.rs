@@ -1,5 +1,7 @@
 //! `shelfbot ik | fk | traj` as a script would call them.
 
+#![allow(clippy::needless_range_loop)] // joint loops index several arrays at once
+
 use assert_cmd::Command;
 
 fn run(sub: &str, input: &str) -> (i32, Vec<serde_json::Value>) {

@@ -2,6 +2,8 @@
 //! sample collision-free and within the joint limits; and a row so tight that the only grasps
 //! collide, which must fail with a clear reason.
 
+#![allow(clippy::needless_range_loop)] // joint loops index several arrays at once
+
 use shelfbot::math::{pose_error, Pose, Vector3};
 use shelfbot::skills::motion::collision::{Attached, BoxObstacle, GripperState, World};
 use shelfbot::skills::motion::grasp::{

@@ -1,6 +1,8 @@
 //! UR5e analytic IK: exactness on 10,000 random configurations and a cross-check against the
 //! PyPI package `ur-analytic-ik` (fixture made by `scripts/motion_ik_fixture.py`).
 
+#![allow(clippy::needless_range_loop)] // joint loops index several arrays at once
+
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use serde::Deserialize;
@@ -9,8 +11,8 @@ use shelfbot::skills::motion::{ur5e, JointLimits};
 
 fn random_joints(rng: &mut Pcg64Mcg, l: &JointLimits) -> Joints {
     let mut q = [0.0; 6];
-    for j in 0..6 {
-        q[j] = rng.random_range(l.min_position[j]..l.max_position[j]);
+    for (j, v) in q.iter_mut().enumerate() {
+        *v = rng.random_range(l.min_position[j]..l.max_position[j]);
     }
     q
 }

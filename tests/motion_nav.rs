@@ -1,5 +1,7 @@
 //! Base navigation on a store map: inflation, A*, smoothing, following, base placement.
 
+#![allow(clippy::needless_range_loop)] // joint loops index several arrays at once
+
 use shelfbot::skills::motion::nav::*;
 
 /// A 4.0 x 3.6 m store at 0.1 m cells: walls, two rows of two shelf blocks, start S and goal G.

@@ -1,6 +1,8 @@
 //! rsruckig trajectories against the PyPI `ruckig` package (fixture made by
 //! `scripts/motion_traj_fixture.py`): durations, limits at 1 kHz, exact final state.
 
+#![allow(clippy::needless_range_loop)] // joint loops index several arrays at once
+
 use serde::Deserialize;
 use shelfbot::skills::motion::trajectory::{plan_move, JointState, MoveRequest};
 use shelfbot::skills::motion::{plan_joint_move, JointLimits};

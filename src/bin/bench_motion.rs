@@ -14,8 +14,8 @@ use std::time::{Duration, Instant};
 
 fn random_joints(rng: &mut Pcg64Mcg, l: &JointLimits) -> Joints {
     let mut q = [0.0; 6];
-    for j in 0..6 {
-        q[j] = rng.random_range(l.min_position[j]..l.max_position[j]);
+    for (j, v) in q.iter_mut().enumerate() {
+        *v = rng.random_range(l.min_position[j]..l.max_position[j]);
     }
     q
 }

@@ -78,6 +78,7 @@ pub enum Stage {
 
 /// One step of a motion plan.
 #[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)] // plans hold a handful of segments; no boxing needed
 pub enum Segment {
     /// A timed arm motion.
     Arm {

@@ -152,7 +152,7 @@ impl OccupancyGrid {
         let cx = (x / self.resolution).floor();
         let cy = (y / self.resolution).floor();
         (cx >= 0.0 && cy >= 0.0 && (cx as usize) < self.width && (cy as usize) < self.height)
-            .then(|| (cx as usize, cy as usize))
+            .then_some((cx as usize, cy as usize))
     }
 
     /// Whether the world point lies in a free cell.

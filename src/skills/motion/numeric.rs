@@ -242,9 +242,7 @@ impl NumericIk {
             for d in 0..6 {
                 a[(d, d)] += lambda;
             }
-            let Some(y) = a.lu().solve(&err) else {
-                return None;
-            };
+            let y = a.lu().solve(&err)?;
             let dq = jt * y;
             for (i, t) in trial.iter_mut().enumerate() {
                 let (lo, hi) = self.limits[i];

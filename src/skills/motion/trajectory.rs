@@ -52,7 +52,7 @@ pub struct JointTrajectory {
 #[derive(Debug, Clone)]
 enum Kind {
     Ruckig(Box<Trajectory<6>>, JointState),
-    Path(PathTiming),
+    Path(Box<PathTiming>),
 }
 
 /// A joint path `waypoints` over s in [0, 1] (one analytic IK per step of the flange line from
@@ -486,11 +486,11 @@ pub fn plan_cartesian_line(
     if ang > 0.0 {
         vs = vs.min(climits.max_angular_speed / ang);
     }
-    for k in 0..6 {
-        if max_slope[k] > 0.0 {
-            vs = vs.min(limits.max_velocity[k] / max_slope[k]);
-            as_ = as_.min(limits.max_acceleration[k] / max_slope[k]);
-            js = js.min(limits.max_jerk[k] / max_slope[k]);
+    for (k, &slope) in max_slope.iter().enumerate() {
+        if slope > 0.0 {
+            vs = vs.min(limits.max_velocity[k] / slope);
+            as_ = as_.min(limits.max_acceleration[k] / slope);
+            js = js.min(limits.max_jerk[k] / slope);
         }
     }
     if !vs.is_finite() {
@@ -512,13 +512,13 @@ pub fn plan_cartesian_line(
             message: e.to_string(),
         })?;
     Ok(JointTrajectory {
-        kind: Kind::Path(PathTiming {
+        kind: Kind::Path(Box::new(PathTiming {
             waypoints: path,
             timing: Box::new(timing),
             from: ur5e::fk(q0),
             to: *target,
             limits: *limits,
-        }),
+        })),
     })
 }
 
