@@ -14,8 +14,8 @@ use super::dataset::{load_crops, Dataset};
 use super::detect::{detect_row_anomalies, ItemBox, Localisation, RowResult, Rule, RuleKind};
 use super::encoder::{Concept, ConceptEncoder};
 use super::eval::{
-    calibrate_whisker, embed_bar, format_table, make_sets, score_sets, table_rules, ConfigResult,
-    Variant,
+    calibrate_ratio, calibrate_whisker, embed_bar, format_table, make_sets, score_sets,
+    table_rules, ConfigResult, Variant,
 };
 use super::outlier::{Linkage, Metric};
 use super::shelf::{load_rgb, render_shelf, BBox, ShelfSpec};
@@ -140,7 +140,7 @@ pub struct DetectArgs {
     /// Boxplot whisker.
     #[arg(long, default_value_t = 1.5)]
     pub whisker: f64,
-    /// Rule: boxplot or agglomerative.
+    /// Rule: boxplot, median-ratio (then `--whisker` is the ratio) or agglomerative.
     #[arg(long, default_value = "boxplot")]
     pub rule: String,
     /// Ground-truth boxes (JSON from `perception render --gt`) instead of the classical
@@ -261,7 +261,16 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
                 }
                 None => calibration.get(&key).copied(),
             };
-            for (rule_name, rule) in table_rules(concept, metric, whisker) {
+            let rkey = format!("{key}/ratio");
+            let ratio = match a.calibrate_fa {
+                Some(t) => {
+                    let r = calibrate_ratio(&emb, &clean, concept, metric, t)?;
+                    calibration.insert(rkey, r);
+                    Some(r)
+                }
+                None => calibration.get(&rkey).copied(),
+            };
+            for (rule_name, rule) in table_rules(concept, metric, whisker, ratio) {
                 results.push(ConfigResult {
                     model: name.to_string(),
                     concept,
@@ -286,7 +295,7 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
     );
     println!("success = exactly the anomaly flagged; other/same = anomaly from another/the same coarse class; false alarms = clean rows with any flag");
     if let Some(on) = &calibrated_on {
-        println!("calibrated rule: top-1 boxplot, whisker tuned on `{on}` for <= 5 % false alarms");
+        println!("calibrated rules (top-1 boxplot, median-ratio): tuned on `{on}` for <= 5 % false alarms");
     }
     print!("{}", format_table(&results));
     if let Some(p) = &a.json {
@@ -397,10 +406,11 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
     let enc = load_encoder(&a.encoder, &a.models)?;
     let kind = match a.rule.as_str() {
         "boxplot" => RuleKind::Boxplot,
+        "median-ratio" => RuleKind::MedianRatio,
         "agglomerative" => RuleKind::Agglomerative {
             linkage: Linkage::Average,
         },
-        other => anyhow::bail!("unknown rule `{other}` (boxplot, agglomerative)"),
+        other => anyhow::bail!("unknown rule `{other}` (boxplot, median-ratio, agglomerative)"),
     };
     let rule = Rule {
         kind,

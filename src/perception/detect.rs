@@ -7,7 +7,8 @@ use super::encoder::{check_nonempty, Concept, ConceptEmbedding, ConceptEncoder};
 use super::error::PerceptionError;
 use super::localise::{classical_detect, ClassicalParams};
 use super::outlier::{
-    agglomerative, boxplot_whisker, row_sums, Linkage, Metric, OutlierError, OutlierReport,
+    agglomerative, boxplot_whisker, median_ratio, row_sums, Linkage, Metric, OutlierError,
+    OutlierReport,
 };
 use super::shelf::{BBox, RowGt};
 
@@ -17,6 +18,9 @@ use super::shelf::{BBox, RowGt};
 pub enum RuleKind {
     /// Row-wise sum of pairwise distances, boxplot rule (the paper's best).
     Boxplot,
+    /// Median distance to the others, top item flagged above `whisker` x the row median
+    /// (shelfbot's rule; `whisker` is the ratio).
+    MedianRatio,
     /// Agglomerative clustering, minority cluster.
     Agglomerative {
         /// Linkage.
@@ -58,6 +62,7 @@ impl Rule {
         let v: Vec<Vec<f32>> = row.iter().map(|e| e.slice(self.concept)).collect();
         let mut r = match self.kind {
             RuleKind::Boxplot => boxplot_whisker(&row_sums(&v, self.metric)?, self.whisker)?,
+            RuleKind::MedianRatio => median_ratio(&v, self.metric, self.whisker)?,
             RuleKind::Agglomerative { linkage } => {
                 agglomerative(&v, self.metric, linkage, self.whisker)?
             }

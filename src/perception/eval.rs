@@ -27,7 +27,7 @@ use super::dataset::Entry;
 use super::detect::{Rule, RuleKind};
 use super::encoder::{Concept, ConceptEmbedding};
 use super::error::PerceptionError;
-use super::outlier::{quantile_sorted, row_sums, Linkage, Metric};
+use super::outlier::{median_ratio_statistic, quantile_sorted, row_sums, Linkage, Metric};
 
 /// Set variant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -241,6 +241,35 @@ pub fn calibrate_whisker(
     Ok(WHISKER_GRID[WHISKER_GRID.len() - 1])
 }
 
+/// The smallest ratio on the grid 1.00, 1.05, ..., 5.00 for which the median-ratio rule keeps
+/// the false-alarm rate on `clean` at or below `target`.
+pub fn calibrate_ratio(
+    embeddings: &[ConceptEmbedding],
+    clean: &[EvalSet],
+    concept: Concept,
+    metric: Metric,
+    target: f64,
+) -> Result<f64, PerceptionError> {
+    let mut stats = Vec::with_capacity(clean.len());
+    for s in clean {
+        let v: Vec<Vec<f32>> = s
+            .members
+            .iter()
+            .map(|&i| embeddings[i].slice(concept))
+            .collect();
+        stats.push(median_ratio_statistic(&v, metric)?);
+    }
+    for k in 0..=80 {
+        let r = 1.0 + 0.05 * f64::from(k);
+        let fa = stats.iter().filter(|&&x| x > r * (1.0 + 1e-6)).count() as f64
+            / stats.len().max(1) as f64;
+        if fa <= target {
+            return Ok(r);
+        }
+    }
+    Ok(5.0)
+}
+
 /// One line of the results table.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ConfigResult {
@@ -248,7 +277,8 @@ pub struct ConfigResult {
     pub model: String,
     /// Concept slice.
     pub concept: Concept,
-    /// `agglomerative`, `boxplot` (paper, whisker 1.5) or `boxplot-calibrated`.
+    /// `agglomerative`, `boxplot` (paper, whisker 1.5), `boxplot-calibrated` or
+    /// `median-ratio-calibrated`.
     pub rule: String,
     /// Whisker used.
     pub whisker: f64,
@@ -261,11 +291,13 @@ pub struct ConfigResult {
 }
 
 /// The rules of the table for one (model, concept): agglomerative (average linkage, 1.5),
-/// boxplot (1.5) and, with a whisker, the calibrated top-1 boxplot.
+/// boxplot (1.5) and, with a whisker, the calibrated top-1 boxplot, and with a ratio, the
+/// calibrated median-ratio rule.
 pub fn table_rules(
     concept: Concept,
     metric: Metric,
     calibrated: Option<f64>,
+    ratio: Option<f64>,
 ) -> Vec<(String, Rule)> {
     let mut v = vec![
         (
@@ -303,6 +335,18 @@ pub fn table_rules(
             },
         ));
     }
+    if let Some(r) = ratio {
+        v.push((
+            "median-ratio-calibrated".to_string(),
+            Rule {
+                kind: RuleKind::MedianRatio,
+                metric,
+                concept,
+                whisker: r,
+                max_flags: Some(1),
+            },
+        ));
+    }
     v
 }
 
@@ -332,15 +376,16 @@ pub fn format_table(results: &[ConfigResult]) -> String {
             .find(|r| r.model == m && r.concept == c && r.rule == rule)
     };
     let mut s = String::new();
-    s.push_str("| model (features) | agglo. other | boxplot other | boxplot other top-1 | boxplot same | boxplot same top-1 | false alarms agglo. | false alarms boxplot | calibrated: whisker | other | same | false alarms |\n");
-    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| model (features) | agglo. other | boxplot other | boxplot other top-1 | boxplot same | boxplot same top-1 | false alarms agglo. | false alarms boxplot | calibrated boxplot: whisker | other | same | false alarms | median-ratio: ratio | other | same | false alarms |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (m, c) in keys {
         let a = find(&m, c, "agglomerative");
         let b = find(&m, c, "boxplot");
         let k = find(&m, c, "boxplot-calibrated");
+        let q = find(&m, c, "median-ratio-calibrated");
         let pct = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.1} %"));
         s.push_str(&format!(
-            "| {m} ({}) | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {m} ({}) | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             c.name(),
             pct(a.map(|r| r.other_coarse.success_pct())),
             pct(b.map(|r| r.other_coarse.success_pct())),
@@ -353,6 +398,10 @@ pub fn format_table(results: &[ConfigResult]) -> String {
             pct(k.map(|r| r.other_coarse.success_pct())),
             pct(k.map(|r| r.same_coarse.success_pct())),
             pct(k.map(|r| r.clean.flagged_pct())),
+            q.map_or("-".to_string(), |r| format!("{:.2}", r.whisker)),
+            pct(q.map(|r| r.other_coarse.success_pct())),
+            pct(q.map(|r| r.same_coarse.success_pct())),
+            pct(q.map(|r| r.clean.flagged_pct())),
         ));
     }
     s

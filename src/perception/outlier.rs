@@ -189,6 +189,80 @@ pub fn pairwise_boxplot(
     boxplot(&row_sums(embeddings, metric)?)
 }
 
+/// Per-item median distance to the other items.
+pub fn median_distances(embeddings: &[Vec<f32>], metric: Metric) -> Result<Vec<f64>, OutlierError> {
+    check(embeddings)?;
+    let n = embeddings.len();
+    let mut d = vec![vec![0.0f64; n]; n];
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let v = metric.distance(&embeddings[i], &embeddings[j]);
+            d[i][j] = v;
+            d[j][i] = v;
+        }
+    }
+    Ok((0..n)
+        .map(|i| {
+            let mut o: Vec<f64> = (0..n).filter(|&j| j != i).map(|j| d[i][j]).collect();
+            o.sort_by(f64::total_cmp);
+            quantile_sorted(&o, 0.5)
+        })
+        .collect())
+}
+
+/// The median-ratio rule (shelfbot's, not the paper's): score = an item's median distance to
+/// the others; the top item is flagged when its score exceeds `ratio` times the row's median
+/// score. At most one flag per row. The report's `q1`/`q3` are the scores' quartiles and
+/// `threshold` is `ratio * median`.
+pub fn median_ratio(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+    ratio: f64,
+) -> Result<OutlierReport, OutlierError> {
+    const NEEDED: usize = 3;
+    if embeddings.len() < NEEDED {
+        return Err(OutlierError::NotEnoughItems {
+            found: embeddings.len(),
+            needed: NEEDED,
+        });
+    }
+    let scores = median_distances(embeddings, metric)?;
+    let mut sorted = scores.clone();
+    sorted.sort_by(f64::total_cmp);
+    let med = quantile_sorted(&sorted, 0.5);
+    let threshold = ratio * med;
+    let report = OutlierReport {
+        q1: quantile_sorted(&sorted, 0.25),
+        q3: quantile_sorted(&sorted, 0.75),
+        threshold,
+        flagged: Vec::new(),
+        scores,
+    };
+    let flagged = match report.top1() {
+        Some(t) if report.scores[t] > threshold + 1e-6 * threshold.abs().max(1e-9) => vec![t],
+        _ => Vec::new(),
+    };
+    Ok(OutlierReport { flagged, ..report })
+}
+
+/// The statistic [`median_ratio`] thresholds: top score / median score (0 for a flat row).
+pub fn median_ratio_statistic(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+) -> Result<f64, OutlierError> {
+    let mut s = median_distances(embeddings, metric)?;
+    s.sort_by(f64::total_cmp);
+    let med = quantile_sorted(&s, 0.5);
+    let top = s.last().copied().unwrap_or(0.0);
+    Ok(if med > 0.0 {
+        top / med
+    } else if top > 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    })
+}
+
 /// Linkage for agglomerative clustering.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -418,5 +492,23 @@ mod tests {
         let s = [1.0, 1.1, 0.9, 1.0, 1.4];
         assert_eq!(boxplot_whisker(&s, 1.5).unwrap().flagged, vec![4]);
         assert!(boxplot_whisker(&s, 10.0).unwrap().flagged.is_empty());
+    }
+
+    #[test]
+    fn median_ratio_flags_one_item_and_respects_the_ratio() {
+        let mut row: Vec<Vec<f32>> = (0..6).map(|i| vec![1.0, 0.05 * i as f32]).collect();
+        row.insert(1, vec![3.0, 2.0]);
+        let r = median_ratio(&row, Metric::Euclidean, 2.0).unwrap();
+        assert_eq!(r.flagged, vec![1]);
+        assert!(median_ratio(&row, Metric::Euclidean, 1000.0)
+            .unwrap()
+            .flagged
+            .is_empty());
+        let flat = vec![vec![0.5f32, 0.5]; 4];
+        assert!(median_ratio(&flat, Metric::Euclidean, 1.0)
+            .unwrap()
+            .flagged
+            .is_empty());
+        assert!(median_ratio(&row[..2], Metric::Euclidean, 2.0).is_err());
     }
 }

@@ -1,0 +1,147 @@
+//! `shelfbot perception render | detect | eval` end to end (no shared data needed).
+
+use assert_cmd::Command;
+use image::{Rgb, RgbImage};
+use rand::{Rng, SeedableRng};
+
+fn shelfbot() -> Command {
+    Command::cargo_bin("shelfbot").unwrap()
+}
+
+#[test]
+fn render_then_detect_writes_json_and_png_with_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = r#"{"rows": [{"slots": [
+        {"item_id": "c0", "appearance": {"procedural": {"group": "cola", "colour": [200, 30, 30]}}},
+        {"item_id": "c1", "appearance": {"procedural": {"group": "cola", "colour": [200, 30, 30]}}},
+        {"item_id": "w0", "appearance": {"procedural": {"group": "water", "colour": [40, 110, 210]}}},
+        {"item_id": "c2", "appearance": {"procedural": {"group": "cola", "colour": [200, 30, 30]}}},
+        {"item_id": "c3", "appearance": {"procedural": {"group": "cola", "colour": [200, 30, 30]}}},
+        {"item_id": "c4", "appearance": {"procedural": {"group": "cola", "colour": [200, 30, 30]}}}
+    ]}, {"slots": [
+        {"item_id": "t0", "appearance": {"procedural": {"group": "tea", "colour": [40, 150, 60]}}}
+    ]}]}"#;
+    let sp = dir.path().join("spec.json");
+    std::fs::write(&sp, spec).unwrap();
+    let png = dir.path().join("shelf.png");
+    shelfbot()
+        .args(["perception", "render"])
+        .arg(&sp)
+        .arg("--out")
+        .arg(&png)
+        .assert()
+        .success();
+    for enc in ["colour-histogram", "vit-cm-dwt"] {
+        let out = dir.path().join(format!("{enc}.json"));
+        shelfbot()
+            .args(["perception", "detect"])
+            .arg(&png)
+            .arg("--out")
+            .arg(&out)
+            .args(["--encoder", enc])
+            .assert()
+            .success();
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        let rows = j["rows"].as_array().unwrap();
+        assert_eq!(rows.len(), 2, "{enc}");
+        assert_eq!(
+            rows[0]["flagged"],
+            serde_json::json!([2]),
+            "{enc}: {}",
+            rows[0]
+        );
+        assert_eq!(rows[1]["status"]["status"], "not_enough_items");
+        let annotated = image::open(out.with_extension("png")).unwrap().to_rgb8();
+        let b = &rows[0]["items"][2]["bbox"];
+        let (x, y) = (
+            b["x"].as_u64().unwrap() as u32,
+            b["y"].as_u64().unwrap() as u32,
+        );
+        assert_eq!(
+            annotated.get_pixel(x, y + 5).0,
+            [230, 20, 20],
+            "flagged box drawn in red"
+        );
+    }
+    // Unreadable image: exit 1 and a message naming the file.
+    let bad = dir.path().join("bad.png");
+    std::fs::write(&bad, b"nope").unwrap();
+    let o = shelfbot()
+        .args(["perception", "detect"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(dir.path().join("x.json"))
+        .args(["--encoder", "colour-histogram"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("bad.png"));
+}
+
+#[test]
+fn eval_runs_on_a_folder_with_test_txt() {
+    // A tiny dataset: 6 fine classes (3 coarse), 12 flat-colour photos each, listed in test.txt.
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+    let mut list = String::new();
+    let base = [
+        [200u8, 40, 40],
+        [210, 60, 50],
+        [40, 60, 200],
+        [50, 80, 210],
+        [40, 170, 60],
+        [60, 180, 80],
+    ];
+    std::fs::create_dir_all(dir.path().join("test/x")).unwrap();
+    for (fine, col) in base.iter().enumerate() {
+        for k in 0..12 {
+            let img = RgbImage::from_fn(40, 56, |_, _| {
+                Rgb(col.map(|c| (i32::from(c) + rng.random_range(-25..=25)).clamp(0, 255) as u8))
+            });
+            let rel = format!("test/x/c{fine}_{k}.png");
+            img.save(dir.path().join(&rel)).unwrap();
+            list.push_str(&format!("{rel}, {fine}, {}\n", fine / 2));
+        }
+    }
+    std::fs::write(dir.path().join("test.txt"), list).unwrap();
+    let json = dir.path().join("eval.json");
+    let o = shelfbot()
+        .env("SHELFBOT_CACHE", dir.path().join("cache"))
+        .args([
+            "perception",
+            "eval",
+            "--split",
+            "test",
+            "--sets",
+            "30",
+            "--seed",
+            "2",
+            "--models",
+            "no-such-dir",
+            "--calibrate-fa",
+            "0.05",
+        ])
+        .arg("--data")
+        .arg(dir.path())
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("| colour-histogram (colour) |"), "{stdout}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let res = j["results"].as_array().unwrap();
+    let colour_box = res
+        .iter()
+        .find(|r| r["concept"] == "colour" && r["rule"] == "boxplot")
+        .unwrap();
+    assert_eq!(colour_box["other_coarse"]["sets"], 30);
+    // Flat colours an easy case: the histogram's top-1 finds most other-coarse anomalies.
+    assert!(
+        colour_box["other_coarse"]["top1"].as_u64().unwrap() >= 24,
+        "{colour_box}"
+    );
+}
