@@ -195,3 +195,49 @@ fn bad_input_is_an_error_or_not_enough_items() {
         Err(PerceptionError::ImageRead { .. })
     ));
 }
+
+/// Recall on shelves of real photos (Grocery Store classes), when the shared data is present.
+#[test]
+fn classical_detector_recall_on_photo_shelves() {
+    let root = std::path::PathBuf::from("../shared/data/grocery");
+    if !root.join("classes.csv").exists() {
+        eprintln!("skipped: no ../shared/data/grocery");
+        return;
+    }
+    let ds = shelfbot::perception::dataset::Dataset::open(&root).unwrap();
+    let names: Vec<String> = ds.classes.iter().map(|c| c.name.clone()).collect();
+    let (mut found, mut total) = (0usize, 0usize);
+    for seed in 0..4u64 {
+        let rows = (0..3)
+            .map(|r| RowSpec {
+                slots: (0..7)
+                    .map(|s| SlotSpec {
+                        item_id: format!("{r}-{s}"),
+                        appearance: Appearance::Dataset {
+                            root: root.clone(),
+                            class: names[(seed as usize * 7 + r * 3 + usize::from(s == 2) * 11)
+                                % names.len()]
+                            .clone(),
+                            variant: Some(s as u64),
+                        },
+                    })
+                    .collect(),
+            })
+            .collect();
+        let mut spec = ShelfSpec::new(rows);
+        spec.seed = seed;
+        let shelf = render_shelf(&spec).unwrap();
+        let det = classical_detect(&shelf.image, &ClassicalParams::default()).unwrap();
+        for gt in &shelf.rows {
+            for b in &gt.boxes {
+                total += 1;
+                if det.iter().flatten().any(|d| d.iou(&b.bbox) >= 0.5) {
+                    found += 1;
+                }
+            }
+        }
+    }
+    let recall = found as f64 / total as f64;
+    eprintln!("photo-shelf recall {recall:.3} ({found}/{total})");
+    assert!(recall >= 0.95, "recall {recall} ({found}/{total})");
+}

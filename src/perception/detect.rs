@@ -120,6 +120,10 @@ pub struct ItemResult {
     pub bbox: BBox,
     /// Outlier score (higher = more out of context); 0 when the row was not judged.
     pub score: f64,
+    /// The rule's concept slice of the item's embedding (empty when the row was not
+    /// encoded); not serialised.
+    #[serde(skip)]
+    pub embedding: Vec<f32>,
 }
 
 /// Whether a row could be judged.
@@ -226,6 +230,7 @@ pub fn detect_row_anomalies(
                 id: b.id.clone(),
                 bbox: b.bbox,
                 score: 0.0,
+                embedding: Vec::new(),
             })
             .collect();
         let embeddings = if crops.len() >= 3 {
@@ -235,8 +240,9 @@ pub fn detect_row_anomalies(
         };
         let result = match rule.apply(&embeddings) {
             Ok(report) => {
-                for (it, s) in items.iter_mut().zip(&report.scores) {
+                for ((it, s), e) in items.iter_mut().zip(&report.scores).zip(&embeddings) {
                     it.score = *s;
+                    it.embedding = e.slice(rule.concept);
                 }
                 tracing::debug!(row = r, flagged = ?report.flagged, "row judged");
                 RowResult {

@@ -2,8 +2,8 @@
 //! profile, products by connected components within each row.
 //!
 //! 1. The wall colour is the mean of the most frequent colour bin (5 bits per channel).
-//! 2. Image rows that are uniform (at least 90 % of pixels within the tolerance of the row's
-//!    median colour) are shelf boards or bare wall: background.
+//! 2. Image rows that are uniform (at least 97 % of pixels within the tolerance of the row's
+//!    median colour) in a colour other than the wall's are shelf boards: background.
 //! 3. Foreground = not within the tolerance of the wall colour (max channel difference) and
 //!    not in a uniform row.
 //! 4. Shelf rows = runs of image rows whose foreground count is at least 2 % of the width.
@@ -89,9 +89,11 @@ pub fn foreground_mask(img: &RgbImage, params: &ClassicalParams) -> Vec<bool> {
         let uniform = (0..w)
             .filter(|&x| close(img.get_pixel(x as u32, y as u32).0, med, tol))
             .count()
-            * 10
-            >= w * 9;
-        if uniform {
+            * 100
+            >= w * 97;
+        // A uniform row in a colour other than the wall's is a shelf board: background. (A row
+        // that is mostly wall still keeps its few product pixels, e.g. the top of a cap.)
+        if uniform && !close(med, wall, tol) {
             continue;
         }
         for x in 0..w {

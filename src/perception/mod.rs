@@ -25,6 +25,7 @@ pub mod eval;
 pub mod histogram;
 pub mod localise;
 pub mod outlier;
+pub mod scene;
 pub mod shelf;
 pub mod train;
 pub mod vit;
@@ -33,6 +34,7 @@ pub use detect::{detect_row_anomalies, Localisation, RowResult, Rule, RuleKind};
 pub use encoder::{Concept, ConceptEmbedding, ConceptEncoder};
 pub use error::PerceptionError;
 pub use histogram::ColourHistogram;
+pub use scene::{perceive_scene, SceneItem, SceneLocalisation, SceneOptions, ScenePerception};
 pub use shelf::{render_shelf, Appearance, BBox, RenderedShelf, RowSpec, ShelfSpec, SlotSpec};
 
 /// Encoder names, in table order.

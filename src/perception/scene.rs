@@ -1,0 +1,191 @@
+//! The pipeline's entry point: render a scenario's shelf rows and detect on that image.
+
+use std::path::PathBuf;
+
+use image::RgbImage;
+
+use super::detect::{detect_row_anomalies, ItemBox, Localisation, RowResult, Rule, RuleKind};
+use super::encoder::Concept;
+use super::error::PerceptionError;
+use super::outlier::Metric;
+use super::shelf::{render_shelf, Appearance, RowGt, RowSpec, ShelfSpec, SlotSpec};
+use super::{load_encoder, ConceptEncoder};
+
+/// One item on a scenario shelf row, as the scenario describes its look.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneItem {
+    /// Item id.
+    pub id: String,
+    /// Product group (picks the procedural package pattern).
+    pub group: String,
+    /// Package colour.
+    pub colour: [u8; 3],
+    /// Grocery Store class name: rendered from the dataset photo when the dataset is found.
+    pub class: Option<String>,
+}
+
+/// How products are localised in the rendered image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SceneLocalisation {
+    /// The renderer's boxes.
+    #[default]
+    GroundTruth,
+    /// The classical detector; detected boxes take the id of the ground-truth box they overlap
+    /// most (IoU >= 0.5), else `r{row}s{slot}`.
+    Classical,
+}
+
+/// Options for [`perceive_scene`].
+#[derive(Debug, Clone)]
+pub struct SceneOptions {
+    /// Render seed.
+    pub seed: u64,
+    /// Dataset folder for `class` appearances (`None`: procedural packages only).
+    pub data: Option<PathBuf>,
+    /// Encoder name (see [`super::ENCODERS`]); falls back to the colour histogram when the
+    /// weights cannot be loaded.
+    pub encoder: String,
+    /// Folder with the weights.
+    pub models: PathBuf,
+    /// The decision rule.
+    pub rule: Rule,
+    /// Localisation.
+    pub localisation: SceneLocalisation,
+}
+
+/// The calibrated median ratio of `vit-cm-dwt/colour` on `train-holdout` (500 clean rows,
+/// seed 1).
+pub const PIPELINE_RATIO: f64 = 3.35;
+
+/// The committed weights folder of this crate.
+pub fn default_models_dir() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"))
+}
+
+/// The rule the pipeline uses: the calibrated median-ratio rule of `perception eval` for
+/// ViT-CM-DWT colour features (tuned on `train-holdout` for <= 5 % false alarms on clean rows
+/// of real photos, `docs/perception-eval-train-holdout.json`): Euclidean, the top item is
+/// flagged when its median distance to the others exceeds 3.35 times the row's median, at most
+/// one flag per row. The boxplot rule is scale-free on the row sums, so on a clean rendered
+/// row (near-identical packages) a 2-pixel box shift can push one score past Q3 + 9 IQR; the
+/// median ratio compares distances with the row's own typical distance instead.
+pub fn pipeline_rule() -> Rule {
+    Rule {
+        kind: RuleKind::MedianRatio,
+        metric: Metric::Euclidean,
+        concept: Concept::Colour,
+        whisker: PIPELINE_RATIO,
+        max_flags: Some(1),
+    }
+}
+
+impl Default for SceneOptions {
+    fn default() -> Self {
+        let data = std::env::var_os("SHELFBOT_DATA")
+            .map(PathBuf::from)
+            .or_else(|| {
+                let p = PathBuf::from(concat!(
+                    env!("CARGO_MANIFEST_DIR"),
+                    "/../shared/data/grocery"
+                ));
+                p.is_dir().then_some(p)
+            });
+        SceneOptions {
+            seed: 1,
+            data,
+            encoder: "vit-cm-dwt".into(),
+            models: default_models_dir(),
+            rule: pipeline_rule(),
+            localisation: SceneLocalisation::GroundTruth,
+        }
+    }
+}
+
+/// What [`perceive_scene`] saw.
+#[derive(Debug, Clone)]
+pub struct ScenePerception {
+    /// The rendered shelf.
+    pub image: RgbImage,
+    /// Ground-truth boxes, row by row.
+    pub ground_truth: Vec<RowGt>,
+    /// One result per input row (same order).
+    pub rows: Vec<RowResult>,
+    /// The encoder that ran.
+    pub encoder: String,
+}
+
+/// Renders `rows` (top first, each left to right, empty slots left out) and runs row-wise
+/// anomaly detection on the image.
+pub fn perceive_scene(
+    rows: &[Vec<SceneItem>],
+    opts: &SceneOptions,
+) -> Result<ScenePerception, PerceptionError> {
+    let spec_rows: Vec<RowSpec> = rows
+        .iter()
+        .map(|r| RowSpec {
+            slots: r
+                .iter()
+                .map(|it| SlotSpec {
+                    item_id: it.id.clone(),
+                    appearance: match (&it.class, &opts.data) {
+                        (Some(class), Some(root)) => Appearance::Dataset {
+                            root: root.clone(),
+                            class: class.clone(),
+                            variant: None,
+                        },
+                        _ => Appearance::Procedural {
+                            group: it.group.clone(),
+                            colour: it.colour,
+                        },
+                    },
+                })
+                .collect(),
+        })
+        .collect();
+    let mut spec = ShelfSpec::new(spec_rows);
+    spec.seed = opts.seed;
+    let shelf = render_shelf(&spec)?;
+    let encoder: Box<dyn ConceptEncoder> = match load_encoder(&opts.encoder, &opts.models) {
+        Ok(e) => e,
+        Err(e) => {
+            tracing::warn!("encoder {}: {e}; using the colour histogram", opts.encoder);
+            load_encoder("colour-histogram", &opts.models)?
+        }
+    };
+    let gt = Localisation::from_rows(&shelf.rows);
+    let results = match opts.localisation {
+        SceneLocalisation::GroundTruth => {
+            detect_row_anomalies(&shelf.image, &gt, encoder.as_ref(), &opts.rule)?
+        }
+        SceneLocalisation::Classical => {
+            let mut det = detect_row_anomalies(
+                &shelf.image,
+                &Localisation::Classical,
+                encoder.as_ref(),
+                &opts.rule,
+            )?;
+            let all: Vec<&ItemBox> = match &gt {
+                Localisation::GroundTruth(r) => r.iter().flatten().collect(),
+                Localisation::Classical => Vec::new(),
+            };
+            for row in &mut det {
+                for it in &mut row.items {
+                    if let Some(b) = all
+                        .iter()
+                        .filter(|b| b.bbox.iou(&it.bbox) >= 0.5)
+                        .max_by(|a, b| a.bbox.iou(&it.bbox).total_cmp(&b.bbox.iou(&it.bbox)))
+                    {
+                        it.id = b.id.clone();
+                    }
+                }
+            }
+            det
+        }
+    };
+    Ok(ScenePerception {
+        image: shelf.image,
+        ground_truth: shelf.rows,
+        rows: results,
+        encoder: encoder.name().to_string(),
+    })
+}
