@@ -235,23 +235,31 @@ impl VitModel {
         let b = crops.len();
         let mut rgb = vec![0f32; b * n * 3 * p * p];
         let mut gray = vec![0f32; b * n * p * p];
+        let pp = p * p;
         for (bi, img) in crops.iter().enumerate() {
             let fl = flip.get(bi).copied().unwrap_or(false);
+            let raw = img.as_raw();
+            if raw.len() != s * s * 3 {
+                continue; // not at the model size: left black (callers resize first)
+            }
             for y in 0..s {
+                let row = &raw[y * s * 3..(y + 1) * s * 3];
+                let (ty, oy) = (y / p, (y % p) * p);
                 for x in 0..s {
                     let sx = if fl { s - 1 - x } else { x };
-                    let px = img.get_pixel(sx as u32, y as u32).0;
-                    let tok = (y / p) * g + (x / p);
-                    let off = (y % p) * p + (x % p);
-                    let v = px.map(|c| f32::from(c) / 255.0);
-                    for (c, val) in v.iter().enumerate() {
-                        rgb[((bi * n + tok) * 3 + c) * p * p + off] = *val;
-                    }
-                    gray[(bi * n + tok) * p * p + off] = 0.299 * v[0] + 0.587 * v[1] + 0.114 * v[2];
+                    let r = f32::from(row[3 * sx]) / 255.0;
+                    let gg = f32::from(row[3 * sx + 1]) / 255.0;
+                    let b = f32::from(row[3 * sx + 2]) / 255.0;
+                    let base = (bi * n + ty * g + x / p) * 3 * pp + oy + x % p;
+                    rgb[base] = r;
+                    rgb[base + pp] = gg;
+                    rgb[base + 2 * pp] = b;
+                    gray[(bi * n + ty * g + x / p) * pp + oy + x % p] =
+                        0.299 * r + 0.587 * gg + 0.114 * b;
                 }
             }
         }
-        let input: Vec<f32> = rgb.iter().map(|v| (v - 0.5) / 0.25).collect();
+        let input: Vec<f32> = rgb.iter().map(|v| (v - 0.5) * 4.0).collect();
         let dev = &self.device;
         Batch {
             input: Tensor::from_data(TensorData::new(input, [b, n, 3 * p * p]), dev),
@@ -448,7 +456,7 @@ impl VitEncoder {
         VitEncoder {
             model,
             name,
-            batch: 64,
+            batch: 256,
         }
     }
 
