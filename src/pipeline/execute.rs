@@ -55,7 +55,7 @@ const SETTLE: Duration = Duration::from_secs(60);
 /// Simulation step while waiting for a motion to end.
 const POLL: Duration = Duration::from_millis(10);
 /// Where the arm's base sits on the mobile base (forward, left, up; metres).
-pub const ARM_MOUNT: [f64; 3] = [0.15, 0.0, 0.55];
+pub const ARM_MOUNT: [f64; 3] = [0.0, 0.0, 0.55];
 /// Flange to finger point of the parallel gripper (metres along the tool axis).
 pub const TOOL_LENGTH: f64 = 0.15;
 

@@ -130,7 +130,7 @@ pub fn run(
     on_event: &mut dyn FnMut(&Event),
 ) -> Result<Report, PipelineError> {
     let mut stages_ms = BTreeMap::new();
-    let mut stage = |name: &'static str, on_event: &mut dyn FnMut(&Event)| {
+    let stage = |name: &'static str, on_event: &mut dyn FnMut(&Event)| {
         on_event(&Event::StageStarted(name));
         (name, Instant::now())
     };
