@@ -111,10 +111,19 @@ pub struct Report {
 }
 
 /// Options of a run.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct RunOptions {
-    /// Planner configuration.
+    /// Planner configuration (default: A* with LM-cut, so the robot drives the shortest
+    /// total distance; store tasks are small).
     pub planner: planner::PlannerConfig,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            planner: planner::PlannerConfig::astar("lmcut"),
+        }
+    }
 }
 
 /// Runs a scenario end to end on the in-process kinematic mock.
