@@ -6,6 +6,8 @@
 #   PYVAL        path of pyval (default: pyval on PATH, else /work/.venv-fd/bin/pyval;
 #                install with `pip install pddl-pyvalidator`)
 #   PDDL_DATA    IPC data directory (default: ../shared/data/pddl)
+# pyval cannot read zenotravel (`(aircraft?a)`) or logistics00 (`(in ?obj ?obj)`), so they are
+# not sampled here (shelfbot reads both).
 # Exits 0 when every sampled plan is valid for both validators, 1 otherwise; skips (exit 0 with
 # a message) when pyval is not installed.
 set -euo pipefail
@@ -28,12 +30,10 @@ if [[ -d "$DATA" ]]; then
   samples+=(
     "$DATA/blocks/domain.pddl $DATA/blocks/probBLOCKS-6-0.pddl"
     "$DATA/gripper/domain.pddl $DATA/gripper/prob02.pddl"
-    "$DATA/logistics00/domain.pddl $DATA/logistics00/probLOGISTICS-5-0.pddl"
     "$DATA/miconic/domain.pddl $DATA/miconic/s4-0.pddl"
     "$DATA/depot/domain.pddl $DATA/depot/p01.pddl"
     "$DATA/driverlog/domain.pddl $DATA/driverlog/p01.pddl"
     "$DATA/satellite/domain.pddl $DATA/satellite/p01-pfile1.pddl"
-    "$DATA/zenotravel/domain.pddl $DATA/zenotravel/p01.pddl"
     "$DATA/elevators-sat08-strips/domain.pddl $DATA/elevators-sat08-strips/p01.pddl"
     "$DATA/miconic-simpleadl/domain.pddl $DATA/miconic-simpleadl/s3-0.pddl"
   )

@@ -137,7 +137,8 @@ fn retail_many_default_config_is_valid() {
         panic!("{:?}", r.outcome)
     };
     assert!(Validator::validate(&d, &p, &plan.steps).unwrap().valid);
-    assert!(plan.steps.len() >= 4 * 4, "{} steps", plan.steps.len());
+    // four misplaced items: each needs a pick-up, a put-down and a move to its row
+    assert!(plan.steps.len() >= 4 * 3, "{} steps", plan.steps.len());
 }
 
 fn ipc(dom: &str, prob: &str) -> Option<(ast::Domain, ast::Problem)> {

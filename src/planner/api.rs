@@ -286,8 +286,8 @@ impl Planner {
         deadline: Option<Instant>,
     ) -> Result<PlanResult, PlannerError> {
         let _span = tracing::info_span!("search", search = ?self.config.search, heuristic = %self.config.heuristic).entered();
-        let satisficing = !matches!(self.config.search, SearchKind::Astar);
-        let mut h = heuristic::make(&self.config.heuristic, task, satisficing && !task.unit_cost)?;
+        let greedy = matches!(self.config.search, SearchKind::Gbfs | SearchKind::LazyGbfs);
+        let mut h = heuristic::make(&self.config.heuristic, task, greedy)?;
         let limits = Limits {
             deadline,
             memory_bytes: self.config.memory_limit_mb.map(|m| (m as usize) << 20),

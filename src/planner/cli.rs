@@ -90,6 +90,12 @@ pub fn check(args: &CheckArgs) -> anyhow::Result<u8> {
         &dname,
         psrc.as_ref().map(|(s, n)| (s.as_str(), n.as_str())),
     );
+    let mut diags = diags;
+    if let Some((ps, pn)) = &psrc {
+        if diags.iter().all(|d| d.is_warning()) {
+            diags.extend(super::lint_grounded((&dsrc, &dname), (ps, pn)));
+        }
+    }
     let errors = diags.iter().filter(|d| !d.is_warning()).count();
     let warnings = diags.len() - errors;
     for d in &diags {

@@ -99,8 +99,8 @@ impl SourceFile {
 /// use shelfbot::planner::parse_domain;
 /// let err = parse_domain("(define (domain d)\n  (:predicates (p ?x))\n  (:action a :parameters (?x) :effect (q ?x)))", "d.pddl")
 ///     .unwrap_err();
-/// assert_eq!((err.line(), err.column()), (3, 42));
-/// assert!(err.to_string().starts_with("d.pddl:3:42: error: undeclared predicate `q`"));
+/// assert_eq!((err.line(), err.column()), (3, 40));
+/// assert!(err.to_string().starts_with("d.pddl:3:40: error: undeclared predicate `q`"));
 /// assert!(err.render().contains('^') || err.render().contains('─'));
 /// ```
 #[derive(Clone)]

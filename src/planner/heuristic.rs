@@ -85,19 +85,19 @@ pub const REGISTRY: &[(&str, &str)] = &[
     ("lmcut", "landmark-cut (admissible)"),
 ];
 
-/// Builds a heuristic by name. `plus_one` adds 1 to every cost (for satisficing search on
-/// zero-cost actions, as Fast Downward's `adapt_costs(plusone)`).
+/// Builds a heuristic by name. With `unit_costs` the relaxation heuristics count every action
+/// as 1 (as lama-first's `adapt_costs(one)`: greedy search for a plan fast, not a cheap one).
 pub fn make(
     name: &str,
     task: &GroundTask,
-    plus_one: bool,
+    unit_costs: bool,
 ) -> Result<Box<dyn Heuristic>, super::PlannerError> {
     Ok(match name {
         "blind" => Box::new(Blind::new(task)),
         "goalcount" => Box::new(GoalCount::new(task)),
-        "hmax" => Box::new(Relaxed::new(task, Kind::Max, plus_one)),
-        "hadd" => Box::new(Relaxed::new(task, Kind::Add, plus_one)),
-        "ff" => Box::new(Relaxed::new(task, Kind::Ff, plus_one)),
+        "hmax" => Box::new(Relaxed::new(task, Kind::Max, unit_costs)),
+        "hadd" => Box::new(Relaxed::new(task, Kind::Add, unit_costs)),
+        "ff" => Box::new(Relaxed::new(task, Kind::Ff, unit_costs)),
         "lmcut" => Box::new(LmCut::new(task)),
         _ => {
             return Err(super::PlannerError::Invalid(format!(
@@ -216,12 +216,12 @@ struct Relaxation {
 }
 
 impl Relaxation {
-    fn new(task: &GroundTask, plus_one: bool) -> Self {
+    fn new(task: &GroundTask, unit_costs: bool) -> Self {
         let n = task.facts.len();
         let goal_fact = n as u32;
         let mut ops = Vec::new();
         for (i, o) in task.ops.iter().enumerate() {
-            let cost = o.cost + if plus_one { 1.0 } else { 0.0 };
+            let cost = if unit_costs { 1.0 } else { o.cost };
             if !o.add.is_empty() {
                 ops.push(RelOp {
                     pre: o.pre_pos.clone(),
@@ -304,8 +304,8 @@ fn key(c: f64) -> u64 {
 }
 
 impl Relaxed {
-    fn new(task: &GroundTask, kind: Kind, plus_one: bool) -> Self {
-        let r = Relaxation::new(task, plus_one);
+    fn new(task: &GroundTask, kind: Kind, unit_costs: bool) -> Self {
+        let r = Relaxation::new(task, unit_costs);
         let nf = r.nfacts;
         let no = r.ops.len();
         Relaxed {
@@ -462,6 +462,8 @@ pub struct LmCut {
     reached: Vec<bool>,
     stack: Vec<u32>,
     init_fact: u32,
+    /// relaxed operators adding each fact
+    achievers: Vec<Vec<u32>>,
 }
 
 impl LmCut {
@@ -495,7 +497,14 @@ impl LmCut {
         }
         let nf = r.nfacts;
         let no = r.ops.len();
+        let mut achievers = vec![Vec::new(); nf];
+        for (i, o) in r.ops.iter().enumerate() {
+            for &e in &o.eff {
+                achievers[e as usize].push(i as u32);
+            }
+        }
         LmCut {
+            achievers,
             r,
             slot,
             cost: base_cost.clone(),
@@ -556,6 +565,54 @@ impl LmCut {
     }
 }
 
+impl LmCut {
+    /// Re-propagates h_max after the costs of `cut` decreased (values only decrease).
+    fn update_hmax(&mut self, cut: &[u32]) {
+        self.heap.clear();
+        for &i in cut {
+            let iu = i as usize;
+            let v = self.opmax[iu] + self.cost[self.slot[iu] as usize];
+            for k in 0..self.r.ops[iu].eff.len() {
+                let e = self.r.ops[iu].eff[k] as usize;
+                if v < self.hmax[e] {
+                    self.hmax[e] = v;
+                    self.heap.push(Reverse((key(v), e as u32)));
+                }
+            }
+        }
+        while let Some(Reverse((k, f))) = self.heap.pop() {
+            let c = f64::from_bits(k);
+            if c > self.hmax[f as usize] {
+                continue;
+            }
+            for j in 0..self.r.pre_of[f as usize].len() {
+                let i = self.r.pre_of[f as usize][j] as usize;
+                if self.unsat[i] != 0 {
+                    continue;
+                }
+                let (mut m, mut sp) = (-1.0f64, u32::MAX);
+                for &q in &self.r.ops[i].pre {
+                    let hq = self.hmax[q as usize];
+                    if hq > m {
+                        m = hq;
+                        sp = q;
+                    }
+                }
+                self.opmax[i] = m;
+                self.supp[i] = sp;
+                let v = m + self.cost[self.slot[i] as usize];
+                for k in 0..self.r.ops[i].eff.len() {
+                    let e = self.r.ops[i].eff[k] as usize;
+                    if v < self.hmax[e] {
+                        self.hmax[e] = v;
+                        self.heap.push(Reverse((key(v), e as u32)));
+                    }
+                }
+            }
+        }
+    }
+}
+
 impl Heuristic for LmCut {
     fn name(&self) -> &'static str {
         "lmcut"
@@ -573,8 +630,14 @@ impl Heuristic for LmCut {
         let goal = self.r.goal_fact as usize;
         let mut h = 0.0;
         let mut cut: Vec<u32> = Vec::new();
+        let mut first = true;
         loop {
-            self.compute_hmax(s);
+            if first {
+                self.compute_hmax(s);
+                first = false;
+            } else {
+                self.update_hmax(&cut);
+            }
             if !self.hmax[goal].is_finite() {
                 return Estimate::DeadEnd;
             }
@@ -586,18 +649,13 @@ impl Heuristic for LmCut {
             self.goal_zone[goal] = true;
             self.stack.clear();
             self.stack.push(goal as u32);
-            // achievers per fact are found by scanning: build once per round
-            let mut achievers: Vec<Vec<u32>> = vec![Vec::new(); self.r.nfacts];
-            for (i, o) in self.r.ops.iter().enumerate() {
-                if self.unsat[i] == 0 && self.supp[i] != u32::MAX {
-                    for &e in &o.eff {
-                        achievers[e as usize].push(i as u32);
-                    }
-                }
-            }
             while let Some(f) = self.stack.pop() {
-                for &i in &achievers[f as usize] {
-                    if self.cost[self.slot[i as usize] as usize] == 0.0 {
+                for &i in &self.achievers[f as usize] {
+                    let iu = i as usize;
+                    if self.unsat[iu] == 0
+                        && self.supp[iu] != u32::MAX
+                        && self.cost[self.slot[iu] as usize] == 0.0
+                    {
                         let sp = self.supp[i as usize] as usize;
                         if !self.goal_zone[sp] {
                             self.goal_zone[sp] = true;
@@ -609,11 +667,6 @@ impl Heuristic for LmCut {
             // forward from the state, stopping at the goal zone
             self.reached.iter_mut().for_each(|r| *r = false);
             self.stack.clear();
-            for f in 0..self.r.nfacts {
-                if self.hmax[f] == 0.0 && !self.goal_zone[f] {
-                    // facts true in the state (hmax 0 with zero-cost reachability is fine)
-                }
-            }
             let n = self.r.nfacts - 2;
             for f in 0..n {
                 if holds(s, f as u32) && !self.goal_zone[f] {

@@ -122,6 +122,127 @@ pub fn check_files(
     out
 }
 
+/// The lints of `shelfbot check` that need grounding (run only when there are no errors):
+/// actions without any reachable ground instance, goal facts that no action adds and the
+/// initial state lacks, and goal facts unreachable even in the delete relaxation.
+///
+/// ```
+/// use shelfbot::planner::lint_grounded;
+/// let d = "(define (domain d) (:predicates (p) (q) (r)) (:action a :parameters () :precondition (r) :effect (p)))";
+/// let p = "(define (problem x) (:domain d) (:init) (:goal (and (p) (q))))";
+/// let w = lint_grounded((d, "d.pddl"), (p, "p.pddl"));
+/// let text: Vec<String> = w.iter().map(|w| w.message().to_string()).collect();
+/// assert!(text.iter().any(|m| m.contains("action `a` has no reachable ground instance")));
+/// assert!(text.iter().any(|m| m.contains("(q) is never added")));
+/// assert!(text.iter().any(|m| m.contains("(p) is unreachable")));
+/// ```
+pub fn lint_grounded(domain: (&str, &str), problem: (&str, &str)) -> Vec<PddlError> {
+    let dsf = SourceFile::new(domain.1, domain.0);
+    let psf = SourceFile::new(problem.1, problem.0);
+    let (Ok(d), Ok(p)) = (parse::domain(domain.0), parse::problem(problem.0)) else {
+        return Vec::new();
+    };
+    let limits = GroundLimits {
+        max_ops: 2_000_000,
+        ..GroundLimits::default()
+    };
+    let Ok(task) = ground::ground(&d, &p, limits) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    let used: std::collections::HashSet<&str> = task.ops.iter().map(|o| o.action.as_str()).collect();
+    for a in &d.actions {
+        if !used.contains(a.name.name.as_str()) {
+            out.push(
+                error::Diag::warning(
+                    a.name.span,
+                    format!("action `{}` has no reachable ground instance in this problem", a.name.name),
+                )
+                .into_public(&dsf),
+            );
+        }
+    }
+    let mut added = std::collections::HashSet::new();
+    fn adds<'a>(e: &'a ast::Effect, out: &mut std::collections::HashSet<&'a str>) {
+        match e {
+            ast::Effect::Add(a) => {
+                out.insert(a.predicate.name.as_str());
+            }
+            ast::Effect::And(es) => es.iter().for_each(|e| adds(e, out)),
+            ast::Effect::Forall(_, e) | ast::Effect::When(_, e) => adds(e, out),
+            _ => {}
+        }
+    }
+    for a in &d.actions {
+        if let Some(e) = &a.effect {
+            adds(e, &mut added);
+        }
+    }
+    for x in &d.derived {
+        added.insert(x.head.name.name.as_str());
+    }
+    let init: std::collections::HashSet<(String, Vec<String>)> = p
+        .init
+        .iter()
+        .filter_map(|e| match e {
+            ast::InitEntry::Atom(a) => Some((
+                a.predicate.name.clone(),
+                a.args.iter().map(|t| t.ident().name.clone()).collect(),
+            )),
+            ast::InitEntry::Assign(..) => None,
+        })
+        .collect();
+    let known: std::collections::HashSet<(&str, Vec<&str>)> = task
+        .facts
+        .iter()
+        .chain(&task.static_facts)
+        .map(|f| (f.predicate.as_str(), f.args.iter().map(|a| a.as_str()).collect()))
+        .collect();
+    let goals: Vec<&ast::Atom> = match &p.goal {
+        Some(ast::Condition::Atom(a)) => vec![a],
+        Some(ast::Condition::And(cs)) => cs
+            .iter()
+            .filter_map(|c| match c {
+                ast::Condition::Atom(a) => Some(a),
+                _ => None,
+            })
+            .collect(),
+        _ => Vec::new(),
+    };
+    for g in goals {
+        if g.args.iter().any(|t| matches!(t, ast::Term::Var(_))) {
+            continue;
+        }
+        let args: Vec<String> = g.args.iter().map(|t| t.ident().name.clone()).collect();
+        let text = ground::GroundAtom {
+            predicate: g.predicate.name.clone(),
+            args: args.clone(),
+        }
+        .to_string();
+        if init.contains(&(g.predicate.name.clone(), args.clone())) {
+            continue;
+        }
+        if !added.contains(g.predicate.name.as_str()) {
+            out.push(
+                error::Diag::warning(
+                    g.span,
+                    format!("goal fact {text} is never added by any action and is not in the initial state"),
+                )
+                .into_public(&psf),
+            );
+        } else if !known.contains(&(g.predicate.name.as_str(), args.iter().map(|a| a.as_str()).collect())) {
+            out.push(
+                error::Diag::warning(
+                    g.span,
+                    format!("goal fact {text} is unreachable (even ignoring delete effects)"),
+                )
+                .into_public(&psf),
+            );
+        }
+    }
+    out
+}
+
 /// Checks a problem against a domain; returns the first error.
 pub fn check_problem(
     d: &ast::Domain,
