@@ -145,8 +145,8 @@ fn mutated_pddl_never_panics_and_errors_are_located() {
         })
         .unwrap();
     // the mutations do produce errors (the test exercises error paths)
-    for k in 0..corpus.len() {
-        if parse_domain(&apply(&corpus[k], &[Mutation::Truncate(7)]), "m").is_err() {
+    for text in &corpus {
+        if parse_domain(&apply(text, &[Mutation::Truncate(7)]), "m").is_err() {
             errors += 1;
         }
     }

@@ -150,13 +150,17 @@ pub fn lint_grounded(domain: (&str, &str), problem: (&str, &str)) -> Vec<PddlErr
         return Vec::new();
     };
     let mut out = Vec::new();
-    let used: std::collections::HashSet<&str> = task.ops.iter().map(|o| o.action.as_str()).collect();
+    let used: std::collections::HashSet<&str> =
+        task.ops.iter().map(|o| o.action.as_str()).collect();
     for a in &d.actions {
         if !used.contains(a.name.name.as_str()) {
             out.push(
                 error::Diag::warning(
                     a.name.span,
-                    format!("action `{}` has no reachable ground instance in this problem", a.name.name),
+                    format!(
+                        "action `{}` has no reachable ground instance in this problem",
+                        a.name.name
+                    ),
                 )
                 .into_public(&dsf),
             );
@@ -196,7 +200,12 @@ pub fn lint_grounded(domain: (&str, &str), problem: (&str, &str)) -> Vec<PddlErr
         .facts
         .iter()
         .chain(&task.static_facts)
-        .map(|f| (f.predicate.as_str(), f.args.iter().map(|a| a.as_str()).collect()))
+        .map(|f| {
+            (
+                f.predicate.as_str(),
+                f.args.iter().map(|a| a.as_str()).collect(),
+            )
+        })
         .collect();
     let goals: Vec<&ast::Atom> = match &p.goal {
         Some(ast::Condition::Atom(a)) => vec![a],
@@ -230,7 +239,10 @@ pub fn lint_grounded(domain: (&str, &str), problem: (&str, &str)) -> Vec<PddlErr
                 )
                 .into_public(&psf),
             );
-        } else if !known.contains(&(g.predicate.name.as_str(), args.iter().map(|a| a.as_str()).collect())) {
+        } else if !known.contains(&(
+            g.predicate.name.as_str(),
+            args.iter().map(|a| a.as_str()).collect(),
+        )) {
             out.push(
                 error::Diag::warning(
                     g.span,
