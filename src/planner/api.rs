@@ -316,7 +316,8 @@ impl Planner {
                 }
                 SearchKind::LazyGbfs => {
                     let pref = h.properties().preferred_operators;
-                    search::lazy_greedy(task, h.as_mut(), pref, &limits, &mut stats)
+                    // LIFO ties on unit-cost tasks, FIFO (better plans) with action costs
+                    search::lazy_greedy(task, h.as_mut(), pref, task.unit_cost, &limits, &mut stats)
                 }
             }
         };

@@ -354,13 +354,15 @@ pub fn eager(
 #[derive(PartialEq, Eq)]
 struct LazyEntry {
     h: u64,
-    order: u64,
+    /// insertion counter, negated for LIFO tie-breaking
+    order: i64,
     parent: u32,
     op: u32,
 }
 
 impl Ord for LazyEntry {
     fn cmp(&self, o: &Self) -> Ordering {
+        // min h first, then the smaller `order` (FIFO, or LIFO when orders are negated)
         o.h.cmp(&self.h).then(o.order.cmp(&self.order))
     }
 }
@@ -372,11 +374,14 @@ impl PartialOrd for LazyEntry {
 }
 
 /// Lazy greedy best-first search with preferred operators and a boosted preferred queue
-/// (Fast Downward's `lazy_greedy([h], preferred=[h], boost=1000)`).
+/// (Fast Downward's `lazy_greedy([h], preferred=[h], boost=1000)`). Ties between entries of
+/// equal `h` go first-in-first-out, or last-in-first-out with `lifo` (deeper first: faster on
+/// large unit-cost tasks such as satellite, at some cost in plan quality).
 pub fn lazy_greedy(
     task: &GroundTask,
     h: &mut dyn Heuristic,
     use_preferred: bool,
+    lifo: bool,
     limits: &Limits,
     stats: &mut SearchStats,
 ) -> SearchOutcome {
@@ -391,7 +396,8 @@ pub fn lazy_greedy(
     let mut app: Vec<u32> = Vec::new();
     let (mut pri_regular, mut pri_pref) = (0i64, 0i64);
     let mut best_h = f64::INFINITY;
-    let mut order = 0u64;
+    let mut order = 0i64;
+    let step: i64 = if lifo { -1 } else { 1 };
     let mut check = Checker { limits, tick: 0 };
     // the pseudo-entry for the initial state
     let mut current: Option<(u32, u32)> = Some((u32::MAX, u32::MAX));
@@ -469,7 +475,7 @@ pub fn lazy_greedy(
         space.applicable_ops(task, &state, &mut app);
         let hk = hv.to_bits();
         for &a in &app {
-            order += 1;
+            order += step;
             regular.push(LazyEntry {
                 h: hk,
                 order,
