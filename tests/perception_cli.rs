@@ -145,3 +145,51 @@ fn eval_runs_on_a_folder_with_test_txt() {
         "{colour_box}"
     );
 }
+
+#[test]
+fn train_writes_weights_loss_csv_and_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut list = String::new();
+    std::fs::create_dir_all(dir.path().join("train")).unwrap();
+    for k in 0..12u8 {
+        let img = RgbImage::from_fn(64, 64, |x, y| Rgb([20 * k, (x * 4) as u8, (y * 4) as u8]));
+        let rel = format!("train/p{k}.png");
+        img.save(dir.path().join(&rel)).unwrap();
+        list.push_str(&format!("{rel}, {}, 0\n", k % 2));
+    }
+    std::fs::write(dir.path().join("train.txt"), list).unwrap();
+    let out = dir.path().join("m/vit-cm-dwt.safetensors");
+    shelfbot()
+        .env("SHELFBOT_CACHE", dir.path().join("cache"))
+        .args([
+            "perception",
+            "train",
+            "--model",
+            "vit-cm-dwt",
+            "--split",
+            "train",
+            "--ff",
+            "64",
+            "--max-steps",
+            "6",
+            "--batch",
+            "4",
+        ])
+        .arg("--data")
+        .arg(dir.path())
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    assert!(out.exists());
+    let csv = std::fs::read_to_string(out.with_extension("loss.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 7, "{csv}");
+    assert!(csv.lines().nth(1).unwrap().contains(",colour,"));
+    assert!(csv.lines().nth(2).unwrap().contains(",content,"));
+    let png = image::open(out.with_extension("loss.png")).unwrap();
+    assert_eq!((png.width(), png.height()), (720, 360));
+    // The trained weights load as an encoder.
+    let enc = shelfbot::perception::load_encoder("vit-cm-dwt", out.parent().unwrap()).unwrap();
+    let e = enc.encode(&[RgbImage::new(30, 40)]).unwrap();
+    assert_eq!(e[0].colour.len(), 192);
+}
