@@ -179,7 +179,7 @@ impl PddlError {
         if handler.render_report(&mut out, self).is_err() {
             return format!("{self}\n{}", self.snippet());
         }
-        format!("{self}\n{out}")
+        out
     }
 }
 
