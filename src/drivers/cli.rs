@@ -69,6 +69,7 @@ impl MockUrArgs {
             },
             rate: self.rate,
             powered_off: self.powered_off,
+            ..MockUrConfig::default()
         })
     }
 }

@@ -658,6 +658,7 @@ impl Robot for MockRobot {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
     use crate::drivers::wait_until_settled;

@@ -754,7 +754,9 @@ impl RtdeControl {
     /// Whether the last motion is still under way.
     pub fn moving(&self) -> bool {
         let r = self.latest();
-        let busy = r.int(&reg_out(regs::STATUS)) == Some(i64::from(shelfbot_status::BUSY));
+        let playing = r.int("runtime_state") == Some(i64::from(runtime::PLAYING));
+        let busy =
+            playing && r.int(&reg_out(regs::STATUS)) == Some(i64::from(shelfbot_status::BUSY));
         let qd = r.vec6("actual_qd").unwrap_or([0.0; 6]);
         busy || qd.iter().any(|v| v.abs() > 1e-4)
     }

@@ -91,7 +91,7 @@ impl DoubleS {
     /// Position and velocity at time `t` (clamped to `[0, duration]`).
     pub fn sample(&self, t: f64) -> (f64, f64) {
         let total = self.duration();
-        if !(t > 0.0) || total <= 0.0 {
+        if t.is_nan() || t <= 0.0 || total <= 0.0 {
             return (0.0, 0.0);
         }
         if t >= total {

@@ -57,7 +57,8 @@ pub struct ArmSim {
 
 impl Default for ArmSim {
     fn default() -> Self {
-        Self::new([0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0])
+        use std::f64::consts::FRAC_PI_2;
+        Self::new([0.0, -FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, -FRAC_PI_2, 0.0])
     }
 }
 
@@ -273,8 +274,9 @@ impl ArmSim {
     }
 
     /// Advances the arm by `dt` seconds.
+    #[allow(clippy::needless_range_loop)] // six joints, several arrays in step
     pub fn step(&mut self, dt: f64) {
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             return;
         }
         let q_prev = self.q;
@@ -456,7 +458,7 @@ impl BaseSim {
     /// Advances by `dt` seconds.
     pub fn step(&mut self, dt: f64) {
         let Some(m) = &mut self.motion else { return };
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             return;
         }
         let mut budget = m.speed * dt;
@@ -517,6 +519,7 @@ pub fn interpolate(from: &Isometry3<f64>, to: &Isometry3<f64>, s: f64) -> Isomet
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
 
@@ -585,7 +588,7 @@ mod tests {
     fn move_l_unreachable_is_an_error() {
         let mut arm = ArmSim::default();
         let err = arm
-            .move_l(&[3.0, 0.0, 0.0, 0.0, 3.14, 0.0], 0.25, 1.2)
+            .move_l(&[3.0, 0.0, 0.0, 0.0, 3.1, 0.0], 0.25, 1.2)
             .unwrap_err();
         assert!(
             matches!(err, Error::Unreachable { .. } | Error::OutOfLimit { .. }),
@@ -597,7 +600,7 @@ mod tests {
     #[test]
     fn stop_j_decelerates() {
         let mut arm = ArmSim::default();
-        arm.move_j(&[2.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0], 1.0, 2.0)
+        arm.move_j(&[2.0, -1.57, 1.57, -1.57, -1.57, 0.0], 1.0, 2.0)
             .unwrap();
         run(&mut arm, 1.0);
         let v = arm.qd()[0];

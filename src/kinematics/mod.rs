@@ -186,6 +186,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
 

@@ -324,7 +324,7 @@ impl Snapshot {
             OutVar::OutInt(i) => Value::I32(get(&self.out_int, i)),
             OutVar::OutDouble(i) => Value::Double(getd(&self.out_double, i)),
             OutVar::OutBit(i) => {
-                Value::Bool(i >= 64 && i < 128 && self.out_bits >> (i - 64) & 1 == 1)
+                Value::Bool((64..128).contains(&i) && self.out_bits >> (i - 64) & 1 == 1)
             }
             OutVar::OutBitsLo(hi) => {
                 Value::U32((self.out_bits_lo >> if hi { 32 } else { 0 }) as u32)
@@ -332,7 +332,7 @@ impl Snapshot {
             OutVar::InInt(i) => Value::I32(get(&self.in_int, i)),
             OutVar::InDouble(i) => Value::Double(getd(&self.in_double, i)),
             OutVar::InBit(i) => {
-                Value::Bool(i >= 64 && i < 128 && self.in_bits >> (i - 64) & 1 == 1)
+                Value::Bool((64..128).contains(&i) && self.in_bits >> (i - 64) & 1 == 1)
             }
             OutVar::InBitsLo(hi) => Value::U32((self.in_bits_lo >> if hi { 32 } else { 0 }) as u32),
             OutVar::Const(c) => match t {
@@ -391,6 +391,8 @@ pub struct Controller {
     watchdog_last: f64,
     /// Data faults for the server.
     pub data: DataFaults,
+    /// Seconds after a protective stop before it can be unlocked.
+    pub unlock_delay: f64,
     /// Text the controller would show (for logs and tests).
     pub log: Vec<String>,
 }
@@ -434,6 +436,7 @@ impl Controller {
             watchdog: None,
             watchdog_last: 0.0,
             data: DataFaults::default(),
+            unlock_delay: UNLOCK_DELAY,
             log: Vec::new(),
         }
     }
@@ -658,7 +661,7 @@ impl Controller {
     /// Dashboard `unlock protective stop`: `Err(reply)` within 5 s of the stop.
     pub fn unlock_protective_stop(&mut self) -> Result<(), &'static str> {
         if self.safety_mode == SafetyMode::ProtectiveStop
-            && self.time - self.pstop_time < UNLOCK_DELAY
+            && self.time - self.pstop_time < self.unlock_delay
         {
             return Err(crate::drivers::dashboard::UNLOCK_TOO_EARLY);
         }
@@ -820,7 +823,7 @@ impl Controller {
         let args6 = arr6(&d, off);
         let (v, a) = (d[off + 6], d[off + 7]);
         let result: Result<(), String> = match cmd {
-            1 | 2 | 3 | 4 => {
+            1..=4 => {
                 let r = match cmd {
                     1 => self.arm.move_j(&args6, v, a),
                     2 => match self.arm.ik(&kinematics::pose_to_iso(&args6), &self.arm.q()) {

@@ -36,6 +36,9 @@ pub struct MockUrConfig {
     pub rate: f64,
     /// Start with the robot powered off (needs `power on` and `brake release`).
     pub powered_off: bool,
+    /// Seconds after a protective stop before `unlock protective stop` works (5 on a real
+    /// controller; tests shorten it).
+    pub unlock_delay: f64,
 }
 
 impl Default for MockUrConfig {
@@ -47,6 +50,7 @@ impl Default for MockUrConfig {
             script_ports: vec![30001, 30002, 30003],
             rate: 500.0,
             powered_off: false,
+            unlock_delay: controller::UNLOCK_DELAY,
         }
     }
 }
@@ -190,6 +194,7 @@ impl MockUr {
         if config.powered_off {
             ctl.set_powered_off();
         }
+        ctl.unlock_delay = config.unlock_delay;
         let (snaps, _) = broadcast::channel(64);
         let (drops, _) = watch::channel(0);
         let shared = Arc::new(Shared {

@@ -257,12 +257,12 @@ impl Conn {
             let c = self.shared.ctl();
             (c.data.gap_until, c.data.every.max(1))
         };
-        if s.time < gap_until || s.tick % every != 0 {
+        if s.time < gap_until || !s.tick.is_multiple_of(every) {
             return Ok(());
         }
         self.buf.clear();
         for r in &self.outputs {
-            if s.tick % r.every != 0 {
+            if !s.tick.is_multiple_of(r.every) {
                 continue;
             }
             self.values.clear();
