@@ -19,6 +19,7 @@
 //! - [`dashboard`]: the dashboard line protocol (client and shared reply strings).
 //! - [`mock_ur`]: `shelfbot mock-ur`, a kinematic UR5e behind RTDE, dashboard and script ports.
 //! - [`native`]: the tokio client (`RtdeReceive`, `RtdeControl`, `RtdeIo`) and [`native::RtdeRobot`].
+//! - `ur_rtde` (feature `ur-rtde`): ur_rtde 1.6.5 through cxx, `UrRtdeRobot`.
 
 pub mod cli;
 pub mod dashboard;
@@ -29,6 +30,8 @@ pub mod profile;
 pub mod robot;
 pub mod rtde;
 pub mod sim;
+#[cfg(feature = "ur-rtde")]
+pub mod ur_rtde;
 
 pub use robot::{
     wait_until_settled, BasePose, GripperCommand, GripperState, Joints, Robot, RobotMode,
