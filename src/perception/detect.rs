@@ -7,7 +7,8 @@ use super::encoder::{check_nonempty, Concept, ConceptEmbedding, ConceptEncoder};
 use super::error::PerceptionError;
 use super::localise::{classical_detect, ClassicalParams};
 use super::outlier::{
-    agglomerative, boxplot_whisker, row_sums, Linkage, Metric, OutlierError, OutlierReport,
+    agglomerative, boxplot_whisker, median_ratio, row_sums, Linkage, Metric, OutlierError,
+    OutlierReport,
 };
 use super::shelf::{BBox, RowGt};
 
@@ -17,6 +18,9 @@ use super::shelf::{BBox, RowGt};
 pub enum RuleKind {
     /// Row-wise sum of pairwise distances, boxplot rule (the paper's best).
     Boxplot,
+    /// Median distance to the others, top item flagged above `whisker` x the row median
+    /// (shelfbot's rule; `whisker` is the ratio).
+    MedianRatio,
     /// Agglomerative clustering, minority cluster.
     Agglomerative {
         /// Linkage.
@@ -58,6 +62,7 @@ impl Rule {
         let v: Vec<Vec<f32>> = row.iter().map(|e| e.slice(self.concept)).collect();
         let mut r = match self.kind {
             RuleKind::Boxplot => boxplot_whisker(&row_sums(&v, self.metric)?, self.whisker)?,
+            RuleKind::MedianRatio => median_ratio(&v, self.metric, self.whisker)?,
             RuleKind::Agglomerative { linkage } => {
                 agglomerative(&v, self.metric, linkage, self.whisker)?
             }
@@ -115,6 +120,10 @@ pub struct ItemResult {
     pub bbox: BBox,
     /// Outlier score (higher = more out of context); 0 when the row was not judged.
     pub score: f64,
+    /// The rule's concept slice of the item's embedding (empty when the row was not
+    /// encoded); not serialised.
+    #[serde(skip)]
+    pub embedding: Vec<f32>,
 }
 
 /// Whether a row could be judged.
@@ -221,6 +230,7 @@ pub fn detect_row_anomalies(
                 id: b.id.clone(),
                 bbox: b.bbox,
                 score: 0.0,
+                embedding: Vec::new(),
             })
             .collect();
         let embeddings = if crops.len() >= 3 {
@@ -230,8 +240,9 @@ pub fn detect_row_anomalies(
         };
         let result = match rule.apply(&embeddings) {
             Ok(report) => {
-                for (it, s) in items.iter_mut().zip(&report.scores) {
+                for ((it, s), e) in items.iter_mut().zip(&report.scores).zip(&embeddings) {
                     it.score = *s;
+                    it.embedding = e.slice(rule.concept);
                 }
                 tracing::debug!(row = r, flagged = ?report.flagged, "row judged");
                 RowResult {
