@@ -14,8 +14,11 @@ fn ur_rtde() {
     println!("cargo:rerun-if-env-changed=UR_RTDE_PREFIX");
     println!("cargo:rerun-if-changed=src/drivers/ur_rtde/bridge.h");
     println!("cargo:rerun-if-changed=src/drivers/ur_rtde/bridge.cc");
-    let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".into()));
-    let prefix = std::env::var("UR_RTDE_PREFIX").map(PathBuf::from).unwrap_or_else(|_| manifest.join("target/ur-rtde"));
+    let manifest =
+        PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".into()));
+    let prefix = std::env::var("UR_RTDE_PREFIX")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| manifest.join("target/ur-rtde"));
     let header = prefix.join("include/ur_rtde/rtde_control_interface.h");
     if !header.exists() {
         println!(

@@ -33,11 +33,18 @@ fn pct(sorted: &[f64], p: f64) -> f64 {
 fn main() -> anyhow::Result<()> {
     let seconds = arg("--seconds", 10.0);
     let rate = arg("--rate", 500.0);
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
     let (intervals, stamps, n, elapsed) = rt.block_on(async {
-        let cfg = MockUrConfig { rate, ..MockUrConfig::ephemeral() };
+        let cfg = MockUrConfig {
+            rate,
+            ..MockUrConfig::ephemeral()
+        };
         let m = MockUr::spawn(&cfg).await?;
-        let mut c = RtdeConnection::connect(&m.addrs.rtde.to_string(), Duration::from_secs(2)).await?;
+        let mut c =
+            RtdeConnection::connect(&m.addrs.rtde.to_string(), Duration::from_secs(2)).await?;
         c.setup_outputs(
             rate,
             &[
@@ -76,20 +83,32 @@ fn main() -> anyhow::Result<()> {
         }
         let elapsed = start.elapsed().as_secs_f64();
         m.shutdown().await;
-        let intervals: Vec<f64> = arrivals.windows(2).map(|w| (w[1] - w[0]).as_secs_f64()).collect();
+        let intervals: Vec<f64> = arrivals
+            .windows(2)
+            .map(|w| (w[1] - w[0]).as_secs_f64())
+            .collect();
         Ok::<_, anyhow::Error>((intervals, stamps, arrivals.len(), elapsed))
     })?;
     let period = 1.0 / rate;
     let mut jitter: Vec<f64> = intervals.iter().map(|i| (i - period).abs() * 1e3).collect();
     jitter.sort_by(f64::total_cmp);
-    let missed: usize = stamps.windows(2).map(|w| (((w[1] - w[0]) / period).round() as usize).saturating_sub(1)).sum();
+    let missed: usize = stamps
+        .windows(2)
+        .map(|w| (((w[1] - w[0]) / period).round() as usize).saturating_sub(1))
+        .sum();
     println!("| metric | value |");
     println!("|---|---|");
     println!("| target rate | {rate:.0} Hz |");
-    println!("| achieved rate | {:.1} Hz ({n} packages in {elapsed:.2} s) |", n as f64 / elapsed);
+    println!(
+        "| achieved rate | {:.1} Hz ({n} packages in {elapsed:.2} s) |",
+        n as f64 / elapsed
+    );
     println!("| controller cycles missed by the client | {missed} |");
     println!("| period jitter p50 | {:.3} ms |", pct(&jitter, 0.5));
     println!("| period jitter p99 | {:.3} ms |", pct(&jitter, 0.99));
-    println!("| period jitter max | {:.3} ms |", jitter.last().copied().unwrap_or(f64::NAN));
+    println!(
+        "| period jitter max | {:.3} ms |",
+        jitter.last().copied().unwrap_or(f64::NAN)
+    );
     Ok(())
 }

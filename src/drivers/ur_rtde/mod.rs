@@ -5,7 +5,9 @@
 //! 30003), so against `mock-ur` the mock must run on its default ports.
 
 use super::sim::BaseSim;
-use super::{BasePose, Error, GripperCommand, GripperState, Joints, Robot, RobotMode, RobotState, SafetyMode};
+use super::{
+    BasePose, Error, GripperCommand, GripperState, Joints, Robot, RobotMode, RobotState, SafetyMode,
+};
 use crate::kinematics::UR5E_JOINT_LIMITS;
 use std::time::{Duration, Instant};
 
@@ -42,14 +44,22 @@ unsafe impl Send for ffi::UrRtde {}
 fn cxx_err(what: &str, e: cxx::Exception) -> Error {
     let msg = e.what().to_string();
     if msg.contains("connect") || msg.contains("Connection") || msg.contains("disconnected") {
-        Error::Disconnected { reason: format!("ur_rtde {what}: {msg}") }
+        Error::Disconnected {
+            reason: format!("ur_rtde {what}: {msg}"),
+        }
     } else {
-        Error::Rejected { command: format!("ur_rtde {what}"), reply: msg }
+        Error::Rejected {
+            command: format!("ur_rtde {what}"),
+            reply: msg,
+        }
     }
 }
 
 fn six(v: Vec<f64>, what: &str) -> Result<[f64; 6], Error> {
-    <[f64; 6]>::try_from(v.as_slice()).map_err(|_| Error::Rejected { command: format!("ur_rtde {what}"), reply: format!("{} values", v.len()) })
+    <[f64; 6]>::try_from(v.as_slice()).map_err(|_| Error::Rejected {
+        command: format!("ur_rtde {what}"),
+        reply: format!("{} values", v.len()),
+    })
 }
 
 /// A [`Robot`] on ur_rtde.
@@ -62,7 +72,9 @@ pub struct UrRtdeRobot {
 
 impl std::fmt::Debug for UrRtdeRobot {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("UrRtdeRobot").field("name", &self.name).finish_non_exhaustive()
+        f.debug_struct("UrRtdeRobot")
+            .field("name", &self.name)
+            .finish_non_exhaustive()
     }
 }
 
@@ -71,19 +83,34 @@ impl UrRtdeRobot {
     pub fn connect(host: &str) -> Result<Self, Error> {
         let inner = ffi::ur_rtde_connect(host).map_err(|e| cxx_err("connect", e))?;
         if inner.is_null() {
-            return Err(Error::Disconnected { reason: "ur_rtde connect returned null".into() });
+            return Err(Error::Disconnected {
+                reason: "ur_rtde connect returned null".into(),
+            });
         }
-        Ok(Self { name: format!("ur_rtde://{host}"), inner, base: BaseSim::default(), base_clock: Instant::now() })
+        Ok(Self {
+            name: format!("ur_rtde://{host}"),
+            inner,
+            base: BaseSim::default(),
+            base_clock: Instant::now(),
+        })
     }
 
     fn r(&self) -> Result<&ffi::UrRtde, Error> {
-        self.inner.as_ref().ok_or(Error::Disconnected { reason: "ur_rtde not connected".into() })
+        self.inner.as_ref().ok_or(Error::Disconnected {
+            reason: "ur_rtde not connected".into(),
+        })
     }
 
     fn refused(&self, command: &str) -> Error {
-        match self.r().and_then(|r| r.safety_mode().map_err(|e| cxx_err("safety mode", e))) {
+        match self
+            .r()
+            .and_then(|r| r.safety_mode().map_err(|e| cxx_err("safety mode", e)))
+        {
             Ok(3) => Error::ProtectiveStop,
-            _ => Error::Rejected { command: command.into(), reply: "ur_rtde returned false".into() },
+            _ => Error::Rejected {
+                command: command.into(),
+                reply: "ur_rtde returned false".into(),
+            },
         }
     }
 }
@@ -91,10 +118,17 @@ impl UrRtdeRobot {
 fn check_joints(q: &Joints) -> Result<(), Error> {
     for (joint, (&position, &limit)) in q.iter().zip(UR5E_JOINT_LIMITS.iter()).enumerate() {
         if !position.is_finite() {
-            return Err(Error::InvalidArgument { name: "joint position", value: position });
+            return Err(Error::InvalidArgument {
+                name: "joint position",
+                value: position,
+            });
         }
         if position.abs() > limit {
-            return Err(Error::OutOfLimit { joint, position, limit });
+            return Err(Error::OutOfLimit {
+                joint,
+                position,
+                limit,
+            });
         }
     }
     Ok(())
@@ -110,25 +144,47 @@ impl Robot for UrRtdeRobot {
         self.base.step((now - self.base_clock).as_secs_f64());
         self.base_clock = now;
         let r = self.r()?;
-        let qd = six(r.actual_qd().map_err(|e| cxx_err("actual qd", e))?, "actual qd")?;
+        let qd = six(
+            r.actual_qd().map_err(|e| cxx_err("actual qd", e))?,
+            "actual qd",
+        )?;
         let closed = r.tool_digital_out(0).map_err(|e| cxx_err("tool out", e))?;
-        let moving = r.async_running().map_err(|e| cxx_err("async progress", e))? || qd.iter().any(|v| v.abs() > 1e-4);
+        let moving = r
+            .async_running()
+            .map_err(|e| cxx_err("async progress", e))?
+            || qd.iter().any(|v| v.abs() > 1e-4);
         Ok(RobotState {
             time: r.timestamp().map_err(|e| cxx_err("timestamp", e))?,
-            q: six(r.actual_q().map_err(|e| cxx_err("actual q", e))?, "actual q")?,
+            q: six(
+                r.actual_q().map_err(|e| cxx_err("actual q", e))?,
+                "actual q",
+            )?,
             qd,
-            tcp_pose: six(r.actual_tcp_pose().map_err(|e| cxx_err("tcp pose", e))?, "tcp pose")?,
+            tcp_pose: six(
+                r.actual_tcp_pose().map_err(|e| cxx_err("tcp pose", e))?,
+                "tcp pose",
+            )?,
             base: self.base.pose(),
-            gripper: GripperState { width: if closed { 0.0 } else { 0.085 }, object_detected: false, holding: None },
+            gripper: GripperState {
+                width: if closed { 0.0 } else { 0.085 },
+                object_detected: false,
+                holding: None,
+            },
             moving: moving || self.base.is_moving(),
             robot_mode: RobotMode::from_i32(r.robot_mode().map_err(|e| cxx_err("robot mode", e))?),
-            safety_mode: SafetyMode::from_i32(r.safety_mode().map_err(|e| cxx_err("safety mode", e))?),
+            safety_mode: SafetyMode::from_i32(
+                r.safety_mode().map_err(|e| cxx_err("safety mode", e))?,
+            ),
         })
     }
 
     fn move_j(&mut self, target: &Joints, speed: f64, accel: f64) -> Result<(), Error> {
         check_joints(target)?;
-        if self.r()?.move_j(target, speed, accel).map_err(|e| cxx_err("moveJ", e))? {
+        if self
+            .r()?
+            .move_j(target, speed, accel)
+            .map_err(|e| cxx_err("moveJ", e))?
+        {
             Ok(())
         } else {
             Err(self.refused("moveJ"))
@@ -136,7 +192,11 @@ impl Robot for UrRtdeRobot {
     }
 
     fn move_l(&mut self, pose: &[f64; 6], speed: f64, accel: f64) -> Result<(), Error> {
-        if self.r()?.move_l(pose, speed, accel).map_err(|e| cxx_err("moveL", e))? {
+        if self
+            .r()?
+            .move_l(pose, speed, accel)
+            .map_err(|e| cxx_err("moveL", e))?
+        {
             Ok(())
         } else {
             Err(self.refused("moveL"))
@@ -149,7 +209,11 @@ impl Robot for UrRtdeRobot {
 
     fn gripper(&mut self, cmd: GripperCommand) -> Result<(), Error> {
         let close = matches!(cmd, GripperCommand::Close { .. });
-        if self.r()?.set_tool_digital_out(0, close).map_err(|e| cxx_err("tool digital out", e))? {
+        if self
+            .r()?
+            .set_tool_digital_out(0, close)
+            .map_err(|e| cxx_err("tool digital out", e))?
+        {
             Ok(())
         } else {
             Err(self.refused("setToolDigitalOut"))
@@ -181,17 +245,32 @@ impl Robot for UrRtdeRobot {
         let deadline = Instant::now() + Duration::from_secs(3);
         while r.safety_mode().map_err(|e| cxx_err("safety mode", e))? != 1 {
             if Instant::now() > deadline {
-                return Err(Error::Timeout { operation: "safety mode normal".into(), after: Duration::from_secs(3) });
+                return Err(Error::Timeout {
+                    operation: "safety mode normal".into(),
+                    after: Duration::from_secs(3),
+                });
             }
             std::thread::sleep(Duration::from_millis(10));
         }
-        if !r.reupload_script().map_err(|e| cxx_err("reupload script", e))? {
-            return Err(Error::Rejected { command: "reuploadScript".into(), reply: "false".into() });
+        if !r
+            .reupload_script()
+            .map_err(|e| cxx_err("reupload script", e))?
+        {
+            return Err(Error::Rejected {
+                command: "reuploadScript".into(),
+                reply: "false".into(),
+            });
         }
         let deadline = Instant::now() + Duration::from_secs(5);
-        while !r.program_running().map_err(|e| cxx_err("program running", e))? {
+        while !r
+            .program_running()
+            .map_err(|e| cxx_err("program running", e))?
+        {
             if Instant::now() > deadline {
-                return Err(Error::Timeout { operation: "control script to start".into(), after: Duration::from_secs(5) });
+                return Err(Error::Timeout {
+                    operation: "control script to start".into(),
+                    after: Duration::from_secs(5),
+                });
             }
             std::thread::sleep(Duration::from_millis(10));
         }
