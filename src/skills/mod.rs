@@ -7,4 +7,5 @@
 //! May depend on: planner (plans, `Simulator`), kb, perception, drivers.
 
 pub mod bt;
+pub mod exec;
 pub mod motion;

@@ -1,0 +1,561 @@
+//! # exec: plan execution with monitoring and replanning
+//!
+//! PlanSys2's model with replanning built in: each plan action becomes a behaviour tree (see
+//! [`SkillSet`]); before it runs, its preconditions are checked against the live knowledge
+//! ([`KnowledgeStore`]) with the planner's `Simulator`; after it succeeds, its effects are
+//! applied to the knowledge. Observations made by skills (a ScanRow after each put-down) are
+//! applied as they come. On a failure the executor halts what runs, asks the skills what was
+//! observed ([`SkillSet::diagnose`]), updates the knowledge, lets the robot recover, and plans
+//! again from the live knowledge, up to [`ExecConfig::max_replans`] times. The
+//! [`ExecutionReport`] lists every action, every failure and every new plan.
+//!
+//! ```
+//! use shelfbot::planner::{ast::Problem, parse_domain, parse_problem, Plan, PlanStep};
+//! use shelfbot::skills::exec::{execute, ExecConfig, ScriptedSkills};
+//! let domain = parse_domain(shelfbot::skills::exec::TEST_DOMAIN, "d.pddl").unwrap();
+//! let mut kb: Problem = parse_problem(shelfbot::skills::exec::TEST_PROBLEM, "p.pddl").unwrap();
+//! let plan = Plan { steps: vec![
+//!     PlanStep::new("move", &["r", "start", "row-b"]),
+//!     PlanStep::new("pick-up", &["r", "m1", "row-b"]),
+//!     PlanStep::new("move", &["r", "row-b", "row-a"]),
+//!     PlanStep::new("put-down", &["r", "m1", "row-a"]),
+//! ], cost: 4.0, unit_cost: true };
+//! let mut skills = ScriptedSkills::default();
+//! let report = execute(&domain, &mut kb, &plan, &mut skills, &ExecConfig::default()).unwrap();
+//! assert!(report.success, "{:?}", report.reason);
+//! assert_eq!(report.actions.len(), 4);
+//! ```
+
+mod library;
+
+pub use library::{BtSkills, ScriptedSkills, ACTION_TREES};
+
+use crate::planner::ast::{Atom, Domain, Ident, InitEntry, Problem, Term};
+use crate::planner::{Plan, PlanOutcome, PlanStep, Planner, PlannerConfig, Simulator, Validator};
+use crate::skills::bt::{BtError, Status, Tree};
+use serde::Serialize;
+
+/// Errors that stop execution altogether (as opposed to action failures, which are reported).
+#[derive(Debug, thiserror::Error)]
+pub enum ExecError {
+    /// The planner rejected the task (a domain or problem error).
+    #[error("planner: {0}")]
+    Planner(#[from] crate::planner::PlannerError),
+    /// No tree could be built for an action.
+    #[error("no skill for `{action}`: {reason}")]
+    NoSkill {
+        /// The action.
+        action: String,
+        /// Why.
+        reason: String,
+    },
+    /// The behaviour-tree engine failed while building a tree.
+    #[error(transparent)]
+    Bt(#[from] BtError),
+    /// The knowledge store refused an update.
+    #[error("knowledge: {0}")]
+    Knowledge(String),
+}
+
+/// A ground fact: predicate and arguments.
+pub type GroundFact = (String, Vec<String>);
+
+/// What the robot saw that the knowledge must learn: facts that turned out false, facts that
+/// turned out true.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct Observation {
+    /// Facts to remove.
+    pub remove: Vec<GroundFact>,
+    /// Facts to add.
+    pub add: Vec<GroundFact>,
+}
+
+impl Observation {
+    /// Whether it changes nothing.
+    pub fn is_empty(&self) -> bool {
+        self.remove.is_empty() && self.add.is_empty()
+    }
+    /// The changes as `-(p a b)` / `+(p a b)` strings (for reports).
+    pub fn describe(&self) -> Vec<String> {
+        let f = |(p, a): &GroundFact| {
+            if a.is_empty() {
+                format!("({p})")
+            } else {
+                format!("({p} {})", a.join(" "))
+            }
+        };
+        self.remove
+            .iter()
+            .map(|x| format!("-{}", f(x)))
+            .chain(self.add.iter().map(|x| format!("+{}", f(x))))
+            .collect()
+    }
+    /// Appends another observation.
+    pub fn extend(&mut self, o: Observation) {
+        self.remove.extend(o.remove);
+        self.add.extend(o.add);
+    }
+}
+
+/// The live knowledge the executor checks and updates: the current facts and the goal, as a
+/// PDDL problem.
+///
+/// It is implemented for [`Problem`] (the facts are its `:init`); the pipeline's knowledge
+/// base implements it by emitting its problem and replacing its facts.
+pub trait KnowledgeStore {
+    /// The current state and goal as a problem.
+    fn problem(&self) -> Problem;
+    /// Replaces all facts by `facts` (the state after an action's effects).
+    fn set_facts(&mut self, facts: &[GroundFact]) -> Result<(), ExecError>;
+    /// Applies an observation.
+    fn observe(&mut self, obs: &Observation) -> Result<(), ExecError>;
+}
+
+fn atom(p: &str, args: &[String]) -> Atom {
+    Atom {
+        predicate: Ident::new(p),
+        args: args
+            .iter()
+            .map(|a| Term::Const(Ident::new(a.as_str())))
+            .collect(),
+        span: Default::default(),
+    }
+}
+
+fn same(a: &Atom, p: &str, args: &[String]) -> bool {
+    a.predicate.name == p
+        && a.args.len() == args.len()
+        && a.args.iter().zip(args).all(|(t, x)| t.ident().name == *x)
+}
+
+impl KnowledgeStore for Problem {
+    fn problem(&self) -> Problem {
+        self.clone()
+    }
+    fn set_facts(&mut self, facts: &[GroundFact]) -> Result<(), ExecError> {
+        self.init.retain(|e| matches!(e, InitEntry::Assign(..)));
+        self.init
+            .extend(facts.iter().map(|(p, a)| InitEntry::Atom(atom(p, a))));
+        Ok(())
+    }
+    fn observe(&mut self, obs: &Observation) -> Result<(), ExecError> {
+        for (p, a) in &obs.remove {
+            self.init
+                .retain(|e| !matches!(e, InitEntry::Atom(x) if same(x, p, a)));
+        }
+        for (p, a) in &obs.add {
+            let present = self
+                .init
+                .iter()
+                .any(|e| matches!(e, InitEntry::Atom(x) if same(x, p, a)));
+            if !present {
+                self.init.push(InitEntry::Atom(atom(p, a)));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Why an action failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FailureKind {
+    /// The knowledge says the action cannot run (its preconditions do not hold).
+    Precondition,
+    /// The gripper closed on nothing, or the item slipped out.
+    GraspSlip,
+    /// The item is not where the knowledge says.
+    ItemNotFound,
+    /// The way to the goal is blocked.
+    AisleBlocked,
+    /// The arm went into a protective stop.
+    ProtectiveStop,
+    /// The connection to the robot dropped.
+    ConnectionLost,
+    /// The action ran past its tick budget.
+    Timeout,
+    /// Any other skill failure.
+    Skill,
+}
+
+/// The skills' explanation of a failure.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Diagnosis {
+    /// What kind of failure.
+    pub kind: FailureKind,
+    /// Human-readable detail.
+    pub detail: String,
+    /// What the knowledge must learn from it.
+    pub observation: Observation,
+}
+
+/// How an action's tree ended, for [`SkillSet::diagnose`].
+#[derive(Debug)]
+pub enum Outcome<'a> {
+    /// The tree returned Failure.
+    Failed(&'a Tree),
+    /// The tree (or a node in it) returned an error.
+    Error(&'a Tree, &'a BtError),
+    /// Time passing failed (the robot's `wait`: a dropped connection, a protective stop).
+    Robot(&'a Tree, &'a str),
+    /// The tick budget ran out.
+    Timeout(&'a Tree),
+}
+
+/// The skills the executor runs: one tree per plan action, time between ticks, diagnosis and
+/// recovery.
+pub trait SkillSet {
+    /// A fresh tree that carries out `step`.
+    fn tree(&mut self, step: &PlanStep) -> Result<Tree, ExecError>;
+    /// Lets one tick's worth of time pass (the mock's `wait`, a ManualClock's advance).
+    /// An `Err` is a robot-level failure (connection lost, protective stop).
+    fn advance(&mut self) -> Result<(), String>;
+    /// Observations made by skills since the last call (ScanRow results).
+    fn take_observations(&mut self) -> Observation {
+        Observation::default()
+    }
+    /// Explains a failed action from what the robot sees.
+    fn diagnose(&mut self, step: &PlanStep, outcome: Outcome<'_>) -> Diagnosis;
+    /// Brings the robot back to a usable state after a failure (unlock a protective stop,
+    /// reconnect). `Ok(false)`: it cannot.
+    fn recover(&mut self, kind: FailureKind) -> Result<bool, ExecError>;
+}
+
+/// Executor settings.
+#[derive(Debug, Clone)]
+pub struct ExecConfig {
+    /// How many times to replan after failures before giving up.
+    pub max_replans: usize,
+    /// Tick budget per action.
+    pub max_ticks_per_action: u64,
+    /// The planner used for replanning.
+    pub planner: PlannerConfig,
+}
+
+impl Default for ExecConfig {
+    fn default() -> Self {
+        ExecConfig {
+            max_replans: 3,
+            max_ticks_per_action: 100_000,
+            planner: PlannerConfig::default(),
+        }
+    }
+}
+
+/// One executed (or refused) action.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ActionRecord {
+    /// Which plan (0: the first, 1: after the first replan, ...).
+    pub plan: usize,
+    /// Index in that plan.
+    pub index: usize,
+    /// `(name arg ...)`.
+    pub action: String,
+    /// `success` or `failure`.
+    pub status: String,
+    /// Ticks the tree took.
+    pub ticks: u64,
+}
+
+/// One failure.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FailureRecord {
+    /// Which plan.
+    pub plan: usize,
+    /// Index in that plan.
+    pub index: usize,
+    /// `(name arg ...)`.
+    pub action: String,
+    /// What kind.
+    pub kind: FailureKind,
+    /// Detail.
+    pub detail: String,
+    /// What the knowledge learnt (`-(fact)`, `+(fact)`).
+    pub learnt: Vec<String>,
+}
+
+/// One new plan.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReplanRecord {
+    /// The plan's number (1 for the first replan).
+    pub plan: usize,
+    /// The failure (index into `failures`) that caused it.
+    pub after_failure: usize,
+    /// The new plan, one action per entry (empty when none was found).
+    pub steps: Vec<String>,
+    /// Its cost.
+    pub cost: f64,
+    /// Whether the planner found a plan.
+    pub found: bool,
+}
+
+/// The outcome of executing a plan with replanning.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ExecutionReport {
+    /// Whether the goal holds at the end.
+    pub success: bool,
+    /// Why not, when not.
+    pub reason: Option<String>,
+    /// Every action in order.
+    pub actions: Vec<ActionRecord>,
+    /// Every failure in order.
+    pub failures: Vec<FailureRecord>,
+    /// Every new plan in order.
+    pub replans: Vec<ReplanRecord>,
+    /// Observations applied (ScanRow) in order.
+    pub observations: Vec<String>,
+    /// The facts at the end, sorted.
+    pub final_facts: Vec<String>,
+}
+
+fn show_fact((p, a): &GroundFact) -> String {
+    if a.is_empty() {
+        format!("({p})")
+    } else {
+        format!("({p} {})", a.join(" "))
+    }
+}
+
+enum ActionEnd {
+    Done(u64),
+    Failed(Diagnosis, u64),
+}
+
+fn run_action(
+    skills: &mut dyn SkillSet,
+    step: &PlanStep,
+    cfg: &ExecConfig,
+) -> Result<ActionEnd, ExecError> {
+    let mut tree = skills.tree(step)?;
+    let mut ticks = 0u64;
+    loop {
+        ticks += 1;
+        let r = tree.tick_once();
+        match r {
+            Ok(Status::Success) | Ok(Status::Skipped) => return Ok(ActionEnd::Done(ticks)),
+            Ok(Status::Failure) => {
+                tree.halt();
+                let d = skills.diagnose(step, Outcome::Failed(&tree));
+                return Ok(ActionEnd::Failed(d, ticks));
+            }
+            Err(e) => {
+                tree.halt();
+                let d = skills.diagnose(step, Outcome::Error(&tree, &e));
+                return Ok(ActionEnd::Failed(d, ticks));
+            }
+            Ok(Status::Running) => {
+                if ticks >= cfg.max_ticks_per_action {
+                    tree.halt();
+                    let d = skills.diagnose(step, Outcome::Timeout(&tree));
+                    return Ok(ActionEnd::Failed(d, ticks));
+                }
+                if let Err(e) = skills.advance() {
+                    tree.halt();
+                    let d = skills.diagnose(step, Outcome::Robot(&tree, &e));
+                    return Ok(ActionEnd::Failed(d, ticks));
+                }
+            }
+        }
+    }
+}
+
+/// Executes `plan` against `kb` with `skills`, replanning after failures.
+///
+/// Deterministic for deterministic skills: the report holds no wall-clock times.
+pub fn execute(
+    domain: &Domain,
+    kb: &mut dyn KnowledgeStore,
+    plan: &Plan,
+    skills: &mut dyn SkillSet,
+    cfg: &ExecConfig,
+) -> Result<ExecutionReport, ExecError> {
+    let mut report = ExecutionReport {
+        success: false,
+        reason: None,
+        actions: Vec::new(),
+        failures: Vec::new(),
+        replans: Vec::new(),
+        observations: Vec::new(),
+        final_facts: Vec::new(),
+    };
+    let mut plan = plan.clone();
+    let mut plan_no = 0usize;
+    loop {
+        let mut failed: Option<(usize, Diagnosis)> = None;
+        for (index, step) in plan.steps.iter().enumerate() {
+            let _span = tracing::info_span!("action", plan = plan_no, index, %step).entered();
+            // The live knowledge, re-read before every action (observations change it).
+            let sim = Simulator::new(domain, &kb.problem())?;
+            let state = sim.initial_state();
+            let end = match sim.check(&state, step) {
+                Err(unmet) => ActionEnd::Failed(
+                    Diagnosis {
+                        kind: FailureKind::Precondition,
+                        detail: unmet.to_string(),
+                        observation: Observation::default(),
+                    },
+                    0,
+                ),
+                Ok(()) => run_action(skills, step, cfg)?,
+            };
+            let (status, ticks) = match &end {
+                ActionEnd::Done(t) => ("success", *t),
+                ActionEnd::Failed(_, t) => ("failure", *t),
+            };
+            report.actions.push(ActionRecord {
+                plan: plan_no,
+                index,
+                action: step.to_string(),
+                status: status.into(),
+                ticks,
+            });
+            match end {
+                ActionEnd::Done(_) => {
+                    let next = sim
+                        .apply(&state, step)
+                        .map_err(|u| ExecError::Knowledge(u.to_string()))?;
+                    kb.set_facts(&sim.true_atoms(&next))?;
+                    let obs = skills.take_observations();
+                    if obs.is_empty() {
+                        continue;
+                    }
+                    report.observations.extend(obs.describe());
+                    kb.observe(&obs)?;
+                    let live = Simulator::new(domain, &kb.problem())?;
+                    let rest = Validator::validate_with(&live, &plan.steps[index + 1..]);
+                    if !rest.valid {
+                        failed = Some((
+                            index,
+                            Diagnosis {
+                                kind: FailureKind::ItemNotFound,
+                                detail: format!(
+                                    "what the robot saw invalidates the rest of the plan: {rest}"
+                                ),
+                                observation: Observation::default(),
+                            },
+                        ));
+                        break;
+                    }
+                }
+                ActionEnd::Failed(d, _) => {
+                    tracing::warn!(kind = ?d.kind, detail = %d.detail, "action failed");
+                    failed = Some((index, d));
+                    break;
+                }
+            }
+        }
+        let Some((index, diag)) = failed else {
+            let final_problem = kb.problem();
+            let sim = Simulator::new(domain, &final_problem)?;
+            let st = sim.initial_state();
+            report.final_facts = sorted_facts(&sim.true_atoms(&st));
+            let unmet = sim.unmet_goals(&st);
+            if unmet.is_empty() {
+                report.success = true;
+            } else {
+                report.reason = Some(format!("goal not reached: {}", unmet.join(", ")));
+            }
+            return Ok(report);
+        };
+        kb.observe(&diag.observation)?;
+        report.failures.push(FailureRecord {
+            plan: plan_no,
+            index,
+            action: plan
+                .steps
+                .get(index)
+                .map(|s| s.to_string())
+                .unwrap_or_default(),
+            kind: diag.kind,
+            detail: diag.detail.clone(),
+            learnt: diag.observation.describe(),
+        });
+        let failure_no = report.failures.len() - 1;
+        let give_up = |report: &mut ExecutionReport, kb: &dyn KnowledgeStore, why: String| {
+            if let Ok(sim) = Simulator::new(domain, &kb.problem()) {
+                report.final_facts = sorted_facts(&sim.true_atoms(&sim.initial_state()));
+            }
+            report.reason = Some(why);
+        };
+        if report.replans.len() >= cfg.max_replans {
+            give_up(
+                &mut report,
+                kb,
+                format!(
+                    "gave up after {} replans; last failure: {}",
+                    cfg.max_replans, diag.detail
+                ),
+            );
+            return Ok(report);
+        }
+        if !skills.recover(diag.kind)? {
+            give_up(
+                &mut report,
+                kb,
+                format!("the robot could not recover from {:?}", diag.kind),
+            );
+            return Ok(report);
+        }
+        plan_no += 1;
+        let result = Planner::new(cfg.planner.clone()).plan(domain, &kb.problem())?;
+        match result.outcome {
+            PlanOutcome::Found(p) => {
+                tracing::info!(plan = plan_no, steps = p.steps.len(), "replanned");
+                report.replans.push(ReplanRecord {
+                    plan: plan_no,
+                    after_failure: failure_no,
+                    steps: p.steps.iter().map(|s| s.to_string()).collect(),
+                    cost: p.cost,
+                    found: true,
+                });
+                plan = p;
+            }
+            PlanOutcome::Unsolvable | PlanOutcome::LimitReached => {
+                report.replans.push(ReplanRecord {
+                    plan: plan_no,
+                    after_failure: failure_no,
+                    steps: Vec::new(),
+                    cost: 0.0,
+                    found: false,
+                });
+                give_up(
+                    &mut report,
+                    kb,
+                    "no plan from the live knowledge after the failure".into(),
+                );
+                return Ok(report);
+            }
+        }
+    }
+}
+
+fn sorted_facts(atoms: &[GroundFact]) -> Vec<String> {
+    let mut v: Vec<String> = atoms.iter().map(show_fact).collect();
+    v.sort();
+    v
+}
+
+/// A small retail domain for examples and tests (the shape of `domains/retail.pddl`).
+pub const TEST_DOMAIN: &str = r#"(define (domain retail-test)
+  (:requirements :strips :typing :negative-preconditions)
+  (:types robot location item - object shelf-row buffer - location)
+  (:predicates (robot-at ?r - robot ?l - location) (item-at ?i - item ?l - location)
+    (holding ?r - robot ?i - item) (hand-empty ?r - robot))
+  (:action move :parameters (?r - robot ?from ?to - location)
+    :precondition (and (robot-at ?r ?from) (not (= ?from ?to)))
+    :effect (and (not (robot-at ?r ?from)) (robot-at ?r ?to)))
+  (:action pick-up :parameters (?r - robot ?i - item ?l - location)
+    :precondition (and (robot-at ?r ?l) (item-at ?i ?l) (hand-empty ?r))
+    :effect (and (holding ?r ?i) (not (item-at ?i ?l)) (not (hand-empty ?r))))
+  (:action put-down :parameters (?r - robot ?i - item ?l - location)
+    :precondition (and (robot-at ?r ?l) (holding ?r ?i))
+    :effect (and (item-at ?i ?l) (hand-empty ?r) (not (holding ?r ?i)))))"#;
+
+/// A problem for [`TEST_DOMAIN`]: move `m1` from `row-b` to `row-a`.
+pub const TEST_PROBLEM: &str = r#"(define (problem p) (:domain retail-test)
+  (:objects r - robot start - location row-a row-b - shelf-row buffer - buffer m1 m2 - item)
+  (:init (robot-at r start) (hand-empty r) (item-at m1 row-b) (item-at m2 row-a))
+  (:goal (and (item-at m1 row-a) (item-at m2 row-a))))"#;
+
+#[cfg(test)]
+mod tests;
