@@ -15,7 +15,12 @@ fn run_writes_a_report_and_exits_zero() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(0), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(stdout.contains("anomaly: m1"), "{stdout}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
@@ -43,7 +48,10 @@ fn run_exits_one_with_the_reason_when_expect_fails() {
         .unwrap();
     assert_eq!(out.status.code(), Some(1));
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("j1 is at a-top but should be at a-bottom"), "{stdout}");
+    assert!(
+        stdout.contains("j1 is at a-top but should be at a-bottom"),
+        "{stdout}"
+    );
 }
 
 #[test]
@@ -72,6 +80,9 @@ fn kb_emits_a_problem_the_parser_accepts() {
     let text = String::from_utf8(out.stdout).unwrap();
     let p = shelfbot::planner::parse_problem(&text, "emitted.pddl").unwrap();
     assert!(text.contains("(item-at m1 a-top)"), "{text}");
-    assert!(text.contains("(item-at m1 a-bottom)"), "goal missing: {text}");
+    assert!(
+        text.contains("(item-at m1 a-bottom)"),
+        "goal missing: {text}"
+    );
     assert!(!p.objects.is_empty());
 }

@@ -20,7 +20,10 @@ fn misplaced_item_scenario_succeeds() {
     assert_eq!(r.anomalies.len(), 1);
     assert_eq!(r.anomalies[0].item, "m1");
     assert_eq!(r.anomalies[0].row, "a-top");
-    assert!(r.plan.iter().any(|s| s.starts_with("(pick-up") && s.contains("m1")));
+    assert!(r
+        .plan
+        .iter()
+        .any(|s| s.starts_with("(pick-up") && s.contains("m1")));
     assert!(r.executed.iter().all(|a| a.status == "success"));
     assert_eq!(r.executed.len(), r.plan.len());
     for stage in ["perception", "knowledge", "planning", "execution"] {
@@ -33,8 +36,14 @@ fn moving_the_misplaced_item_changes_detection_and_plan() {
     let text = std::fs::read_to_string(SCENARIO).unwrap();
     // Swap: m1 goes back among the milk, and a juice carton (j5) is left in the milk row.
     let moved = text
-        .replace("[m2, m3, m4, ~, m5, m6, m7, ~]", "[m2, m3, m4, m1, m5, m6, m7, j5]")
-        .replace("[j1, j2, j3, m1, j4, j5, j6, j7]", "[j1, j2, j3, ~, j4, ~, j6, j7]")
+        .replace(
+            "[m2, m3, m4, ~, m5, m6, m7, ~]",
+            "[m2, m3, m4, m1, m5, m6, m7, j5]",
+        )
+        .replace(
+            "[j1, j2, j3, m1, j4, j5, j6, j7]",
+            "[j1, j2, j3, ~, j4, ~, j6, j7]",
+        )
         .replace("{ item: m1, at: a-bottom }", "{ item: j5, at: a-top }");
     let r = run_text(&moved);
     assert!(r.success, "reason: {:?}", r.reason);
@@ -42,7 +51,10 @@ fn moving_the_misplaced_item_changes_detection_and_plan() {
     assert_eq!(r.anomalies[0].item, "j5");
     assert_eq!(r.anomalies[0].row, "a-bottom");
     assert_eq!(r.anomalies[0].slot, 7);
-    assert!(r.plan.iter().any(|s| s.starts_with("(pick-up") && s.contains("j5")));
+    assert!(r
+        .plan
+        .iter()
+        .any(|s| s.starts_with("(pick-up") && s.contains("j5")));
     assert!(!r.plan.iter().any(|s| s.contains("m1")));
 }
 
@@ -54,7 +66,10 @@ fn buffer_policy_takes_the_item_to_the_backroom() {
         .replace("{ item: m1, at: a-bottom }", "{ item: m1, at: buffer }");
     let r = run_text(&buffered);
     assert!(r.success, "reason: {:?}", r.reason);
-    assert!(r.plan.iter().any(|s| s.starts_with("(put-down") && s.contains("buffer")));
+    assert!(r
+        .plan
+        .iter()
+        .any(|s| s.starts_with("(put-down") && s.contains("buffer")));
 }
 
 #[test]

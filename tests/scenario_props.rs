@@ -39,15 +39,18 @@ fn edit() -> impl Strategy<Value = Edit> {
     let n = GOOD.len();
     prop_oneof![
         (0..n, 1usize..20).prop_map(|(a, k)| Edit::Delete(a, k)),
-        (0..n, prop_oneof![
-            Just(":".to_string()),
-            Just("- ".to_string()),
-            Just("\n  ".to_string()),
-            Just("[".to_string()),
-            Just("~".to_string()),
-            Just("-1e999".to_string()),
-            "[ -~]{0,8}".prop_map(|s| s),
-        ])
+        (
+            0..n,
+            prop_oneof![
+                Just(":".to_string()),
+                Just("- ".to_string()),
+                Just("\n  ".to_string()),
+                Just("[".to_string()),
+                Just("~".to_string()),
+                Just("-1e999".to_string()),
+                "[ -~]{0,8}".prop_map(|s| s),
+            ]
+        )
             .prop_map(|(a, s)| Edit::Insert(a, s)),
         (0..n).prop_map(Edit::Truncate),
         (0usize..200, 0usize..200).prop_map(|(i, j)| Edit::SwapLines(i, j)),

@@ -2,8 +2,7 @@
 //! against the domain when inserted.
 
 use crate::planner::ast::{
-    Atom, Condition, Domain, Ident, InitEntry, Metric, NumExpr, PredicateDecl, Problem, Term,
-    Typed,
+    Atom, Condition, Domain, Ident, InitEntry, Metric, NumExpr, PredicateDecl, Problem, Term, Typed,
 };
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
@@ -351,10 +350,17 @@ impl KnowledgeBase {
             args: f.args.iter().map(|a| Term::Const(Ident::new(a))).collect(),
             span: Default::default(),
         };
-        let mut init: Vec<InitEntry> = self.facts.iter().map(|f| InitEntry::Atom(atom(f))).collect();
+        let mut init: Vec<InitEntry> = self
+            .facts
+            .iter()
+            .map(|f| InitEntry::Atom(atom(f)))
+            .collect();
         let has_cost = self.functions.contains_key("total-cost");
         if has_cost {
-            init.push(InitEntry::Assign(atom(&Fact::new::<&str>("total-cost", [])), 0.0));
+            init.push(InitEntry::Assign(
+                atom(&Fact::new::<&str>("total-cost", [])),
+                0.0,
+            ));
         }
         init.extend(
             self.fluents
@@ -431,7 +437,9 @@ mod tests {
     #[test]
     fn wrong_type_names_the_type() {
         let mut kb = kb();
-        let e = kb.add_fact(Fact::new("robot-at", ["m1", "r1"])).unwrap_err();
+        let e = kb
+            .add_fact(Fact::new("robot-at", ["m1", "r1"]))
+            .unwrap_err();
         assert_eq!(
             e,
             KbError::WrongType {
@@ -458,7 +466,11 @@ mod tests {
         ));
         assert!(matches!(
             kb.add_fact(Fact::new("at", ["m1"])),
-            Err(KbError::Arity { expected: 2, found: 1, .. })
+            Err(KbError::Arity {
+                expected: 2,
+                found: 1,
+                ..
+            })
         ));
         assert!(matches!(
             kb.add_fact(Fact::new("at", ["m9", "r1"])),

@@ -70,7 +70,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
         );
     }
     let scenario = Scenario::load(&args.scenario)?;
-    println!("scenario {}: {}", scenario.spec.name, scenario.spec.description);
+    println!(
+        "scenario {}: {}",
+        scenario.spec.name, scenario.spec.description
+    );
     let report = super::run(&scenario, &RunOptions::default(), &mut print_event)?;
     let out = args
         .out

@@ -80,7 +80,11 @@ pub fn execute(
         .get(&format!("{}-start", scenario.spec.robot.id))
         .map_or([0.0; 3], |l| l.stand);
     let mut robot = MockRobot::new()
-        .with_mount(Isometry3::translation(ARM_MOUNT[0], ARM_MOUNT[1], ARM_MOUNT[2]))
+        .with_mount(Isometry3::translation(
+            ARM_MOUNT[0],
+            ARM_MOUNT[1],
+            ARM_MOUNT[2],
+        ))
         .with_tool(Isometry3::translation(0.0, 0.0, TOOL_LENGTH));
     robot.set_base(BasePose {
         x: start[0],
@@ -90,7 +94,11 @@ pub fn execute(
     robot.set_q(STOW);
     for it in &world.items {
         // the mock keeps box centres; the world keeps bottom centres
-        let c = [it.position[0], it.position[1], it.position[2] + it.size[2] / 2.0];
+        let c = [
+            it.position[0],
+            it.position[1],
+            it.position[2] + it.size[2] / 2.0,
+        ];
         robot.add_item(&it.id, c, it.size);
     }
     let mut ctx = Ctx {
@@ -238,7 +246,11 @@ fn row_of<'a>(ctx: &Ctx<'a>, id: &str) -> Option<&'a RowWorld> {
 }
 
 fn pick(ctx: &mut Ctx<'_>, item: &str, at: &str) -> Result<String, String> {
-    let size = ctx.scenario.world.item(item).map_or([0.07, 0.07, 0.15], |i| i.size);
+    let size = ctx
+        .scenario
+        .world
+        .item(item)
+        .map_or([0.07, 0.07, 0.15], |i| i.size);
     let p = item_bottom(ctx, item).ok_or_else(|| format!("item `{item}` is not in the world"))?;
     let dir = match row_of(ctx, at) {
         Some(r) => [-r.facing[0], -r.facing[1]],
@@ -277,7 +289,11 @@ fn approach_dir(ctx: &mut Ctx<'_>, p: [f64; 3]) -> [f64; 2] {
 }
 
 fn place(ctx: &mut Ctx<'_>, item: &str, at: &str) -> Result<String, String> {
-    let size = ctx.scenario.world.item(item).map_or([0.07, 0.07, 0.15], |i| i.size);
+    let size = ctx
+        .scenario
+        .world
+        .item(item)
+        .map_or([0.07, 0.07, 0.15], |i| i.size);
     let (spot, dir) = if let Some(row) = row_of(ctx, at) {
         let occupied: Vec<[f64; 3]> = ctx
             .scenario

@@ -62,7 +62,10 @@ pub fn store_kb(domain: &Domain, scenario: &Scenario) -> Result<KnowledgeBase, K
                 if a != b {
                     let d = world.distance(a, b).unwrap_or(0.0);
                     // costs in centimetres keep them integral for planners that want that
-                    kb.set_fluent(Fact::new("distance", [a.as_str(), b.as_str()]), (d * 100.0).round())?;
+                    kb.set_fluent(
+                        Fact::new("distance", [a.as_str(), b.as_str()]),
+                        (d * 100.0).round(),
+                    )?;
                 }
             }
         }
@@ -83,7 +86,12 @@ pub fn add_goal(
     let mut free: std::collections::BTreeMap<String, usize> = world
         .rows
         .iter()
-        .map(|r| (r.id.clone(), r.contents.iter().filter(|c| c.is_none()).count()))
+        .map(|r| {
+            (
+                r.id.clone(),
+                r.contents.iter().filter(|c| c.is_none()).count(),
+            )
+        })
         .collect();
     for a in &perception.anomalies {
         let (to, reason) = match (scenario.spec.goal.policy, &a.belongs_to) {
@@ -97,10 +105,9 @@ pub fn add_goal(
                 buffer.clone(),
                 format!("it looks like the items of row {row}, which has no free slot"),
             ),
-            (Policy::GroupRow, None) => (
-                buffer.clone(),
-                "it looks like no row's items".to_string(),
-            ),
+            (Policy::GroupRow, None) => {
+                (buffer.clone(), "it looks like no row's items".to_string())
+            }
             (Policy::Buffer, _) => (buffer.clone(), "policy: buffer".to_string()),
         };
         kb.add_goal(Fact::new("item-at", [a.item.as_str(), to.as_str()]), true)?;

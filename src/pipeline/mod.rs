@@ -160,10 +160,11 @@ pub fn run(
 
     let s = stage("knowledge", on_event);
     let domain_path = scenario.domain_path();
-    let domain_text = std::fs::read_to_string(&domain_path).map_err(|source| PipelineError::Io {
-        path: domain_path.display().to_string(),
-        source,
-    })?;
+    let domain_text =
+        std::fs::read_to_string(&domain_path).map_err(|source| PipelineError::Io {
+            path: domain_path.display().to_string(),
+            source,
+        })?;
     let domain = planner::parse_domain(&domain_text, &domain_path.display().to_string())?;
     let mut kb = knowledge::store_kb(&domain, scenario)?;
     let corrections = knowledge::add_goal(&mut kb, scenario, &perception)?;
@@ -213,7 +214,11 @@ pub fn run(
         .expect
         .iter()
         .map(|e| {
-            let found = execution.final_locations.get(&e.item.value).cloned().flatten();
+            let found = execution
+                .final_locations
+                .get(&e.item.value)
+                .cloned()
+                .flatten();
             ExpectResult {
                 item: e.item.value.clone(),
                 expected: e.at.value.clone(),

@@ -88,7 +88,11 @@ pub fn perceive(scenario: &Scenario) -> Perception {
     // Majority centroid and spread of each row (flagged items left out).
     let mut centroids: Vec<(String, Vec<f64>, f64)> = Vec::new();
     for (rp, (_, _, embs)) in rows.iter().zip(&embeddings) {
-        let flagged = rp.report.as_ref().map(|r| r.flagged.clone()).unwrap_or_default();
+        let flagged = rp
+            .report
+            .as_ref()
+            .map(|r| r.flagged.clone())
+            .unwrap_or_default();
         let keep: Vec<&Vec<f32>> = embs
             .iter()
             .enumerate()
@@ -121,7 +125,11 @@ pub fn perceive(scenario: &Scenario) -> Perception {
                 .map(|(r, _, _)| r.clone());
             let slot = world
                 .row(row_id)
-                .and_then(|r| r.contents.iter().position(|c| c.as_deref() == Some(&items[k])))
+                .and_then(|r| {
+                    r.contents
+                        .iter()
+                        .position(|c| c.as_deref() == Some(&items[k]))
+                })
                 .unwrap_or(0);
             anomalies.push(Anomaly {
                 row: row_id.clone(),

@@ -128,11 +128,7 @@ impl Scenario {
     /// The PDDL domain file this scenario plans with.
     pub fn domain_path(&self) -> PathBuf {
         match &self.spec.domain {
-            Some(d) => self
-                .path
-                .parent()
-                .unwrap_or_else(|| Path::new("."))
-                .join(d),
+            Some(d) => self.path.parent().unwrap_or_else(|| Path::new(".")).join(d),
             None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("domains/retail.pddl"),
         }
     }
@@ -295,7 +291,11 @@ mod tests {
     #[test]
     fn wrong_type_is_an_error_with_its_line() {
         let bad = GOOD.replacen("resolution: 0.5", "resolution: wide", 1);
-        let line = bad.lines().position(|l| l.contains("resolution: wide")).unwrap() as u64 + 1;
+        let line = bad
+            .lines()
+            .position(|l| l.contains("resolution: wide"))
+            .unwrap() as u64
+            + 1;
         let e = load(&bad).unwrap_err();
         assert_eq!(e.line(), Some(line), "{e}");
     }

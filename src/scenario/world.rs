@@ -116,7 +116,13 @@ impl World {
             return Err((None, format!("map.resolution must be > 0, got {res}")));
         }
         let height = spec.map.grid.len();
-        let width = spec.map.grid.iter().map(|r| r.chars().count()).max().unwrap_or(0);
+        let width = spec
+            .map
+            .grid
+            .iter()
+            .map(|r| r.chars().count())
+            .max()
+            .unwrap_or(0);
         if width == 0 || height == 0 {
             return Err((None, "map.grid is empty".into()));
         }
@@ -215,7 +221,11 @@ impl World {
                     height: row.height,
                     group: row.group.as_ref().map(|g| g.value.clone()),
                     slots,
-                    contents: row.slots.iter().map(|s| s.as_ref().map(|i| i.value.clone())).collect(),
+                    contents: row
+                        .slots
+                        .iter()
+                        .map(|s| s.as_ref().map(|i| i.value.clone()))
+                        .collect(),
                     facing,
                     along,
                     slot_width: shelf.slot_width,
@@ -280,7 +290,10 @@ impl World {
         if x < 0.0 || y < 0.0 {
             return true;
         }
-        let (cx, cy) = ((x / self.resolution) as usize, (y / self.resolution) as usize);
+        let (cx, cy) = (
+            (x / self.resolution) as usize,
+            (y / self.resolution) as usize,
+        );
         cx >= self.width || cy >= self.height || self.occupied[cy * self.width + cx]
     }
 
