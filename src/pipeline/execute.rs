@@ -316,9 +316,15 @@ fn place(ctx: &mut Ctx<'_>, item: &str, at: &str) -> Result<String, String> {
             .ok_or_else(|| format!("row `{at}` has no free slot"))?;
         (*free, [-row.facing[0], -row.facing[1]])
     } else if at == ctx.scenario.world.buffer_id {
+        // drop-off spots on the table in front of the base, 0.6 m out (clear of the UR5e's
+        // shoulder singularity), spread sideways
         let t = ctx.scenario.world.buffer_table;
-        let k = ctx.buffer_count as f64;
-        let spot = [t[0] - 0.1, t[1] - 0.15 + 0.1 * (k % 4.0), t[2]];
+        let b = ctx.robot.state().map_err(|e| e.to_string())?.base;
+        let (dx, dy) = (t[0] - b.x, t[1] - b.y);
+        let n = (dx * dx + dy * dy).sqrt().max(1e-9);
+        let (ux, uy) = (dx / n, dy / n);
+        let side = 0.1 * ((ctx.buffer_count % 4) as f64 - 1.5);
+        let spot = [b.x + ux * 0.6 - uy * side, b.y + uy * 0.6 + ux * side, t[2]];
         (spot, approach_dir(ctx, spot))
     } else {
         return Err(format!("unknown place `{at}`"));
