@@ -1,5 +1,7 @@
 //! The knowledge base store: objects, facts, numeric fluents and a goal, each checked
 //! against the domain when inserted.
+// Errors are rare and carry their full context (names, types, positions) for the user.
+#![allow(clippy::result_large_err)]
 
 use crate::planner::ast::{
     Atom, Condition, Domain, Ident, InitEntry, Metric, NumExpr, PredicateDecl, Problem, Term, Typed,

@@ -41,7 +41,7 @@ pub struct Execution {
 }
 
 /// A tucked arm pose for driving.
-const STOW: Joints = [0.0, -2.2, 2.0, -1.37, -1.5708, 0.0];
+const STOW: Joints = [0.0, -2.2, 2.0, -1.37, -std::f64::consts::FRAC_PI_2, 0.0];
 /// Joint speed and acceleration for arm moves (rad/s, rad/s²).
 const ARM_SPEED: f64 = 1.0;
 const ARM_ACCEL: f64 = 1.4;

@@ -5,6 +5,8 @@
 //! `expect:` and produces the [`Report`] written to `report.json`.
 //!
 //! May depend on: every stage (it is the top of the crate).
+// Errors are rare and carry their full context (names, types, positions) for the user.
+#![allow(clippy::result_large_err)]
 
 pub mod cli;
 mod execute;
