@@ -20,11 +20,12 @@ fn configs() -> Vec<(SearchKind, &'static str)> {
     for h in ["blind", "goalcount", "hmax", "hadd", "ff", "lmcut"] {
         v.push((SearchKind::Astar, h));
     }
-    for h in ["goalcount", "hadd", "ff"] {
+    for h in ["goalcount", "hadd", "ff", "lmcount"] {
         v.push((SearchKind::Wastar, h));
         v.push((SearchKind::Gbfs, h));
         v.push((SearchKind::LazyGbfs, h));
     }
+    v.push((SearchKind::LazyGbfs, "ff+lmcount"));
     v
 }
 

@@ -5,8 +5,10 @@
 //! planner-bench [--config NAME] [--timeout SECONDS] DOMAIN PROBLEM [DOMAIN PROBLEM ...]
 //! planner-bench --parse DIR            # parser throughput over every .pddl file under DIR
 //! ```
-//! Configurations: `default` (lazy greedy hFF with preferred operators), `astar-blind`,
-//! `astar-hmax`, `astar-lmcut`, `gbfs-ff`. One JSON object per problem on stdout.
+//! Configurations: `default` (lama-first-like: lazy greedy alternating hFF and the landmark
+//! count, preferred operators), `lazy-ff` (the same on hFF alone), `astar-blind`,
+//! `astar-hmax`, `astar-lmcut`, `gbfs-ff`, or any `SEARCH:HEURISTIC` such as
+//! `lazy-gbfs:lmcount`. One JSON object per problem on stdout.
 
 use shelfbot::planner::{
     ground, parse_domain, parse_problem, PlanOutcome, Planner, PlannerConfig, SearchKind, Validator,
@@ -21,7 +23,16 @@ fn config(name: &str) -> Option<PlannerConfig> {
         "astar-hmax" => (SearchKind::Astar, "hmax"),
         "astar-lmcut" => (SearchKind::Astar, "lmcut"),
         "gbfs-ff" => (SearchKind::Gbfs, "ff"),
-        _ => return None,
+        "lazy-ff" => (SearchKind::LazyGbfs, "ff"),
+        other => {
+            // SEARCH:HEURISTIC, e.g. `lazy-gbfs:lmcount`
+            let (s, h) = other.split_once(':')?;
+            return Some(PlannerConfig {
+                search: s.parse().ok()?,
+                heuristic: h.into(),
+                ..PlannerConfig::default()
+            });
+        }
     };
     Some(PlannerConfig {
         search,
@@ -142,13 +153,15 @@ fn main() {
                     PlanOutcome::LimitReached => ("limit", 0.0, true),
                 };
                 let s = &r.stats;
+                let (nfacts, nops, naxioms) = ground(&d, &p, cfg.ground_limits)
+                    .map(|t| (t.facts.len(), t.ops.len(), t.axioms.len()))
+                    .unwrap_or_default();
                 let exp_s = if s.search_ms > 0.0 { s.expanded as f64 / (s.search_ms / 1e3) } else { 0.0 };
                 println!(
-                    "{{\"problem\": {pfile:?}, \"config\": {cfg_name:?}, \"outcome\": \"{outcome}\", \"valid\": {valid}, \"wall_s\": {wall:.3}, \"translate_ms\": {:.1}, \"search_ms\": {:.1}, \"expanded\": {}, \"generated\": {}, \"evaluated\": {}, \"cost\": {cost}, \"plan_length\": {}, \"expansions_per_s\": {exp_s:.0}, \"peak_memory_kb\": {}}}",
+                    "{{\"problem\": {pfile:?}, \"config\": {cfg_name:?}, \"outcome\": \"{outcome}\", \"valid\": {valid}, \"wall_s\": {wall:.3}, \"translate_ms\": {:.1}, \"search_ms\": {:.1}, \"expanded\": {}, \"generated\": {}, \"evaluated\": {}, \"cost\": {cost}, \"plan_length\": {}, \"expansions_per_s\": {exp_s:.0}, \"peak_memory_kb\": {}, \"facts\": {nfacts}, \"ops\": {nops}, \"axioms\": {naxioms}}}",
                     s.translate_ms, s.search_ms, s.expanded, s.generated, s.evaluated, s.plan_length, s.peak_memory_kb
                 );
             }
         }
-        let _ = ground::GroundLimits::default();
     }
 }

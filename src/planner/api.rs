@@ -173,13 +173,22 @@ impl std::str::FromStr for SearchKind {
     }
 }
 
-/// Planner configuration. The default is the satisficing `lazy-gbfs` + `ff` with preferred
-/// operators (in the spirit of Fast Downward's lama-first, without landmarks).
+/// Planner configuration. The default is lama-first-like: lazy greedy best-first search
+/// alternating between h_FF and the landmark count (`ff+lmcount`), both with preferred
+/// operators and boosted preferred queues, every action counted as 1 by the heuristics.
+///
+/// ```
+/// use shelfbot::planner::{PlannerConfig, SearchKind};
+/// let c = PlannerConfig::default();
+/// assert_eq!((c.search, c.heuristic.as_str()), (SearchKind::LazyGbfs, "ff+lmcount"));
+/// assert_eq!(PlannerConfig::astar("lmcut").heuristic, "lmcut");
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerConfig {
     /// Search engine.
     pub search: SearchKind,
-    /// Heuristic name (see [`heuristic::REGISTRY`]).
+    /// Heuristic name (see [`heuristic::REGISTRY`]), or several joined by `+` that
+    /// `lazy-gbfs` alternates between (`ff+lmcount`).
     pub heuristic: String,
     /// Weight for weighted A*.
     pub weight: f64,
@@ -195,7 +204,7 @@ impl Default for PlannerConfig {
     fn default() -> Self {
         PlannerConfig {
             search: SearchKind::LazyGbfs,
-            heuristic: "ff".into(),
+            heuristic: "ff+lmcount".into(),
             weight: 5.0,
             timeout: None,
             memory_limit_mb: None,
@@ -287,7 +296,17 @@ impl Planner {
     ) -> Result<PlanResult, PlannerError> {
         let _span = tracing::info_span!("search", search = ?self.config.search, heuristic = %self.config.heuristic).entered();
         let greedy = matches!(self.config.search, SearchKind::Gbfs | SearchKind::LazyGbfs);
-        let mut h = heuristic::make(&self.config.heuristic, task, greedy)?;
+        let names: Vec<&str> = self.config.heuristic.split('+').map(str::trim).collect();
+        if names.len() > 1 && self.config.search != SearchKind::LazyGbfs {
+            return Err(PlannerError::Invalid(format!(
+                "heuristic `{}`: alternating between several heuristics needs --search lazy-gbfs",
+                self.config.heuristic
+            )));
+        }
+        let mut hs = names
+            .iter()
+            .map(|n| heuristic::make(n, task, greedy))
+            .collect::<Result<Vec<_>, _>>()?;
         let limits = Limits {
             deadline,
             memory_bytes: self.config.memory_limit_mb.map(|m| (m as usize) << 20),
@@ -300,11 +319,11 @@ impl Planner {
         } else {
             match self.config.search {
                 SearchKind::Astar => {
-                    search::eager(task, h.as_mut(), 1.0, 1.0, true, &limits, &mut stats)
+                    search::eager(task, hs[0].as_mut(), 1.0, 1.0, true, &limits, &mut stats)
                 }
                 SearchKind::Wastar => search::eager(
                     task,
-                    h.as_mut(),
+                    hs[0].as_mut(),
                     1.0,
                     self.config.weight,
                     true,
@@ -312,12 +331,23 @@ impl Planner {
                     &mut stats,
                 ),
                 SearchKind::Gbfs => {
-                    search::eager(task, h.as_mut(), 0.0, 1.0, false, &limits, &mut stats)
+                    search::eager(task, hs[0].as_mut(), 0.0, 1.0, false, &limits, &mut stats)
                 }
                 SearchKind::LazyGbfs => {
-                    let pref = h.properties().preferred_operators;
+                    let pref = hs.iter().any(|h| h.properties().preferred_operators);
+                    let mut refs: Vec<&mut dyn heuristic::Heuristic> = hs
+                        .iter_mut()
+                        .map(|h| -> &mut dyn heuristic::Heuristic { &mut **h })
+                        .collect();
                     // LIFO ties on unit-cost tasks, FIFO (better plans) with action costs
-                    search::lazy_greedy(task, h.as_mut(), pref, task.unit_cost, &limits, &mut stats)
+                    search::lazy_greedy_multi(
+                        task,
+                        &mut refs,
+                        pref,
+                        task.unit_cost,
+                        &limits,
+                        &mut stats,
+                    )
                 }
             }
         };

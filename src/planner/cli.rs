@@ -44,9 +44,11 @@ pub struct PlanArgs {
     /// operators, a lama-first-like configuration).
     #[arg(long, default_value = "lazy-gbfs")]
     pub search: SearchKind,
-    /// Heuristic: blind, goalcount, hmax, hadd, ff, lmcut.
-    #[arg(long, default_value = "ff")]
-    pub heuristic: String,
+    /// Heuristic: blind, goalcount, hmax, hadd, ff, lmcut, lmcount, or several joined by `+`
+    /// for lazy-gbfs to alternate between (default: `ff+lmcount` for lazy-gbfs, as
+    /// lama-first; `ff` for the other searches).
+    #[arg(long)]
+    pub heuristic: Option<String>,
     /// Weight for weighted A*.
     #[arg(long, default_value_t = 5.0)]
     pub weight: f64,
@@ -154,13 +156,21 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<u8> {
         Ok(x) => x,
         Err(code) => return Ok(code),
     };
-    if !super::heuristic::REGISTRY
-        .iter()
-        .any(|(n, _)| *n == args.heuristic)
-    {
+    let heuristic = args.heuristic.clone().unwrap_or_else(|| {
+        if args.search == SearchKind::LazyGbfs {
+            "ff+lmcount".into()
+        } else {
+            "ff".into()
+        }
+    });
+    if let Some(bad) = heuristic.split('+').map(str::trim).find(|h| {
+        !super::heuristic::REGISTRY
+            .iter()
+            .any(|(n, _)| n == h)
+    }) {
         eprintln!(
             "error: unknown heuristic `{}`; known:\n{}",
-            args.heuristic,
+            bad,
             super::heuristic::REGISTRY
                 .iter()
                 .map(|(n, doc)| format!("  {n:10} {doc}"))
@@ -171,7 +181,7 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<u8> {
     }
     let config = PlannerConfig {
         search: args.search,
-        heuristic: args.heuristic.clone(),
+        heuristic,
         weight: args.weight,
         timeout: args
             .timeout

@@ -8,6 +8,7 @@
 //! | `hadd` | no | no |
 //! | `ff` | no | yes |
 //! | `lmcut` | yes | no |
+//! | `lmcount` | no | yes |
 //!
 //! All but `blind` and `goalcount` work on the delete relaxation, where conditional effects
 //! become extra relaxed operators and axioms zero-cost ones; negative conditions are ignored.
@@ -64,6 +65,25 @@ pub trait Heuristic {
     /// Estimates the cost from `state` to the goal; when `preferred` is given and the
     /// heuristic supports it, pushes preferred operator indices there.
     fn estimate(&mut self, state: &Bits, preferred: Option<&mut Vec<u32>>) -> Estimate;
+
+    /// Words of per-path data a path-dependent heuristic keeps for each search node (the
+    /// landmarks reached so far for `lmcount`); 0 (the default) for a state heuristic.
+    fn path_words(&self) -> usize {
+        0
+    }
+    /// Writes the path data of the initial state `state` into `out` (`path_words` long).
+    fn init_path(&mut self, _state: &Bits, _out: &mut [u64]) {}
+    /// Writes the path data of `state`, reached from a node with path data `parent`.
+    fn progress_path(&mut self, _parent: &[u64], _state: &Bits, _out: &mut [u64]) {}
+    /// [`estimate`](Self::estimate) given the path data of the node.
+    fn estimate_path(
+        &mut self,
+        state: &Bits,
+        _path: &[u64],
+        preferred: Option<&mut Vec<u32>>,
+    ) -> Estimate {
+        self.estimate(state, preferred)
+    }
 }
 
 /// Names and one-line docs of the registered heuristics.
@@ -83,6 +103,10 @@ pub const REGISTRY: &[(&str, &str)] = &[
         "cost of a relaxed plan from h_add supporters; preferred operators",
     ),
     ("lmcut", "landmark-cut (admissible)"),
+    (
+        "lmcount",
+        "landmark count with reached/required-again landmarks; preferred operators",
+    ),
 ];
 
 /// Builds a heuristic by name. With `unit_costs` the relaxation heuristics count every action
@@ -99,6 +123,7 @@ pub fn make(
         "hadd" => Box::new(Relaxed::new(task, Kind::Add, unit_costs)),
         "ff" => Box::new(Relaxed::new(task, Kind::Ff, unit_costs)),
         "lmcut" => Box::new(LmCut::new(task)),
+        "lmcount" => Box::new(super::landmarks::LmCount::new(task)),
         _ => {
             return Err(super::PlannerError::Invalid(format!(
                 "unknown heuristic `{name}` (known: {})",
@@ -199,54 +224,173 @@ impl Heuristic for GoalCount {
 /// A relaxed operator: preconditions, effects, cost, and the task operator (or `u32::MAX`
 /// for axioms and the artificial goal).
 #[derive(Debug, Clone)]
-struct RelOp {
-    pre: Vec<u32>,
-    eff: Vec<u32>,
-    cost: f64,
-    op: u32,
+pub(crate) struct RelOp {
+    pub(crate) pre: Vec<u32>,
+    pub(crate) eff: Vec<u32>,
+    pub(crate) cost: f64,
+    pub(crate) op: u32,
 }
 
 /// The delete relaxation of a task, with an artificial goal fact.
-struct Relaxation {
-    nfacts: usize,
-    ops: Vec<RelOp>,
+pub(crate) struct Relaxation {
+    /// relaxed facts: the task's, the artificial goal, then the negated facts
+    pub(crate) nfacts: usize,
+    /// number of task facts
+    pub(crate) ntask: usize,
+    /// (task fact, its negated relaxed fact)
+    pub(crate) neg: Vec<(u32, u32)>,
+    pub(crate) ops: Vec<RelOp>,
     /// relaxed ops per precondition fact
-    pre_of: Vec<Vec<u32>>,
-    goal_fact: u32,
+    pub(crate) pre_of: Vec<Vec<u32>>,
+    /// relaxed ops per effect fact
+    pub(crate) achievers: Vec<Vec<u32>>,
+    pub(crate) goal_fact: u32,
 }
 
 impl Relaxation {
-    fn new(task: &GroundTask, unit_costs: bool) -> Self {
+    pub(crate) fn new(task: &GroundTask, unit_costs: bool) -> Self {
         let n = task.facts.len();
         let goal_fact = n as u32;
+        // negative conditions become positive conditions on a negated fact `not-f`: true where
+        // `f` is false. For a fluent `f` the operators deleting `f` add it (as in Fast
+        // Downward's SAS+ translation); for a derived `f` it gets the negated axioms (one per
+        // way of falsifying a literal of every axiom for `f`), or is free when there are more
+        // than `MAX_NEG_AXIOMS` ways.
+        const MAX_NEG_AXIOMS: usize = 256;
+        let mut neg_of = vec![u32::MAX; n];
+        let mut neg: Vec<(u32, u32)> = Vec::new();
+        let want = |f: u32, neg: &mut Vec<(u32, u32)>, neg_of: &mut Vec<u32>| -> u32 {
+            let fu = f as usize;
+            if fu < n && neg_of[fu] == u32::MAX {
+                neg_of[fu] = n as u32 + 1 + neg.len() as u32;
+                neg.push((f, neg_of[fu]));
+            }
+            neg_of.get(fu).copied().unwrap_or(u32::MAX)
+        };
+        for o in &task.ops {
+            for &f in &o.pre_neg {
+                want(f, &mut neg, &mut neg_of);
+            }
+            for c in &o.cond {
+                for &f in &c.cond_neg {
+                    want(f, &mut neg, &mut neg_of);
+                }
+            }
+        }
+        for a in &task.axioms {
+            for &f in &a.body_neg {
+                want(f, &mut neg, &mut neg_of);
+            }
+        }
+        for &f in &task.goal_neg {
+            want(f, &mut neg, &mut neg_of);
+        }
+        // negated axioms, for the derived facts needed negatively (a worklist: they may need
+        // more negated facts)
+        let mut by_head: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for (i, a) in task.axioms.iter().enumerate() {
+            by_head[a.head as usize].push(i as u32);
+        }
+        let mut neg_axioms: Vec<(Vec<u32>, u32)> = Vec::new();
+        let mut k = 0;
+        while k < neg.len() {
+            let (f, nf) = neg[k];
+            k += 1;
+            if !task.is_derived[f as usize] {
+                continue;
+            }
+            let bodies: Vec<Vec<(u32, bool)>> = by_head[f as usize]
+                .iter()
+                .map(|&i| {
+                    let a = &task.axioms[i as usize];
+                    a.body_pos
+                        .iter()
+                        .map(|&x| (x, true))
+                        .chain(a.body_neg.iter().map(|&x| (x, false)))
+                        .collect()
+                })
+                .collect();
+            let combos = bodies
+                .iter()
+                .try_fold(1usize, |acc, b| acc.checked_mul(b.len()).filter(|&c| c <= MAX_NEG_AXIOMS));
+            let Some(combos) = combos else {
+                neg_axioms.push((Vec::new(), nf));
+                continue;
+            };
+            for mut c in 0..combos {
+                let mut pre = Vec::new();
+                for b in &bodies {
+                    let (x, positive) = b[c % b.len()];
+                    c /= b.len();
+                    pre.push(if positive {
+                        want(x, &mut neg, &mut neg_of)
+                    } else {
+                        x
+                    });
+                }
+                pre.sort_unstable();
+                pre.dedup();
+                neg_axioms.push((pre, nf));
+            }
+        }
+        let negs = |fs: &[u32]| -> Vec<u32> {
+            fs.iter()
+                .filter_map(|&f| neg_of.get(f as usize).copied())
+                .filter(|&x| x != u32::MAX)
+                .collect()
+        };
+        let nfacts = n + 1 + neg.len();
         let mut ops = Vec::new();
         for (i, o) in task.ops.iter().enumerate() {
             let cost = if unit_costs { 1.0 } else { o.cost };
-            if !o.add.is_empty() {
+            let mut pre = o.pre_pos.clone();
+            pre.extend(negs(&o.pre_neg));
+            let mut eff = o.add.clone();
+            eff.extend(negs(&o.del));
+            if !eff.is_empty() {
                 ops.push(RelOp {
-                    pre: o.pre_pos.clone(),
-                    eff: o.add.clone(),
+                    pre: pre.clone(),
+                    eff,
                     cost,
                     op: i as u32,
                 });
             }
-            for c in o.cond.iter().filter(|c| c.add) {
-                let mut pre = o.pre_pos.clone();
-                pre.extend(&c.cond_pos);
-                pre.sort_unstable();
-                pre.dedup();
+            for c in &o.cond {
+                let e = if c.add {
+                    c.fact
+                } else {
+                    match neg_of[c.fact as usize] {
+                        u32::MAX => continue,
+                        x => x,
+                    }
+                };
+                let mut p = pre.clone();
+                p.extend(&c.cond_pos);
+                p.extend(negs(&c.cond_neg));
+                p.sort_unstable();
+                p.dedup();
                 ops.push(RelOp {
-                    pre,
-                    eff: vec![c.fact],
+                    pre: p,
+                    eff: vec![e],
                     cost,
                     op: i as u32,
                 });
             }
         }
         for a in &task.axioms {
+            let mut pre = a.body_pos.clone();
+            pre.extend(negs(&a.body_neg));
             ops.push(RelOp {
-                pre: a.body_pos.clone(),
+                pre,
                 eff: vec![a.head],
+                cost: 0.0,
+                op: u32::MAX,
+            });
+        }
+        for (pre, nf) in neg_axioms {
+            ops.push(RelOp {
+                pre,
+                eff: vec![nf],
                 cost: 0.0,
                 op: u32::MAX,
             });
@@ -255,13 +399,15 @@ impl Relaxation {
             pre: if task.goal_impossible {
                 vec![u32::MAX - 1]
             } else {
-                task.goal_pos.clone()
+                let mut g = task.goal_pos.clone();
+                g.extend(negs(&task.goal_neg));
+                g
             },
             eff: vec![goal_fact],
             cost: 0.0,
             op: u32::MAX,
         });
-        let mut pre_of = vec![Vec::new(); n + 1];
+        let mut pre_of = vec![Vec::new(); nfacts];
         for (i, o) in ops.iter().enumerate() {
             for &f in &o.pre {
                 if let Some(v) = pre_of.get_mut(f as usize) {
@@ -269,11 +415,36 @@ impl Relaxation {
                 }
             }
         }
+        let mut achievers = vec![Vec::new(); nfacts];
+        for (i, o) in ops.iter().enumerate() {
+            for &e in &o.eff {
+                achievers[e as usize].push(i as u32);
+            }
+        }
         Relaxation {
-            nfacts: n + 1,
+            nfacts,
+            ntask: n,
+            neg,
             ops,
             pre_of,
+            achievers,
             goal_fact,
+        }
+    }
+
+    /// Calls `f` on every relaxed fact true in `s`: its true task facts, and the negated
+    /// facts of its false ones.
+    #[inline]
+    pub(crate) fn seed(&self, s: &Bits, mut f: impl FnMut(u32)) {
+        for t in super::state::true_facts(s) {
+            if (t as usize) < self.ntask {
+                f(t);
+            }
+        }
+        for &(base, nf) in &self.neg {
+            if !holds(s, base) {
+                f(nf);
+            }
         }
     }
 }
@@ -323,7 +494,6 @@ impl Relaxed {
     }
 
     fn explore(&mut self, s: &Bits) {
-        let nf = self.r.nfacts;
         self.cost.iter_mut().for_each(|c| *c = f64::INFINITY);
         self.supporter.iter_mut().for_each(|c| *c = u32::MAX);
         self.heap.clear();
@@ -331,12 +501,11 @@ impl Relaxed {
             self.unsat[i] = o.pre.len() as u32;
             self.opval[i] = 0.0;
         }
-        for f in 0..nf - 1 {
-            if holds(s, f as u32) {
-                self.cost[f] = 0.0;
-                self.heap.push(Reverse((0, f as u32)));
-            }
-        }
+        let (cost, heap) = (&mut self.cost, &mut self.heap);
+        self.r.seed(s, |f| {
+            cost[f as usize] = 0.0;
+            heap.push(Reverse((0, f)));
+        });
         for i in 0..self.r.ops.len() {
             if self.unsat[i] == 0 {
                 self.fire(i, 0.0);
@@ -446,9 +615,91 @@ impl Heuristic for Relaxed {
     }
 }
 
+/// A monotone priority queue of facts keyed by cost: buckets when every cost is a small
+/// integer (unit and most IPC action costs), a binary heap otherwise.
+enum CostQueue {
+    Buckets {
+        b: Vec<Vec<u32>>,
+        cur: usize,
+        len: usize,
+    },
+    Heap(BinaryHeap<Reverse<(u64, u32)>>),
+}
+
+/// Largest bucket index before falling back to the heap.
+const MAX_BUCKET: f64 = 1e6;
+
+impl CostQueue {
+    fn clear(&mut self) {
+        match self {
+            CostQueue::Buckets { b, cur, len } => {
+                if *len > 0 {
+                    for x in b.iter_mut().skip(*cur) {
+                        x.clear();
+                    }
+                }
+                *cur = 0;
+                *len = 0;
+            }
+            CostQueue::Heap(h) => h.clear(),
+        }
+    }
+    #[inline]
+    fn push(&mut self, c: f64, f: u32) {
+        match self {
+            CostQueue::Buckets { b, cur, len } => {
+                let k = if c < MAX_BUCKET { c as usize } else { MAX_BUCKET as usize };
+                if k >= b.len() {
+                    b.resize_with(k + 1, Vec::new);
+                }
+                if k < *cur {
+                    *cur = k;
+                }
+                b[k].push(f);
+                *len += 1;
+            }
+            CostQueue::Heap(h) => h.push(Reverse((key(c), f))),
+        }
+    }
+    #[inline]
+    fn pop(&mut self) -> Option<(f64, u32)> {
+        match self {
+            CostQueue::Buckets { b, cur, len } => {
+                if *len == 0 {
+                    return None;
+                }
+                while b[*cur].is_empty() {
+                    *cur += 1;
+                }
+                *len -= 1;
+                b[*cur].pop().map(|f| (*cur as f64, f))
+            }
+            CostQueue::Heap(h) => h.pop().map(|Reverse((k, f))| (f64::from_bits(k), f)),
+        }
+    }
+}
+
 /// The landmark-cut heuristic (Helmert & Domshlak 2009).
+///
+/// Operators are packed into flat arrays (preconditions, effects and the precondition-of
+/// index); h_max uses a bucket queue on integer costs and is updated incrementally after each
+/// cut, and no memory is allocated per evaluation.
 pub struct LmCut {
-    r: Relaxation,
+    ntask: usize,
+    neg: Vec<(u32, u32)>,
+    goal_fact: u32,
+    init_fact: u32,
+    /// relaxed operator `i`: preconditions `pre[pre_at[i]..pre_at[i+1]]`
+    pre_at: Vec<u32>,
+    pre: Vec<u32>,
+    eff_at: Vec<u32>,
+    eff: Vec<u32>,
+    /// relaxed ops with fact `f` as precondition: `pre_of[pre_of_at[f]..pre_of_at[f+1]]`
+    pre_of_at: Vec<u32>,
+    pre_of: Vec<u32>,
+    /// relaxed ops adding fact `f`
+    ach_at: Vec<u32>,
+    ach: Vec<u32>,
     /// cost slot per relaxed op (shared by the relaxed ops of one task operator)
     slot: Vec<u32>,
     base_cost: Vec<f64>,
@@ -457,13 +708,25 @@ pub struct LmCut {
     unsat: Vec<u32>,
     opmax: Vec<f64>,
     supp: Vec<u32>,
-    heap: BinaryHeap<Reverse<(u64, u32)>>,
+    queue: CostQueue,
     goal_zone: Vec<bool>,
     reached: Vec<bool>,
     stack: Vec<u32>,
-    init_fact: u32,
-    /// relaxed operators adding each fact
-    achievers: Vec<Vec<u32>>,
+    cut: Vec<u32>,
+    slots: Vec<u32>,
+    zone_list: Vec<u32>,
+    reached_list: Vec<u32>,
+}
+
+fn pack(lists: &[Vec<u32>]) -> (Vec<u32>, Vec<u32>) {
+    let mut at = Vec::with_capacity(lists.len() + 1);
+    let mut flat = Vec::new();
+    at.push(0);
+    for l in lists {
+        flat.extend_from_slice(l);
+        at.push(flat.len() as u32);
+    }
+    (at, flat)
 }
 
 impl LmCut {
@@ -472,13 +735,14 @@ impl LmCut {
         // an artificial init fact: operators without preconditions need it
         let init_fact = r.nfacts as u32;
         r.nfacts += 1;
-        r.pre_of.push(Vec::new());
-        for (i, o) in r.ops.iter_mut().enumerate() {
+        for o in r.ops.iter_mut() {
             if o.pre.is_empty() {
                 o.pre.push(init_fact);
-                r.pre_of[init_fact as usize].push(i as u32);
             }
+            // drop the impossible-goal marker (the goal is then unreachable)
+            o.pre.retain(|&q| (q as usize) < r.nfacts || q == u32::MAX - 1);
         }
+        let impossible = r.ops.iter().any(|o| o.pre.contains(&(u32::MAX - 1)));
         let mut slot = Vec::new();
         let mut base_cost = Vec::new();
         let mut by_op: std::collections::HashMap<u32, u32> = Default::default();
@@ -497,15 +761,49 @@ impl LmCut {
         }
         let nf = r.nfacts;
         let no = r.ops.len();
+        let mut pre_lists: Vec<Vec<u32>> = r.ops.iter().map(|o| o.pre.clone()).collect();
+        if impossible {
+            // an unreachable precondition: a fact no operator adds and no state holds
+            for p in pre_lists.iter_mut() {
+                p.retain(|&q| q != u32::MAX - 1);
+            }
+        }
+        let mut pre_of = vec![Vec::new(); nf];
         let mut achievers = vec![Vec::new(); nf];
         for (i, o) in r.ops.iter().enumerate() {
+            for &f in &pre_lists[i] {
+                pre_of[f as usize].push(i as u32);
+            }
             for &e in &o.eff {
                 achievers[e as usize].push(i as u32);
             }
         }
+        if impossible {
+            // the goal operator can never fire
+            let gi = no - 1;
+            pre_lists[gi].push(r.goal_fact);
+            pre_of[r.goal_fact as usize].push(gi as u32);
+        }
+        let (pre_at, pre) = pack(&pre_lists);
+        let (eff_at, eff) = pack(&r.ops.iter().map(|o| o.eff.clone()).collect::<Vec<_>>());
+        let (pre_of_at, pre_of) = pack(&pre_of);
+        let (ach_at, ach) = pack(&achievers);
+        let integral = base_cost
+            .iter()
+            .all(|&c| c >= 0.0 && c.fract() == 0.0 && c <= 1e4);
         LmCut {
-            achievers,
-            r,
+            ntask: r.ntask,
+            neg: r.neg.clone(),
+            goal_fact: r.goal_fact,
+            init_fact,
+            pre_at,
+            pre,
+            eff_at,
+            eff,
+            pre_of_at,
+            pre_of,
+            ach_at,
+            ach,
             slot,
             cost: base_cost.clone(),
             base_cost,
@@ -513,38 +811,70 @@ impl LmCut {
             unsat: vec![0; no],
             opmax: vec![0.0; no],
             supp: vec![u32::MAX; no],
-            heap: BinaryHeap::new(),
+            queue: if integral {
+                CostQueue::Buckets {
+                    b: Vec::new(),
+                    cur: 0,
+                    len: 0,
+                }
+            } else {
+                CostQueue::Heap(BinaryHeap::new())
+            },
             goal_zone: vec![false; nf],
             reached: vec![false; nf],
             stack: Vec::new(),
-            init_fact,
+            cut: Vec::new(),
+            slots: Vec::new(),
+            zone_list: Vec::new(),
+            reached_list: Vec::new(),
+        }
+    }
+
+    #[inline]
+    fn pres(&self, i: usize) -> &[u32] {
+        &self.pre[self.pre_at[i] as usize..self.pre_at[i + 1] as usize]
+    }
+
+    /// Sets the h_max of the effects of op `i` to at most `v`.
+    #[inline]
+    fn relax_effects(&mut self, i: usize, v: f64) {
+        for k in self.eff_at[i] as usize..self.eff_at[i + 1] as usize {
+            let e = self.eff[k] as usize;
+            if v < self.hmax[e] {
+                self.hmax[e] = v;
+                self.queue.push(v, e as u32);
+            }
         }
     }
 
     fn compute_hmax(&mut self, s: &Bits) {
         self.hmax.iter_mut().for_each(|c| *c = f64::INFINITY);
-        self.heap.clear();
-        for (i, o) in self.r.ops.iter().enumerate() {
-            self.unsat[i] = o.pre.len() as u32;
-            self.opmax[i] = -1.0;
-            self.supp[i] = u32::MAX;
+        self.queue.clear();
+        for i in 0..self.unsat.len() {
+            self.unsat[i] = self.pre_at[i + 1] - self.pre_at[i];
         }
-        let n = self.r.nfacts - 2; // task facts (goal and init facts are artificial)
-        for f in 0..n {
-            if holds(s, f as u32) {
-                self.hmax[f] = 0.0;
-                self.heap.push(Reverse((0, f as u32)));
+        self.opmax.iter_mut().for_each(|c| *c = -1.0);
+        self.supp.iter_mut().for_each(|c| *c = u32::MAX);
+        for f in super::state::true_facts(s) {
+            if (f as usize) < self.ntask {
+                self.hmax[f as usize] = 0.0;
+                self.queue.push(0.0, f);
+            }
+        }
+        for &(base, nf) in &self.neg {
+            if !holds(s, base) {
+                self.hmax[nf as usize] = 0.0;
+                self.queue.push(0.0, nf);
             }
         }
         self.hmax[self.init_fact as usize] = 0.0;
-        self.heap.push(Reverse((0, self.init_fact)));
-        while let Some(Reverse((k, f))) = self.heap.pop() {
-            let c = f64::from_bits(k);
+        self.queue.push(0.0, self.init_fact);
+        while let Some((c, f)) = self.queue.pop() {
             if c > self.hmax[f as usize] {
                 continue;
             }
-            for j in 0..self.r.pre_of[f as usize].len() {
-                let i = self.r.pre_of[f as usize][j] as usize;
+            for j in self.pre_of_at[f as usize] as usize..self.pre_of_at[f as usize + 1] as usize {
+                let i = self.pre_of[j] as usize;
                 if c > self.opmax[i] {
                     self.opmax[i] = c;
                     self.supp[i] = f;
@@ -552,62 +882,49 @@ impl LmCut {
                 self.unsat[i] -= 1;
                 if self.unsat[i] == 0 {
                     let v = self.opmax[i] + self.cost[self.slot[i] as usize];
-                    for k in 0..self.r.ops[i].eff.len() {
-                        let e = self.r.ops[i].eff[k] as usize;
-                        if v < self.hmax[e] {
-                            self.hmax[e] = v;
-                            self.heap.push(Reverse((key(v), e as u32)));
-                        }
-                    }
+                    self.relax_effects(i, v);
                 }
             }
         }
     }
-}
 
-impl LmCut {
-    /// Re-propagates h_max after the costs of `cut` decreased (values only decrease).
-    fn update_hmax(&mut self, cut: &[u32]) {
-        self.heap.clear();
-        for &i in cut {
-            let iu = i as usize;
+    /// Re-propagates h_max after the costs of the cut decreased (values only decrease).
+    fn update_hmax(&mut self) {
+        self.queue.clear();
+        for k in 0..self.cut.len() {
+            let iu = self.cut[k] as usize;
             let v = self.opmax[iu] + self.cost[self.slot[iu] as usize];
-            for k in 0..self.r.ops[iu].eff.len() {
-                let e = self.r.ops[iu].eff[k] as usize;
-                if v < self.hmax[e] {
-                    self.hmax[e] = v;
-                    self.heap.push(Reverse((key(v), e as u32)));
-                }
-            }
+            self.relax_effects(iu, v);
         }
-        while let Some(Reverse((k, f))) = self.heap.pop() {
-            let c = f64::from_bits(k);
+        while let Some((c, f)) = self.queue.pop() {
             if c > self.hmax[f as usize] {
                 continue;
             }
-            for j in 0..self.r.pre_of[f as usize].len() {
-                let i = self.r.pre_of[f as usize][j] as usize;
+            for j in self.pre_of_at[f as usize] as usize..self.pre_of_at[f as usize + 1] as usize {
+                let i = self.pre_of[j] as usize;
                 if self.unsat[i] != 0 {
                     continue;
                 }
+                // the supporter is the precondition of largest h_max; it only changes
+                // when the old supporter's value fell
+                if self.supp[i] != f && c <= self.opmax[i] && self.hmax[self.supp[i] as usize] >= self.opmax[i] {
+                    continue;
+                }
                 let (mut m, mut sp) = (-1.0f64, u32::MAX);
-                for &q in &self.r.ops[i].pre {
+                for &q in self.pres(i) {
                     let hq = self.hmax[q as usize];
                     if hq > m {
                         m = hq;
                         sp = q;
                     }
                 }
+                if m >= self.opmax[i] && sp == self.supp[i] {
+                    continue;
+                }
                 self.opmax[i] = m;
                 self.supp[i] = sp;
                 let v = m + self.cost[self.slot[i] as usize];
-                for k in 0..self.r.ops[i].eff.len() {
-                    let e = self.r.ops[i].eff[k] as usize;
-                    if v < self.hmax[e] {
-                        self.hmax[e] = v;
-                        self.heap.push(Reverse((key(v), e as u32)));
-                    }
-                }
+                self.relax_effects(i, v);
             }
         }
     }
@@ -627,17 +944,10 @@ impl Heuristic for LmCut {
     }
     fn estimate(&mut self, s: &Bits, _: Option<&mut Vec<u32>>) -> Estimate {
         self.cost.copy_from_slice(&self.base_cost);
-        let goal = self.r.goal_fact as usize;
+        let goal = self.goal_fact as usize;
         let mut h = 0.0;
-        let mut cut: Vec<u32> = Vec::new();
-        let mut first = true;
+        self.compute_hmax(s);
         loop {
-            if first {
-                self.compute_hmax(s);
-                first = false;
-            } else {
-                self.update_hmax(&cut);
-            }
             if !self.hmax[goal].is_finite() {
                 return Estimate::DeadEnd;
             }
@@ -645,60 +955,78 @@ impl Heuristic for LmCut {
                 break;
             }
             // goal zone: facts from which the goal is reached by zero-cost operators
-            self.goal_zone.iter_mut().for_each(|g| *g = false);
+            for &f in &self.zone_list {
+                self.goal_zone[f as usize] = false;
+            }
+            self.zone_list.clear();
             self.goal_zone[goal] = true;
+            self.zone_list.push(goal as u32);
             self.stack.clear();
             self.stack.push(goal as u32);
             while let Some(f) = self.stack.pop() {
-                for &i in &self.achievers[f as usize] {
-                    let iu = i as usize;
+                for k in self.ach_at[f as usize] as usize..self.ach_at[f as usize + 1] as usize {
+                    let iu = self.ach[k] as usize;
                     if self.unsat[iu] == 0
                         && self.supp[iu] != u32::MAX
                         && self.cost[self.slot[iu] as usize] == 0.0
                     {
-                        let sp = self.supp[i as usize] as usize;
+                        let sp = self.supp[iu] as usize;
                         if !self.goal_zone[sp] {
                             self.goal_zone[sp] = true;
+                            self.zone_list.push(sp as u32);
                             self.stack.push(sp as u32);
                         }
                     }
                 }
             }
             // forward from the state, stopping at the goal zone
-            self.reached.iter_mut().for_each(|r| *r = false);
+            for &f in &self.reached_list {
+                self.reached[f as usize] = false;
+            }
+            self.reached_list.clear();
             self.stack.clear();
-            let n = self.r.nfacts - 2;
-            for f in 0..n {
-                if holds(s, f as u32) && !self.goal_zone[f] {
-                    self.reached[f] = true;
-                    self.stack.push(f as u32);
+            for f in super::state::true_facts(s) {
+                if (f as usize) < self.ntask && !self.goal_zone[f as usize] {
+                    self.reached[f as usize] = true;
+                    self.reached_list.push(f);
+                    self.stack.push(f);
+                }
+            }
+            for &(base, nf) in &self.neg {
+                if !holds(s, base) && !self.goal_zone[nf as usize] {
+                    self.reached[nf as usize] = true;
+                    self.reached_list.push(nf);
+                    self.stack.push(nf);
                 }
             }
             self.reached[self.init_fact as usize] = true;
+            self.reached_list.push(self.init_fact);
             self.stack.push(self.init_fact);
-            cut.clear();
+            self.cut.clear();
             while let Some(f) = self.stack.pop() {
-                for &i in &self.r.pre_of[f as usize] {
-                    let iu = i as usize;
+                for j in self.pre_of_at[f as usize] as usize..self.pre_of_at[f as usize + 1] as usize {
+                    let iu = self.pre_of[j] as usize;
                     if self.supp[iu] != f || self.unsat[iu] != 0 {
                         continue;
                     }
                     let mut in_cut = false;
-                    for &e in &self.r.ops[iu].eff {
-                        let e = e as usize;
+                    for k in self.eff_at[iu] as usize..self.eff_at[iu + 1] as usize {
+                        let e = self.eff[k] as usize;
                         if self.goal_zone[e] {
                             in_cut = true;
                         } else if !self.reached[e] {
                             self.reached[e] = true;
+                            self.reached_list.push(e as u32);
                             self.stack.push(e as u32);
                         }
                     }
                     if in_cut {
-                        cut.push(i);
+                        self.cut.push(iu as u32);
                     }
                 }
             }
-            let m = cut
+            let m = self
+                .cut
                 .iter()
                 .map(|&i| self.cost[self.slot[i as usize] as usize])
                 .fold(f64::INFINITY, f64::min);
@@ -707,12 +1035,16 @@ impl Heuristic for LmCut {
                 break;
             }
             h += m;
-            let mut slots: Vec<u32> = cut.iter().map(|&i| self.slot[i as usize]).collect();
-            slots.sort_unstable();
-            slots.dedup();
-            for sl in slots {
+            self.slots.clear();
+            for &i in &self.cut {
+                self.slots.push(self.slot[i as usize]);
+            }
+            self.slots.sort_unstable();
+            self.slots.dedup();
+            for &sl in &self.slots {
                 self.cost[sl as usize] -= m;
             }
+            self.update_hmax();
         }
         Estimate::Value(h)
     }

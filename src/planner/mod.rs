@@ -28,6 +28,7 @@ pub mod cli;
 mod error;
 pub mod ground;
 pub mod heuristic;
+pub mod landmarks;
 pub(crate) mod parse;
 mod print;
 pub mod search;

@@ -251,8 +251,10 @@ pub fn eager(
     let mut open = BinaryHeap::new();
     let init = space.initial(task);
     let (root, _) = reg.insert(&init);
+    let mut paths = PathStore::new([h.path_words()]);
+    paths.push(u32::MAX, |_, _, out| h.init_path(&init, out));
     stats.evaluated += 1;
-    let h0 = match h.estimate(&init, None) {
+    let h0 = match eval(h, &init, &paths, root, 0, None) {
         Estimate::DeadEnd => return SearchOutcome::Unsolvable,
         Estimate::Value(v) => v,
     };
@@ -289,7 +291,7 @@ pub fn eager(
         if space.is_goal(task, &state) {
             return SearchOutcome::Plan(extract(&nodes, id));
         }
-        if check.stop(|| reg.bytes() + nodes.capacity() * 40 + open.len() * 40) {
+        if check.stop(|| reg.bytes() + nodes.capacity() * 40 + paths.bytes() + open.len() * 40) {
             return SearchOutcome::LimitReached;
         }
         stats.expanded += 1;
@@ -303,7 +305,12 @@ pub fn eager(
             let (sid, new) = reg.insert(&succ);
             let hv = if new {
                 stats.evaluated += 1;
-                match h.estimate(&succ, None) {
+                paths.push(id, |_, parent, out| {
+                    if let Some(p) = parent {
+                        h.progress_path(p, &succ, out)
+                    }
+                });
+                match eval(h, &succ, &paths, sid, 0, None) {
                     Estimate::DeadEnd => {
                         nodes.push(Node {
                             parent: id,
@@ -351,7 +358,7 @@ pub fn eager(
     SearchOutcome::Unsolvable
 }
 
-#[derive(PartialEq, Eq)]
+#[derive(PartialEq, Eq, Clone, Copy)]
 struct LazyEntry {
     h: u64,
     /// insertion counter, negated for LIFO tie-breaking
@@ -385,44 +392,144 @@ pub fn lazy_greedy(
     limits: &Limits,
     stats: &mut SearchStats,
 ) -> SearchOutcome {
+    lazy_greedy_multi(task, &mut [h], use_preferred, lifo, limits, stats)
+}
+
+/// Per-path data of the nodes of a search, for path-dependent heuristics (landmark count):
+/// one segment of `Heuristic::path_words` words per heuristic per node.
+struct PathStore {
+    offsets: Vec<usize>,
+    words: usize,
+    data: Vec<u64>,
+}
+
+impl PathStore {
+    fn new(words: impl IntoIterator<Item = usize>) -> Self {
+        let mut offsets = vec![0];
+        for w in words {
+            offsets.push(offsets.last().copied().unwrap_or(0) + w);
+        }
+        let words = offsets.last().copied().unwrap_or(0);
+        PathStore {
+            offsets,
+            words,
+            data: Vec::new(),
+        }
+    }
+    /// Appends the path data of a new node (`parent` = `u32::MAX` for the initial state):
+    /// `each(k, parent_data, out)` fills heuristic `k`'s segment.
+    fn push(
+        &mut self,
+        parent: u32,
+        mut each: impl FnMut(usize, Option<&[u64]>, &mut [u64]),
+    ) {
+        if self.words == 0 {
+            return;
+        }
+        let at = self.data.len();
+        self.data.resize(at + self.words, 0);
+        let (old, new) = self.data.split_at_mut(at);
+        for k in 0..self.offsets.len() - 1 {
+            let (a, b) = (self.offsets[k], self.offsets[k + 1]);
+            if a == b {
+                continue;
+            }
+            if parent == u32::MAX {
+                each(k, None, &mut new[a..b]);
+            } else {
+                let p = parent as usize * self.words;
+                each(k, Some(&old[p + a..p + b]), &mut new[a..b]);
+            }
+        }
+    }
+    fn get(&self, id: u32, k: usize) -> &[u64] {
+        if self.words == 0 {
+            return &[];
+        }
+        let p = id as usize * self.words;
+        &self.data[p + self.offsets[k]..p + self.offsets[k + 1]]
+    }
+    fn bytes(&self) -> usize {
+        self.data.capacity() * 8
+    }
+}
+
+fn eval(
+    h: &mut dyn Heuristic,
+    state: &[u64],
+    paths: &PathStore,
+    id: u32,
+    k: usize,
+    preferred: Option<&mut Vec<u32>>,
+) -> Estimate {
+    if h.path_words() == 0 {
+        h.estimate(state, preferred)
+    } else {
+        h.estimate_path(state, paths.get(id, k), preferred)
+    }
+}
+
+/// Lazy greedy best-first search alternating between several heuristics, as Fast Downward's
+/// `lazy_greedy([h1, h2, ...], preferred=[...], boost=1000)` (lama-first is `[hff, hlm]`).
+///
+/// There is one open list per heuristic, and with `use_preferred` one more per heuristic that
+/// holds only the successors by preferred operators (the union over the heuristics). The
+/// next entry comes from the non-empty list used least so far; whenever a heuristic reaches a
+/// new best value the preferred lists get 1000 turns of priority. Each successor is keyed by
+/// its parent's value (lazy evaluation) and evaluated when it is taken from a list.
+/// Path-dependent heuristics get their per-node data from the first path reaching a state.
+pub fn lazy_greedy_multi(
+    task: &GroundTask,
+    hs: &mut [&mut dyn Heuristic],
+    use_preferred: bool,
+    lifo: bool,
+    limits: &Limits,
+    stats: &mut SearchStats,
+) -> SearchOutcome {
     let space = StateSpace::new(task);
+    let nh = hs.len().max(1);
     let mut reg = Registry::new(space.words);
     let mut nodes: Vec<Node> = Vec::new();
+    let mut paths = PathStore::new(hs.iter().map(|h| h.path_words()));
     let init = space.initial(task);
     let mut state = vec![0u64; space.words];
-    let mut regular: BinaryHeap<LazyEntry> = BinaryHeap::new();
-    let mut preferred: BinaryHeap<LazyEntry> = BinaryHeap::new();
+    let mut parent_state = vec![0u64; space.words];
+    // lists 0..nh: regular per heuristic; nh..2nh: preferred per heuristic
+    let nl = if use_preferred { 2 * nh } else { nh };
+    let mut lists: Vec<BinaryHeap<LazyEntry>> = (0..nl).map(|_| BinaryHeap::new()).collect();
+    let mut turns: Vec<i64> = vec![0; nl];
     let mut pref_ops: Vec<u32> = Vec::new();
     let mut app: Vec<u32> = Vec::new();
-    let (mut pri_regular, mut pri_pref) = (0i64, 0i64);
-    let mut best_h = f64::INFINITY;
+    let mut best_h = vec![f64::INFINITY; nh];
+    let mut hv = vec![0.0f64; nh];
     let mut order = 0i64;
     let step: i64 = if lifo { -1 } else { 1 };
     let mut check = Checker { limits, tick: 0 };
+    let mut queued = 0usize;
     // the pseudo-entry for the initial state
     let mut current: Option<(u32, u32)> = Some((u32::MAX, u32::MAX));
     loop {
         let (parent, o) = match current.take() {
             Some(x) => x,
             None => {
-                let use_pref =
-                    !preferred.is_empty() && (regular.is_empty() || pri_pref >= pri_regular);
-                let e = if use_pref {
-                    pri_pref -= 1;
-                    preferred.pop()
-                } else {
-                    pri_regular -= 1;
-                    regular.pop()
-                };
-                match e {
+                let mut pick = usize::MAX;
+                for (i, l) in lists.iter().enumerate() {
+                    if !l.is_empty() && (pick == usize::MAX || turns[i] < turns[pick]) {
+                        pick = i;
+                    }
+                }
+                if pick == usize::MAX {
+                    return SearchOutcome::Unsolvable;
+                }
+                turns[pick] += 1;
+                queued -= 1;
+                match lists[pick].pop() {
                     Some(e) => (e.parent, e.op),
                     None => return SearchOutcome::Unsolvable,
                 }
             }
         };
-        if check
-            .stop(|| reg.bytes() + nodes.capacity() * 40 + (regular.len() + preferred.len()) * 24)
-        {
+        if check.stop(|| reg.bytes() + nodes.capacity() * 40 + paths.bytes() + queued * 24) {
             return SearchOutcome::LimitReached;
         }
         let g;
@@ -431,8 +538,8 @@ pub fn lazy_greedy(
             g = 0.0;
         } else {
             let opr = &task.ops[o as usize];
-            let ps: Vec<u64> = reg.get(parent).to_vec();
-            space.apply_into(task, &ps, opr, &mut state);
+            parent_state.copy_from_slice(reg.get(parent));
+            space.apply_into(task, &parent_state, opr, &mut state);
             g = nodes[parent as usize].g + opr.cost;
             stats.generated += 1;
         }
@@ -447,48 +554,72 @@ pub fn lazy_greedy(
             h: 0.0,
             closed: true,
         });
+        paths.push(parent, |k, p, out| match p {
+            None => hs[k].init_path(&state, out),
+            Some(p) => hs[k].progress_path(p, &state, out),
+        });
         if space.is_goal(task, &state) {
             return SearchOutcome::Plan(extract(&nodes, id));
         }
         pref_ops.clear();
         stats.evaluated += 1;
-        let hv = match h.estimate(
-            &state,
-            if use_preferred {
-                Some(&mut pref_ops)
-            } else {
-                None
-            },
-        ) {
-            Estimate::DeadEnd => continue,
-            Estimate::Value(v) => v,
-        };
-        nodes[id as usize].h = hv;
-        if hv < best_h {
-            best_h = hv;
-            if use_preferred {
-                pri_pref += 1000;
+        let mut dead = false;
+        for (k, h) in hs.iter_mut().enumerate() {
+            let want = use_preferred && h.properties().preferred_operators;
+            match eval(
+                &mut **h,
+                &state,
+                &paths,
+                id,
+                k,
+                if want { Some(&mut pref_ops) } else { None },
+            ) {
+                Estimate::DeadEnd => {
+                    dead = true;
+                    break;
+                }
+                Estimate::Value(v) => hv[k] = v,
+            }
+        }
+        if dead {
+            continue;
+        }
+        if nh > 1 {
+            pref_ops.sort_unstable();
+            pref_ops.dedup();
+        }
+        nodes[id as usize].h = hv[0];
+        let mut progress = false;
+        for k in 0..hs.len() {
+            if hv[k] < best_h[k] {
+                best_h[k] = hv[k];
+                progress = true;
+            }
+        }
+        if progress && use_preferred {
+            for t in &mut turns[nh..] {
+                *t -= 1000;
             }
         }
         stats.expanded += 1;
         app.clear();
         space.applicable_ops(task, &state, &mut app);
-        let hk = hv.to_bits();
         for &a in &app {
             order += step;
-            regular.push(LazyEntry {
-                h: hk,
-                order,
-                parent: id,
-                op: a,
-            });
-            if use_preferred && pref_ops.binary_search(&a).is_ok() {
-                preferred.push(LazyEntry {
-                    h: hk,
+            let is_pref = use_preferred && pref_ops.binary_search(&a).is_ok();
+            for k in 0..hs.len() {
+                let e = LazyEntry {
+                    h: hv[k].to_bits(),
                     order,
                     parent: id,
                     op: a,
-                });
+                };
+                if is_pref {
+                    lists[nh + k].push(e);
+                    queued += 1;
+                }
+                lists[k].push(e);
+                queued += 1;
             }
         }
     }
