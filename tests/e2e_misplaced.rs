@@ -18,7 +18,7 @@ fn misplaced_item_scenario_succeeds() {
     let r = run_text(&text);
     assert!(r.success, "reason: {:?}", r.reason);
     assert_eq!(r.anomalies.len(), 1);
-    assert_eq!(r.anomalies[0].item, "m1");
+    assert_eq!(r.anomalies[0].item.as_deref(), Some("m1"));
     assert_eq!(r.anomalies[0].row, "a-top");
     assert!(r
         .plan
@@ -48,7 +48,7 @@ fn moving_the_misplaced_item_changes_detection_and_plan() {
     let r = run_text(&moved);
     assert!(r.success, "reason: {:?}", r.reason);
     assert_eq!(r.anomalies.len(), 1);
-    assert_eq!(r.anomalies[0].item, "j5");
+    assert_eq!(r.anomalies[0].item.as_deref(), Some("j5"));
     assert_eq!(r.anomalies[0].row, "a-bottom");
     assert_eq!(r.anomalies[0].slot, 7);
     assert!(r

@@ -34,9 +34,13 @@ fn print_event(e: &Event) {
         Event::StageStarted(s) => println!("== {s}"),
         Event::StageFinished(s, ms) => println!("   {s} done in {ms:.1} ms"),
         Event::Anomaly(a) => println!(
-            "   anomaly: {} in {} (slot {}, score {:.3}){}",
-            a.item,
+            "   anomaly: {} in {} ({}, slot {}, score {:.3}){}",
+            a.item.as_deref().unwrap_or("vacant row"),
             a.row,
+            serde_json::to_value(a.kind)
+                .ok()
+                .and_then(|v| v.as_str().map(String::from))
+                .unwrap_or_default(),
             a.slot,
             a.score,
             a.belongs_to

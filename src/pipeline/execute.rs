@@ -92,7 +92,7 @@ pub fn execute(
         theta: start[2],
     });
     robot.set_q(STOW);
-    for it in &world.items {
+    for it in world.items.iter().filter(|i| i.present) {
         // the mock keeps box centres; the world keeps bottom centres
         let c = [
             it.position[0],

@@ -94,6 +94,7 @@ pub fn add_goal(
         })
         .collect();
     for a in &perception.anomalies {
+        let Some(item) = &a.item else { continue };
         let (to, reason) = match (scenario.spec.goal.policy, &a.belongs_to) {
             (Policy::GroupRow, Some(row)) if free.get(row).copied().unwrap_or(0) > 0 => {
                 if let Some(n) = free.get_mut(row) {
@@ -110,9 +111,9 @@ pub fn add_goal(
             }
             (Policy::Buffer, _) => (buffer.clone(), "policy: buffer".to_string()),
         };
-        kb.add_goal(Fact::new("item-at", [a.item.as_str(), to.as_str()]), true)?;
+        kb.add_goal(Fact::new("item-at", [item.as_str(), to.as_str()]), true)?;
         corrections.push(Correction {
-            item: a.item.clone(),
+            item: item.clone(),
             from: a.row.clone(),
             to,
             reason,

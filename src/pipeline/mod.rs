@@ -15,7 +15,7 @@ pub mod perceive;
 
 pub use execute::{ExecutedAction, Execution};
 pub use knowledge::Correction;
-pub use perceive::{Anomaly, Perception};
+pub use perceive::{Anomaly, AnomalyKind, Perception};
 
 use crate::planner::{self, PlanOutcome, SearchStats};
 use crate::scenario::Scenario;

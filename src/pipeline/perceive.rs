@@ -6,19 +6,38 @@ use crate::scenario::{Scenario, World};
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
-/// One flagged item.
+/// The four anomaly types of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AnomalyKind {
+    /// A product among another product's facings (the out-of-context product).
+    Misplaced,
+    /// A row with no product left on it.
+    OutOfStock,
+    /// A product that does not stand like the row's majority (fallen over, turned).
+    Misaligned,
+    /// A row holding two or more products in comparable numbers (shuffled rows): every item
+    /// not of the row's majority (by count) is flagged.
+    Rearranged,
+}
+
+/// One anomaly perception found.
 #[derive(Debug, Clone, Serialize)]
 pub struct Anomaly {
+    /// Which type.
+    pub kind: AnomalyKind,
     /// The row it was found in.
     pub row: String,
-    /// Slot index in that row.
+    /// Slot index in that row (out-of-stock: the first vacant slot).
     pub slot: usize,
-    /// The flagged item.
-    pub item: String,
-    /// Its score (row sum of distances).
+    /// The flagged item (`None` for out-of-stock: a vacant row has none).
+    pub item: Option<String>,
+    /// Its outlier score (the decision rule's statistic; 0 where none applies).
     pub score: f64,
     /// The row whose majority it resembles (where it belongs), if any row is close enough.
     pub belongs_to: Option<String>,
+    /// Why it was flagged, in words (for the report).
+    pub reason: String,
 }
 
 /// What perception reported for one row.
@@ -132,10 +151,15 @@ pub fn perceive(scenario: &Scenario) -> Perception {
                 })
                 .unwrap_or(0);
             anomalies.push(Anomaly {
+                kind: AnomalyKind::Misplaced,
                 row: row_id.clone(),
                 slot,
-                item: items[k].clone(),
+                item: Some(items[k].clone()),
                 score: report.scores[k],
+                reason: format!(
+                    "its appearance is an outlier in row {row_id} (score {:.3})",
+                    report.scores[k]
+                ),
                 belongs_to,
             });
         }

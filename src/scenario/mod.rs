@@ -134,7 +134,7 @@ impl Scenario {
     }
 }
 
-fn invalid(path: &Path, id: &Id, message: String) -> ScenarioError {
+fn invalid<T>(path: &Path, id: &serde_saphyr::Spanned<T>, message: String) -> ScenarioError {
     ScenarioError::Invalid {
         path: path.to_path_buf(),
         line: id.referenced.line(),
@@ -224,13 +224,76 @@ fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
             }
         }
     }
+    for id in &spec.buffer.stock {
+        if !items.contains(id.value.as_str()) {
+            return Err(invalid(
+                path,
+                id,
+                format!("buffer.stock: unknown item `{}`", id.value),
+            ));
+        }
+        if !placed.insert(id.value.as_str()) {
+            return Err(invalid(
+                path,
+                id,
+                format!(
+                    "item `{}` is both in a slot and in the buffer's stock",
+                    id.value
+                ),
+            ));
+        }
+    }
     for i in &spec.items {
         if !placed.contains(i.id.value.as_str()) {
             return Err(invalid(
                 path,
                 &i.id,
-                format!("item `{}` is in no slot", i.id.value),
+                format!(
+                    "item `{}` is in no slot and not in the buffer's stock",
+                    i.id.value
+                ),
             ));
+        }
+    }
+    let width = spec
+        .map
+        .grid
+        .iter()
+        .map(|r| r.chars().count())
+        .max()
+        .unwrap_or(0);
+    let height = spec.map.grid.len();
+    for f in &spec.faults {
+        match f {
+            FaultSpec::GraspSlip { item, .. } | FaultSpec::MissingItem { item } => {
+                if !items.contains(item.value.as_str()) {
+                    return Err(invalid(
+                        path,
+                        item,
+                        format!("faults: unknown item `{}`", item.value),
+                    ));
+                }
+            }
+            FaultSpec::BlockedCell { cell, .. } => {
+                if cell.value[0] >= width || cell.value[1] >= height {
+                    return Err(invalid(
+                        path,
+                        cell,
+                        format!(
+                            "faults: blocked cell {:?} is outside the {width}x{height} map",
+                            cell.value
+                        ),
+                    ));
+                }
+            }
+            FaultSpec::ProtectiveStop { action, .. } if action.value == 0 => {
+                return Err(invalid(
+                    path,
+                    action,
+                    "faults: protective-stop action numbers start at 1".into(),
+                ));
+            }
+            _ => {}
         }
     }
     for e in &spec.expect {

@@ -40,6 +40,9 @@ pub struct ScenarioFile {
     /// Where items must end up for the run to count as a success.
     #[serde(default)]
     pub expect: Vec<ExpectSpec>,
+    /// Faults the (mock) robot and store inject during the run.
+    #[serde(default)]
+    pub faults: Vec<FaultSpec>,
 }
 
 /// The store map: an occupancy grid drawn with characters.
@@ -130,9 +133,23 @@ pub struct ItemSpec {
     pub id: Id,
     /// The product group it is (ground truth: perception never reads it).
     pub group: Id,
-    /// Package size (width, depth, height) in metres.
+    /// Package size (width, depth, height) in metres, standing upright.
     #[serde(default = "default_item_size")]
     pub size: [f64; 3],
+    /// How it stands (ground truth: perception sees it only in the image).
+    #[serde(default)]
+    pub orientation: Orientation,
+}
+
+/// How a package stands on the board.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Orientation {
+    /// Upright, front to the aisle (as stocked).
+    #[default]
+    Upright,
+    /// Fallen over sideways: its height lies along the row (a misalignment).
+    Lying,
 }
 
 fn default_item_size() -> [f64; 3] {
@@ -168,6 +185,9 @@ pub struct BufferSpec {
     /// Table height (metres).
     #[serde(default = "default_table")]
     pub height: f64,
+    /// Items on the table at the start: the backroom stock for restocking.
+    #[serde(default)]
+    pub stock: Vec<Id>,
 }
 
 fn default_buffer() -> String {
@@ -206,4 +226,57 @@ pub struct ExpectSpec {
     pub item: Id,
     /// Row id or buffer id.
     pub at: Id,
+}
+
+/// One injected fault (`faults:`), honoured by the in-process mock.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub enum FaultSpec {
+    /// The gripper closes on nothing on grasp attempt `attempt` (1-based) of `item`.
+    GraspSlip {
+        /// The item.
+        item: Id,
+        /// Which attempt at it slips (1-based).
+        #[serde(default = "one")]
+        attempt: usize,
+    },
+    /// Map cell (column, row from the bottom) becomes blocked (a customer, a trolley) when
+    /// plan action number `from_action` (1-based, counted over the whole run) starts.
+    BlockedCell {
+        /// Cell: column and row (row 0 at the bottom of the map).
+        cell: Spanned<[usize; 2]>,
+        /// The action (1-based) from which it is blocked.
+        #[serde(default = "one")]
+        from_action: usize,
+    },
+    /// The arm goes into a protective stop `after` seconds into plan action `action`
+    /// (1-based, counted over the whole run).
+    ProtectiveStop {
+        /// The action (1-based).
+        action: Spanned<usize>,
+        /// Seconds into it.
+        #[serde(default)]
+        after: f64,
+    },
+    /// The robot connection drops at simulated time `time` (seconds) for `calls` calls.
+    ConnectionDrop {
+        /// Simulated time (s).
+        time: f64,
+        /// How many robot calls fail before it is back.
+        #[serde(default = "three")]
+        calls: usize,
+    },
+    /// The item is not in its slot, although the store's records (the KB) say it is.
+    MissingItem {
+        /// The item.
+        item: Id,
+    },
+}
+
+fn one() -> usize {
+    1
+}
+
+fn three() -> usize {
+    3
 }

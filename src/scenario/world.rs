@@ -1,7 +1,7 @@
 //! The world model derived from a scenario: grid, shelf rows with slot positions, items, and
 //! the named locations the planner moves between.
 
-use super::schema::{Facing, ScenarioFile};
+use super::schema::{Facing, FaultSpec, Orientation, ScenarioFile};
 use serde::Serialize;
 use serde_saphyr::Location as YamlLocation;
 use std::collections::BTreeMap;
@@ -69,10 +69,18 @@ pub struct WorldItem {
     pub colour: [u8; 3],
     /// Optional dataset class for rendering.
     pub class: Option<String>,
-    /// Size (w, d, h).
+    /// Size of its box as it stands at the start (w along the row, d, h): a lying package
+    /// has its upright width and height swapped.
     pub size: [f64; 3],
+    /// Its upright size (w, d, h).
+    pub upright_size: [f64; 3],
+    /// How it stands at the start.
+    pub orientation: Orientation,
     /// Start position: centre of the package's bottom face, world frame.
     pub position: [f64; 3],
+    /// Whether it is really there (a `missing-item` fault removes it from the store, not from
+    /// the records).
+    pub present: bool,
 }
 
 /// The geometry of a scenario.
@@ -106,6 +114,34 @@ fn facing_vec(f: Facing) -> [f64; 2] {
         Facing::South => [0.0, -1.0],
         Facing::East => [1.0, 0.0],
         Facing::West => [-1.0, 0.0],
+    }
+}
+
+fn world_item(
+    spec: &ScenarioFile,
+    groups: &BTreeMap<&str, &super::schema::GroupSpec>,
+    item: &super::schema::ItemSpec,
+    position: [f64; 3],
+) -> WorldItem {
+    let g = groups.get(item.group.value.as_str());
+    let [w, d, h] = item.size;
+    let missing = spec
+        .faults
+        .iter()
+        .any(|f| matches!(f, FaultSpec::MissingItem { item: i } if i.value == item.id.value));
+    WorldItem {
+        id: item.id.value.clone(),
+        group: item.group.value.clone(),
+        colour: g.map_or([128, 128, 128], |g| g.colour),
+        class: g.and_then(|g| g.class.clone()),
+        size: match item.orientation {
+            Orientation::Upright => [w, d, h],
+            Orientation::Lying => [h, d, w],
+        },
+        upright_size: [w, d, h],
+        orientation: item.orientation,
+        position,
+        present: !missing,
     }
 }
 
@@ -195,15 +231,7 @@ impl World {
                         let Some(spec_item) = item_spec.get(id.value.as_str()) else {
                             continue;
                         };
-                        let g = groups.get(spec_item.group.value.as_str());
-                        items.push(WorldItem {
-                            id: id.value.clone(),
-                            group: spec_item.group.value.clone(),
-                            colour: g.map_or([128, 128, 128], |g| g.colour),
-                            class: g.and_then(|g| g.class.clone()),
-                            size: spec_item.size,
-                            position: slots[k],
-                        });
+                        items.push(world_item(spec, &groups, spec_item, slots[k]));
                     }
                 }
                 locations.insert(
@@ -242,6 +270,15 @@ impl World {
             .collect();
         items.sort_by_key(|i| order.get(i.id.as_str()).copied().unwrap_or(usize::MAX));
         let b = &spec.buffer;
+        // Backroom stock stands in a line across the table centre.
+        let n_stock = b.stock.len();
+        for (k, id) in b.stock.iter().enumerate() {
+            if let Some(spec_item) = item_spec.get(id.value.as_str()) {
+                let off = (k as f64 - (n_stock as f64 - 1.0) / 2.0) * 0.1;
+                let p = [b.table[0] + off, b.table[1], b.height];
+                items.push(world_item(spec, &groups, spec_item, p));
+            }
+        }
         let to_table = [b.table[0] - b.position[0], b.table[1] - b.position[1]];
         locations.insert(
             b.id.clone(),
