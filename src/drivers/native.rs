@@ -865,6 +865,12 @@ impl RtdeRobot {
         })
     }
 
+    /// Sets the dead-reckoned base pose (where the mobile base starts).
+    pub fn set_base(&mut self, pose: BasePose) {
+        self.advance_base();
+        self.base.set_pose(pose);
+    }
+
     /// The control interface.
     pub fn control(&self) -> &RtdeControl {
         &self.control

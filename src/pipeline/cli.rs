@@ -59,26 +59,58 @@ fn print_event(e: &Event) {
             }
         }
         Event::Executed(a) => println!(
-            "   [{}] {} {} ({:.1} s): {}",
-            a.index, a.action, a.status, a.duration_s, a.detail
+            "   [{}.{}] {} {} ({:.1} s){}",
+            a.plan,
+            a.index,
+            a.action,
+            a.status,
+            a.duration_s,
+            if a.detail.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", a.detail)
+            }
         ),
+        Event::Failure(f) => println!(
+            "   failure ({}): {}{}",
+            serde_json::to_value(f.kind)
+                .ok()
+                .and_then(|v| v.as_str().map(String::from))
+                .unwrap_or_default(),
+            f.detail,
+            if f.learnt.is_empty() {
+                String::new()
+            } else {
+                format!("; learnt {}", f.learnt.join(" "))
+            }
+        ),
+        Event::Replan(r) => {
+            println!(
+                "   replan {} ({} actions, cost {}):",
+                r.plan,
+                r.steps.len(),
+                r.cost
+            );
+            for (k, s) in r.steps.iter().enumerate() {
+                println!("     {k:>2}. {s}");
+            }
+        }
     }
 }
 
 /// Runs `run`; returns the process exit code (0 only when `expect:` holds).
 pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
-    if args.driver != "mock" {
-        anyhow::bail!(
-            "driver `{}` is not available yet; use `--driver mock`",
-            args.driver
-        );
-    }
+    let driver: super::DriverSpec = args.driver.parse().map_err(anyhow::Error::msg)?;
     let scenario = Scenario::load(&args.scenario)?;
     println!(
         "scenario {}: {}",
         scenario.spec.name, scenario.spec.description
     );
-    let report = super::run(&scenario, &RunOptions::default(), &mut print_event)?;
+    let options = RunOptions {
+        driver,
+        ..RunOptions::default()
+    };
+    let report = super::run(&scenario, &options, &mut print_event)?;
     let out = args
         .out
         .clone()

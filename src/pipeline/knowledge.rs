@@ -4,11 +4,16 @@
 //! buffer, its start), which product group each row is meant for, where every item stands.
 //! What perception adds: which items are out of context and where each one belongs.
 
-use super::perceive::Perception;
+use super::perceive::{AnomalyKind, Perception};
 use crate::kb::{Fact, KbError, KnowledgeBase};
-use crate::planner::ast::Domain;
+use crate::planner::ast::{Domain, Problem};
 use crate::scenario::{LocationKind, Policy, Scenario};
+use crate::skills::exec::{ExecError, GroundFact, KnowledgeStore, Observation};
 use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// How many items the buffer table takes.
+pub const BUFFER_CAPACITY: usize = 8;
 
 /// Where a flagged item is to go, and why.
 #[derive(Debug, Clone, Serialize)]
@@ -44,6 +49,23 @@ pub fn store_kb(domain: &Domain, scenario: &Scenario) -> Result<KnowledgeBase, K
     for it in &world.items {
         kb.add_object(&it.id, "item")?;
     }
+    let counted = has_capacity(domain);
+    if counted {
+        let n = capacities(scenario).values().copied().max().unwrap_or(0);
+        for k in 0..=n {
+            kb.add_object(&count(k), "count")?;
+        }
+        for k in 0..n {
+            kb.add_fact(Fact::new("succ", [count(k), count(k + 1)]))?;
+        }
+    }
+    if domain.predicates.iter().any(|p| p.name.name == "aligned") {
+        // The records know no orientation: every item counts as aligned until perception
+        // says otherwise.
+        for it in &world.items {
+            kb.add_fact(Fact::new("aligned", [it.id.as_str()]))?;
+        }
+    }
     let start = format!("{robot}-start");
     kb.add_fact(Fact::new("robot-at", [robot.as_str(), start.as_str()]))?;
     kb.add_fact(Fact::new("hand-empty", [robot.as_str()]))?;
@@ -54,6 +76,15 @@ pub fn store_kb(domain: &Domain, scenario: &Scenario) -> Result<KnowledgeBase, K
         if let Some(g) = &row.group {
             kb.add_fact(Fact::new("group-row", [g.as_str(), row.id.as_str()]))?;
         }
+    }
+    for id in &scenario.spec.buffer.stock {
+        kb.add_fact(Fact::new(
+            "item-at",
+            [id.value.as_str(), world.buffer_id.as_str()],
+        ))?;
+    }
+    if counted {
+        refresh_free(&mut kb, scenario)?;
     }
     if domain.functions.iter().any(|f| f.name.name == "distance") {
         let ids: Vec<&String> = world.locations.keys().collect();
@@ -71,6 +102,53 @@ pub fn store_kb(domain: &Domain, scenario: &Scenario) -> Result<KnowledgeBase, K
         }
     }
     Ok(kb)
+}
+
+fn count(k: usize) -> String {
+    format!("n{k}")
+}
+
+fn has_capacity(domain: &Domain) -> bool {
+    domain.types.iter().any(|t| t.name.name == "count")
+        && domain.predicates.iter().any(|p| p.name.name == "free")
+}
+
+/// How many items each location holds: a row its slots, the buffer [`BUFFER_CAPACITY`], the
+/// start point none.
+pub fn capacities(scenario: &Scenario) -> BTreeMap<String, usize> {
+    let world = &scenario.world;
+    world
+        .locations
+        .values()
+        .map(|l| {
+            let cap = match l.kind {
+                LocationKind::Row => world.row(&l.id).map_or(0, |r| r.slots.len()),
+                LocationKind::Buffer => BUFFER_CAPACITY.max(scenario.spec.buffer.stock.len()),
+                LocationKind::Start => 0,
+            };
+            (l.id.clone(), cap)
+        })
+        .collect()
+}
+
+/// Rewrites the `(free ?l ?n)` facts from the `item-at` facts and the capacities.
+fn refresh_free(kb: &mut KnowledgeBase, scenario: &Scenario) -> Result<(), KbError> {
+    let caps = capacities(scenario);
+    let old: Vec<Fact> = kb.facts_of("free").cloned().collect();
+    for f in &old {
+        kb.remove_fact(f);
+    }
+    let mut used: BTreeMap<String, usize> = BTreeMap::new();
+    for f in kb.facts_of("item-at") {
+        if let Some(l) = f.args.get(1) {
+            *used.entry(l.clone()).or_default() += 1;
+        }
+    }
+    for (l, cap) in caps {
+        let n = cap.saturating_sub(used.get(&l).copied().unwrap_or(0));
+        kb.add_fact(Fact::new("free", [l.clone(), count(n)]))?;
+    }
+    Ok(())
 }
 
 /// Decides where each flagged item goes and writes the goal into the KB.
@@ -93,31 +171,225 @@ pub fn add_goal(
             )
         })
         .collect();
+    let mut restocking: Vec<String> = Vec::new();
     for a in &perception.anomalies {
-        let Some(item) = &a.item else { continue };
-        let (to, reason) = match (scenario.spec.goal.policy, &a.belongs_to) {
-            (Policy::GroupRow, Some(row)) if free.get(row).copied().unwrap_or(0) > 0 => {
-                if let Some(n) = free.get_mut(row) {
-                    *n -= 1;
+        match a.kind {
+            AnomalyKind::OutOfStock => {
+                let group = world.row(&a.row).and_then(|r| r.group.clone());
+                let Some(group) = group else {
+                    corrections.push(Correction {
+                        item: String::new(),
+                        from: buffer.clone(),
+                        to: a.row.clone(),
+                        reason: format!(
+                            "row {} is out of stock, and no group is known for it",
+                            a.row
+                        ),
+                    });
+                    continue;
+                };
+                let slots = world.row(&a.row).map_or(0, |r| r.slots.len());
+                // the backroom inventory: what the records say stands at the buffer
+                let stock: Vec<String> = scenario
+                    .spec
+                    .buffer
+                    .stock
+                    .iter()
+                    .map(|i| i.value.clone())
+                    .filter(|i| world.item(i).is_some_and(|w| w.group == group))
+                    .filter(|i| !restocking.contains(i))
+                    .take(slots)
+                    .collect();
+                if stock.is_empty() {
+                    corrections.push(Correction {
+                        item: String::new(),
+                        from: buffer.clone(),
+                        to: a.row.clone(),
+                        reason: format!(
+                            "row {} is out of stock and the backroom has no {group}",
+                            a.row
+                        ),
+                    });
                 }
-                (row.clone(), format!("it looks like the items of row {row}"))
+                for i in stock {
+                    kb.add_goal(Fact::new("item-at", [i.as_str(), a.row.as_str()]), true)?;
+                    corrections.push(Correction {
+                        item: i.clone(),
+                        from: buffer.clone(),
+                        to: a.row.clone(),
+                        reason: format!(
+                            "row {} is out of stock: restock {group} from the backroom",
+                            a.row
+                        ),
+                    });
+                    restocking.push(i);
+                }
             }
-            (Policy::GroupRow, Some(row)) => (
-                buffer.clone(),
-                format!("it looks like the items of row {row}, which has no free slot"),
-            ),
-            (Policy::GroupRow, None) => {
-                (buffer.clone(), "it looks like no row's items".to_string())
+            AnomalyKind::Misaligned => {
+                let Some(item) = &a.item else { continue };
+                kb.remove_fact(&Fact::new("aligned", [item.as_str()]));
+                kb.add_goal(Fact::new("aligned", [item.as_str()]), true)?;
+                kb.add_goal(Fact::new("item-at", [item.as_str(), a.row.as_str()]), true)?;
+                corrections.push(Correction {
+                    item: item.clone(),
+                    from: a.row.clone(),
+                    to: a.row.clone(),
+                    reason: "it does not stand like the row's other items: stand it up".into(),
+                });
             }
-            (Policy::Buffer, _) => (buffer.clone(), "policy: buffer".to_string()),
-        };
-        kb.add_goal(Fact::new("item-at", [item.as_str(), to.as_str()]), true)?;
-        corrections.push(Correction {
-            item: item.clone(),
-            from: a.row.clone(),
-            to,
-            reason,
-        });
+            AnomalyKind::Misplaced | AnomalyKind::Rearranged => {
+                let Some(item) = &a.item else { continue };
+                let (to, reason) = match (scenario.spec.goal.policy, &a.belongs_to) {
+                    (Policy::GroupRow, Some(row)) if free.get(row).copied().unwrap_or(0) > 0 => {
+                        if let Some(n) = free.get_mut(row) {
+                            *n -= 1;
+                        }
+                        (row.clone(), format!("it looks like the items of row {row}"))
+                    }
+                    (Policy::GroupRow, Some(row))
+                        if a.kind == AnomalyKind::Rearranged
+                            && world.row(row).is_some_and(|r| r.slots.len() > 0) =>
+                    {
+                        // shuffled rows: the items leaving that row make room
+                        (
+                            row.clone(),
+                            format!("it looks like the items of row {row} (regroup)"),
+                        )
+                    }
+                    (Policy::GroupRow, Some(row)) => (
+                        buffer.clone(),
+                        format!("it looks like the items of row {row}, which has no free slot"),
+                    ),
+                    (Policy::GroupRow, None) => {
+                        (buffer.clone(), "it looks like no row's items".to_string())
+                    }
+                    (Policy::Buffer, _) => (buffer.clone(), "policy: buffer".to_string()),
+                };
+                kb.add_goal(Fact::new("item-at", [item.as_str(), to.as_str()]), true)?;
+                corrections.push(Correction {
+                    item: item.clone(),
+                    from: a.row.clone(),
+                    to,
+                    reason,
+                });
+            }
+        }
     }
     Ok(corrections)
+}
+
+/// The live knowledge of a run, as the executor sees it: the knowledge base, kept consistent
+/// (free-slot counts follow the items), with goals revised when an item turns out to be gone.
+pub struct StoreKnowledge<'a> {
+    /// The knowledge base.
+    pub kb: KnowledgeBase,
+    scenario: &'a Scenario,
+    name: String,
+    counted: bool,
+    /// What the knowledge learnt that changed the goal, in order.
+    pub notes: Vec<String>,
+}
+
+impl<'a> StoreKnowledge<'a> {
+    /// Wraps `kb` (from [`store_kb`] and [`add_goal`]) for the executor.
+    pub fn new(kb: KnowledgeBase, domain: &Domain, scenario: &'a Scenario, name: &str) -> Self {
+        StoreKnowledge {
+            kb,
+            scenario,
+            name: name.to_string(),
+            counted: has_capacity(domain),
+            notes: Vec::new(),
+        }
+    }
+
+    fn fact((p, a): &GroundFact) -> Fact {
+        Fact::new(p, a.iter().map(String::as_str))
+    }
+
+    /// Goals on items that are nowhere any more: a restock item is replaced by another item of
+    /// its group from the backroom; any other goal on it is dropped (and noted).
+    fn revise_goals(&mut self) -> Result<(), KbError> {
+        let goals: Vec<Fact> = self.kb.goal().to_vec();
+        let known = |kb: &KnowledgeBase, i: &str| {
+            kb.facts_of("item-at").any(|f| f.args[0] == i)
+                || kb
+                    .facts_of("holding")
+                    .any(|f| f.args.get(1).map(String::as_str) == Some(i))
+        };
+        let gone: Vec<Fact> = goals
+            .iter()
+            .filter(|g| g.predicate == "item-at" || g.predicate == "aligned")
+            .filter(|g| !known(&self.kb, &g.args[0]))
+            .cloned()
+            .collect();
+        if gone.is_empty() {
+            return Ok(());
+        }
+        let world = &self.scenario.world;
+        let mut keep: Vec<Fact> = goals
+            .iter()
+            .filter(|g| !gone.contains(g))
+            .cloned()
+            .collect();
+        for g in gone.iter().filter(|g| g.predicate == "item-at") {
+            let item = &g.args[0];
+            let to = &g.args[1];
+            let group = world.item(item).map(|i| i.group.clone());
+            let substitute = self
+                .kb
+                .facts_of("item-at")
+                .filter(|f| f.args[1] == world.buffer_id)
+                .map(|f| f.args[0].clone())
+                .filter(|i| world.item(i).map(|w| w.group.clone()) == group)
+                .find(|i| !keep.iter().any(|k| k.args.first() == Some(i)));
+            match substitute {
+                Some(s)
+                    if self
+                        .scenario
+                        .spec
+                        .buffer
+                        .stock
+                        .iter()
+                        .any(|x| x.value == *item) =>
+                {
+                    self.notes.push(format!(
+                        "`{item}` is gone: restock {to} with `{s}` from the backroom instead"
+                    ));
+                    keep.push(Fact::new("item-at", [s.as_str(), to.as_str()]));
+                }
+                _ => self
+                    .notes
+                    .push(format!("`{item}` is gone: its goal {g} is dropped")),
+            }
+        }
+        self.kb.clear_goal();
+        for g in keep {
+            self.kb.add_goal(g, true)?;
+        }
+        Ok(())
+    }
+}
+
+impl KnowledgeStore for StoreKnowledge<'_> {
+    fn problem(&self) -> Problem {
+        self.kb.to_problem(&self.name)
+    }
+    fn set_facts(&mut self, facts: &[GroundFact]) -> Result<(), ExecError> {
+        self.kb
+            .replace_facts(facts.iter().map(Self::fact))
+            .map_err(|e| ExecError::Knowledge(e.to_string()))
+    }
+    fn observe(&mut self, obs: &Observation) -> Result<(), ExecError> {
+        let k = |e: KbError| ExecError::Knowledge(e.to_string());
+        for f in &obs.remove {
+            self.kb.remove_fact(&Self::fact(f));
+        }
+        for f in &obs.add {
+            self.kb.add_fact(Self::fact(f)).map_err(k)?;
+        }
+        if self.counted {
+            refresh_free(&mut self.kb, self.scenario).map_err(k)?;
+        }
+        self.revise_goals().map_err(k)
+    }
 }

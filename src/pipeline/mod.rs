@@ -13,9 +13,12 @@ mod execute;
 pub mod knowledge;
 pub mod perceive;
 
-pub use execute::{ExecutedAction, Execution};
+pub use execute::{DriverSpec, ExecutedAction, Execution};
 pub use knowledge::Correction;
 pub use perceive::{Anomaly, AnomalyKind, Perception};
+
+use crate::skills::exec::{FailureRecord, ReplanRecord};
+use crate::skills::store::TraceSample;
 
 use crate::planner::{self, PlanOutcome, SearchStats};
 use crate::scenario::Scenario;
@@ -51,6 +54,9 @@ pub enum PipelineError {
     /// The robot backend could not be set up.
     #[error("driver: {0}")]
     Driver(#[from] crate::drivers::Error),
+    /// Execution could not go on (no skill for an action, the knowledge refused an update).
+    #[error("execution: {0}")]
+    Exec(#[from] crate::skills::exec::ExecError),
 }
 
 /// Something that happened during a run, in order (for live progress output).
@@ -66,6 +72,10 @@ pub enum Event {
     Plan(Vec<String>, f64),
     /// An action finished (successfully or not).
     Executed(ExecutedAction),
+    /// An action failed and the failure was diagnosed.
+    Failure(FailureRecord),
+    /// The executor planned again from the live knowledge.
+    Replan(ReplanRecord),
     /// A stage ended, with its wall time in milliseconds.
     StageFinished(&'static str, f64),
 }
@@ -79,6 +89,10 @@ pub struct ExpectResult {
     pub expected: String,
     /// Where it is (`None`: on no row and not at the buffer).
     pub found: Option<String>,
+    /// How it had to stand, if the scenario says.
+    pub orientation: Option<crate::scenario::Orientation>,
+    /// How it stands.
+    pub found_orientation: crate::scenario::Orientation,
     /// Whether they agree.
     pub ok: bool,
 }
@@ -104,8 +118,20 @@ pub struct Report {
     pub plan_cost: f64,
     /// Search statistics of the planner.
     pub search: SearchStats,
-    /// Every executed action in order.
+    /// Which robot ran the plan (`mock`, `rtde://HOST:PORT`).
+    pub driver: String,
+    /// Every executed action in order, over all plans.
     pub executed: Vec<ExecutedAction>,
+    /// Every failure during execution.
+    pub failures: Vec<FailureRecord>,
+    /// Every new plan made after a failure.
+    pub replans: Vec<ReplanRecord>,
+    /// What the robot saw that the knowledge learnt (`+(fact)`, `-(fact)`).
+    pub observations: Vec<String>,
+    /// Goal changes made when items turned out to be gone.
+    pub notes: Vec<String>,
+    /// The robot's motion (base pose, joints), sampled every 0.1 s of robot time.
+    pub trace: Vec<TraceSample>,
     /// The `expect:` checks.
     pub expect: Vec<ExpectResult>,
     /// Wall time of each stage in milliseconds.
@@ -118,13 +144,25 @@ pub struct RunOptions {
     /// Planner configuration (default: A* with LM-cut, so the robot drives the shortest
     /// total distance; store tasks are small).
     pub planner: planner::PlannerConfig,
+    /// The robot.
+    pub driver: DriverSpec,
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
         RunOptions {
             planner: planner::PlannerConfig::astar("lmcut"),
+            driver: DriverSpec::Mock,
         }
+    }
+}
+
+fn driver_name(d: &DriverSpec) -> String {
+    match d {
+        DriverSpec::Mock => "mock".into(),
+        DriverSpec::Rtde {
+            host, rtde_port, ..
+        } => format!("rtde://{host}:{rtde_port}"),
     }
 }
 
@@ -173,7 +211,8 @@ pub fn run(
     for c in &corrections {
         on_event(&Event::Correction(c.clone()));
     }
-    let problem = kb.to_problem(&scenario.spec.name.replace(['_', ' '], "-"));
+    let problem_name = scenario.spec.name.replace(['_', ' '], "-");
+    let problem = kb.to_problem(&problem_name);
     finish(s, &mut stages_ms, on_event);
 
     let s = stage("planning", on_event);
@@ -201,14 +240,29 @@ pub fn run(
             plan: vec![],
             plan_cost: 0.0,
             search,
+            driver: driver_name(&options.driver),
             executed: vec![],
+            failures: vec![],
+            replans: vec![],
+            observations: vec![],
+            notes: vec![],
+            trace: vec![],
             expect: vec![],
             stages_ms,
         });
     };
 
     let s = stage("execution", on_event);
-    let execution = execute::execute(scenario, &domain, &problem, &plan, on_event)?;
+    let execution = execute::execute(
+        scenario,
+        &domain,
+        kb,
+        &problem_name,
+        &plan,
+        &options.driver,
+        &options.planner,
+        on_event,
+    )?;
     finish(s, &mut stages_ms, on_event);
 
     let expect: Vec<ExpectResult> = scenario
@@ -221,11 +275,19 @@ pub fn run(
                 .get(&e.item.value)
                 .cloned()
                 .flatten();
+            let found_orientation = execution
+                .final_orientation
+                .get(&e.item.value)
+                .copied()
+                .unwrap_or_default();
             ExpectResult {
                 item: e.item.value.clone(),
                 expected: e.at.value.clone(),
-                ok: found.as_deref() == Some(e.at.value.as_str()),
+                ok: found.as_deref() == Some(e.at.value.as_str())
+                    && e.orientation.is_none_or(|o| o == found_orientation),
                 found,
+                orientation: e.orientation,
+                found_orientation,
             }
         })
         .collect();
@@ -234,10 +296,14 @@ pub fn run(
         .filter(|e| !e.ok)
         .map(|e| {
             format!(
-                "{} is at {} but should be at {}",
+                "{} is at {} ({:?}) but should be at {}{}",
                 e.item,
                 e.found.as_deref().unwrap_or("no known location"),
-                e.expected
+                e.found_orientation,
+                e.expected,
+                e.orientation
+                    .map(|o| format!(" ({o:?})"))
+                    .unwrap_or_default()
             )
         })
         .collect();
@@ -258,7 +324,13 @@ pub fn run(
         plan: plan.steps.iter().map(|s| s.to_string()).collect(),
         plan_cost: plan.cost,
         search,
+        driver: driver_name(&options.driver),
         executed: execution.executed,
+        failures: execution.failures,
+        replans: execution.replans,
+        observations: execution.observations,
+        notes: execution.notes,
+        trace: execution.trace,
         expect,
         stages_ms,
     })

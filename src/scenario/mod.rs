@@ -129,7 +129,7 @@ impl Scenario {
     pub fn domain_path(&self) -> PathBuf {
         match &self.spec.domain {
             Some(d) => self.path.parent().unwrap_or_else(|| Path::new(".")).join(d),
-            None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("domains/retail.pddl"),
+            None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("domains/store.pddl"),
         }
     }
 }

@@ -226,6 +226,9 @@ pub struct ExpectSpec {
     pub item: Id,
     /// Row id or buffer id.
     pub at: Id,
+    /// How it must stand there (default: not checked).
+    #[serde(default)]
+    pub orientation: Option<Orientation>,
 }
 
 /// One injected fault (`faults:`), honoured by the in-process mock.

@@ -4,8 +4,10 @@
 //! grasp stages, collision checks, base navigation), the skills that map PDDL actions to
 //! subtrees, plan execution with monitoring against the knowledge base, and replanning.
 //!
-//! May depend on: planner (plans, `Simulator`), kb, perception, drivers.
+//! May depend on: planner (plans, `Simulator`), kb, perception, drivers, scenario (store
+//! geometry for the [`store`] skills).
 
 pub mod bt;
 pub mod exec;
 pub mod motion;
+pub mod store;

@@ -14,7 +14,8 @@ use std::time::Duration;
 /// arguments under its PDDL parameter names (`r`, `from`, `to`, `i`, `l`, ...).
 ///
 /// - `move`: NavigateTo the target location.
-/// - `pick-up`: PickUp (the grasp stages), retried once.
+/// - `pick-up`: PickUp (the grasp stages). A failed grasp is not retried inside the tree: the
+///   executor learns what the robot sees and replans, so the report shows every failure.
 /// - `put-down`: PutDown, then a ScanRow of the location that confirms the row.
 /// - `restock` / `realign` / `regroup`: the other anomaly types' skills.
 pub const ACTION_TREES: &str = r#"<root BTCPP_format="4">
@@ -22,9 +23,7 @@ pub const ACTION_TREES: &str = r#"<root BTCPP_format="4">
     <NavigateTo name="navigate" robot="{r}" from="{from}" goal="{to}"/>
   </BehaviorTree>
   <BehaviorTree ID="pick-up">
-    <RetryUntilSuccessful num_attempts="2">
-      <PickUp name="pick" robot="{r}" item="{i}" at="{l}"/>
-    </RetryUntilSuccessful>
+    <PickUp name="pick" robot="{r}" item="{i}" at="{l}"/>
   </BehaviorTree>
   <BehaviorTree ID="put-down">
     <Sequence>

@@ -28,7 +28,7 @@
 
 mod library;
 
-pub use library::{BtSkills, ScriptedSkills, ACTION_TREES};
+pub use library::{default_diagnosis, failed_nodes, BtSkills, ScriptedSkills, ACTION_TREES};
 
 use crate::planner::ast::{Atom, Domain, Ident, InitEntry, Problem, Term};
 use crate::planner::{Plan, PlanOutcome, PlanStep, Planner, PlannerConfig, Simulator, Validator};
@@ -219,6 +219,10 @@ pub trait SkillSet {
     /// Brings the robot back to a usable state after a failure (unlock a protective stop,
     /// reconnect). `Ok(false)`: it cannot.
     fn recover(&mut self, kind: FailureKind) -> Result<bool, ExecError>;
+    /// The robot's clock (seconds; simulated time on the mock), for action durations.
+    fn time(&mut self) -> f64 {
+        0.0
+    }
 }
 
 /// Executor settings.
@@ -255,6 +259,10 @@ pub struct ActionRecord {
     pub status: String,
     /// Ticks the tree took.
     pub ticks: u64,
+    /// Robot time the action took (s; 0 where the skills keep no clock).
+    pub duration_s: f64,
+    /// The failure's detail (empty on success).
+    pub detail: String,
 }
 
 /// One failure.
@@ -369,6 +377,31 @@ pub fn execute(
     skills: &mut dyn SkillSet,
     cfg: &ExecConfig,
 ) -> Result<ExecutionReport, ExecError> {
+    execute_with(domain, kb, plan, skills, cfg, &mut |_| {})
+}
+
+/// Something the executor did, as it happens (for live progress).
+#[derive(Debug, Clone)]
+pub enum ExecEvent<'a> {
+    /// An action is about to run.
+    Started(&'a PlanStep, usize),
+    /// An action ended.
+    Action(&'a ActionRecord),
+    /// A failure was diagnosed.
+    Failure(&'a FailureRecord),
+    /// A new plan was made.
+    Replan(&'a ReplanRecord),
+}
+
+/// [`execute`] with a callback for every action, failure and new plan.
+pub fn execute_with(
+    domain: &Domain,
+    kb: &mut dyn KnowledgeStore,
+    plan: &Plan,
+    skills: &mut dyn SkillSet,
+    cfg: &ExecConfig,
+    on_event: &mut dyn FnMut(ExecEvent<'_>),
+) -> Result<ExecutionReport, ExecError> {
     let mut report = ExecutionReport {
         success: false,
         reason: None,
@@ -387,6 +420,8 @@ pub fn execute(
             // The live knowledge, re-read before every action (observations change it).
             let sim = Simulator::new(domain, &kb.problem())?;
             let state = sim.initial_state();
+            on_event(ExecEvent::Started(step, plan_no));
+            let t0 = skills.time();
             let end = match sim.check(&state, step) {
                 Err(unmet) => ActionEnd::Failed(
                     Diagnosis {
@@ -408,7 +443,15 @@ pub fn execute(
                 action: step.to_string(),
                 status: status.into(),
                 ticks,
+                duration_s: skills.time() - t0,
+                detail: match &end {
+                    ActionEnd::Done(_) => String::new(),
+                    ActionEnd::Failed(d, _) => d.detail.clone(),
+                },
             });
+            if let Some(a) = report.actions.last() {
+                on_event(ExecEvent::Action(a));
+            }
             match end {
                 ActionEnd::Done(_) => {
                     let next = sim
@@ -471,6 +514,9 @@ pub fn execute(
             learnt: diag.observation.describe(),
         });
         let failure_no = report.failures.len() - 1;
+        if let Some(f) = report.failures.last() {
+            on_event(ExecEvent::Failure(f));
+        }
         let give_up = |report: &mut ExecutionReport, kb: &dyn KnowledgeStore, why: String| {
             if let Ok(sim) = Simulator::new(domain, &kb.problem()) {
                 report.final_facts = sorted_facts(&sim.true_atoms(&sim.initial_state()));
@@ -496,6 +542,12 @@ pub fn execute(
             );
             return Ok(report);
         }
+        // What the robot's own state says after recovery (gripper, base).
+        let obs = skills.take_observations();
+        if !obs.is_empty() {
+            report.observations.extend(obs.describe());
+            kb.observe(&obs)?;
+        }
         plan_no += 1;
         let result = Planner::new(cfg.planner.clone()).plan(domain, &kb.problem())?;
         match result.outcome {
@@ -508,6 +560,9 @@ pub fn execute(
                     cost: p.cost,
                     found: true,
                 });
+                if let Some(r) = report.replans.last() {
+                    on_event(ExecEvent::Replan(r));
+                }
                 plan = p;
             }
             PlanOutcome::Unsolvable | PlanOutcome::LimitReached => {

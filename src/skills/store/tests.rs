@@ -1,0 +1,1 @@
+//! Tests of the store skills on the kinematic mock.
