@@ -295,15 +295,18 @@ pub fn run(
         .iter()
         .filter(|e| !e.ok)
         .map(|e| {
+            let (now, want) = match e.orientation {
+                Some(o) => (
+                    format!(" ({:?})", e.found_orientation).to_lowercase(),
+                    format!(" ({o:?})").to_lowercase(),
+                ),
+                None => (String::new(), String::new()),
+            };
             format!(
-                "{} is at {} ({:?}) but should be at {}{}",
+                "{} is at {}{now} but should be at {}{want}",
                 e.item,
                 e.found.as_deref().unwrap_or("no known location"),
-                e.found_orientation,
                 e.expected,
-                e.orientation
-                    .map(|o| format!(" ({o:?})"))
-                    .unwrap_or_default()
             )
         })
         .collect();

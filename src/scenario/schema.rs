@@ -233,7 +233,11 @@ pub struct ExpectSpec {
 
 /// One injected fault (`faults:`), honoured by the in-process mock.
 #[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+#[serde(
+    deny_unknown_fields,
+    rename_all = "kebab-case",
+    rename_all_fields = "kebab-case"
+)]
 pub enum FaultSpec {
     /// The gripper closes on nothing on grasp attempt `attempt` (1-based) of `item`.
     GraspSlip {

@@ -88,6 +88,8 @@ pub struct StoreCtx {
     trace: Vec<TraceSample>,
     last_sample: f64,
     robot_id: String,
+    /// The goal of the last navigation (ties between locations that share a stand point).
+    nav_goal: Option<String>,
 }
 
 /// Seconds between trace samples.
@@ -157,6 +159,7 @@ impl StoreCtx {
             trace: Vec::new(),
             last_sample: f64::NEG_INFINITY,
             robot_id: scenario.spec.robot.id.clone(),
+            nav_goal: None,
         };
         for f in &scenario.spec.faults {
             match f {
@@ -366,6 +369,18 @@ impl StoreCtx {
     }
 
     fn location_of_base(&self, st: &RobotState) -> Option<String> {
+        let near = |l: &crate::scenario::Location| {
+            (l.stand[0] - st.base.x).hypot(l.stand[1] - st.base.y) < 0.15
+        };
+        if let Some(g) = self
+            .nav_goal
+            .as_ref()
+            .and_then(|g| self.world.locations.get(g))
+        {
+            if near(g) {
+                return Some(g.id.clone());
+            }
+        }
         self.world
             .locations
             .values()

@@ -401,6 +401,7 @@ impl StatefulAction for NavigateTo {
         let goal = port(p, "goal")?;
         let path = {
             let mut c = self.s.ctx.borrow_mut();
+            c.nav_goal = Some(goal.clone());
             match base_path(&mut c, &goal) {
                 Ok(path) => path,
                 Err(e) => {

@@ -1,0 +1,111 @@
+//! Every scenario in `scenarios/` runs end to end on the kinematic mock and ends with the
+//! store in the expected state; fault scenarios name the failure and the replan; runs are
+//! deterministic.
+
+use shelfbot::pipeline::{self, Report, RunOptions};
+use shelfbot::scenario::{FaultSpec, Scenario};
+use shelfbot::skills::exec::FailureKind;
+
+fn run(path: &str) -> (Scenario, Report) {
+    let s = Scenario::load(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let r = pipeline::run(&s, &RunOptions::default(), &mut |_| {})
+        .unwrap_or_else(|e| panic!("{path}: {e}"));
+    (s, r)
+}
+
+fn scenario_files() -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir("scenarios")
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path().display().to_string())
+        .filter(|p| p.ends_with(".yaml"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn expected_kind(f: &FaultSpec) -> Option<FailureKind> {
+    match f {
+        FaultSpec::GraspSlip { .. } => Some(FailureKind::GraspSlip),
+        FaultSpec::BlockedCell { .. } => Some(FailureKind::AisleBlocked),
+        FaultSpec::ProtectiveStop { .. } => Some(FailureKind::ProtectiveStop),
+        FaultSpec::ConnectionDrop { .. } => Some(FailureKind::ConnectionLost),
+        FaultSpec::MissingItem { .. } => Some(FailureKind::ItemNotFound),
+    }
+}
+
+#[test]
+fn every_scenario_succeeds_and_fault_scenarios_name_failure_and_replan() {
+    let files = scenario_files();
+    assert!(files.len() >= 5, "{files:?}");
+    for path in files {
+        let (s, r) = run(&path);
+        assert!(r.success, "{path}: {:?}\n{:#?}", r.reason, r.expect);
+        assert!(!r.expect.is_empty(), "{path}: no expect: entries");
+        assert!(r.expect.iter().all(|e| e.ok), "{path}");
+        assert!(!r.executed.is_empty(), "{path}: nothing executed");
+        for f in &s.spec.faults {
+            let kind = expected_kind(f).unwrap();
+            assert!(
+                r.failures.iter().any(|x| x.kind == kind),
+                "{path}: no {kind:?} failure in {:#?}",
+                r.failures
+            );
+            assert!(
+                !r.replans.is_empty() && r.replans.iter().all(|p| p.found),
+                "{path}: {:#?}",
+                r.replans
+            );
+        }
+        if s.spec.faults.is_empty() {
+            assert!(r.failures.is_empty(), "{path}: {:#?}", r.failures);
+        }
+        // every action of every plan ran or failed in order; the last plan ran to its end
+        let last = r.replans.last().map_or(r.plan.len(), |p| p.steps.len());
+        let last_no = r.replans.len();
+        let done = r
+            .executed
+            .iter()
+            .filter(|a| a.plan == last_no && a.status == "success")
+            .count();
+        assert_eq!(done, last, "{path}");
+    }
+}
+
+fn strip_times(r: &Report) -> serde_json::Value {
+    let mut v = serde_json::to_value(r).unwrap();
+    let o = v.as_object_mut().unwrap();
+    o.remove("stages_ms");
+    o.remove("search");
+    v
+}
+
+#[test]
+fn the_same_scenario_twice_gives_the_same_report() {
+    for path in [
+        "scenarios/misplaced_item.yaml",
+        "scenarios/fault_protective_stop.yaml",
+    ] {
+        let (_, a) = run(path);
+        let (_, b) = run(path);
+        assert_eq!(strip_times(&a), strip_times(&b), "{path}");
+        assert!(!a.trace.is_empty());
+    }
+}
+
+#[test]
+fn a_grasp_slip_is_learnt_and_the_pick_is_planned_again() {
+    let (_, r) = run("scenarios/fault_grasp_slip.yaml");
+    let f = &r.failures[0];
+    assert_eq!(f.kind, FailureKind::GraspSlip);
+    assert!(f.action.starts_with("(pick-up robot m1"), "{}", f.action);
+    assert!(r.replans[0].steps[0].starts_with("(pick-up robot m1"));
+    // the failed pick and the successful one
+    let picks: Vec<_> = r
+        .executed
+        .iter()
+        .filter(|a| a.action.starts_with("(pick-up robot m1"))
+        .map(|a| a.status.as_str())
+        .collect();
+    assert_eq!(picks, ["failure", "success"]);
+}
