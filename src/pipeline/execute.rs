@@ -111,7 +111,7 @@ const TICK: Duration = Duration::from_millis(10);
 
 fn backend(scenario: &Scenario, driver: &DriverSpec) -> Result<Backend, PipelineError> {
     match driver {
-        DriverSpec::Mock => Ok(Backend::Mock(
+        DriverSpec::Mock => Ok(Backend::Mock(Box::new(
             MockRobot::new()
                 .with_mount(Isometry3::translation(
                     ARM_MOUNT[0],
@@ -119,7 +119,7 @@ fn backend(scenario: &Scenario, driver: &DriverSpec) -> Result<Backend, Pipeline
                     ARM_MOUNT[2],
                 ))
                 .with_tool(Isometry3::translation(0.0, 0.0, TOOL_LENGTH)),
-        )),
+        ))),
         DriverSpec::Rtde {
             host,
             rtde_port,

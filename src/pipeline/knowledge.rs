@@ -248,7 +248,7 @@ pub fn add_goal(
                     }
                     (Policy::GroupRow, Some(row))
                         if a.kind == AnomalyKind::Rearranged
-                            && world.row(row).is_some_and(|r| r.slots.len() > 0) =>
+                            && world.row(row).is_some_and(|r| !r.slots.is_empty()) =>
                     {
                         // shuffled rows: the items leaving that row make room
                         (

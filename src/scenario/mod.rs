@@ -263,6 +263,7 @@ fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
         .max()
         .unwrap_or(0);
     let height = spec.map.grid.len();
+    #[allow(clippy::collapsible_match)]
     for f in &spec.faults {
         match f {
             FaultSpec::GraspSlip { item, .. } | FaultSpec::MissingItem { item } => {

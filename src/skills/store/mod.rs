@@ -41,7 +41,7 @@ use std::time::Duration;
 /// The robot behind the skills.
 pub enum Backend {
     /// The in-process kinematic mock: it knows the items (grasps, drops) and takes faults.
-    Mock(MockRobot),
+    Mock(Box<MockRobot>),
     /// Any other [`Robot`] (RTDE client, ur_rtde): items are tracked by the skills.
     Remote(Box<dyn Robot>),
 }
