@@ -10,6 +10,11 @@
 ; (backroom) and the robot's start point, with the travel distance as the action cost
 ; (`(distance ?from ?to)` must be given for every pair the robot may travel).
 ;
+; Costs are in one unit, centimetres of driving (0.02 s of robot time at 0.5 m/s): an arm
+; action costs what its time would cost in driving (pick-up and put-down about 6 s = 300,
+; realign about 9 s = 450). With arm actions priced like that, an optimal plan never juggles
+; items it does not have to, and A* does not search through such juggling either.
+;
 ; Capacity: `(free ?l ?n)` says location ?l has ?n free slots (counts are objects n0, n1, ...
 ; chained by `(succ ?n ?n+1)`), so a plan never puts more items in a row than it holds: a
 ; shuffled pair of full rows is sorted through the buffer.
@@ -48,7 +53,7 @@
                        (free ?l ?n) (succ ?n ?m))
     :effect (and (holding ?r ?i) (not (item-at ?i ?l)) (not (hand-empty ?r))
                  (not (free ?l ?n)) (free ?l ?m)
-                 (increase (total-cost) 1)))
+                 (increase (total-cost) 300)))
 
   ; place the held item in a free slot at the robot's location, standing upright
   (:action put-down
@@ -56,10 +61,10 @@
     :precondition (and (robot-at ?r ?l) (holding ?r ?i) (free ?l ?n) (succ ?m ?n))
     :effect (and (item-at ?i ?l) (hand-empty ?r) (not (holding ?r ?i)) (aligned ?i)
                  (not (free ?l ?n)) (free ?l ?m)
-                 (increase (total-cost) 1)))
+                 (increase (total-cost) 300)))
 
   ; stand a fallen (misaligned) item up in its slot: grasp, turn the wrist, place, release
   (:action realign
     :parameters (?r - robot ?i - item ?l - shelf-row)
     :precondition (and (robot-at ?r ?l) (item-at ?i ?l) (hand-empty ?r) (not (aligned ?i)))
-    :effect (and (aligned ?i) (increase (total-cost) 2))))
+    :effect (and (aligned ?i) (increase (total-cost) 450))))

@@ -89,7 +89,7 @@ fn print_event(e: &Event) {
                 "   replan {} ({} actions, cost {}):",
                 r.plan,
                 r.steps.len(),
-                r.cost
+                r.cost + 0.0
             );
             for (k, s) in r.steps.iter().enumerate() {
                 println!("     {k:>2}. {s}");
@@ -119,6 +119,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
     let path = out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", path.display()))?;
+    for n in &report.notes {
+        println!("   note: {n}");
+    }
     for e in &report.expect {
         println!(
             "   expect {} at {}: {}",

@@ -161,13 +161,22 @@ pub fn add_goal(
     let buffer = world.buffer_id.clone();
     let mut corrections = Vec::new();
     // free slots per row, minus what earlier corrections already claimed
+    // (flagged items leave their rows, so they count as room there)
     let mut free: std::collections::BTreeMap<String, usize> = world
         .rows
         .iter()
         .map(|r| {
+            let leaving = perception
+                .anomalies
+                .iter()
+                .filter(|a| {
+                    a.row == r.id
+                        && matches!(a.kind, AnomalyKind::Misplaced | AnomalyKind::Rearranged)
+                })
+                .count();
             (
                 r.id.clone(),
-                r.contents.iter().filter(|c| c.is_none()).count(),
+                r.contents.iter().filter(|c| c.is_none()).count() + leaving,
             )
         })
         .collect();

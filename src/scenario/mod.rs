@@ -266,7 +266,7 @@ fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
     #[allow(clippy::collapsible_match)]
     for f in &spec.faults {
         match f {
-            FaultSpec::GraspSlip { item, .. } | FaultSpec::MissingItem { item } => {
+            FaultSpec::GraspSlip { item, .. } | FaultSpec::MissingItem { item, .. } => {
                 if !items.contains(item.value.as_str()) {
                     return Err(invalid(
                         path,

@@ -273,10 +273,16 @@ pub enum FaultSpec {
         #[serde(default = "three")]
         calls: usize,
     },
-    /// The item is not in its slot, although the store's records (the KB) say it is.
+    /// The item is not in its slot, although the store's records (the KB) say it is: gone from
+    /// the start (`from-action: 0`, the default: perception does not see it either), or taken
+    /// away (by a customer) when plan action number `from-action` (1-based) starts, after
+    /// perception saw it.
     MissingItem {
         /// The item.
         item: Id,
+        /// 0: missing from the start; N: vanishes when action N starts.
+        #[serde(default)]
+        from_action: usize,
     },
 }
 

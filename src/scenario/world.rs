@@ -128,7 +128,7 @@ fn world_item(
     let missing = spec
         .faults
         .iter()
-        .any(|f| matches!(f, FaultSpec::MissingItem { item: i } if i.value == item.id.value));
+        .any(|f| matches!(f, FaultSpec::MissingItem { item: i, from_action: 0 } if i.value == item.id.value));
     WorldItem {
         id: item.id.value.clone(),
         group: item.group.value.clone(),

@@ -77,6 +77,8 @@ pub struct StoreCtx {
     grasp_slips: Vec<(String, usize)>,
     stops: Vec<(usize, f64)>,
     drops: Vec<(f64, usize, bool)>,
+    /// Items taken away when an action starts.
+    vanish: Vec<(String, usize)>,
     /// Plan actions started so far over the run (1-based number of the current one).
     action_no: usize,
     pick_attempts: BTreeMap<String, usize>,
@@ -150,6 +152,7 @@ impl StoreCtx {
             grasp_slips: Vec::new(),
             stops: Vec::new(),
             drops: Vec::new(),
+            vanish: Vec::new(),
             action_no: 0,
             pick_attempts: BTreeMap::new(),
             closes: 0,
@@ -173,7 +176,11 @@ impl StoreCtx {
                     ctx.stops.push((action.value, *after))
                 }
                 FaultSpec::ConnectionDrop { time, calls } => ctx.drops.push((*time, *calls, false)),
-                FaultSpec::MissingItem { .. } => {}
+                FaultSpec::MissingItem { item, from_action } => {
+                    if *from_action > 0 {
+                        ctx.vanish.push((item.value.clone(), *from_action));
+                    }
+                }
             }
         }
         ctx
@@ -478,6 +485,23 @@ impl SkillSet for StoreSkills {
                 .filter(|(a, _)| *a == n)
                 .map(|(_, after)| *after)
                 .collect();
+            let gone: Vec<String> = c
+                .vanish
+                .iter()
+                .filter(|(_, a)| *a == n)
+                .map(|(i, _)| i.clone())
+                .collect();
+            for i in gone {
+                tracing::info!(item = %i, action = n, "fault: item taken away");
+                match &mut c.backend {
+                    Backend::Mock(m) => {
+                        m.remove_item(&i);
+                    }
+                    Backend::Remote(_) => {
+                        c.tracked.remove(&i);
+                    }
+                }
+            }
             if let Some(m) = c.mock() {
                 let now = m.time();
                 for after in stops {
