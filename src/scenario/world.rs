@@ -9,6 +9,9 @@ use std::collections::BTreeMap;
 /// Distance from a shelf front (or table edge) at which the base stands (metres).
 pub const STANDOFF: f64 = 0.45;
 
+/// Distance from the buffer's stand point to its line of backroom stock (metres).
+pub const STOCK_REACH: f64 = 0.7;
+
 /// What a named location is.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub enum LocationKind {
@@ -270,12 +273,20 @@ impl World {
             .collect();
         items.sort_by_key(|i| order.get(i.id.as_str()).copied().unwrap_or(usize::MAX));
         let b = &spec.buffer;
-        // Backroom stock stands in a line across the table centre.
+        // Backroom stock stands in a line across the arm's reach, 0.7 m from where the base
+        // stands, 0.1 m apart (the drop-off spots are nearer, 0.55 m out).
         let n_stock = b.stock.len();
+        let (dx, dy) = (b.table[0] - b.position[0], b.table[1] - b.position[1]);
+        let n = dx.hypot(dy).max(1e-9);
+        let (ux, uy) = (dx / n, dy / n);
         for (k, id) in b.stock.iter().enumerate() {
             if let Some(spec_item) = item_spec.get(id.value.as_str()) {
-                let off = (k as f64 - (n_stock as f64 - 1.0) / 2.0) * 0.1;
-                let p = [b.table[0] + off, b.table[1], b.height];
+                let side = (k as f64 - (n_stock as f64 - 1.0) / 2.0) * 0.1;
+                let p = [
+                    b.position[0] + ux * STOCK_REACH - uy * side,
+                    b.position[1] + uy * STOCK_REACH + ux * side,
+                    b.height,
+                ];
                 items.push(world_item(spec, &groups, spec_item, p));
             }
         }

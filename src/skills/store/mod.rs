@@ -83,7 +83,6 @@ pub struct StoreCtx {
     action_no: usize,
     pick_attempts: BTreeMap<String, usize>,
     closes: usize,
-    buffer_count: usize,
     /// The last skill failure, for the diagnosis.
     failure: Option<Diagnosis>,
     observations: Observation,
@@ -156,7 +155,6 @@ impl StoreCtx {
             action_no: 0,
             pick_attempts: BTreeMap::new(),
             closes: 0,
-            buffer_count: 0,
             failure: None,
             observations: Observation::default(),
             trace: Vec::new(),

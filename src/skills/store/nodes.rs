@@ -271,9 +271,6 @@ impl Staged {
                 c.tracked_held = None;
             }
         }
-        if at == c.world.buffer_id {
-            c.buffer_count += 1;
-        }
         let now = c.item_location(item);
         if now.as_deref() != Some(at) {
             return Err(self.fail(
@@ -478,7 +475,11 @@ impl StatefulAction for PickUp {
             Some(r) => [-r.facing[0], -r.facing[1]],
             None => approach_dir(&st.base, bottom),
         };
-        let g = grasp_pose([bottom[0], bottom[1], bottom[2] + size[2] / 2.0], dir);
+        let mut g = grasp_pose([bottom[0], bottom[1], bottom[2] + size[2] / 2.0], dir);
+        if c.orientation(&item) == Orientation::Lying {
+            // a package on its side is grasped across its height: fingers vertical
+            g = turn_about_tool(&g, std::f64::consts::FRAC_PI_2);
+        }
         let back = Vector3::new(-dir[0], -dir[1], 0.0) * PRE_GRASP;
         let up = Vector3::new(0.0, 0.0, LIFT);
         let base = c
@@ -571,12 +572,36 @@ impl StatefulAction for PutDown {
             let t = c.world.buffer_table;
             let b = st.base;
             let u = approach_dir(&b, t);
-            let side = 0.1 * ((c.buffer_count % 4) as f64 - 1.5);
-            let spot = [
-                b.x + u[0] * 0.6 - u[1] * side,
-                b.y + u[1] * 0.6 + u[0] * side,
-                t[2],
-            ];
+            let occupied: Vec<[f64; 3]> = c
+                .world
+                .items
+                .iter()
+                .filter(|i| i.id != item)
+                .filter_map(|i| c.item_bottom(&i.id))
+                .collect();
+            let spots = [0.55, 0.7].into_iter().flat_map(|out| {
+                (0..5).map(move |k| {
+                    let side = 0.1 * (k as f64 - 2.0);
+                    [
+                        b.x + u[0] * out - u[1] * side,
+                        b.y + u[1] * out + u[0] * side,
+                        t[2],
+                    ]
+                })
+            });
+            let free = spots.into_iter().find(|s| {
+                occupied
+                    .iter()
+                    .all(|o| (o[0] - s[0]).hypot(o[1] - s[1]) > 0.08)
+            });
+            let Some(spot) = free else {
+                return Ok(self.s.fail(
+                    &mut c,
+                    FailureKind::Skill,
+                    format!("PutDown: no free spot on the `{at}` table"),
+                    Observation::default(),
+                ));
+            };
             (spot, approach_dir(&b, spot))
         } else {
             return Ok(self.s.fail(
@@ -628,8 +653,8 @@ impl StatefulAction for PutDown {
     }
 }
 
-/// Realign(item): with the item in the gripper, turn the wrist a quarter turn about the
-/// approach axis, so a package lying on its side stands up.
+/// Realign(item): with a lying package in the gripper (grasped with the fingers vertical),
+/// raise it and turn the wrist back a quarter turn about the approach axis, so it stands up.
 struct Realign {
     s: Staged,
 }
@@ -671,7 +696,9 @@ impl StatefulAction for Realign {
             &tool_now,
             Vector3::new(0.0, 0.0, (h_up - h_now).max(0.0) / 2.0),
         );
-        let turned = turn_about_tool(&raised, std::f64::consts::FRAC_PI_2);
+        // the fingers were vertical across the lying package: turning them back to horizontal
+        // stands it up
+        let turned = turn_about_tool(&raised, -std::f64::consts::FRAC_PI_2);
         let qs = match ik_chain(&base, &[raised, turned], &st.q) {
             Ok(q) => q,
             Err(e) => {
