@@ -29,7 +29,16 @@ FULL = {
     "elevators-sat08-strips": ["p05", "p10", "p15", "p20"],
 }
 QUICK = {k: v[:2] for k, v in FULL.items()}
-OPTIMAL = [("gripper", "prob04"), ("blocks", "probBLOCKS-7-0"), ("logistics00", "probLOGISTICS-6-0"), ("miconic", "s7-0")]
+# ADL / derived-predicate problems outside the acceptance list (the default used to time out)
+EXTRA = {
+    "assembly": ["prob01", "prob05", "prob10"],
+    "optical-telegraphs": ["p01-opt2", "p02-opt3"],
+    "schedule": ["probschedule-10-0", "probschedule-20-0"],
+    "psr-small": ["p20-s34-n3-l2-f50"],
+    "miconic-fulladl": ["f10-0", "f20-0"],
+    "airport-adl": ["p05-airport2-p1", "p10-airport3-p1"],
+}
+OPTIMAL = [("gripper", "prob04"), ("blocks", "probBLOCKS-7-0"), ("logistics00", "probLOGISTICS-6-0"), ("miconic", "s7-0"), ("miconic", "s9-0"), ("logistics00", "probLOGISTICS-7-0")]
 
 
 def run(cmd, timeout):
@@ -75,11 +84,12 @@ def main():
     ap.add_argument("--suite", default="full")
     ap.add_argument("--out")
     ap.add_argument("--skip-optimal", action="store_true")
+    ap.add_argument("--skip-extra", action="store_true")
     a = ap.parse_args()
     suite = FULL if a.suite == "full" else QUICK
     lines = []
     p = lambda s="": (print(s, flush=True), lines.append(s))
-    p(f"Satisficing: shelfbot default (lazy greedy hFF + preferred operators) vs Fast Downward lama-first, {a.timeout} s per problem, wall-clock seconds.")
+    p(f"Satisficing: shelfbot default (lazy greedy alternating hFF and the landmark count, preferred operators) vs Fast Downward lama-first, {a.timeout} s per problem, wall-clock seconds.")
     p()
     p("| domain | problem | shelfbot s | cost | FD lama-first s | cost | ratio |")
     p("|---|---|---:|---:|---:|---:|---:|")
@@ -106,6 +116,28 @@ def main():
             fmt = lambda t: f"{t:.2f}" if t is not None else "—"
             ratio = f"{ot / ft:.2f}" if ot is not None and ft is not None else "—"
             p(f"| {dom} | {pr} | {fmt(ot)} | {o.get('cost', '—') if os_ else '—'} | {fmt(ft)} | {f['cost'] if f['solved'] else '—'} | {ratio} |")
+    if not a.skip_extra:
+        p()
+        p("Other IPC domains (ADL, derived predicates; not in the acceptance list):")
+        p()
+        p("| domain | problem | shelfbot s | cost | FD lama-first s | cost | ratio |")
+        p("|---|---|---:|---:|---:|---:|---:|")
+        for dom, probs in EXTRA.items():
+            for pr in probs:
+                df = os.path.join(DATA, dom, "domain.pddl")
+                if not os.path.exists(df):
+                    df = os.path.join(DATA, dom, pr.split("-")[0] + "-domain.pddl")
+                pf = os.path.join(DATA, dom, pr + ".pddl")
+                if not os.path.exists(pf) or not os.path.exists(df):
+                    continue
+                o = ours(a.bin, "default", df, pf, a.timeout)
+                f = fd(["--alias", "lama-first"], df, pf, a.timeout)
+                os_ = o.get("outcome") == "solved" and o.get("valid", False)
+                ot = o["wall_s"] if os_ else None
+                ft = f["wall_s"] if f["solved"] else None
+                fmt = lambda t: f"{t:.2f}" if t is not None else "—"
+                ratio = f"{ot / ft:.2f}" if ot is not None and ft is not None else "—"
+                p(f"| {dom} | {pr} | {fmt(ot)} | {o.get('cost', '—') if os_ else '—'} | {fmt(ft)} | {f['cost'] if f['solved'] else '—'} | {ratio} |")
     p()
     p("| domain | problems | solved by shelfbot | solved by lama-first |")
     p("|---|---:|---:|---:|")

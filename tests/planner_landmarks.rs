@@ -44,7 +44,11 @@ fn trace(task: &GroundTask, plan: &[u32]) -> Vec<Vec<u64>> {
     let mut out = vec![s.clone()];
     for &o in plan {
         let op = &task.ops[o as usize];
-        assert!(sp.applicable(&s, op), "plan step {} not applicable", op.label());
+        assert!(
+            sp.applicable(&s, op),
+            "plan step {} not applicable",
+            op.label()
+        );
         let mut n = s.clone();
         sp.apply_into(task, &s, op, &mut n);
         s = n;
@@ -59,7 +63,10 @@ fn check_landmarks_on(task: &GroundTask, g: &LandmarkGraph, plan: &[u32], what: 
     for (l, &f) in g.facts.iter().enumerate() {
         let first = states.iter().position(|s| holds(s, f));
         let Some(first) = first else {
-            panic!("{what}: landmark {:?} never holds on a plan", task.facts[f as usize]);
+            panic!(
+                "{what}: landmark {:?} never holds on a plan",
+                task.facts[f as usize]
+            );
         };
         if first == 0 {
             continue;
@@ -81,15 +88,26 @@ fn landmarks_hold_on_every_plan_found() {
     let cases = [
         ("blocks/domain.pddl", "blocks/probBLOCKS-5-0.pddl"),
         ("gripper/domain.pddl", "gripper/prob02.pddl"),
-        ("logistics00/domain.pddl", "logistics00/probLOGISTICS-5-0.pddl"),
+        (
+            "logistics00/domain.pddl",
+            "logistics00/probLOGISTICS-5-0.pddl",
+        ),
         ("miconic/domain.pddl", "miconic/s4-0.pddl"),
         ("depot/domain.pddl", "depot/p01.pddl"),
-        ("psr-small/p03-domain.pddl", "psr-small/p03-s7-n1-l3-f70.pddl"),
-        ("miconic-simpleadl/domain.pddl", "miconic-simpleadl/s3-0.pddl"),
+        (
+            "psr-small/p03-domain.pddl",
+            "psr-small/p03-s7-n1-l3-f70.pddl",
+        ),
+        (
+            "miconic-simpleadl/domain.pddl",
+            "miconic-simpleadl/s3-0.pddl",
+        ),
     ];
     let mut total = 0;
     for (dom, prob) in cases {
-        let Some((d, p)) = load(dom, prob) else { return };
+        let Some((d, p)) = load(dom, prob) else {
+            return;
+        };
         let task = ground(&d, &p, Default::default()).unwrap();
         let g = LandmarkGraph::generate(&task, Duration::from_secs(10));
         assert!(!g.truncated);
@@ -160,7 +178,10 @@ fn lmcount_counts_unreached_and_required_again() {
     h.init_path(&s0, &mut r0);
     // b and c not reached; a reached and true
     let mut pref = Vec::new();
-    assert_eq!(h.estimate_path(&s0, &r0, Some(&mut pref)), Estimate::Value(2.0));
+    assert_eq!(
+        h.estimate_path(&s0, &r0, Some(&mut pref)),
+        Estimate::Value(2.0)
+    );
     let label = |o: u32| task.ops[o as usize].label();
     assert_eq!(pref.iter().map(|&o| label(o)).collect::<Vec<_>>(), ["(x)"]);
     let step = |name: &str, s: &Vec<u64>| {
@@ -178,7 +199,10 @@ fn lmcount_counts_unreached_and_required_again() {
     h.progress_path(&r1, &s2, &mut r2);
     // everything reached, but the goal a is false again: required again
     let mut pref = Vec::new();
-    assert_eq!(h.estimate_path(&s2, &r2, Some(&mut pref)), Estimate::Value(1.0));
+    assert_eq!(
+        h.estimate_path(&s2, &r2, Some(&mut pref)),
+        Estimate::Value(1.0)
+    );
     assert_eq!(pref.iter().map(|&o| label(o)).collect::<Vec<_>>(), ["(z)"]);
     let s3 = step("z", &s2);
     let mut r3 = vec![0; w];
@@ -187,7 +211,9 @@ fn lmcount_counts_unreached_and_required_again() {
 }
 
 fn solve_default(dom: &str, prob: &str) {
-    let Some((d, p)) = load(dom, prob) else { return };
+    let Some((d, p)) = load(dom, prob) else {
+        return;
+    };
     let r = Planner::new(PlannerConfig {
         timeout: Some(Duration::from_secs(120)),
         ..PlannerConfig::default()
@@ -206,20 +232,32 @@ fn solve_default(dom: &str, prob: &str) {
 fn default_ff_lmcount_plans_validate() {
     for (dom, prob) in [
         ("blocks/domain.pddl", "blocks/probBLOCKS-9-0.pddl"),
-        ("logistics00/domain.pddl", "logistics00/probLOGISTICS-9-0.pddl"),
+        (
+            "logistics00/domain.pddl",
+            "logistics00/probLOGISTICS-9-0.pddl",
+        ),
         ("depot/domain.pddl", "depot/p02.pddl"),
         ("driverlog/domain.pddl", "driverlog/p03.pddl"),
         ("rovers/domain.pddl", "rovers/p03.pddl"),
         ("satellite/domain.pddl", "satellite/p03-pfile3.pddl"),
         ("zenotravel/domain.pddl", "zenotravel/p03.pddl"),
-        ("elevators-sat08-strips/domain.pddl", "elevators-sat08-strips/p02.pddl"),
+        (
+            "elevators-sat08-strips/domain.pddl",
+            "elevators-sat08-strips/p02.pddl",
+        ),
         ("miconic-fulladl/domain.pddl", "miconic-fulladl/f3-0.pddl"),
-        ("psr-small/p05-domain.pddl", "psr-small/p05-s9-n1-l4-f30.pddl"),
+        (
+            "psr-small/p05-domain.pddl",
+            "psr-small/p05-s9-n1-l4-f30.pddl",
+        ),
         ("schedule/domain.pddl", "schedule/probschedule-3-0.pddl"),
         ("freecell/domain.pddl", "freecell/p01.pddl"),
         // timed out before negative conditions and negated axioms entered the relaxation
         ("assembly/domain.pddl", "assembly/prob01.pddl"),
-        ("optical-telegraphs/domain.pddl", "optical-telegraphs/p01-opt2.pddl"),
+        (
+            "optical-telegraphs/domain.pddl",
+            "optical-telegraphs/p01-opt2.pddl",
+        ),
         ("schedule/domain.pddl", "schedule/probschedule-10-0.pddl"),
     ] {
         solve_default(dom, prob);
@@ -228,8 +266,10 @@ fn default_ff_lmcount_plans_validate() {
 
 #[test]
 fn lmcount_alone_with_every_greedy_search() {
-    let Some((d, p)) = load("logistics00/domain.pddl", "logistics00/probLOGISTICS-6-0.pddl")
-    else {
+    let Some((d, p)) = load(
+        "logistics00/domain.pddl",
+        "logistics00/probLOGISTICS-6-0.pddl",
+    ) else {
         return;
     };
     for search in [SearchKind::Gbfs, SearchKind::LazyGbfs, SearchKind::Wastar] {
@@ -243,7 +283,10 @@ fn lmcount_alone_with_every_greedy_search() {
         let PlanOutcome::Found(plan) = r.outcome else {
             panic!("{search:?}: {:?}", r.outcome)
         };
-        assert!(Validator::validate(&d, &p, &plan.steps).unwrap().valid, "{search:?}");
+        assert!(
+            Validator::validate(&d, &p, &plan.steps).unwrap().valid,
+            "{search:?}"
+        );
     }
     // several heuristics only with lazy-gbfs
     let e = Planner::new(PlannerConfig {

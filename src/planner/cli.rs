@@ -163,11 +163,11 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<u8> {
             "ff".into()
         }
     });
-    if let Some(bad) = heuristic.split('+').map(str::trim).find(|h| {
-        !super::heuristic::REGISTRY
-            .iter()
-            .any(|(n, _)| n == h)
-    }) {
+    if let Some(bad) = heuristic
+        .split('+')
+        .map(str::trim)
+        .find(|h| !super::heuristic::REGISTRY.iter().any(|(n, _)| n == h))
+    {
         eprintln!(
             "error: unknown heuristic `{}`; known:\n{}",
             bad,

@@ -310,9 +310,9 @@ impl Relaxation {
                         .collect()
                 })
                 .collect();
-            let combos = bodies
-                .iter()
-                .try_fold(1usize, |acc, b| acc.checked_mul(b.len()).filter(|&c| c <= MAX_NEG_AXIOMS));
+            let combos = bodies.iter().try_fold(1usize, |acc, b| {
+                acc.checked_mul(b.len()).filter(|&c| c <= MAX_NEG_AXIOMS)
+            });
             let Some(combos) = combos else {
                 neg_axioms.push((Vec::new(), nf));
                 continue;
@@ -648,7 +648,11 @@ impl CostQueue {
     fn push(&mut self, c: f64, f: u32) {
         match self {
             CostQueue::Buckets { b, cur, len } => {
-                let k = if c < MAX_BUCKET { c as usize } else { MAX_BUCKET as usize };
+                let k = if c < MAX_BUCKET {
+                    c as usize
+                } else {
+                    MAX_BUCKET as usize
+                };
                 if k >= b.len() {
                     b.resize_with(k + 1, Vec::new);
                 }
@@ -740,7 +744,8 @@ impl LmCut {
                 o.pre.push(init_fact);
             }
             // drop the impossible-goal marker (the goal is then unreachable)
-            o.pre.retain(|&q| (q as usize) < r.nfacts || q == u32::MAX - 1);
+            o.pre
+                .retain(|&q| (q as usize) < r.nfacts || q == u32::MAX - 1);
         }
         let impossible = r.ops.iter().any(|o| o.pre.contains(&(u32::MAX - 1)));
         let mut slot = Vec::new();
@@ -830,59 +835,67 @@ impl LmCut {
         }
     }
 
-    #[inline]
-    fn pres(&self, i: usize) -> &[u32] {
-        &self.pre[self.pre_at[i] as usize..self.pre_at[i + 1] as usize]
-    }
-
-    /// Sets the h_max of the effects of op `i` to at most `v`.
-    #[inline]
-    fn relax_effects(&mut self, i: usize, v: f64) {
-        for k in self.eff_at[i] as usize..self.eff_at[i + 1] as usize {
-            let e = self.eff[k] as usize;
-            if v < self.hmax[e] {
-                self.hmax[e] = v;
-                self.queue.push(v, e as u32);
-            }
-        }
-    }
-
     fn compute_hmax(&mut self, s: &Bits) {
-        self.hmax.iter_mut().for_each(|c| *c = f64::INFINITY);
-        self.queue.clear();
-        for i in 0..self.unsat.len() {
-            self.unsat[i] = self.pre_at[i + 1] - self.pre_at[i];
+        let LmCut {
+            hmax,
+            queue,
+            unsat,
+            pre_at,
+            opmax,
+            supp,
+            ntask,
+            neg,
+            init_fact,
+            pre_of_at,
+            pre_of,
+            eff_at,
+            eff,
+            cost,
+            slot,
+            ..
+        } = self;
+        hmax.fill(f64::INFINITY);
+        queue.clear();
+        for (u, w) in unsat.iter_mut().zip(pre_at.windows(2)) {
+            *u = w[1] - w[0];
         }
-        self.opmax.iter_mut().for_each(|c| *c = -1.0);
-        self.supp.iter_mut().for_each(|c| *c = u32::MAX);
+        opmax.fill(-1.0);
+        supp.fill(u32::MAX);
         for f in super::state::true_facts(s) {
-            if (f as usize) < self.ntask {
-                self.hmax[f as usize] = 0.0;
-                self.queue.push(0.0, f);
+            if (f as usize) < *ntask {
+                hmax[f as usize] = 0.0;
+                queue.push(0.0, f);
             }
         }
-        for &(base, nf) in &self.neg {
+        for &(base, nf) in neg.iter() {
             if !holds(s, base) {
-                self.hmax[nf as usize] = 0.0;
-                self.queue.push(0.0, nf);
+                hmax[nf as usize] = 0.0;
+                queue.push(0.0, nf);
             }
         }
-        self.hmax[self.init_fact as usize] = 0.0;
-        self.queue.push(0.0, self.init_fact);
-        while let Some((c, f)) = self.queue.pop() {
-            if c > self.hmax[f as usize] {
+        hmax[*init_fact as usize] = 0.0;
+        queue.push(0.0, *init_fact);
+        while let Some((c, f)) = queue.pop() {
+            let fu = f as usize;
+            if c > hmax[fu] {
                 continue;
             }
-            for j in self.pre_of_at[f as usize] as usize..self.pre_of_at[f as usize + 1] as usize {
-                let i = self.pre_of[j] as usize;
-                if c > self.opmax[i] {
-                    self.opmax[i] = c;
-                    self.supp[i] = f;
+            for &i in &pre_of[pre_of_at[fu] as usize..pre_of_at[fu + 1] as usize] {
+                let i = i as usize;
+                if c > opmax[i] {
+                    opmax[i] = c;
+                    supp[i] = f;
                 }
-                self.unsat[i] -= 1;
-                if self.unsat[i] == 0 {
-                    let v = self.opmax[i] + self.cost[self.slot[i] as usize];
-                    self.relax_effects(i, v);
+                unsat[i] -= 1;
+                if unsat[i] == 0 {
+                    let v = opmax[i] + cost[slot[i] as usize];
+                    for &e in &eff[eff_at[i] as usize..eff_at[i + 1] as usize] {
+                        let h = &mut hmax[e as usize];
+                        if v < *h {
+                            *h = v;
+                            queue.push(v, e);
+                        }
+                    }
                 }
             }
         }
@@ -890,41 +903,138 @@ impl LmCut {
 
     /// Re-propagates h_max after the costs of the cut decreased (values only decrease).
     fn update_hmax(&mut self) {
-        self.queue.clear();
-        for k in 0..self.cut.len() {
-            let iu = self.cut[k] as usize;
-            let v = self.opmax[iu] + self.cost[self.slot[iu] as usize];
-            self.relax_effects(iu, v);
+        let LmCut {
+            hmax,
+            queue,
+            unsat,
+            pre_at,
+            pre,
+            opmax,
+            supp,
+            pre_of_at,
+            pre_of,
+            eff_at,
+            eff,
+            cost,
+            slot,
+            cut,
+            ..
+        } = self;
+        queue.clear();
+        for &i in cut.iter() {
+            let i = i as usize;
+            let v = opmax[i] + cost[slot[i] as usize];
+            for &e in &eff[eff_at[i] as usize..eff_at[i + 1] as usize] {
+                let h = &mut hmax[e as usize];
+                if v < *h {
+                    *h = v;
+                    queue.push(v, e);
+                }
+            }
         }
-        while let Some((c, f)) = self.queue.pop() {
-            if c > self.hmax[f as usize] {
+        while let Some((c, f)) = queue.pop() {
+            let fu = f as usize;
+            if c > hmax[fu] {
                 continue;
             }
-            for j in self.pre_of_at[f as usize] as usize..self.pre_of_at[f as usize + 1] as usize {
-                let i = self.pre_of[j] as usize;
-                if self.unsat[i] != 0 {
+            for &i in &pre_of[pre_of_at[fu] as usize..pre_of_at[fu + 1] as usize] {
+                let i = i as usize;
+                if unsat[i] != 0 {
                     continue;
                 }
                 // the supporter is the precondition of largest h_max; it only changes
                 // when the old supporter's value fell
-                if self.supp[i] != f && c <= self.opmax[i] && self.hmax[self.supp[i] as usize] >= self.opmax[i] {
+                if supp[i] != f && hmax[supp[i] as usize] >= opmax[i] {
                     continue;
                 }
                 let (mut m, mut sp) = (-1.0f64, u32::MAX);
-                for &q in self.pres(i) {
-                    let hq = self.hmax[q as usize];
+                for &q in &pre[pre_at[i] as usize..pre_at[i + 1] as usize] {
+                    let hq = hmax[q as usize];
                     if hq > m {
                         m = hq;
                         sp = q;
                     }
                 }
-                if m >= self.opmax[i] && sp == self.supp[i] {
+                if m >= opmax[i] && sp == supp[i] {
                     continue;
                 }
-                self.opmax[i] = m;
-                self.supp[i] = sp;
-                let v = m + self.cost[self.slot[i] as usize];
-                self.relax_effects(i, v);
+                opmax[i] = m;
+                supp[i] = sp;
+                let v = m + cost[slot[i] as usize];
+                for &e in &eff[eff_at[i] as usize..eff_at[i + 1] as usize] {
+                    let h = &mut hmax[e as usize];
+                    if v < *h {
+                        *h = v;
+                        queue.push(v, e);
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl LmCut {
+    /// The cut: operators, reached from the state along their h_max supporters without
+    /// entering the goal zone, that add a fact of the goal zone.
+    fn forward_cut(&mut self, s: &Bits) {
+        let LmCut {
+            reached,
+            reached_list,
+            stack,
+            goal_zone,
+            ntask,
+            neg,
+            init_fact,
+            pre_of_at,
+            pre_of,
+            eff_at,
+            eff,
+            supp,
+            unsat,
+            cut,
+            ..
+        } = self;
+        for &f in reached_list.iter() {
+            reached[f as usize] = false;
+        }
+        reached_list.clear();
+        stack.clear();
+        let mut visit = |f: u32, reached: &mut Vec<bool>, stack: &mut Vec<u32>| {
+            reached[f as usize] = true;
+            reached_list.push(f);
+            stack.push(f);
+        };
+        for f in super::state::true_facts(s) {
+            if (f as usize) < *ntask && !goal_zone[f as usize] {
+                visit(f, reached, stack);
+            }
+        }
+        for &(base, nf) in neg.iter() {
+            if !holds(s, base) && !goal_zone[nf as usize] {
+                visit(nf, reached, stack);
+            }
+        }
+        visit(*init_fact, reached, stack);
+        cut.clear();
+        while let Some(f) = stack.pop() {
+            let fu = f as usize;
+            for &i in &pre_of[pre_of_at[fu] as usize..pre_of_at[fu + 1] as usize] {
+                let iu = i as usize;
+                if supp[iu] != f || unsat[iu] != 0 {
+                    continue;
+                }
+                let mut in_cut = false;
+                for &e in &eff[eff_at[iu] as usize..eff_at[iu + 1] as usize] {
+                    let eu = e as usize;
+                    if goal_zone[eu] {
+                        in_cut = true;
+                    } else if !reached[eu] {
+                        visit(e, reached, stack);
+                    }
+                }
+                if in_cut {
+                    cut.push(i);
+                }
             }
         }
     }
@@ -980,51 +1090,7 @@ impl Heuristic for LmCut {
                 }
             }
             // forward from the state, stopping at the goal zone
-            for &f in &self.reached_list {
-                self.reached[f as usize] = false;
-            }
-            self.reached_list.clear();
-            self.stack.clear();
-            for f in super::state::true_facts(s) {
-                if (f as usize) < self.ntask && !self.goal_zone[f as usize] {
-                    self.reached[f as usize] = true;
-                    self.reached_list.push(f);
-                    self.stack.push(f);
-                }
-            }
-            for &(base, nf) in &self.neg {
-                if !holds(s, base) && !self.goal_zone[nf as usize] {
-                    self.reached[nf as usize] = true;
-                    self.reached_list.push(nf);
-                    self.stack.push(nf);
-                }
-            }
-            self.reached[self.init_fact as usize] = true;
-            self.reached_list.push(self.init_fact);
-            self.stack.push(self.init_fact);
-            self.cut.clear();
-            while let Some(f) = self.stack.pop() {
-                for j in self.pre_of_at[f as usize] as usize..self.pre_of_at[f as usize + 1] as usize {
-                    let iu = self.pre_of[j] as usize;
-                    if self.supp[iu] != f || self.unsat[iu] != 0 {
-                        continue;
-                    }
-                    let mut in_cut = false;
-                    for k in self.eff_at[iu] as usize..self.eff_at[iu + 1] as usize {
-                        let e = self.eff[k] as usize;
-                        if self.goal_zone[e] {
-                            in_cut = true;
-                        } else if !self.reached[e] {
-                            self.reached[e] = true;
-                            self.reached_list.push(e as u32);
-                            self.stack.push(e as u32);
-                        }
-                    }
-                    if in_cut {
-                        self.cut.push(iu as u32);
-                    }
-                }
-            }
+            self.forward_cut(s);
             let m = self
                 .cut
                 .iter()

@@ -146,7 +146,11 @@ impl LandmarkGraph {
             let mut shared: Option<Vec<u32>> = None;
             for &i in &r.achievers[p as usize] {
                 let o = &r.ops[i as usize];
-                if !o.pre.iter().all(|&q| reach.get(q as usize).copied().unwrap_or(false)) {
+                if !o
+                    .pre
+                    .iter()
+                    .all(|&q| reach.get(q as usize).copied().unwrap_or(false))
+                {
                     continue;
                 }
                 shared = Some(match shared {
@@ -172,7 +176,11 @@ impl LandmarkGraph {
         // achievers (task operators) of each landmark
         g.achievers = vec![Vec::new(); g.facts.len()];
         for (oi, o) in task.ops.iter().enumerate() {
-            for &f in o.add.iter().chain(o.cond.iter().filter(|c| c.add).map(|c| &c.fact)) {
+            for &f in o
+                .add
+                .iter()
+                .chain(o.cond.iter().filter(|c| c.add).map(|c| &c.fact))
+            {
                 let l = lm_of[f as usize];
                 if l != NONE && g.achievers[l as usize].last() != Some(&(oi as u32)) {
                     g.achievers[l as usize].push(oi as u32);
@@ -323,7 +331,6 @@ impl LmCount {
         }
         Estimate::Value(h as f64)
     }
-
 }
 
 impl Heuristic for LmCount {

@@ -418,11 +418,7 @@ impl PathStore {
     }
     /// Appends the path data of a new node (`parent` = `u32::MAX` for the initial state):
     /// `each(k, parent_data, out)` fills heuristic `k`'s segment.
-    fn push(
-        &mut self,
-        parent: u32,
-        mut each: impl FnMut(usize, Option<&[u64]>, &mut [u64]),
-    ) {
+    fn push(&mut self, parent: u32, mut each: impl FnMut(usize, Option<&[u64]>, &mut [u64])) {
         if self.words == 0 {
             return;
         }
