@@ -3,7 +3,8 @@
 and parser throughput, printed as Markdown tables (the source of docs/benchmarks.md, Planner).
 
     cargo build --release --bin planner-bench
-    python3 scripts/planner_bench.py [--timeout 60] [--suite full|quick] [--out FILE]
+    python3 scripts/planner_bench.py [--timeout 60] [--suite full|quick|all] [--out FILE]
+        [--bin PATH] [--skip-optimal] [--skip-extra]
 
 Fast Downward (GPL) is only run as an external peer: `pip install up-fast-downward` in
 /work/.venv-fd (or set FD=/path/fast-downward.py and FD_PYTHON). Times are wall-clock seconds of
@@ -38,7 +39,9 @@ EXTRA = {
     "miconic-fulladl": ["f10-0", "f20-0"],
     "airport-adl": ["p05-airport2-p1", "p10-airport3-p1"],
 }
-OPTIMAL = [("gripper", "prob04"), ("blocks", "probBLOCKS-7-0"), ("logistics00", "probLOGISTICS-6-0"), ("miconic", "s7-0"), ("miconic", "s9-0"), ("logistics00", "probLOGISTICS-7-0")]
+OPTIMAL = [("gripper", "prob04"), ("blocks", "probBLOCKS-7-0"), ("logistics00", "probLOGISTICS-6-0"), ("miconic", "s7-0")]
+# larger LM-cut problems (blind search would run out of time or memory on them)
+OPTIMAL_LMCUT = [("miconic", "s9-0"), ("logistics00", "probLOGISTICS-7-0"), ("depot", "p01")]
 
 
 def run(cmd, timeout):
@@ -86,7 +89,12 @@ def main():
     ap.add_argument("--skip-optimal", action="store_true")
     ap.add_argument("--skip-extra", action="store_true")
     a = ap.parse_args()
-    suite = FULL if a.suite == "full" else QUICK
+    if a.suite == "all":
+        # every problem of the acceptance domains (coverage run; use a shorter --timeout)
+        suite = {d: sorted(os.path.basename(f)[:-5] for f in glob.glob(os.path.join(DATA, d, "*.pddl"))
+                           if "domain" not in os.path.basename(f)) for d in FULL}
+    else:
+        suite = FULL if a.suite == "full" else QUICK
     lines = []
     p = lambda s="": (print(s, flush=True), lines.append(s))
     p(f"Satisficing: shelfbot default (lazy greedy alternating hFF and the landmark count, preferred operators) vs Fast Downward lama-first, {a.timeout} s per problem, wall-clock seconds.")
@@ -154,16 +162,17 @@ def main():
         p()
         p("| problem | config | shelfbot expanded | shelfbot exp/s | FD expanded | FD exp/s | ratio |")
         p("|---|---|---:|---:|---:|---:|---:|")
-        for dom, pr in OPTIMAL:
+        runs = [(d, p_, c) for d, p_ in OPTIMAL for c in [("astar-blind", "astar(blind())"), ("astar-lmcut", "astar(lmcut())")]]
+        runs += [(d, p_, ("astar-lmcut", "astar(lmcut())")) for d, p_ in OPTIMAL_LMCUT]
+        for dom, pr, (cfg, fdsearch) in runs:
             df = os.path.join(DATA, dom, "domain.pddl")
             pf = os.path.join(DATA, dom, pr + ".pddl")
-            for cfg, fdsearch in [("astar-blind", "astar(blind())"), ("astar-lmcut", "astar(lmcut())")]:
-                o = ours(a.bin, cfg, df, pf, a.timeout)
-                f = fd(["--search", fdsearch], df, pf, a.timeout)
-                ors = o.get("expansions_per_s", 0)
-                frs = f["expanded"] / f["search_s"] if f["search_s"] > 0 else 0
-                r = f"{ors / frs:.2f}" if frs else "—"
-                p(f"| {dom}/{pr} | {cfg} | {o.get('expanded', '—')} | {ors:.0f} | {f['expanded']} | {frs:.0f} | {r} |")
+            o = ours(a.bin, cfg, df, pf, a.timeout)
+            f = fd(["--search", fdsearch], df, pf, a.timeout)
+            ors = o.get("expansions_per_s", 0)
+            frs = f["expanded"] / f["search_s"] if f["search_s"] > 0 else 0
+            r = f"{ors / frs:.2f}" if frs else "—"
+            p(f"| {dom}/{pr} | {cfg} | {o.get('expanded', '—')} | {ors:.0f} | {f['expanded']} | {frs:.0f} | {r} |")
         p()
     code, out, _ = run([a.bin, "--parse", DATA], 600)
     p(f"Parser throughput over every IPC file: `{out.strip()}`")

@@ -67,6 +67,7 @@ fn parse_bench(dir: &Path) {
         })
         .collect();
     let bytes: usize = texts.iter().map(|t| t.1.len()).sum();
+    let c0 = cpu_seconds();
     let t = Instant::now();
     let mut ok = 0;
     for (name, text) in &texts {
@@ -79,11 +80,28 @@ fn parse_bench(dir: &Path) {
         ok += usize::from(r);
     }
     let s = t.elapsed().as_secs_f64();
+    let cpu = cpu_seconds() - c0;
     println!(
-        "{{\"parse_files\": {}, \"parsed_ok\": {ok}, \"bytes\": {bytes}, \"seconds\": {s:.3}, \"mb_per_s\": {:.1}}}",
+        "{{\"parse_files\": {}, \"parsed_ok\": {ok}, \"bytes\": {bytes}, \"seconds\": {s:.3}, \"mb_per_s\": {:.1}, \"cpu_seconds\": {cpu:.3}, \"mb_per_cpu_s\": {:.1}}}",
         texts.len(),
-        bytes as f64 / 1e6 / s
+        bytes as f64 / 1e6 / s,
+        bytes as f64 / 1e6 / cpu.max(1e-9)
     );
+}
+
+/// User plus system CPU time of this process in seconds (from `/proc/self/stat`, 10 ms
+/// ticks); 0 where unavailable. Less sensitive than wall time to other load on the machine.
+fn cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            let rest = s.rsplit_once(')')?.1;
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            let ut: f64 = f.get(11)?.parse().ok()?;
+            let st: f64 = f.get(12)?.parse().ok()?;
+            Some((ut + st) / 100.0)
+        })
+        .unwrap_or(0.0)
 }
 
 fn main() {

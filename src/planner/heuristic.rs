@@ -882,13 +882,13 @@ impl LmCut {
             }
             for &i in &pre_of[pre_of_at[fu] as usize..pre_of_at[fu + 1] as usize] {
                 let i = i as usize;
-                if c > opmax[i] {
-                    opmax[i] = c;
-                    supp[i] = f;
-                }
                 unsat[i] -= 1;
                 if unsat[i] == 0 {
-                    let v = opmax[i] + cost[slot[i] as usize];
+                    // facts leave the queue in order of cost: the last precondition is the
+                    // one of largest h_max, the supporter
+                    opmax[i] = c;
+                    supp[i] = f;
+                    let v = c + cost[slot[i] as usize];
                     for &e in &eff[eff_at[i] as usize..eff_at[i + 1] as usize] {
                         let h = &mut hmax[e as usize];
                         if v < *h {
@@ -942,9 +942,10 @@ impl LmCut {
                 if unsat[i] != 0 {
                     continue;
                 }
-                // the supporter is the precondition of largest h_max; it only changes
-                // when the old supporter's value fell
-                if supp[i] != f && hmax[supp[i] as usize] >= opmax[i] {
+                // the supporter is the precondition of largest h_max: the operator's value
+                // can only fall when its supporter's does (as Fast Downward's incremental
+                // h_max)
+                if supp[i] != f || c >= opmax[i] {
                     continue;
                 }
                 let (mut m, mut sp) = (-1.0f64, u32::MAX);
