@@ -126,11 +126,22 @@ fn eval_runs_on_a_folder_with_test_txt() {
         .arg(dir.path())
         .arg("--json")
         .arg(&json)
+        .arg("--dump")
+        .arg(dir.path().join("dump"))
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("| colour-histogram (colour) |"), "{stdout}");
+    // The dump: 72 photos x 48 histogram bins, and the sets.
+    let colour = std::fs::read(dir.path().join("dump/colour-histogram.colour.f32")).unwrap();
+    assert_eq!(colour.len(), 72 * 48 * 4);
+    let sets: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("dump/sets.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(sets["clean"].as_array().unwrap().len(), 30);
+    assert_eq!(sets["dims"]["colour-histogram.colour"], 48);
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let res = j["results"].as_array().unwrap();
@@ -139,6 +150,13 @@ fn eval_runs_on_a_folder_with_test_txt() {
         .find(|r| r["concept"] == "colour" && r["rule"] == "boxplot")
         .unwrap();
     assert_eq!(colour_box["other_coarse"]["sets"], 30);
+    // The k-NN ratio rule is calibrated on these clean rows: at most 5 % of 30 flag.
+    let knn = res
+        .iter()
+        .find(|r| r["concept"] == "colour" && r["rule"] == "knn-ratio-calibrated")
+        .unwrap();
+    assert!(knn["clean"]["flagged_any"].as_u64().unwrap() <= 1, "{knn}");
+    assert!(j["calibration"]["colour-histogram/colour/knn-ratio"].as_f64().unwrap() >= 1.0);
     // Flat colours an easy case: the histogram's top-1 finds most other-coarse anomalies.
     assert!(
         colour_box["other_coarse"]["top1"].as_u64().unwrap() >= 24,

@@ -115,3 +115,32 @@ fn tiny_models_learn_and_round_trip() {
     .unwrap_err();
     assert!(e.to_string().contains("none"), "{e}");
 }
+
+#[test]
+fn colour_only_path_matches_the_full_encoding() {
+    use shelfbot::perception::Concept;
+    for kind in [ModelKind::VitCm, ModelKind::VitCmDwt, ModelKind::VitAe] {
+        let enc = VitEncoder::new(VitModel::new(tiny(kind), &Device::flex()).unwrap());
+        let c = crops(6, 40);
+        let full = enc.encode(&c).unwrap();
+        let colour = enc.encode_concept(&c, Concept::Colour).unwrap();
+        assert_eq!(full.len(), colour.len());
+        for (f, k) in full.iter().zip(&colour) {
+            assert_eq!(f.colour.len(), k.colour.len(), "{kind:?}");
+            assert!(!k.colour.is_empty());
+            let err = f
+                .colour
+                .iter()
+                .zip(&k.colour)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0f32, f32::max);
+            assert!(err < 1e-4, "{kind:?}: {err}");
+        }
+        if kind != ModelKind::VitAe {
+            assert!(
+                colour[0].content.is_empty(),
+                "content skipped on the colour path"
+            );
+        }
+    }
+}

@@ -1,16 +1,19 @@
 //! Crops per second for each concept encoder on this machine.
 //!
-//! `cargo run --release --bin bench_perception -- [--crops N] [--models DIR] [--threads T]`
+//! `cargo run --release --bin bench_perception -- [--crops N] [--models DIR]`
+//! (threads: burn's flex backend uses rayon's global pool, `RAYON_NUM_THREADS=2` pins it.)
 //!
 //! The crops are 64x96 procedural packages (resized to the encoders' 64x64 input inside
 //! `encode`, which is timed too); each encoder gets one warm-up call, then the best of three
-//! timed calls over all crops is reported.
+//! timed calls over all crops is reported, for `encode` (every concept slice) and for
+//! `encode_concept(Colour)` (only what the colour rule needs: the ViT-CM(-DWT) colour path
+//! skips the content encoders).
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use shelfbot::perception::{
-    load_encoder, render_shelf, Appearance, RowSpec, ShelfSpec, SlotSpec, ENCODERS,
+    load_encoder, render_shelf, Appearance, Concept, RowSpec, ShelfSpec, SlotSpec, ENCODERS,
 };
 
 fn main() -> anyhow::Result<()> {
@@ -49,8 +52,13 @@ fn main() -> anyhow::Result<()> {
                 .to_image()
         })
         .collect();
-    println!("| encoder | crops | best of 3 (s) | crops/s |");
-    println!("|---|---|---|---|");
+    println!(
+        "threads: {} (RAYON_NUM_THREADS={})",
+        std::thread::available_parallelism().map_or(0, |n| n.get()),
+        std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "unset".into())
+    );
+    println!("| encoder | crops | all concepts: best of 3 (s) | crops/s | colour only: best of 3 (s) | crops/s |");
+    println!("|---|---|---|---|---|---|");
     for name in ENCODERS {
         let enc = match load_encoder(name, &models) {
             Ok(e) => e,
@@ -59,22 +67,35 @@ fn main() -> anyhow::Result<()> {
                 continue;
             }
         };
-        enc.encode(&crops[..crops.len().min(16)])?;
-        let mut best = f64::MAX;
-        for _ in 0..3 {
-            let t = Instant::now();
-            let e = enc.encode(&crops)?;
-            best = best.min(t.elapsed().as_secs_f64());
-            anyhow::ensure!(
-                e.len() == crops.len(),
-                "encoder returned {} embeddings",
-                e.len()
-            );
-        }
+        let time = |colour_only: bool| -> anyhow::Result<f64> {
+            let run = |c: &[image::RgbImage]| {
+                if colour_only {
+                    enc.encode_concept(c, Concept::Colour)
+                } else {
+                    enc.encode(c)
+                }
+            };
+            run(&crops[..crops.len().min(16)])?;
+            let mut best = f64::MAX;
+            for _ in 0..3 {
+                let t = Instant::now();
+                let e = run(&crops)?;
+                best = best.min(t.elapsed().as_secs_f64());
+                anyhow::ensure!(
+                    e.len() == crops.len(),
+                    "encoder returned {} embeddings",
+                    e.len()
+                );
+            }
+            Ok(best)
+        };
+        let all = time(false)?;
+        let colour = time(true)?;
         println!(
-            "| {name} | {} | {best:.3} | {:.0} |",
+            "| {name} | {} | {all:.3} | {:.0} | {colour:.3} | {:.0} |",
             crops.len(),
-            crops.len() as f64 / best
+            crops.len() as f64 / all,
+            crops.len() as f64 / colour
         );
     }
     Ok(())

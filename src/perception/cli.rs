@@ -10,12 +10,12 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
-use super::dataset::{load_crops, Dataset};
+use super::dataset::{load_crops_centre, Dataset};
 use super::detect::{detect_row_anomalies, ItemBox, Localisation, RowResult, Rule, RuleKind};
-use super::encoder::{Concept, ConceptEncoder};
+use super::encoder::{Concept, ConceptEmbedding, ConceptEncoder};
 use super::eval::{
-    calibrate_ratio, calibrate_whisker, embed_bar, format_table, make_sets, score_sets,
-    table_rules, ConfigResult, Variant,
+    calibrate_knn_ratio, calibrate_ratio, calibrate_whisker, embed_bar, format_table, make_sets,
+    score_sets, table_rules, ConfigResult, Variant,
 };
 use super::outlier::{Linkage, Metric};
 use super::shelf::{load_rgb, render_shelf, BBox, ShelfSpec};
@@ -115,6 +115,14 @@ pub struct EvalArgs {
     /// Write the results as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Use the central fraction of each photo (both sides), e.g. 0.8; 1 = the whole photo.
+    #[arg(long, default_value_t = 1.0)]
+    pub centre: f64,
+    /// Also write every photo's embeddings and the sets to this folder (for offline analysis):
+    /// `<model>.colour.f32` / `<model>.content.f32` (little-endian, row-major, one row per
+    /// photo) and `sets.json` (labels, dimensions, the three variants' sets).
+    #[arg(long)]
+    pub dump: Option<PathBuf>,
 }
 
 /// `perception detect`.
@@ -140,7 +148,8 @@ pub struct DetectArgs {
     /// Boxplot whisker.
     #[arg(long, default_value_t = 1.5)]
     pub whisker: f64,
-    /// Rule: boxplot, median-ratio (then `--whisker` is the ratio) or agglomerative.
+    /// Rule: boxplot, median-ratio or knn-ratio (then `--whisker` is the ratio), or
+    /// agglomerative.
     #[arg(long, default_value = "boxplot")]
     pub rule: String,
     /// Ground-truth boxes (JSON from `perception render --gt`) instead of the classical
@@ -219,7 +228,11 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
     let other = make_sets(&entries, Variant::OtherCoarse, a.sets, majority, &mut rng)?;
     let same = make_sets(&entries, Variant::SameCoarse, a.sets, majority, &mut rng)?;
     let clean = make_sets(&entries, Variant::Clean, a.sets, majority, &mut rng)?;
-    let crops = load_crops(&entries, 64)?;
+    let crops = load_crops_centre(&entries, 64, a.centre)?;
+    let mut dims = BTreeMap::new();
+    if let Some(d) = &a.dump {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
     let (mut calibration, mut calibrated_on) = (BTreeMap::new(), None);
     if let Some(p) = &a.calibration {
         let text =
@@ -245,6 +258,26 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
             pb.inc(chunk.len() as u64);
         }
         pb.finish_and_clear();
+        if let Some(d) = &a.dump {
+            for (part, get) in [
+                (
+                    "colour",
+                    (|e: &ConceptEmbedding| &e.colour) as fn(&ConceptEmbedding) -> &Vec<f32>,
+                ),
+                ("content", |e: &ConceptEmbedding| &e.content),
+            ] {
+                let bytes: Vec<u8> = emb
+                    .iter()
+                    .flat_map(|e| get(e).iter().flat_map(|x| x.to_le_bytes()))
+                    .collect();
+                let f = d.join(format!("{name}.{part}.f32"));
+                std::fs::write(&f, bytes).with_context(|| format!("writing {}", f.display()))?;
+                dims.insert(
+                    format!("{name}.{part}"),
+                    emb.first().map_or(0, |e| get(e).len()),
+                );
+            }
+        }
         let concepts: &[Concept] = if *name == "vit-ae" {
             &[Concept::Both]
         } else {
@@ -270,7 +303,16 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
                 }
                 None => calibration.get(&rkey).copied(),
             };
-            for (rule_name, rule) in table_rules(concept, metric, whisker, ratio) {
+            let kkey = format!("{key}/knn-ratio");
+            let knn = match a.calibrate_fa {
+                Some(t) => {
+                    let r = calibrate_knn_ratio(&emb, &clean, concept, metric, t)?;
+                    calibration.insert(kkey, r);
+                    Some(r)
+                }
+                None => calibration.get(&kkey).copied(),
+            };
+            for (rule_name, rule) in table_rules(concept, metric, whisker, ratio, knn) {
                 results.push(ConfigResult {
                     model: name.to_string(),
                     concept,
@@ -295,9 +337,26 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
     );
     println!("success = exactly the anomaly flagged; other/same = anomaly from another/the same coarse class; false alarms = clean rows with any flag");
     if let Some(on) = &calibrated_on {
-        println!("calibrated rules (top-1 boxplot, median-ratio): tuned on `{on}` for <= 5 % false alarms");
+        println!("calibrated rules (top-1 boxplot, median-ratio, k-NN ratio): tuned on `{on}` for <= 5 % false alarms");
     }
     print!("{}", format_table(&results));
+    if let Some(d) = &a.dump {
+        let sets = |v: &[super::eval::EvalSet]| -> Vec<serde_json::Value> {
+            v.iter()
+                .map(|s| serde_json::json!({"members": s.members, "anomaly": s.anomaly}))
+                .collect()
+        };
+        let meta = serde_json::json!({
+            "fine": entries.iter().map(|e| e.fine).collect::<Vec<_>>(),
+            "coarse": entries.iter().map(|e| e.coarse).collect::<Vec<_>>(),
+            "dims": dims,
+            "other": sets(&other),
+            "same": sets(&same),
+            "clean": sets(&clean),
+        });
+        let f = d.join("sets.json");
+        std::fs::write(&f, meta.to_string()).with_context(|| format!("writing {}", f.display()))?;
+    }
     if let Some(p) = &a.json {
         let j = EvalJson {
             split: a.split.clone(),
@@ -407,10 +466,13 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
     let kind = match a.rule.as_str() {
         "boxplot" => RuleKind::Boxplot,
         "median-ratio" => RuleKind::MedianRatio,
+        "knn-ratio" => RuleKind::KnnRatio,
         "agglomerative" => RuleKind::Agglomerative {
             linkage: Linkage::Average,
         },
-        other => anyhow::bail!("unknown rule `{other}` (boxplot, median-ratio, agglomerative)"),
+        other => anyhow::bail!(
+            "unknown rule `{other}` (boxplot, median-ratio, knn-ratio, agglomerative)"
+        ),
     };
     let rule = Rule {
         kind,

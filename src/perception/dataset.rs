@@ -191,7 +191,7 @@ impl Dataset {
     }
 }
 
-fn cache_key(entries: &[Entry], size: u32) -> u64 {
+fn cache_key(entries: &[Entry], size: u32, centre: f64) -> u64 {
     let mut h = 0xcbf2_9ce4_8422_2325u64;
     let mut feed = |b: &[u8]| {
         for &x in b {
@@ -199,6 +199,9 @@ fn cache_key(entries: &[Entry], size: u32) -> u64 {
         }
     };
     feed(&size.to_le_bytes());
+    if centre < 1.0 {
+        feed(&centre.to_le_bytes());
+    }
     for e in entries {
         feed(e.path.to_string_lossy().as_bytes());
     }
@@ -210,10 +213,34 @@ fn cache_key(entries: &[Entry], size: u32) -> u64 {
 /// Decoded crops are cached in `$SHELFBOT_CACHE` (default `target/perception-cache`), keyed by
 /// the list of paths and the size, so that repeated train/eval runs skip JPEG decoding.
 pub fn load_crops(entries: &[Entry], size: u32) -> Result<Vec<RgbImage>, PerceptionError> {
+    load_crops_centre(entries, size, 1.0)
+}
+
+/// The central `centre` x `centre` fraction of a photo (both sides; `1.0` or anything outside
+/// `(0, 1)` keeps the whole photo). Never empty.
+pub fn centre_crop(img: &RgbImage, centre: f64) -> RgbImage {
+    if !(centre > 0.0 && centre < 1.0) {
+        return img.clone();
+    }
+    let (w, h) = (img.width(), img.height());
+    let cw = ((f64::from(w) * centre).round() as u32).clamp(1, w.max(1));
+    let ch = ((f64::from(h) * centre).round() as u32).clamp(1, h.max(1));
+    image::imageops::crop_imm(img, (w - cw) / 2, (h - ch) / 2, cw, ch).to_image()
+}
+
+/// [`load_crops`] of the central `centre` fraction of each photo (see [`centre_crop`]).
+pub fn load_crops_centre(
+    entries: &[Entry],
+    size: u32,
+    centre: f64,
+) -> Result<Vec<RgbImage>, PerceptionError> {
     let dir = std::env::var_os("SHELFBOT_CACHE")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from("target/perception-cache"));
-    let file = dir.join(format!("crops-{:016x}.bin", cache_key(entries, size)));
+    let file = dir.join(format!(
+        "crops-{:016x}.bin",
+        cache_key(entries, size, centre)
+    ));
     let n = (size * size * 3) as usize;
     if let Ok(mut f) = std::fs::File::open(&file) {
         let mut buf = Vec::new();
@@ -231,7 +258,8 @@ pub fn load_crops(entries: &[Entry], size: u32) -> Result<Vec<RgbImage>, Percept
     );
     let mut out = Vec::with_capacity(entries.len());
     for e in entries {
-        out.push(prepare_crop(&load_rgb(&e.path)?, size)?);
+        let photo = load_rgb(&e.path)?;
+        out.push(prepare_crop(&centre_crop(&photo, centre), size)?);
         pb.inc(1);
     }
     pb.finish_and_clear();

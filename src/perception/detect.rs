@@ -7,8 +7,8 @@ use super::encoder::{check_nonempty, Concept, ConceptEmbedding, ConceptEncoder};
 use super::error::PerceptionError;
 use super::localise::{classical_detect, ClassicalParams};
 use super::outlier::{
-    agglomerative, boxplot_whisker, median_ratio, row_sums, Linkage, Metric, OutlierError,
-    OutlierReport,
+    agglomerative, boxplot_whisker, knn_ratio, median_ratio, row_sums, Linkage, Metric,
+    OutlierError, OutlierReport,
 };
 use super::shelf::{BBox, RowGt};
 
@@ -21,6 +21,9 @@ pub enum RuleKind {
     /// Median distance to the others, top item flagged above `whisker` x the row median
     /// (shelfbot's rule; `whisker` is the ratio).
     MedianRatio,
+    /// Mean distance to the nearest half of the others, top item flagged above `whisker` x
+    /// the row median (shelfbot's k-NN rule; `whisker` is the ratio).
+    KnnRatio,
     /// Agglomerative clustering, minority cluster.
     Agglomerative {
         /// Linkage.
@@ -63,6 +66,7 @@ impl Rule {
         let mut r = match self.kind {
             RuleKind::Boxplot => boxplot_whisker(&row_sums(&v, self.metric)?, self.whisker)?,
             RuleKind::MedianRatio => median_ratio(&v, self.metric, self.whisker)?,
+            RuleKind::KnnRatio => knn_ratio(&v, self.metric, self.whisker)?,
             RuleKind::Agglomerative { linkage } => {
                 agglomerative(&v, self.metric, linkage, self.whisker)?
             }
@@ -234,7 +238,7 @@ pub fn detect_row_anomalies(
             })
             .collect();
         let embeddings = if crops.len() >= 3 {
-            encoder.encode(&crops)?
+            encoder.encode_concept(&crops, rule.concept)?
         } else {
             Vec::new()
         };

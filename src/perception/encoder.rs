@@ -84,6 +84,18 @@ pub trait ConceptEncoder: Send + Sync {
     fn name(&self) -> &str;
     /// Encodes a batch of crops. Empty crops are an error, never a panic.
     fn encode(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError>;
+
+    /// Encodes only what `concept` needs: an encoder may skip the other part (leaving it
+    /// empty), e.g. the ViT-CM(-DWT) colour slice needs no content encoder. The default is
+    /// [`ConceptEncoder::encode`]. `slice(concept)` of the result equals that of `encode`.
+    fn encode_concept(
+        &self,
+        crops: &[RgbImage],
+        concept: Concept,
+    ) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
+        let _ = concept;
+        self.encode(crops)
+    }
 }
 
 /// Rejects an image without pixels.

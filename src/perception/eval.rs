@@ -13,7 +13,9 @@
 //! one flag (the top score) and raise the boxplot whisker to the smallest value on a grid for
 //! which the false-alarm rate on the tuning split's clean rows is at most the target (5 %).
 //! `eval --calibrate-fa 0.05` on the tuning split (`train-holdout`) writes the whiskers into
-//! the JSON; `eval --calibration FILE` applies them unchanged on another split.
+//! the JSON; `eval --calibration FILE` applies them unchanged on another split. The two ratio
+//! rules (median ratio, k-NN ratio) are calibrated the same way on the grid 1.00, 1.05, ...,
+//! 5.00.
 
 use std::collections::{BTreeMap, HashMap};
 
@@ -27,7 +29,9 @@ use super::dataset::Entry;
 use super::detect::{Rule, RuleKind};
 use super::encoder::{Concept, ConceptEmbedding};
 use super::error::PerceptionError;
-use super::outlier::{median_ratio_statistic, quantile_sorted, row_sums, Linkage, Metric};
+use super::outlier::{
+    knn_ratio_statistic, median_ratio_statistic, quantile_sorted, row_sums, Linkage, Metric,
+};
 
 /// Set variant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -250,6 +254,42 @@ pub fn calibrate_ratio(
     metric: Metric,
     target: f64,
 ) -> Result<f64, PerceptionError> {
+    calibrate_statistic(
+        embeddings,
+        clean,
+        concept,
+        metric,
+        target,
+        median_ratio_statistic,
+    )
+}
+
+/// The same calibration for the k-NN ratio rule ([`super::outlier::knn_ratio`]).
+pub fn calibrate_knn_ratio(
+    embeddings: &[ConceptEmbedding],
+    clean: &[EvalSet],
+    concept: Concept,
+    metric: Metric,
+    target: f64,
+) -> Result<f64, PerceptionError> {
+    calibrate_statistic(
+        embeddings,
+        clean,
+        concept,
+        metric,
+        target,
+        knn_ratio_statistic,
+    )
+}
+
+fn calibrate_statistic(
+    embeddings: &[ConceptEmbedding],
+    clean: &[EvalSet],
+    concept: Concept,
+    metric: Metric,
+    target: f64,
+    statistic: fn(&[Vec<f32>], Metric) -> Result<f64, super::outlier::OutlierError>,
+) -> Result<f64, PerceptionError> {
     let mut stats = Vec::with_capacity(clean.len());
     for s in clean {
         let v: Vec<Vec<f32>> = s
@@ -257,7 +297,7 @@ pub fn calibrate_ratio(
             .iter()
             .map(|&i| embeddings[i].slice(concept))
             .collect();
-        stats.push(median_ratio_statistic(&v, metric)?);
+        stats.push(statistic(&v, metric)?);
     }
     for k in 0..=80 {
         let r = 1.0 + 0.05 * f64::from(k);
@@ -277,8 +317,8 @@ pub struct ConfigResult {
     pub model: String,
     /// Concept slice.
     pub concept: Concept,
-    /// `agglomerative`, `boxplot` (paper, whisker 1.5), `boxplot-calibrated` or
-    /// `median-ratio-calibrated`.
+    /// `agglomerative`, `boxplot` (paper, whisker 1.5), `boxplot-calibrated`,
+    /// `median-ratio-calibrated` or `knn-ratio-calibrated`.
     pub rule: String,
     /// Whisker used.
     pub whisker: f64,
@@ -291,13 +331,14 @@ pub struct ConfigResult {
 }
 
 /// The rules of the table for one (model, concept): agglomerative (average linkage, 1.5),
-/// boxplot (1.5) and, with a whisker, the calibrated top-1 boxplot, and with a ratio, the
-/// calibrated median-ratio rule.
+/// boxplot (1.5) and, with a whisker, the calibrated top-1 boxplot, with a ratio, the
+/// calibrated median-ratio rule, and with a k-NN ratio, the calibrated k-NN ratio rule.
 pub fn table_rules(
     concept: Concept,
     metric: Metric,
     calibrated: Option<f64>,
     ratio: Option<f64>,
+    knn: Option<f64>,
 ) -> Vec<(String, Rule)> {
     let mut v = vec![
         (
@@ -347,6 +388,18 @@ pub fn table_rules(
             },
         ));
     }
+    if let Some(r) = knn {
+        v.push((
+            "knn-ratio-calibrated".to_string(),
+            Rule {
+                kind: RuleKind::KnnRatio,
+                metric,
+                concept,
+                whisker: r,
+                max_flags: Some(1),
+            },
+        ));
+    }
     v
 }
 
@@ -376,16 +429,19 @@ pub fn format_table(results: &[ConfigResult]) -> String {
             .find(|r| r.model == m && r.concept == c && r.rule == rule)
     };
     let mut s = String::new();
-    s.push_str("| model (features) | agglo. other | boxplot other | boxplot other top-1 | boxplot same | boxplot same top-1 | false alarms agglo. | false alarms boxplot | calibrated boxplot: whisker | other | same | false alarms | median-ratio: ratio | other | same | false alarms |\n");
-    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| model (features) | agglo. other | boxplot other | boxplot other top-1 | boxplot same | boxplot same top-1 | false alarms agglo. | false alarms boxplot | calibrated boxplot: whisker | other | same | false alarms | median-ratio: ratio | other | same | false alarms | k-NN ratio: ratio | other | same | false alarms |\n");
+    s.push_str(
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
     for (m, c) in keys {
         let a = find(&m, c, "agglomerative");
         let b = find(&m, c, "boxplot");
         let k = find(&m, c, "boxplot-calibrated");
         let q = find(&m, c, "median-ratio-calibrated");
+        let kn = find(&m, c, "knn-ratio-calibrated");
         let pct = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.1} %"));
         s.push_str(&format!(
-            "| {m} ({}) | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {m} ({}) | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             c.name(),
             pct(a.map(|r| r.other_coarse.success_pct())),
             pct(b.map(|r| r.other_coarse.success_pct())),
@@ -402,6 +458,10 @@ pub fn format_table(results: &[ConfigResult]) -> String {
             pct(q.map(|r| r.other_coarse.success_pct())),
             pct(q.map(|r| r.same_coarse.success_pct())),
             pct(q.map(|r| r.clean.flagged_pct())),
+            kn.map_or("-".to_string(), |r| format!("{:.2}", r.whisker)),
+            pct(kn.map(|r| r.other_coarse.success_pct())),
+            pct(kn.map(|r| r.same_coarse.success_pct())),
+            pct(kn.map(|r| r.clean.flagged_pct())),
         ));
     }
     s

@@ -226,7 +226,105 @@ pub fn median_ratio(
             needed: NEEDED,
         });
     }
-    let scores = median_distances(embeddings, metric)?;
+    ratio_report(median_distances(embeddings, metric)?, ratio)
+}
+
+/// The statistic [`median_ratio`] thresholds: top score / median score (0 for a flat row).
+pub fn median_ratio_statistic(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+) -> Result<f64, OutlierError> {
+    Ok(top_over_median(median_distances(embeddings, metric)?))
+}
+
+/// Per-item mean distance to its `k` nearest other items (`k` clamped to `1..=n-1`): a
+/// k-nearest-neighbour outlier score. Unlike the row sum, it ignores the far half of the row,
+/// so one odd photo among the majority does not raise everyone's score.
+pub fn knn_distances(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+    k: usize,
+) -> Result<Vec<f64>, OutlierError> {
+    check(embeddings)?;
+    let n = embeddings.len();
+    let mut d = vec![vec![0.0f64; n]; n];
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let v = metric.distance(&embeddings[i], &embeddings[j]);
+            d[i][j] = v;
+            d[j][i] = v;
+        }
+    }
+    let k = k.clamp(1, n.saturating_sub(1).max(1));
+    Ok((0..n)
+        .map(|i| {
+            let mut o: Vec<f64> = (0..n).filter(|&j| j != i).map(|j| d[i][j]).collect();
+            o.sort_by(f64::total_cmp);
+            let m = k.min(o.len());
+            if m == 0 {
+                0.0
+            } else {
+                o[..m].iter().sum::<f64>() / m as f64
+            }
+        })
+        .collect())
+}
+
+/// The `k` of the k-NN ratio rule for a row of `n` items: the nearest half of the others,
+/// `max(1, (n - 1) / 2)`.
+pub fn knn_k(n: usize) -> usize {
+    (n.saturating_sub(1) / 2).max(1)
+}
+
+/// The k-NN ratio rule (shelfbot's, not the paper's): score = an item's mean distance to its
+/// [`knn_k`] nearest other items; the top item is flagged when its score exceeds `ratio` times
+/// the row's median score. At most one flag per row; `threshold` = `ratio * median`.
+///
+/// ```
+/// use shelfbot::perception::outlier::{knn_ratio, Metric};
+/// let row = vec![vec![1.0, 0.0], vec![1.0, 0.1], vec![0.9, 0.0], vec![1.0, 0.05], vec![0.0, 1.0]];
+/// assert_eq!(knn_ratio(&row, Metric::Euclidean, 2.0).unwrap().flagged, vec![4]);
+/// assert!(knn_ratio(&row, Metric::Euclidean, 100.0).unwrap().flagged.is_empty());
+/// ```
+pub fn knn_ratio(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+    ratio: f64,
+) -> Result<OutlierReport, OutlierError> {
+    const NEEDED: usize = 3;
+    if embeddings.len() < NEEDED {
+        return Err(OutlierError::NotEnoughItems {
+            found: embeddings.len(),
+            needed: NEEDED,
+        });
+    }
+    ratio_report(
+        knn_distances(embeddings, metric, knn_k(embeddings.len()))?,
+        ratio,
+    )
+}
+
+/// The statistic [`knn_ratio`] thresholds: top score / median score (0 for a flat row).
+pub fn knn_ratio_statistic(embeddings: &[Vec<f32>], metric: Metric) -> Result<f64, OutlierError> {
+    let s = knn_distances(embeddings, metric, knn_k(embeddings.len()))?;
+    Ok(top_over_median(s))
+}
+
+fn top_over_median(mut s: Vec<f64>) -> f64 {
+    s.sort_by(f64::total_cmp);
+    let med = quantile_sorted(&s, 0.5);
+    let top = s.last().copied().unwrap_or(0.0);
+    if med > 0.0 {
+        top / med
+    } else if top > 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    }
+}
+
+/// Flags the top score when it exceeds `ratio` times the median score.
+fn ratio_report(scores: Vec<f64>, ratio: f64) -> Result<OutlierReport, OutlierError> {
     let mut sorted = scores.clone();
     sorted.sort_by(f64::total_cmp);
     let med = quantile_sorted(&sorted, 0.5);
@@ -243,24 +341,6 @@ pub fn median_ratio(
         _ => Vec::new(),
     };
     Ok(OutlierReport { flagged, ..report })
-}
-
-/// The statistic [`median_ratio`] thresholds: top score / median score (0 for a flat row).
-pub fn median_ratio_statistic(
-    embeddings: &[Vec<f32>],
-    metric: Metric,
-) -> Result<f64, OutlierError> {
-    let mut s = median_distances(embeddings, metric)?;
-    s.sort_by(f64::total_cmp);
-    let med = quantile_sorted(&s, 0.5);
-    let top = s.last().copied().unwrap_or(0.0);
-    Ok(if med > 0.0 {
-        top / med
-    } else if top > 0.0 {
-        f64::INFINITY
-    } else {
-        0.0
-    })
 }
 
 /// Linkage for agglomerative clustering.
@@ -492,6 +572,30 @@ mod tests {
         let s = [1.0, 1.1, 0.9, 1.0, 1.4];
         assert_eq!(boxplot_whisker(&s, 1.5).unwrap().flagged, vec![4]);
         assert!(boxplot_whisker(&s, 10.0).unwrap().flagged.is_empty());
+    }
+
+    #[test]
+    fn knn_ratio_ignores_one_far_photo_in_the_majority_scores() {
+        // Six close items, one odd: the odd one's nearest-half distance is large, the others'
+        // stay small (the row sum would raise all of them by their distance to the odd one).
+        let mut row: Vec<Vec<f32>> = (0..6).map(|i| vec![1.0, 0.05 * i as f32]).collect();
+        row.insert(2, vec![4.0, 3.0]);
+        let d = knn_distances(&row, Metric::Euclidean, knn_k(row.len())).unwrap();
+        assert_eq!(knn_k(7), 3);
+        assert!(d[2] > 10.0 * d[0], "{d:?}");
+        let r = knn_ratio(&row, Metric::Euclidean, 3.0).unwrap();
+        assert_eq!(r.flagged, vec![2]);
+        assert!(knn_ratio_statistic(&row, Metric::Euclidean).unwrap() > 10.0);
+        let flat = vec![vec![0.5f32, 0.5]; 5];
+        assert!(knn_ratio(&flat, Metric::Euclidean, 1.0)
+            .unwrap()
+            .flagged
+            .is_empty());
+        assert_eq!(knn_ratio_statistic(&flat, Metric::Euclidean).unwrap(), 0.0);
+        assert!(matches!(
+            knn_ratio(&row[..2], Metric::Euclidean, 2.0),
+            Err(OutlierError::NotEnoughItems { found: 2, .. })
+        ));
     }
 
     #[test]

@@ -35,7 +35,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
-use super::encoder::{prepare_crop, ConceptEmbedding, ConceptEncoder};
+use super::encoder::{prepare_crop, Concept, ConceptEmbedding, ConceptEncoder};
 use super::error::PerceptionError;
 
 /// Which architecture.
@@ -354,13 +354,76 @@ impl VitModel {
         }
     }
 
+    /// The normalised input patches `[B, N, 3 p p]` only (inference needs no targets), built
+    /// in one buffer per batch.
+    pub fn input(&self, crops: &[RgbImage]) -> Tensor<3> {
+        let p = self.config.patch;
+        let s = self.config.size;
+        let g = s / p;
+        let n = g * g;
+        let pp = p * p;
+        let b = crops.len();
+        let mut input = vec![-2f32; b * n * 3 * pp];
+        for (bi, img) in crops.iter().enumerate() {
+            let raw = img.as_raw();
+            if raw.len() != s * s * 3 {
+                continue; // not at the model size: left black (callers resize first)
+            }
+            for y in 0..s {
+                let row = &raw[y * s * 3..(y + 1) * s * 3];
+                let (ty, oy) = (y / p, (y % p) * p);
+                for (x, px) in row.chunks_exact(3).enumerate() {
+                    let base = (bi * n + ty * g + x / p) * 3 * pp + oy + x % p;
+                    for (c, &v) in px.iter().enumerate() {
+                        // (v / 255 - 0.5) * 4
+                        input[base + c * pp] = f32::from(v) * (4.0 / 255.0) - 2.0;
+                    }
+                }
+            }
+        }
+        Tensor::from_data(TensorData::new(input, [b, n, 3 * pp]), &self.device)
+    }
+
+    /// The colour slice only (mean over patches of the R, G, B colour tokens): the patch
+    /// embedding and the three colour encoders, no content encoder and no decoder. `None`
+    /// for ViT-AE (its latent is entangled).
+    pub fn embed_colour(
+        &self,
+        crops: &[RgbImage],
+    ) -> Result<Option<Vec<Vec<f32>>>, PerceptionError> {
+        if self.config.kind == ModelKind::VitAe {
+            return Ok(None);
+        }
+        if crops.is_empty() {
+            return Ok(Some(Vec::new()));
+        }
+        let b = crops.len();
+        let half = self.config.dim / 2;
+        let e = self.net.embed.forward(self.input(crops));
+        let k_in = e.narrow(2, half, half);
+        let colour: Vec<Tensor<3>> = self
+            .net
+            .colour
+            .iter()
+            .map(|enc| enc.forward(TransformerEncoderInput::new(k_in.clone())))
+            .collect();
+        let k: Tensor<3> = Tensor::cat(colour, 2);
+        let kd = k.dims()[2];
+        let flat = k
+            .mean_dim(1)
+            .reshape([b, kd])
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| PerceptionError::Model(format!("tensor readback: {e:?}")))?;
+        Ok(Some(flat.chunks_exact(kd).map(<[f32]>::to_vec).collect()))
+    }
+
     /// Embeddings of crops already at `size` x `size`.
     pub fn embed(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
         if crops.is_empty() {
             return Ok(Vec::new());
         }
-        let batch = self.batch(crops, &[]);
-        let (content, colour) = self.features(batch.input);
+        let (content, colour) = self.features(self.input(crops));
         let b = crops.len();
         let to_vec = |t: Tensor<2>| -> Result<Vec<f32>, PerceptionError> {
             t.into_data()
@@ -486,6 +549,32 @@ impl ConceptEncoder for VitEncoder {
         let mut out = Vec::with_capacity(crops.len());
         for chunk in prepared.chunks(self.batch.max(1)) {
             out.extend(self.model.embed(chunk)?);
+        }
+        Ok(out)
+    }
+
+    /// For [`Concept::Colour`], runs only the patch embedding and the colour encoders (the
+    /// content part of each embedding is left empty); otherwise [`ConceptEncoder::encode`].
+    fn encode_concept(
+        &self,
+        crops: &[RgbImage],
+        concept: Concept,
+    ) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
+        if concept != Concept::Colour || self.model.config.kind == ModelKind::VitAe {
+            return self.encode(crops);
+        }
+        let size = self.model.config.size as u32;
+        let prepared = crops
+            .iter()
+            .map(|c| prepare_crop(c, size))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut out = Vec::with_capacity(crops.len());
+        for chunk in prepared.chunks(self.batch.max(1)) {
+            let colour = self.model.embed_colour(chunk)?.unwrap_or_default();
+            out.extend(colour.into_iter().map(|colour| ConceptEmbedding {
+                colour,
+                content: Vec::new(),
+            }));
         }
         Ok(out)
     }
