@@ -136,10 +136,9 @@ fn eval_runs_on_a_folder_with_test_txt() {
     // The dump: 72 photos x 48 histogram bins, and the sets.
     let colour = std::fs::read(dir.path().join("dump/colour-histogram.colour.f32")).unwrap();
     assert_eq!(colour.len(), 72 * 48 * 4);
-    let sets: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("dump/sets.json")).unwrap(),
-    )
-    .unwrap();
+    let sets: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("dump/sets.json")).unwrap())
+            .unwrap();
     assert_eq!(sets["clean"].as_array().unwrap().len(), 30);
     assert_eq!(sets["dims"]["colour-histogram.colour"], 48);
     let j: serde_json::Value =
@@ -156,7 +155,12 @@ fn eval_runs_on_a_folder_with_test_txt() {
         .find(|r| r["concept"] == "colour" && r["rule"] == "knn-ratio-calibrated")
         .unwrap();
     assert!(knn["clean"]["flagged_any"].as_u64().unwrap() <= 1, "{knn}");
-    assert!(j["calibration"]["colour-histogram/colour/knn-ratio"].as_f64().unwrap() >= 1.0);
+    assert!(
+        j["calibration"]["colour-histogram/colour/knn-ratio"]
+            .as_f64()
+            .unwrap()
+            >= 1.0
+    );
     // Flat colours an easy case: the histogram's top-1 finds most other-coarse anomalies.
     assert!(
         colour_box["other_coarse"]["top1"].as_u64().unwrap() >= 24,

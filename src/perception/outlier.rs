@@ -191,6 +191,17 @@ pub fn pairwise_boxplot(
 
 /// Per-item median distance to the other items.
 pub fn median_distances(embeddings: &[Vec<f32>], metric: Metric) -> Result<Vec<f64>, OutlierError> {
+    Ok(sorted_distances_to_others(embeddings, metric)?
+        .iter()
+        .map(|o| quantile_sorted(o, 0.5))
+        .collect())
+}
+
+/// For each item, its distances to every other item, ascending.
+fn sorted_distances_to_others(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+) -> Result<Vec<Vec<f64>>, OutlierError> {
     check(embeddings)?;
     let n = embeddings.len();
     let mut d = vec![vec![0.0f64; n]; n];
@@ -205,9 +216,21 @@ pub fn median_distances(embeddings: &[Vec<f32>], metric: Metric) -> Result<Vec<f
         .map(|i| {
             let mut o: Vec<f64> = (0..n).filter(|&j| j != i).map(|j| d[i][j]).collect();
             o.sort_by(f64::total_cmp);
-            quantile_sorted(&o, 0.5)
+            o
         })
         .collect())
+}
+
+/// `NotEnoughItems` unless the row has at least three items (what every rule needs).
+fn need_three(n: usize) -> Result<(), OutlierError> {
+    const NEEDED: usize = 3;
+    if n < NEEDED {
+        return Err(OutlierError::NotEnoughItems {
+            found: n,
+            needed: NEEDED,
+        });
+    }
+    Ok(())
 }
 
 /// The median-ratio rule (shelfbot's, not the paper's): score = an item's median distance to
@@ -219,13 +242,7 @@ pub fn median_ratio(
     metric: Metric,
     ratio: f64,
 ) -> Result<OutlierReport, OutlierError> {
-    const NEEDED: usize = 3;
-    if embeddings.len() < NEEDED {
-        return Err(OutlierError::NotEnoughItems {
-            found: embeddings.len(),
-            needed: NEEDED,
-        });
-    }
+    need_three(embeddings.len())?;
     ratio_report(median_distances(embeddings, metric)?, ratio)
 }
 
@@ -245,21 +262,10 @@ pub fn knn_distances(
     metric: Metric,
     k: usize,
 ) -> Result<Vec<f64>, OutlierError> {
-    check(embeddings)?;
-    let n = embeddings.len();
-    let mut d = vec![vec![0.0f64; n]; n];
-    for i in 0..n {
-        for j in (i + 1)..n {
-            let v = metric.distance(&embeddings[i], &embeddings[j]);
-            d[i][j] = v;
-            d[j][i] = v;
-        }
-    }
-    let k = k.clamp(1, n.saturating_sub(1).max(1));
-    Ok((0..n)
-        .map(|i| {
-            let mut o: Vec<f64> = (0..n).filter(|&j| j != i).map(|j| d[i][j]).collect();
-            o.sort_by(f64::total_cmp);
+    let k = k.clamp(1, embeddings.len().saturating_sub(1).max(1));
+    Ok(sorted_distances_to_others(embeddings, metric)?
+        .iter()
+        .map(|o| {
             let m = k.min(o.len());
             if m == 0 {
                 0.0
@@ -291,13 +297,7 @@ pub fn knn_ratio(
     metric: Metric,
     ratio: f64,
 ) -> Result<OutlierReport, OutlierError> {
-    const NEEDED: usize = 3;
-    if embeddings.len() < NEEDED {
-        return Err(OutlierError::NotEnoughItems {
-            found: embeddings.len(),
-            needed: NEEDED,
-        });
-    }
+    need_three(embeddings.len())?;
     ratio_report(
         knn_distances(embeddings, metric, knn_k(embeddings.len()))?,
         ratio,

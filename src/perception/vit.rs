@@ -532,6 +532,12 @@ impl VitEncoder {
     pub fn model(&self) -> &VitModel {
         &self.model
     }
+
+    /// Crops resized to the model's input size.
+    fn prepare(&self, crops: &[RgbImage]) -> Result<Vec<RgbImage>, PerceptionError> {
+        let size = self.model.config.size as u32;
+        crops.iter().map(|c| prepare_crop(c, size)).collect()
+    }
 }
 
 // The burn module holds tensors behind the dispatch device, which are Send + Sync.
@@ -541,11 +547,7 @@ impl ConceptEncoder for VitEncoder {
     }
 
     fn encode(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
-        let size = self.model.config.size as u32;
-        let prepared = crops
-            .iter()
-            .map(|c| prepare_crop(c, size))
-            .collect::<Result<Vec<_>, _>>()?;
+        let prepared = self.prepare(crops)?;
         let mut out = Vec::with_capacity(crops.len());
         for chunk in prepared.chunks(self.batch.max(1)) {
             out.extend(self.model.embed(chunk)?);
@@ -563,11 +565,7 @@ impl ConceptEncoder for VitEncoder {
         if concept != Concept::Colour || self.model.config.kind == ModelKind::VitAe {
             return self.encode(crops);
         }
-        let size = self.model.config.size as u32;
-        let prepared = crops
-            .iter()
-            .map(|c| prepare_crop(c, size))
-            .collect::<Result<Vec<_>, _>>()?;
+        let prepared = self.prepare(crops)?;
         let mut out = Vec::with_capacity(crops.len());
         for chunk in prepared.chunks(self.batch.max(1)) {
             let colour = self.model.embed_colour(chunk)?.unwrap_or_default();
