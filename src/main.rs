@@ -1,7 +1,7 @@
 //! The `shelfbot` command line: one binary, one subcommand per stage.
 
 use clap::{Parser, Subcommand};
-use shelfbot::{drivers, perception, pipeline, planner, skills};
+use shelfbot::{drivers, perception, pipeline, planner, scenario, skills};
 use std::process::ExitCode;
 
 /// shelfbot: keep a retail store in order with a mobile manipulator.
@@ -19,6 +19,9 @@ struct Cli {
 enum Command {
     /// Run a scenario end to end: perception, KB, planning, execution; writes report.json.
     Run(pipeline::cli::RunArgs),
+    /// Scenario files: validate them, print their JSON Schema.
+    #[command(subcommand)]
+    Scenario(scenario::cli::ScenarioCommand),
     /// Build the knowledge base of a scenario (and print its PDDL problem).
     Kb(pipeline::cli::KbArgs),
     /// Check a PDDL domain (and problem): errors and warnings with file:line:col.
@@ -51,6 +54,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Run(a) => pipeline::cli::run(a),
         Command::Kb(a) => pipeline::cli::kb(a),
+        Command::Scenario(c) => scenario::cli::run(c),
         Command::Check(a) => planner::cli::check(a),
         Command::Plan(a) => planner::cli::plan(a),
         Command::Validate(a) => planner::cli::validate(a),

@@ -10,6 +10,7 @@
 //! YAML is read with `serde-saphyr`: `serde_yaml` is deprecated upstream, and serde-saphyr is
 //! maintained, panic-free on bad input and reports every error with line, column and a snippet.
 
+pub mod cli;
 pub mod schema;
 mod world;
 
@@ -104,20 +105,48 @@ impl Scenario {
                 .location()
                 .map(|l| (l.line(), l.column()))
                 .unwrap_or((0, 0));
+            let mut message = e.to_string();
+            if let Some(k) = key_at(text, line, column) {
+                if !message.contains(&format!("`{k}`")) {
+                    message = format!("key `{k}`: {message}");
+                }
+            }
             ScenarioError::Yaml {
                 path: path.to_path_buf(),
                 line,
                 column,
-                message: e.to_string(),
+                message,
             }
         })?;
-        check(&spec, path)?;
-        let world = World::build(&spec).map_err(|(loc, message)| ScenarioError::Invalid {
-            path: path.to_path_buf(),
-            line: loc.map_or(0, |l| l.line()),
-            column: loc.map_or(0, |l| l.column()),
-            message,
-        })?;
+        let with_key = |e: ScenarioError| match e {
+            ScenarioError::Invalid {
+                path,
+                line,
+                column,
+                message,
+            } if line > 0 => {
+                let message = match key_at(text, line, column) {
+                    Some(k) if !message.starts_with("key `") => format!("key `{k}`: {message}"),
+                    _ => message,
+                };
+                ScenarioError::Invalid {
+                    path,
+                    line,
+                    column,
+                    message,
+                }
+            }
+            other => other,
+        };
+        check(&spec, path).map_err(with_key)?;
+        let world = World::build(&spec)
+            .map_err(|(loc, message)| ScenarioError::Invalid {
+                path: path.to_path_buf(),
+                line: loc.map_or(0, |l| l.line()),
+                column: loc.map_or(0, |l| l.column()),
+                message,
+            })
+            .map_err(with_key)?;
         Ok(Scenario {
             path: path.to_path_buf(),
             spec,
@@ -317,6 +346,54 @@ fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
         }
     }
     Ok(())
+}
+
+/// The YAML key that sets the value at `line`:`column` (1-based): the last `key:` before the
+/// column on that line (flow mappings hold several), else the nearest key above (for a list
+/// item or a flow sequence).
+pub fn key_at(text: &str, line: u64, column: u64) -> Option<String> {
+    fn keys(l: &str) -> Vec<String> {
+        let mut out = Vec::new();
+        let b = l.as_bytes();
+        for (i, &c) in b.iter().enumerate() {
+            if c != b':' {
+                continue;
+            }
+            let mut j = i;
+            while j > 0
+                && (b[j - 1].is_ascii_alphanumeric() || b[j - 1] == b'_' || b[j - 1] == b'-')
+            {
+                j -= 1;
+            }
+            if j < i && (j == 0 || matches!(b[j - 1], b' ' | b'{' | b',' | b'"')) {
+                out.push(l[j..i].to_string());
+            }
+        }
+        out
+    }
+    let lines: Vec<&str> = text.lines().collect();
+    let last = (line as usize).min(lines.len());
+    if last == 0 {
+        return None;
+    }
+    let here = lines[last - 1];
+    let upto: String = here
+        .chars()
+        .take((column as usize).saturating_sub(1))
+        .collect();
+    let code = |l: &str| l.split(" #").next().unwrap_or("").to_string();
+    if let Some(k) = keys(&code(&upto)).pop() {
+        return Some(k);
+    }
+    for l in lines[..last].iter().rev() {
+        if l.trim_start().starts_with('#') {
+            continue;
+        }
+        if let Some(k) = keys(&code(l)).into_iter().next() {
+            return Some(k);
+        }
+    }
+    None
 }
 
 /// A valid PDDL name: a letter, then letters, digits, `-` or `_`.

@@ -1,6 +1,7 @@
 //! The scenario YAML schema. Unknown keys are rejected; every id keeps its source location so
 //! that cross-reference errors (an unknown item in a slot, a duplicate id) name a line.
 
+use schemars::JsonSchema;
 use serde::Deserialize;
 use serde_saphyr::Spanned;
 
@@ -8,7 +9,7 @@ use serde_saphyr::Spanned;
 pub type Id = Spanned<String>;
 
 /// A whole scenario file.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioFile {
     /// Short name; the default output folder is `out/<name>`.
@@ -46,7 +47,7 @@ pub struct ScenarioFile {
 }
 
 /// The store map: an occupancy grid drawn with characters.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct MapSpec {
     /// Metres per cell.
@@ -56,10 +57,11 @@ pub struct MapSpec {
 }
 
 /// A product group.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GroupSpec {
     /// Group id (a PDDL object of type `product-group`).
+    #[schemars(with = "String")]
     pub id: Id,
     /// Package colour, 0-255 RGB.
     pub colour: [u8; 3],
@@ -69,10 +71,11 @@ pub struct GroupSpec {
 }
 
 /// One shelf: a unit of rows facing an aisle.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ShelfSpec {
     /// Shelf id.
+    #[schemars(with = "String")]
     pub id: Id,
     /// World position (metres) of the shelf front's left end.
     pub origin: [f64; 2],
@@ -97,7 +100,7 @@ fn default_depth() -> f64 {
 }
 
 /// Which way a shelf front faces.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Facing {
     /// +y.
@@ -111,27 +114,32 @@ pub enum Facing {
 }
 
 /// One shelf row: a board at a height with slots.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RowSpec {
     /// Row id (a PDDL object of type `shelf-row`).
+    #[schemars(with = "String")]
     pub id: Id,
     /// Board height above the floor (metres).
     pub height: f64,
     /// The product group this row is meant for (prior store knowledge), if any.
     #[serde(default)]
+    #[schemars(with = "Option<String>")]
     pub group: Option<Id>,
     /// Slot contents left to right: an item id, or `~` for an empty slot.
+    #[schemars(with = "Vec<Option<String>>")]
     pub slots: Vec<Option<Id>>,
 }
 
 /// An item on the shelves.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ItemSpec {
     /// Item id (a PDDL object of type `item`).
+    #[schemars(with = "String")]
     pub id: Id,
     /// The product group it is (ground truth: perception never reads it).
+    #[schemars(with = "String")]
     pub group: Id,
     /// Package size (width, depth, height) in metres, standing upright.
     #[serde(default = "default_item_size")]
@@ -142,7 +150,7 @@ pub struct ItemSpec {
 }
 
 /// How a package stands on the board.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize, JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum Orientation {
     /// Upright, front to the aisle (as stocked).
@@ -157,7 +165,7 @@ fn default_item_size() -> [f64; 3] {
 }
 
 /// The robot's id and start.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RobotSpec {
     /// Robot id (a PDDL object of type `robot`).
@@ -172,7 +180,7 @@ fn default_robot() -> String {
 }
 
 /// The backroom buffer: a table where misplaced items can be dropped off.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct BufferSpec {
     /// Buffer id (a PDDL object of type `location`).
@@ -187,6 +195,7 @@ pub struct BufferSpec {
     pub height: f64,
     /// Items on the table at the start: the backroom stock for restocking.
     #[serde(default)]
+    #[schemars(with = "Vec<String>")]
     pub stock: Vec<Id>,
 }
 
@@ -199,7 +208,7 @@ fn default_table() -> f64 {
 }
 
 /// What to do with a flagged item.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum Policy {
     /// Take it to the backroom buffer (the paper's demo).
@@ -210,7 +219,7 @@ pub enum Policy {
 }
 
 /// The `goal:` section.
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Default, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GoalSpec {
     /// Where flagged items go.
@@ -219,12 +228,14 @@ pub struct GoalSpec {
 }
 
 /// One `expect:` entry: an item must end at a location (a row id or the buffer id).
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ExpectSpec {
     /// The item.
+    #[schemars(with = "String")]
     pub item: Id,
     /// Row id or buffer id.
+    #[schemars(with = "String")]
     pub at: Id,
     /// How it must stand there (default: not checked).
     #[serde(default)]
@@ -232,7 +243,7 @@ pub struct ExpectSpec {
 }
 
 /// One injected fault (`faults:`), honoured by the in-process mock.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(
     deny_unknown_fields,
     rename_all = "kebab-case",
@@ -242,6 +253,7 @@ pub enum FaultSpec {
     /// The gripper closes on nothing on grasp attempt `attempt` (1-based) of `item`.
     GraspSlip {
         /// The item.
+        #[schemars(with = "String")]
         item: Id,
         /// Which attempt at it slips (1-based).
         #[serde(default = "one")]
@@ -251,6 +263,7 @@ pub enum FaultSpec {
     /// plan action number `from_action` (1-based, counted over the whole run) starts.
     BlockedCell {
         /// Cell: column and row (row 0 at the bottom of the map).
+        #[schemars(with = "[usize; 2]")]
         cell: Spanned<[usize; 2]>,
         /// The action (1-based) from which it is blocked.
         #[serde(default = "one")]
@@ -260,6 +273,7 @@ pub enum FaultSpec {
     /// (1-based, counted over the whole run).
     ProtectiveStop {
         /// The action (1-based).
+        #[schemars(with = "usize")]
         action: Spanned<usize>,
         /// Seconds into it.
         #[serde(default)]
@@ -279,6 +293,7 @@ pub enum FaultSpec {
     /// perception saw it.
     MissingItem {
         /// The item.
+        #[schemars(with = "String")]
         item: Id,
         /// 0: missing from the start; N: vanishes when action N starts.
         #[serde(default)]

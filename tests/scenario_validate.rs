@@ -1,0 +1,130 @@
+//! `shelfbot scenario validate` rejects broken scenarios with the line and the key at fault;
+//! `shelfbot scenario schema` is the committed `docs/scenario.schema.json`.
+
+use assert_cmd::Command;
+
+/// (what is broken, text replaced, replacement, the key the error must name)
+const BROKEN: &[(&str, &str, &str, &str)] = &[
+    (
+        "unknown key",
+        "    slot_width: 0.1\n",
+        "    slot_widht: 0.1\n",
+        "slot_widht",
+    ),
+    (
+        "wrong type",
+        "  resolution: 0.5\n",
+        "  resolution: half\n",
+        "resolution",
+    ),
+    (
+        "unknown facing",
+        "    facing: south\n",
+        "    facing: up\n",
+        "facing",
+    ),
+    (
+        "unknown item in a slot",
+        "slots: [j1, j2, j3, m1,",
+        "slots: [x9, j2, j3, m1,",
+        "slots",
+    ),
+    (
+        "duplicate item id",
+        "  - { id: j2, group: juice }\n",
+        "  - { id: j2, group: juice }\n  - { id: j2, group: juice }\n",
+        "id",
+    ),
+    (
+        "unknown group of an item",
+        "  - { id: j3, group: juice }\n",
+        "  - { id: j3, group: soda }\n",
+        "group",
+    ),
+    (
+        "expect names no row",
+        "  - { item: j1, at: a-top }\n",
+        "  - { item: j1, at: a-middle }\n",
+        "at",
+    ),
+    (
+        "fault on an unknown item",
+        "expect:\n",
+        "faults:\n  - grasp-slip: { item: zz }\nexpect:\n",
+        "item",
+    ),
+    (
+        "blocked cell off the map",
+        "expect:\n",
+        "faults:\n  - blocked-cell: { cell: [40, 2] }\nexpect:\n",
+        "cell",
+    ),
+    (
+        "unknown fault",
+        "expect:\n",
+        "faults:\n  - meteor-strike: { at: 3 }\nexpect:\n",
+        "meteor-strike",
+    ),
+];
+
+#[test]
+fn broken_scenarios_are_rejected_with_line_and_key() {
+    let good = std::fs::read_to_string("scenarios/misplaced_item.yaml").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    for (what, from, to, key) in BROKEN {
+        assert!(good.contains(from), "{what}: fixture text not found");
+        let text = good.replacen(from, to, 1);
+        // the line of the change (first line that differs)
+        let line = good
+            .lines()
+            .zip(text.lines())
+            .position(|(a, b)| a != b)
+            .unwrap()
+            + 1;
+        let path = dir.path().join("broken.yaml");
+        std::fs::write(&path, &text).unwrap();
+        let out = Command::cargo_bin("shelfbot")
+            .unwrap()
+            .args(["scenario", "validate"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(out.status.code(), Some(1), "{what}: {stdout}");
+        let located = (line..=line + 1).any(|l| stdout.contains(&format!("broken.yaml:{l}:")));
+        assert!(located, "{what}: expected line {line} in: {stdout}");
+        assert!(
+            stdout.contains(&format!("`{key}`")),
+            "{what}: expected key `{key}` in: {stdout}"
+        );
+    }
+}
+
+#[test]
+fn every_shipped_scenario_validates() {
+    let files: Vec<_> = std::fs::read_dir("scenarios")
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "yaml"))
+        .collect();
+    let out = Command::cargo_bin("shelfbot")
+        .unwrap()
+        .args(["scenario", "validate"])
+        .args(&files)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}");
+    assert_eq!(stdout.matches(": ok (").count(), files.len(), "{stdout}");
+}
+
+#[test]
+fn the_committed_schema_is_the_generated_one() {
+    let committed = std::fs::read_to_string("docs/scenario.schema.json").unwrap();
+    assert_eq!(
+        committed,
+        shelfbot::scenario::cli::schema_json(),
+        "regenerate with `cargo run -- scenario schema > docs/scenario.schema.json`"
+    );
+}
