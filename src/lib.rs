@@ -29,5 +29,6 @@ pub mod math;
 pub mod perception;
 pub mod pipeline;
 pub mod planner;
+pub mod report;
 pub mod scenario;
 pub mod skills;

@@ -14,7 +14,8 @@ pub struct RunArgs {
     /// Where to write `report.json` (default `out/<scenario name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// The robot backend: `mock` (in-process kinematic mock).
+    /// The robot: `mock` (the in-process kinematic mock, honours `faults:`), or
+    /// `rtde://HOST[:PORT]` (a UR controller or `shelfbot mock-ur` over RTDE).
     #[arg(long, default_value = "mock")]
     pub driver: String,
 }
@@ -27,6 +28,43 @@ pub struct KbArgs {
     /// Print the PDDL problem the KB produces.
     #[arg(long)]
     pub emit_problem: bool,
+}
+
+/// Live progress: a bar over the plan's actions (on a terminal) and one line per event (always,
+/// printed above the bar).
+struct Progress {
+    bar: indicatif::ProgressBar,
+}
+
+impl Progress {
+    fn new() -> Self {
+        let bar = indicatif::ProgressBar::new_spinner();
+        bar.enable_steady_tick(std::time::Duration::from_millis(120));
+        Progress { bar }
+    }
+
+    fn on(&self, e: &Event) {
+        match e {
+            Event::StageStarted(s) => self.bar.set_message(s.to_string()),
+            Event::Plan(steps, _) => {
+                self.bar.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "{spinner} {msg:12} [{bar:30}] {pos}/{len} actions",
+                    )
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                    .progress_chars("=> "),
+                );
+                self.bar.set_length(steps.len() as u64);
+            }
+            Event::Executed(_) => self.bar.inc(1),
+            Event::Replan(r) => {
+                let pos = self.bar.position();
+                self.bar.set_length(pos + r.steps.len() as u64);
+            }
+            _ => {}
+        }
+        self.bar.suspend(|| print_event(e));
+    }
 }
 
 fn print_event(e: &Event) {
@@ -110,7 +148,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
         driver,
         ..RunOptions::default()
     };
-    let report = super::run(&scenario, &options, &mut print_event)?;
+    let progress = Progress::new();
+    let report = super::run(&scenario, &options, &mut |e| progress.on(e));
+    progress.bar.finish_and_clear();
+    let report = report?;
     let out = args
         .out
         .clone()
@@ -119,6 +160,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
     let path = out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", path.display()))?;
+    let html = crate::report::write(&out, &report, &scenario)
+        .with_context(|| format!("writing {}", out.join("report.html").display()))?;
     for n in &report.notes {
         println!("   note: {n}");
     }
@@ -130,7 +173,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
             if e.ok { "ok" } else { "NOT MET" }
         );
     }
-    println!("report: {}", path.display());
+    println!("report: {} and {}", path.display(), html.display());
     if report.success {
         println!("success");
         Ok(0)
