@@ -4,13 +4,19 @@
 //! connection layer to the variables a control loop reads (timestamp, actual_q, actual_qd,
 //! actual_TCP_pose, robot/safety mode, runtime_state, three output registers), and records the
 //! arrival time of every data package for `--seconds`. Prints the achieved rate and the
-//! period jitter (|arrival interval - 1/rate|) p50 / p99 / max as a Markdown table.
+//! period jitter (|arrival interval - 1/rate|) p50 / p99 / max as a Markdown table, with the
+//! mock's own cycle lateness (how late its cycle thread started each cycle) and the machine's
+//! load average at the start.
 //!
-//! `cargo run --release --bin bench_rtde -- [--seconds 10] [--rate 500]`
+//! `--rt-priority N` puts the mock's cycle thread and the client's receive thread (this
+//! program's main thread) on `SCHED_FIFO` at N, as ur_rtde's `rt_priority` does; it needs
+//! `CAP_SYS_NICE` and falls back to the normal scheduler with a warning.
+//!
+//! `cargo run --release --bin bench_rtde -- [--seconds 10] [--rate 500] [--rt-priority 80]`
 
 use shelfbot::drivers::mock_ur::{MockUr, MockUrConfig};
 use shelfbot::drivers::rtde::client::RtdeConnection;
-use shelfbot::drivers::rtde::package::Reply;
+use shelfbot::drivers::rtde::package::data_fields;
 use std::time::{Duration, Instant};
 
 fn arg(name: &str, default: f64) -> f64 {
@@ -33,18 +39,49 @@ fn pct(sorted: &[f64], p: f64) -> f64 {
 fn main() -> anyhow::Result<()> {
     let seconds = arg("--seconds", 10.0);
     let rate = arg("--rate", 500.0);
-    let rt = tokio::runtime::Builder::new_multi_thread()
+    let rt_priority = match arg("--rt-priority", 0.0) as i32 {
+        0 => None,
+        p => Some(p),
+    };
+    let load = std::fs::read_to_string("/proc/loadavg")
+        .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "unknown".into());
+    let client_sched = match rt_priority {
+        None => "normal scheduler".to_string(),
+        Some(p) => match shelfbot::drivers::rt::set_realtime_priority(p) {
+            Ok(()) => format!("SCHED_FIFO {p}"),
+            Err(e) => {
+                eprintln!("bench_rtde: no real-time priority for the client: {e}");
+                "normal scheduler (SCHED_FIFO refused)".to_string()
+            }
+        },
+    };
+    // The mock on a runtime of its own (its connection tasks on two workers, on SCHED_FIFO
+    // with --rt-priority); the client on this thread's single-threaded runtime, which drives
+    // its own socket readiness, as a client's dedicated receive thread would.
+    let mock_rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
+        .on_thread_start(move || {
+            if let Some(p) = rt_priority {
+                let _ = shelfbot::drivers::rt::set_realtime_priority(p);
+            }
+        })
         .build()?;
-    let (intervals, stamps, n, elapsed) = rt.block_on(async {
-        let cfg = MockUrConfig {
-            rate,
-            ..MockUrConfig::ephemeral()
-        };
-        let m = MockUr::spawn(&cfg).await?;
-        let mut c =
-            RtdeConnection::connect(&m.addrs.rtde.to_string(), Duration::from_secs(2)).await?;
+    let cfg = MockUrConfig {
+        rate,
+        rt_priority,
+        ..MockUrConfig::ephemeral()
+    };
+    let m = mock_rt.block_on(MockUr::spawn(&cfg))?;
+    let client_rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let rtde_addr = m.addrs.rtde.to_string();
+    let shared = m.shared.clone();
+    let measured = client_rt.block_on(async {
+        let m = &shared;
+        let mut c = RtdeConnection::connect(&rtde_addr, Duration::from_secs(2)).await?;
         c.setup_outputs(
             rate,
             &[
@@ -66,15 +103,19 @@ fn main() -> anyhow::Result<()> {
         // Warm up for half a second.
         let warm = Instant::now();
         while warm.elapsed() < Duration::from_millis(500) {
-            reader.read_package().await?;
+            reader.read_package_ref().await?;
         }
+        m.reset_cycle_stats();
         let mut arrivals = Vec::with_capacity((seconds * rate * 1.1) as usize);
         let mut stamps = Vec::with_capacity(arrivals.capacity());
         let start = Instant::now();
         while start.elapsed().as_secs_f64() < seconds {
-            if let Some(Reply::Data(d)) = reader.read_reply().await? {
+            let Some(pkg) = reader.read_package_ref().await? else {
+                anyhow::bail!("mock-ur closed the connection");
+            };
+            if let Some((_, fields)) = data_fields(pkg)? {
                 arrivals.push(Instant::now());
-                if let Some(b) = d.payload.get(..8) {
+                if let Some(b) = fields.get(..8) {
                     let mut a = [0u8; 8];
                     a.copy_from_slice(b);
                     stamps.push(f64::from_be_bytes(a));
@@ -82,13 +123,15 @@ fn main() -> anyhow::Result<()> {
             }
         }
         let elapsed = start.elapsed().as_secs_f64();
-        m.shutdown().await;
+        let cycles = m.cycle_stats();
         let intervals: Vec<f64> = arrivals
             .windows(2)
             .map(|w| (w[1] - w[0]).as_secs_f64())
             .collect();
-        Ok::<_, anyhow::Error>((intervals, stamps, arrivals.len(), elapsed))
-    })?;
+        Ok::<_, anyhow::Error>((intervals, stamps, arrivals.len(), elapsed, cycles))
+    });
+    mock_rt.block_on(m.shutdown());
+    let (intervals, stamps, n, elapsed, cycles) = measured?;
     let period = 1.0 / rate;
     let mut jitter: Vec<f64> = intervals.iter().map(|i| (i - period).abs() * 1e3).collect();
     jitter.sort_by(f64::total_cmp);
@@ -98,6 +141,8 @@ fn main() -> anyhow::Result<()> {
         .sum();
     println!("| metric | value |");
     println!("|---|---|");
+    println!("| load average at start (1/5/15 min) | {load} |");
+    println!("| client receive thread | {client_sched} |");
     println!("| target rate | {rate:.0} Hz |");
     println!(
         "| achieved rate | {:.1} Hz ({n} packages in {elapsed:.2} s) |",
@@ -109,6 +154,15 @@ fn main() -> anyhow::Result<()> {
     println!(
         "| period jitter max | {:.3} ms |",
         jitter.last().copied().unwrap_or(f64::NAN)
+    );
+    let ms = |d: Duration| d.as_secs_f64() * 1e3;
+    println!(
+        "| mock cycle lateness p50 / p99 / max | {:.3} / {:.3} / {:.3} ms ({} cycles, {} skipped) |",
+        ms(cycles.percentile(0.5)),
+        ms(cycles.percentile(0.99)),
+        ms(cycles.max_late),
+        cycles.cycles,
+        cycles.skipped
     );
     Ok(())
 }

@@ -29,6 +29,10 @@ pub struct MockUrArgs {
     /// Start powered off (needs `power on` and `brake release` on the dashboard).
     #[arg(long)]
     pub powered_off: bool,
+    /// Run the controller cycle thread on SCHED_FIFO at this priority (1-99; needs
+    /// CAP_SYS_NICE, else a warning and the normal scheduler).
+    #[arg(long, value_name = "PRIO")]
+    pub rt_priority: Option<i32>,
     /// Fault: a protective stop this many seconds after start.
     #[arg(long, value_name = "SECS")]
     pub fault_protective_stop_after: Option<f64>,
@@ -69,6 +73,7 @@ impl MockUrArgs {
             },
             rate: self.rate,
             powered_off: self.powered_off,
+            rt_priority: self.rt_priority,
             ..MockUrConfig::default()
         })
     }
@@ -77,9 +82,19 @@ impl MockUrArgs {
 /// Runs the mock UR5e until ctrl-c; returns the process exit code.
 pub fn mock_ur(args: &MockUrArgs) -> anyhow::Result<u8> {
     let config = args.config()?;
+    let prio = config.rt_priority;
+    // With --rt-priority the connection tasks' workers run on SCHED_FIFO too, so a data
+    // package leaves within microseconds of its cycle.
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
+        .on_thread_start(move || {
+            if let Some(p) = prio {
+                if let Err(e) = super::rt::set_realtime_priority(p) {
+                    tracing::warn!(cause = %e, "mock-ur: no real-time priority for a worker");
+                }
+            }
+        })
         .build()?;
     rt.block_on(async {
         let m = MockUr::bind(&config).await?;

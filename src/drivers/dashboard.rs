@@ -2,10 +2,10 @@
 //! per command, each ending in `\n`. [`Dashboard`] is the client; [`parse`] and the reply
 //! constants are shared with the `mock-ur` server so both sides use one set of strings.
 
+use super::net::{connect, timed};
 use super::{Error, RobotMode, SafetyMode};
 use std::time::Duration;
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
-use tokio::net::TcpStream;
 
 /// The greeting a controller sends on connect.
 pub const GREETING: &str = "Connected: Universal Robots Dashboard Server";
@@ -106,31 +106,10 @@ pub struct Dashboard {
     timeout: Duration,
 }
 
-async fn timed<T>(
-    what: &str,
-    after: Duration,
-    f: impl std::future::Future<Output = Result<T, Error>>,
-) -> Result<T, Error> {
-    tokio::time::timeout(after, f)
-        .await
-        .map_err(|_| Error::Timeout {
-            operation: what.to_string(),
-            after,
-        })?
-}
-
 impl Dashboard {
     /// Connects to `addr` (`host:29999`) and reads the greeting.
     pub async fn connect(addr: &str, timeout: Duration) -> Result<Self, Error> {
-        let stream = timed("dashboard connect", timeout, async {
-            TcpStream::connect(addr)
-                .await
-                .map_err(|e| Error::Disconnected {
-                    reason: format!("dashboard {addr}: {e}"),
-                })
-        })
-        .await?;
-        stream.set_nodelay(true)?;
+        let stream = connect("dashboard", addr, timeout).await?;
         let (r, w) = stream.into_split();
         let mut d = Self {
             reader: BufReader::new(r),

@@ -16,8 +16,11 @@
 //!   log and fault hooks.
 //! - [`rtde`]: the RTDE protocol (packages, values, the variable table, framing, the client
 //!   side of a connection).
+//! - `net`: connect with a timeout, the timeout wrapper and the reconnect backoff, shared by
+//!   every client.
 //! - [`dashboard`]: the dashboard line protocol (client and shared reply strings).
 //! - [`mock_ur`]: `shelfbot mock-ur`, a kinematic UR5e behind RTDE, dashboard and script ports.
+//! - [`rt`]: `SCHED_FIFO` for the 500 Hz threads.
 //! - [`native`]: the tokio client (`RtdeReceive`, `RtdeControl`, `RtdeIo`) and [`native::RtdeRobot`].
 //! - `ur_rtde` (feature `ur-rtde`): ur_rtde 1.6.5 through cxx, `UrRtdeRobot`.
 
@@ -26,6 +29,8 @@ pub mod dashboard;
 pub mod mock;
 pub mod mock_ur;
 pub mod native;
+pub(crate) mod net;
+pub mod rt;
 pub mod profile;
 pub mod robot;
 pub mod rtde;

@@ -10,11 +10,12 @@
 //! running; [`RtdeRobot::recover`] unlocks a protective stop through the dashboard first.
 
 use super::dashboard::Dashboard;
+use super::net::{connect, timed, Backoff};
 use super::mock_ur::controller::{runtime, shelfbot_cmd, shelfbot_regs as regs, shelfbot_status};
-use super::rtde::client::{decode_data, InputRecipe, OutputRecipe, RtdeConnection};
+use super::rtde::client::{InputRecipe, OutputRecipe, RtdeConnection};
 use super::rtde::connection::PackageWriter;
-use super::rtde::package::Reply;
-use super::rtde::value::Value;
+use super::rtde::package::{data_fields, Reply};
+use super::rtde::value::{decode_values_into, Value};
 use super::sim::BaseSim;
 use super::{
     BasePose, Error, GripperCommand, GripperState, Joints, Robot, RobotMode, RobotState, SafetyMode,
@@ -263,36 +264,54 @@ async fn reader_task(
     mut reader: super::rtde::connection::PackageReader<tokio::net::tcp::OwnedReadHalf>,
 ) {
     let mut stop = link.stop.subscribe();
+    let mut values = Vec::with_capacity(recipe.types.len());
     loop {
         // Read until the stream fails.
         let why = loop {
+            // The data path borrows the package from the read buffer and decodes into
+            // `values`: no allocation per package once the map holds every name.
             let pkg = tokio::select! {
-                p = reader.read_reply() => p,
+                p = reader.read_package_ref() => p,
                 _ = stop.changed() => return,
             };
-            match pkg {
-                Ok(Some(Reply::Data(d))) => match decode_data(&recipe, &d) {
-                    Ok(values) => {
-                        let mut l = link.latest.lock().unwrap_or_else(|e| e.into_inner());
-                        for (n, v) in recipe.names.iter().zip(values) {
-                            if n == "timestamp" {
-                                l.timestamp = v.as_f64().unwrap_or(0.0);
-                            }
-                            l.values.insert(n.clone(), v);
-                        }
-                        l.packages += 1;
-                        drop(l);
-                        link.updates.send_modify(|n| *n += 1);
-                    }
-                    Err(e) => tracing::trace!(cause = %e, "rtde: data package skipped"),
-                },
-                Ok(Some(Reply::TextMessage(m))) => {
-                    tracing::info!(source = %m.source, "rtde: controller says: {}", m.message)
-                }
-                Ok(Some(other)) => {
-                    tracing::trace!(?other, "rtde: unexpected package in the data stream")
-                }
+            let bytes = match pkg {
+                Ok(Some(b)) => b,
                 Ok(None) => break "controller closed the connection".to_string(),
+                Err(e) => break e.to_string(),
+            };
+            match data_fields(bytes) {
+                Ok(Some((id, fields))) if id == recipe.id => {
+                    match decode_values_into(&recipe.types, fields, &mut values) {
+                        Ok(()) => {
+                            let mut l = link.latest.lock().unwrap_or_else(|e| e.into_inner());
+                            for (n, &v) in recipe.names.iter().zip(&values) {
+                                if n == "timestamp" {
+                                    l.timestamp = v.as_f64().unwrap_or(0.0);
+                                }
+                                match l.values.get_mut(n.as_str()) {
+                                    Some(slot) => *slot = v,
+                                    None => {
+                                        l.values.insert(n.clone(), v);
+                                    }
+                                }
+                            }
+                            l.packages += 1;
+                            drop(l);
+                            link.updates.send_modify(|n| *n += 1);
+                        }
+                        Err(e) => tracing::trace!(cause = %e, "rtde: data package skipped"),
+                    }
+                }
+                Ok(Some((id, _))) => tracing::trace!(id, "rtde: data package of another recipe"),
+                Ok(None) => match Reply::decode(bytes) {
+                    Ok(Reply::TextMessage(m)) => {
+                        tracing::info!(source = %m.source, "rtde: controller says: {}", m.message)
+                    }
+                    Ok(other) => {
+                        tracing::trace!(?other, "rtde: unexpected package in the data stream")
+                    }
+                    Err(e) => break e.to_string(),
+                },
                 Err(e) => break e.to_string(),
             }
         };
@@ -302,10 +321,10 @@ async fn reader_task(
         if !link.cfg.reconnect {
             return;
         }
-        let mut backoff = Duration::from_millis(50);
+        let mut backoff = Backoff::new(Duration::from_millis(50), Duration::from_secs(1));
         loop {
             tokio::select! {
-                _ = tokio::time::sleep(backoff) => {}
+                _ = tokio::time::sleep(backoff.next_delay()) => {}
                 _ = stop.changed() => return,
             }
             match open(&link).await {
@@ -320,7 +339,6 @@ async fn reader_task(
                 }
                 Err(e) => {
                     tracing::debug!(cause = %e, "rtde: reconnect failed");
-                    backoff = (backoff * 2).min(Duration::from_secs(1));
                 }
             }
         }
@@ -591,22 +609,13 @@ impl RtdeControl {
         let cfg = &self.link.cfg;
         let addr = cfg.addr(cfg.script_port);
         let t = cfg.timeout;
-        tokio::time::timeout(t, async {
-            let mut s =
-                tokio::net::TcpStream::connect(&addr)
-                    .await
-                    .map_err(|e| Error::Disconnected {
-                        reason: format!("script port {addr}: {e}"),
-                    })?;
+        timed("script upload", t, async {
+            let mut s = connect("script port", &addr, t).await?;
             s.write_all(SHELFBOT_CONTROL_SCRIPT.as_bytes()).await?;
             s.shutdown().await?;
             Ok::<(), Error>(())
         })
-        .await
-        .map_err(|_| Error::Timeout {
-            operation: "script upload".into(),
-            after: t,
-        })??;
+        .await?;
         tracing::info!(%addr, "rtde: control program uploaded");
         Ok(())
     }

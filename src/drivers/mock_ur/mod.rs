@@ -12,6 +12,7 @@ pub mod dashboard_server;
 pub mod rtde_server;
 pub mod script_server;
 
+use crate::drivers::net::Backoff;
 use controller::{Controller, Snapshot};
 use std::collections::HashMap;
 use std::net::SocketAddr;
@@ -39,6 +40,10 @@ pub struct MockUrConfig {
     /// Seconds after a protective stop before `unlock protective stop` works (5 on a real
     /// controller; tests shorten it).
     pub unlock_delay: f64,
+    /// Run the cycle thread on `SCHED_FIFO` at this priority (1-99; ur_rtde's `rt_priority`
+    /// does the same for its threads). Needs `CAP_SYS_NICE`; without it the mock logs a
+    /// warning and runs on the normal scheduler. `None`: normal scheduler.
+    pub rt_priority: Option<i32>,
 }
 
 impl Default for MockUrConfig {
@@ -51,6 +56,7 @@ impl Default for MockUrConfig {
             rate: 500.0,
             powered_off: false,
             unlock_delay: controller::UNLOCK_DELAY,
+            rt_priority: None,
         }
     }
 }
@@ -90,6 +96,61 @@ pub struct Shared {
     input_owners: Mutex<HashMap<String, u64>>,
     next_conn: AtomicU64,
     rate: f64,
+    rt_priority: Option<i32>,
+    cycles: Mutex<CycleStats>,
+}
+
+/// How late the cycle thread started each controller cycle (after its absolute deadline):
+/// a histogram in 10 us bins up to 20 ms (later ones in the last bin) and the maximum.
+/// Updated every cycle without allocating; read it with [`Shared::cycle_stats`].
+#[derive(Debug, Clone)]
+pub struct CycleStats {
+    /// Cycles run.
+    pub cycles: u64,
+    /// Cycles skipped after falling more than 10 periods behind.
+    pub skipped: u64,
+    /// Latest start after a deadline.
+    pub max_late: Duration,
+    bins: Box<[u32; CycleStats::BINS]>,
+}
+
+impl CycleStats {
+    const BIN: Duration = Duration::from_micros(10);
+    const BINS: usize = 2000;
+
+    fn new() -> Self {
+        Self {
+            cycles: 0,
+            skipped: 0,
+            max_late: Duration::ZERO,
+            bins: Box::new([0; Self::BINS]),
+        }
+    }
+
+    fn record(&mut self, late: Duration) {
+        self.cycles += 1;
+        self.max_late = self.max_late.max(late);
+        let i = (late.as_nanos() / Self::BIN.as_nanos()).min(Self::BINS as u128 - 1) as usize;
+        self.bins[i] = self.bins[i].saturating_add(1);
+    }
+
+    /// The lateness below which a fraction `p` (0-1) of the cycles started, to the bin's upper
+    /// edge (10 us resolution); zero before the first cycle.
+    pub fn percentile(&self, p: f64) -> Duration {
+        let total: u64 = self.bins.iter().map(|&n| u64::from(n)).sum();
+        if total == 0 {
+            return Duration::ZERO;
+        }
+        let want = ((total as f64) * p.clamp(0.0, 1.0)).ceil().max(1.0) as u64;
+        let mut seen = 0u64;
+        for (i, &n) in self.bins.iter().enumerate() {
+            seen += u64::from(n);
+            if seen >= want {
+                return Self::BIN * (i as u32 + 1);
+            }
+        }
+        self.max_late
+    }
 }
 
 impl Shared {
@@ -112,6 +173,16 @@ impl Shared {
             }
             ServerFault::SlowData(n) => self.ctl().data.every = n.max(1),
         }
+    }
+
+    /// The cycle thread's lateness so far.
+    pub fn cycle_stats(&self) -> CycleStats {
+        self.cycles.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    /// Forgets the lateness so far (a benchmark's warm-up).
+    pub fn reset_cycle_stats(&self) {
+        *self.cycles.lock().unwrap_or_else(|e| e.into_inner()) = CycleStats::new();
     }
 
     fn conn_id(&self) -> u64 {
@@ -204,6 +275,8 @@ impl MockUr {
             input_owners: Mutex::new(HashMap::new()),
             next_conn: AtomicU64::new(0),
             rate: config.rate,
+            rt_priority: config.rt_priority,
+            cycles: Mutex::new(CycleStats::new()),
         });
         Ok(Self {
             addrs,
@@ -331,12 +404,12 @@ async fn accept_loop(
     service: Service,
 ) {
     let mut conns = tokio::task::JoinSet::new();
-    let mut backoff = Duration::from_millis(1);
+    let mut backoff = Backoff::new(Duration::from_millis(1), Duration::from_secs(1));
     loop {
         tokio::select! {
             r = listener.accept() => match r {
                 Ok((sock, peer)) => {
-                    backoff = Duration::from_millis(1);
+                    backoff.reset();
                     let _ = sock.set_nodelay(true);
                     let shared = shared.clone();
                     let stop = stop.clone();
@@ -354,8 +427,7 @@ async fn accept_loop(
                 }
                 Err(e) => {
                     tracing::warn!(cause = %e, "mock-ur: accept failed; retrying");
-                    tokio::time::sleep(backoff).await;
-                    backoff = (backoff * 2).min(Duration::from_secs(1));
+                    tokio::time::sleep(backoff.next_delay()).await;
                 }
             },
             _ = stop.changed() => break,
@@ -366,19 +438,28 @@ async fn accept_loop(
 }
 
 /// The controller cycle: steps the controller every `1/rate` s on absolute deadlines and
-/// broadcasts a snapshot. Sleeps to 150 us before each deadline and spins the rest, so the
-/// period jitter stays far below a millisecond. Logs nothing above trace.
+/// broadcasts a snapshot. Sleeps to 200 us before each deadline and spins the rest, so the
+/// period jitter stays far below a millisecond; optionally on `SCHED_FIFO`
+/// ([`MockUrConfig::rt_priority`]). Records its lateness ([`CycleStats`]) and allocates one
+/// `Arc` per cycle. Logs nothing above trace inside the loop.
 fn cycle_thread(shared: Arc<Shared>, stop: Arc<AtomicBool>) {
+    const SPIN: Duration = Duration::from_micros(200);
+    if let Some(p) = shared.rt_priority {
+        match crate::drivers::rt::set_realtime_priority(p) {
+            Ok(()) => tracing::info!(priority = p, "mock-ur: cycle thread on SCHED_FIFO"),
+            Err(e) => tracing::warn!(cause = %e, "mock-ur: no real-time priority for the cycle thread"),
+        }
+    }
     let period = Duration::from_secs_f64(1.0 / shared.rate);
     let dt = period.as_secs_f64();
-    let start = Instant::now();
-    let mut next = start + period;
+    let mut next = Instant::now() + period;
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
+        let mut skipped = 0;
         if next > now {
             let left = next - now;
-            if left > Duration::from_micros(150) {
-                std::thread::sleep(left - Duration::from_micros(150));
+            if left > SPIN {
+                std::thread::sleep(left - SPIN);
             }
             while Instant::now() < next {
                 std::hint::spin_loop();
@@ -386,10 +467,36 @@ fn cycle_thread(shared: Arc<Shared>, stop: Arc<AtomicBool>) {
         } else if now - next > period * 10 {
             // Far behind (suspended?): skip the missed cycles rather than bursting.
             tracing::trace!("mock-ur: cycle overrun, resynchronising");
+            skipped = ((now - next).as_secs_f64() / dt) as u64;
             next = now;
         }
+        let late = Instant::now().saturating_duration_since(next);
         next += period;
         let snap = Arc::new(shared.ctl().step(dt));
         let _ = shared.snaps.send(snap);
+        let mut st = shared.cycles.lock().unwrap_or_else(|e| e.into_inner());
+        st.skipped += skipped;
+        st.record(late);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cycle_stats_percentiles_to_the_bin_edge() {
+        let mut s = CycleStats::new();
+        assert_eq!(s.percentile(0.99), Duration::ZERO);
+        for _ in 0..98 {
+            s.record(Duration::from_micros(3));
+        }
+        s.record(Duration::from_micros(55));
+        s.record(Duration::from_secs(1));
+        assert_eq!(s.cycles, 100);
+        assert_eq!(s.percentile(0.5), Duration::from_micros(10));
+        assert_eq!(s.percentile(0.99), Duration::from_micros(60));
+        assert_eq!(s.percentile(1.0), Duration::from_millis(20));
+        assert_eq!(s.max_late, Duration::from_secs(1));
     }
 }

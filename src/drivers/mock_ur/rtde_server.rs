@@ -5,9 +5,9 @@ use super::controller::{OutVar, Snapshot};
 use super::Shared;
 use crate::drivers::rtde::connection::{PackageReader, PackageWriter};
 use crate::drivers::rtde::package::{
-    level, DataPackage, Reply, Request, TextMessage, PROTOCOL_VERSION,
+    encode_data_into, level, DataPackage, Reply, Request, TextMessage, PROTOCOL_VERSION,
 };
-use crate::drivers::rtde::value::{decode_values, encode_values, Value, VarType};
+use crate::drivers::rtde::value::{decode_values, VarType};
 use crate::drivers::rtde::{vars, ProtocolError};
 use crate::drivers::Error;
 use std::sync::Arc;
@@ -38,7 +38,6 @@ struct Conn {
     inputs: Vec<InRecipe>,
     started: bool,
     buf: Vec<u8>,
-    values: Vec<Value>,
 }
 
 /// Serves one connection until EOF, an error, a dropped-connections fault or shutdown.
@@ -59,8 +58,7 @@ pub async fn serve(
         outputs: Vec::new(),
         inputs: Vec::new(),
         started: false,
-        buf: Vec::new(),
-        values: Vec::new(),
+        buf: Vec::with_capacity(4096),
     };
     let result = loop {
         tokio::select! {
@@ -253,29 +251,16 @@ impl Conn {
         s: &Snapshot,
         w: &mut PackageWriter<tokio::net::tcp::OwnedWriteHalf>,
     ) -> Result<(), Error> {
-        let (gap_until, every) = {
-            let c = self.shared.ctl();
-            (c.data.gap_until, c.data.every.max(1))
-        };
-        if s.time < gap_until || !s.tick.is_multiple_of(every) {
+        if !s.publish {
             return Ok(());
         }
+        // One write per cycle for all due recipes, encoded into a reused buffer.
         self.buf.clear();
         for r in &self.outputs {
             if !s.tick.is_multiple_of(r.every) {
                 continue;
             }
-            self.values.clear();
-            self.values
-                .extend(r.vars.iter().map(|&(v, t)| s.value(v, t)));
-            let mut payload = Vec::with_capacity(1 + r.vars.len() * 8);
-            encode_values(&self.values, &mut payload);
-            let pkg = Reply::Data(DataPackage {
-                recipe_id: r.id,
-                payload,
-            })
-            .encode()?;
-            self.buf.extend_from_slice(&pkg);
+            encode_data_into(r.id, r.vars.iter().map(|&(v, t)| s.value(v, t)), &mut self.buf)?;
         }
         if !self.buf.is_empty() {
             let b = std::mem::take(&mut self.buf);

@@ -5,10 +5,10 @@ use super::connection::{PackageReader, PackageWriter};
 use super::package::{DataPackage, Reply, Request, PROTOCOL_VERSION};
 use super::value::{decode_values, encode_values, Value, VarType};
 use super::ProtocolError;
+use crate::drivers::net::{connect, timed};
 use crate::drivers::Error;
 use std::time::Duration;
 use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
-use tokio::net::TcpStream;
 
 /// An output recipe the controller accepted.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,31 +64,10 @@ pub struct RtdeConnection {
     timeout: Duration,
 }
 
-async fn timed<T>(
-    what: &str,
-    after: Duration,
-    f: impl std::future::Future<Output = Result<T, Error>>,
-) -> Result<T, Error> {
-    tokio::time::timeout(after, f)
-        .await
-        .map_err(|_| Error::Timeout {
-            operation: what.to_string(),
-            after,
-        })?
-}
-
 impl RtdeConnection {
     /// Connects and negotiates protocol version 2.
     pub async fn connect(addr: &str, timeout: Duration) -> Result<Self, Error> {
-        let stream = timed("rtde connect", timeout, async {
-            TcpStream::connect(addr)
-                .await
-                .map_err(|e| Error::Disconnected {
-                    reason: format!("rtde {addr}: {e}"),
-                })
-        })
-        .await?;
-        stream.set_nodelay(true)?;
+        let stream = connect("rtde", addr, timeout).await?;
         let (r, w) = stream.into_split();
         let mut c = Self {
             reader: PackageReader::new(r),

@@ -15,6 +15,8 @@ pub struct PackageReader<R> {
     stream: R,
     buf: Vec<u8>,
     start: usize,
+    /// Bytes of the package last lent out by [`Self::read_package_ref`], dropped on the next read.
+    lent: usize,
 }
 
 impl<R: AsyncRead + Unpin> PackageReader<R> {
@@ -24,23 +26,30 @@ impl<R: AsyncRead + Unpin> PackageReader<R> {
             stream,
             buf: Vec::with_capacity(8192),
             start: 0,
+            lent: 0,
         }
     }
 
     /// The next whole package (header included), `None` at a clean EOF.
     pub async fn read_package(&mut self) -> Result<Option<Vec<u8>>, Error> {
-        loop {
+        Ok(self.read_package_ref().await?.map(<[u8]>::to_vec))
+    }
+
+    /// The next whole package (header included) borrowed from the read buffer, `None` at a
+    /// clean EOF. Allocates nothing once the buffer has grown: the receive loops use it at the
+    /// controller's rate.
+    pub async fn read_package_ref(&mut self) -> Result<Option<&[u8]>, Error> {
+        self.start += std::mem::take(&mut self.lent);
+        if self.start == self.buf.len() {
+            self.buf.clear();
+            self.start = 0;
+        } else if self.start > 4096 {
+            self.buf.drain(..self.start);
+            self.start = 0;
+        }
+        let n = loop {
             if let Some(n) = package::check(&self.buf[self.start..])? {
-                let pkg = self.buf[self.start..self.start + n].to_vec();
-                self.start += n;
-                if self.start == self.buf.len() {
-                    self.buf.clear();
-                    self.start = 0;
-                } else if self.start > 4096 {
-                    self.buf.drain(..self.start);
-                    self.start = 0;
-                }
-                return Ok(Some(pkg));
+                break n;
             }
             if self.buf.capacity() - self.buf.len() < 4096 {
                 self.buf.reserve(8192);
@@ -52,12 +61,14 @@ impl<R: AsyncRead + Unpin> PackageReader<R> {
                     Err(ProtocolError::TornFrame.into())
                 };
             }
-        }
+        };
+        self.lent = n;
+        Ok(Some(&self.buf[self.start..self.start + n]))
     }
 
     /// Whether bytes of a next package are already buffered.
     pub fn has_buffered(&self) -> bool {
-        self.start < self.buf.len()
+        self.start + self.lent < self.buf.len()
     }
 
     /// The next request (server side).
@@ -138,6 +149,16 @@ mod tests {
         );
         w.await.unwrap();
         assert_eq!(r.read_package().await.unwrap(), None);
+
+        // Borrowed reads: two packages in one read, the second still buffered after the first.
+        let mut two = Request::Start.encode().unwrap();
+        two.extend_from_slice(&Request::Pause.encode().unwrap());
+        let mut r = PackageReader::new(&two[..]);
+        assert_eq!(r.read_package_ref().await.unwrap(), Some(&two[..3]));
+        assert!(r.has_buffered());
+        assert_eq!(r.read_package_ref().await.unwrap(), Some(&two[3..]));
+        assert!(!r.has_buffered());
+        assert_eq!(r.read_package_ref().await.unwrap(), None);
 
         let mut r = PackageReader::new(&b[..4]);
         assert!(matches!(

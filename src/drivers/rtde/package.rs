@@ -160,6 +160,59 @@ pub fn check(buf: &[u8]) -> Result<Option<usize>, ProtocolError> {
     Ok((buf.len() >= size).then_some(size))
 }
 
+/// Appends one whole data package (header, recipe id, `values` encoded) to `out`, reusing its
+/// capacity: the controller's per-cycle path allocates nothing once `out` has grown. On an
+/// error (more than 65535 bytes) `out` is left as it was.
+///
+/// ```
+/// use shelfbot::drivers::rtde::package::{data_fields, encode_data_into, DataPackage, Reply};
+/// use shelfbot::drivers::rtde::value::Value;
+/// let mut out = Vec::new();
+/// encode_data_into(2, [Value::I32(7), Value::Double(0.5)], &mut out).unwrap();
+/// let want = Reply::Data(DataPackage { recipe_id: 2, payload: [7i32.to_be_bytes().as_slice(), &0.5f64.to_be_bytes()].concat() });
+/// assert_eq!(out, want.encode().unwrap());
+/// assert_eq!(data_fields(&out).unwrap(), Some((2, &out[4..])));
+/// ```
+pub fn encode_data_into(
+    recipe_id: u8,
+    values: impl IntoIterator<Item = super::value::Value>,
+    out: &mut Vec<u8>,
+) -> Result<(), ProtocolError> {
+    let at = out.len();
+    out.extend_from_slice(&[0, 0, kind::DATA_PACKAGE, recipe_id]);
+    for v in values {
+        v.encode(out);
+    }
+    let size = out.len() - at;
+    match u16::try_from(size) {
+        Ok(n) => {
+            out[at..at + 2].copy_from_slice(&n.to_be_bytes());
+            Ok(())
+        }
+        Err(_) => {
+            out.truncate(at);
+            Err(ProtocolError::TooLong { size })
+        }
+    }
+}
+
+/// The recipe id and the encoded fields of a data package, borrowed from the whole package
+/// `pkg` (header included); `Ok(None)` for any other package type. Allocates nothing.
+pub fn data_fields(pkg: &[u8]) -> Result<Option<(u8, &[u8])>, ProtocolError> {
+    let (k, p) = split(pkg)?;
+    if k != kind::DATA_PACKAGE {
+        return Ok(None);
+    }
+    match p.split_first() {
+        Some((&id, rest)) => Ok(Some((id, rest))),
+        None => Err(ProtocolError::Truncated {
+            what: "data package",
+            need: 1,
+            have: 0,
+        }),
+    }
+}
+
 fn frame(kind: u8, payload: &[u8]) -> Result<Vec<u8>, ProtocolError> {
     let size = HEADER_LEN + payload.len();
     let size16 = u16::try_from(size).map_err(|_| ProtocolError::TooLong { size })?;
@@ -450,6 +503,25 @@ impl Reply {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn data_into_appends_and_refuses_oversize_without_a_trace() {
+        use super::super::value::Value;
+        let mut out = b"xy".to_vec();
+        encode_data_into(3, [Value::U8(9), Value::Bool(true)], &mut out).unwrap();
+        assert_eq!(out, [b'x', b'y', 0, 6, b'U', 3, 9, 1]);
+        assert_eq!(data_fields(&out[2..]).unwrap(), Some((3, &[9u8, 1][..])));
+        let before = out.clone();
+        let big = std::iter::repeat_n(Value::Vector6d([0.0; 6]), 1400);
+        assert!(matches!(
+            encode_data_into(1, big, &mut out),
+            Err(ProtocolError::TooLong { .. })
+        ));
+        assert_eq!(out, before);
+        assert_eq!(data_fields(&Request::Start.encode().unwrap()).unwrap(), None);
+        assert!(data_fields(&[0, 3, b'U']).is_err());
+        assert!(data_fields(&[0, 9, b'U', 1]).is_err());
+    }
 
     fn names(v: &[&str]) -> Vec<String> {
         v.iter().map(|s| s.to_string()).collect()

@@ -267,8 +267,20 @@ pub fn encode_values(values: &[Value], out: &mut Vec<u8>) {
 
 /// Decodes a data package's fields by the recipe's types; the payload must be used exactly.
 pub fn decode_values(types: &[VarType], payload: &[u8]) -> Result<Vec<Value>, ProtocolError> {
-    let mut at = 0;
     let mut out = Vec::with_capacity(types.len());
+    decode_values_into(types, payload, &mut out)?;
+    Ok(out)
+}
+
+/// [`decode_values`] into a reused vector (cleared first; a receive loop allocates nothing once
+/// it has grown). On an error `out` holds the fields decoded before it.
+pub fn decode_values_into(
+    types: &[VarType],
+    payload: &[u8],
+    out: &mut Vec<Value>,
+) -> Result<(), ProtocolError> {
+    out.clear();
+    let mut at = 0;
     for &t in types {
         let rest = payload.get(at..).unwrap_or(&[]);
         let (v, n) = Value::decode(t, rest)?;
@@ -280,7 +292,7 @@ pub fn decode_values(types: &[VarType], payload: &[u8]) -> Result<Vec<Value>, Pr
             n: payload.len() - at,
         });
     }
-    Ok(out)
+    Ok(())
 }
 
 #[cfg(test)]
