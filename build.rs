@@ -56,7 +56,8 @@ mod ur_rtde {
             println!("cargo:rerun-if-changed={f}");
         }
         println!("cargo:rerun-if-env-changed=UR_RTDE_PREFIX");
-        let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").map_err(|e| e.to_string())?);
+        let manifest =
+            PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").map_err(|e| e.to_string())?);
         let out = PathBuf::from(std::env::var("OUT_DIR").map_err(|e| e.to_string())?);
 
         let prefix = std::env::var("UR_RTDE_PREFIX")
@@ -70,7 +71,9 @@ mod ur_rtde {
                 prefix.display()
             ));
         }
-        let lib = lib.canonicalize().map_err(|e| format!("{}: {e}", lib.display()))?;
+        let lib = lib
+            .canonicalize()
+            .map_err(|e| format!("{}: {e}", lib.display()))?;
 
         let want = bridge_hash(&read(&manifest.join(BRIDGE_RS))?)
             .ok_or_else(|| format!("{BRIDGE_RS}: no #[cxx::bridge] module"))?;
@@ -89,10 +92,14 @@ mod ur_rtde {
         // The include layout the generated code expects: "rust/cxx.h" (from the cxx crate)
         // and "shelfbot/src/drivers/ur_rtde/bridge.h".
         let inc = out.join("include");
-        let cxx_h = std::env::var("DEP_CXXBRIDGE1_HEADER")
-            .map_err(|_| "the cxx crate did not export its header (DEP_CXXBRIDGE1_HEADER)".to_string())?;
+        let cxx_h = std::env::var("DEP_CXXBRIDGE1_HEADER").map_err(|_| {
+            "the cxx crate did not export its header (DEP_CXXBRIDGE1_HEADER)".to_string()
+        })?;
         copy(Path::new(&cxx_h), &inc.join("rust/cxx.h"))?;
-        copy(&manifest.join(BRIDGE_H), &inc.join("shelfbot").join(BRIDGE_H))?;
+        copy(
+            &manifest.join(BRIDGE_H),
+            &inc.join("shelfbot").join(BRIDGE_H),
+        )?;
 
         cc::Build::new()
             .cpp(true)

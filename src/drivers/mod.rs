@@ -30,9 +30,9 @@ pub mod mock;
 pub mod mock_ur;
 pub mod native;
 pub(crate) mod net;
-pub mod rt;
 pub mod profile;
 pub mod robot;
+pub mod rt;
 pub mod rtde;
 pub mod sim;
 #[cfg(feature = "ur-rtde")]

@@ -10,8 +10,8 @@
 //! running; [`RtdeRobot::recover`] unlocks a protective stop through the dashboard first.
 
 use super::dashboard::Dashboard;
-use super::net::{connect, timed, Backoff};
 use super::mock_ur::controller::{runtime, shelfbot_cmd, shelfbot_regs as regs, shelfbot_status};
+use super::net::{connect, timed, Backoff};
 use super::rtde::client::{InputRecipe, OutputRecipe, RtdeConnection};
 use super::rtde::connection::PackageWriter;
 use super::rtde::package::{data_fields, Reply};

@@ -112,13 +112,18 @@ mod tests {
         let addr = format!("127.0.0.1:{port}");
         match connect("dashboard", &addr, Duration::from_secs(2)).await {
             Err(Error::Disconnected { reason }) => {
-                assert!(reason.starts_with(&format!("dashboard {addr}: ")), "{reason}");
+                assert!(
+                    reason.starts_with(&format!("dashboard {addr}: ")),
+                    "{reason}"
+                );
             }
             other => panic!("expected disconnected, got {other:?}"),
         }
         let l = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
         let addr = l.local_addr().unwrap().to_string();
-        let s = connect("rtde", &addr, Duration::from_secs(2)).await.unwrap();
+        let s = connect("rtde", &addr, Duration::from_secs(2))
+            .await
+            .unwrap();
         assert!(s.nodelay().unwrap());
     }
 }

@@ -82,7 +82,9 @@ mod tests {
     #[test]
     fn a_thread_gets_fifo_or_a_permission_error() {
         // On a thread of its own so the test runner's threads keep their scheduler.
-        let r = std::thread::spawn(|| set_realtime_priority(5)).join().unwrap();
+        let r = std::thread::spawn(|| set_realtime_priority(5))
+            .join()
+            .unwrap();
         match r {
             Ok(()) => {}
             Err(Error::Io(e)) => assert_eq!(e.kind(), std::io::ErrorKind::PermissionDenied),

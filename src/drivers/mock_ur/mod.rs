@@ -177,7 +177,10 @@ impl Shared {
 
     /// The cycle thread's lateness so far.
     pub fn cycle_stats(&self) -> CycleStats {
-        self.cycles.lock().unwrap_or_else(|e| e.into_inner()).clone()
+        self.cycles
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
     }
 
     /// Forgets the lateness so far (a benchmark's warm-up).
@@ -447,7 +450,9 @@ fn cycle_thread(shared: Arc<Shared>, stop: Arc<AtomicBool>) {
     if let Some(p) = shared.rt_priority {
         match crate::drivers::rt::set_realtime_priority(p) {
             Ok(()) => tracing::info!(priority = p, "mock-ur: cycle thread on SCHED_FIFO"),
-            Err(e) => tracing::warn!(cause = %e, "mock-ur: no real-time priority for the cycle thread"),
+            Err(e) => {
+                tracing::warn!(cause = %e, "mock-ur: no real-time priority for the cycle thread")
+            }
         }
     }
     let period = Duration::from_secs_f64(1.0 / shared.rate);

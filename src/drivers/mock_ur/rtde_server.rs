@@ -260,7 +260,11 @@ impl Conn {
             if !s.tick.is_multiple_of(r.every) {
                 continue;
             }
-            encode_data_into(r.id, r.vars.iter().map(|&(v, t)| s.value(v, t)), &mut self.buf)?;
+            encode_data_into(
+                r.id,
+                r.vars.iter().map(|&(v, t)| s.value(v, t)),
+                &mut self.buf,
+            )?;
         }
         if !self.buf.is_empty() {
             let b = std::mem::take(&mut self.buf);

@@ -518,7 +518,10 @@ mod tests {
             Err(ProtocolError::TooLong { .. })
         ));
         assert_eq!(out, before);
-        assert_eq!(data_fields(&Request::Start.encode().unwrap()).unwrap(), None);
+        assert_eq!(
+            data_fields(&Request::Start.encode().unwrap()).unwrap(),
+            None
+        );
         assert!(data_fields(&[0, 3, b'U']).is_err());
         assert!(data_fields(&[0, 9, b'U', 1]).is_err());
     }
