@@ -2,12 +2,13 @@
 //! ur_rtde hard-codes the controller ports, so the mock runs on its defaults (30004, 29999,
 //! 30001-30003) on loopback.
 //!
-//! `scripts/build-ur-rtde.sh && cargo test --features ur-rtde --test drivers_ur_rtde`
+//! `scripts/build-ur-rtde.sh && UR_RTDE_PREFIX=target/ur-rtde cargo test --features ur-rtde --test drivers_ur_rtde`
 #![cfg(feature = "ur-rtde")]
 
 use shelfbot::drivers::mock_ur::{MockUr, MockUrConfig};
 use shelfbot::drivers::ur_rtde::UrRtdeRobot;
 use shelfbot::drivers::{wait_until_settled, Error, Robot};
+use shelfbot::kinematics::{iso_to_pose, ur5e_fk};
 use std::time::Duration;
 
 #[test]
@@ -32,8 +33,13 @@ fn ur_rtde_move_j_reaches_the_target_on_mock_ur() {
         Duration::from_millis(5),
     )
     .unwrap();
-    for i in 0..6 {
-        assert!((st.q[i] - q[i]).abs() < 1e-4, "{:?}", st.q);
+    for (got, want) in st.q.iter().zip(&q) {
+        assert!((got - want).abs() < 1e-4, "getActualQ {:?} vs {q:?}", st.q);
+    }
+    // getActualTCPPose through the bridge is the UR5e's forward kinematics of that q.
+    let fk = iso_to_pose(&ur5e_fk(&q));
+    for (got, want) in st.tcp_pose[..3].iter().zip(&fk[..3]) {
+        assert!((got - want).abs() < 1e-4, "getActualTCPPose {:?} vs {fk:?}", st.tcp_pose);
     }
     let err = robot
         .move_j(&[0.0, 0.0, 4.0, 0.0, 0.0, 0.0], 1.0, 1.0)
