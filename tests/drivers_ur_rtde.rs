@@ -39,7 +39,11 @@ fn ur_rtde_move_j_reaches_the_target_on_mock_ur() {
     // getActualTCPPose through the bridge is the UR5e's forward kinematics of that q.
     let fk = iso_to_pose(&ur5e_fk(&q));
     for (got, want) in st.tcp_pose[..3].iter().zip(&fk[..3]) {
-        assert!((got - want).abs() < 1e-4, "getActualTCPPose {:?} vs {fk:?}", st.tcp_pose);
+        assert!(
+            (got - want).abs() < 1e-4,
+            "getActualTCPPose {:?} vs {fk:?}",
+            st.tcp_pose
+        );
     }
     let err = robot
         .move_j(&[0.0, 0.0, 4.0, 0.0, 0.0, 0.0], 1.0, 1.0)
