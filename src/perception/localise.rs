@@ -39,13 +39,19 @@ fn close(a: [u8; 3], b: [u8; 3], tol: u8) -> bool {
     (0..3).all(|c| a[c].abs_diff(b[c]) <= tol)
 }
 
+fn bin(p: &[u8]) -> usize {
+    (usize::from(p[0] >> 3) << 10) | (usize::from(p[1] >> 3) << 5) | usize::from(p[2] >> 3)
+}
+
+fn px(p: &[u8]) -> [u8; 3] {
+    [p[0], p[1], p[2]]
+}
+
 fn wall_colour(img: &RgbImage) -> [u8; 3] {
+    let raw: &[u8] = img.as_raw();
     let mut bins = vec![0u32; 1 << 15];
-    for p in img.pixels() {
-        let k = (usize::from(p.0[0] >> 3) << 10)
-            | (usize::from(p.0[1] >> 3) << 5)
-            | usize::from(p.0[2] >> 3);
-        bins[k] += 1;
+    for p in raw.chunks_exact(3) {
+        bins[bin(p)] += 1;
     }
     let best = bins
         .iter()
@@ -54,13 +60,10 @@ fn wall_colour(img: &RgbImage) -> [u8; 3] {
         .map_or(0, |(k, _)| k);
     let mut sum = [0u64; 3];
     let mut n = 0u64;
-    for p in img.pixels() {
-        let k = (usize::from(p.0[0] >> 3) << 10)
-            | (usize::from(p.0[1] >> 3) << 5)
-            | usize::from(p.0[2] >> 3);
-        if k == best {
-            for (s, v) in sum.iter_mut().zip(p.0) {
-                *s += u64::from(v);
+    for p in raw.chunks_exact(3) {
+        if bin(p) == best {
+            for (s, v) in sum.iter_mut().zip(p) {
+                *s += u64::from(*v);
             }
             n += 1;
         }
@@ -75,19 +78,24 @@ pub fn foreground_mask(img: &RgbImage, params: &ClassicalParams) -> Vec<bool> {
     let wall = wall_colour(img);
     let tol = params.tolerance;
     let mut mask = vec![false; w * h];
+    if w == 0 {
+        return mask;
+    }
+    let raw: &[u8] = img.as_raw();
     let mut chan = vec![0u8; w];
-    for y in 0..h {
+    for (y, line) in raw.chunks_exact(w * 3).enumerate().take(h) {
         // Row median colour, channel by channel.
         let mut med = [0u8; 3];
         for (c, m) in med.iter_mut().enumerate() {
-            for (x, v) in chan.iter_mut().enumerate() {
-                *v = img.get_pixel(x as u32, y as u32).0[c];
+            for (v, p) in chan.iter_mut().zip(line.chunks_exact(3)) {
+                *v = p[c];
             }
             chan.sort_unstable();
             *m = chan[w / 2];
         }
-        let uniform = (0..w)
-            .filter(|&x| close(img.get_pixel(x as u32, y as u32).0, med, tol))
+        let uniform = line
+            .chunks_exact(3)
+            .filter(|p| close(px(p), med, tol))
             .count()
             * 100
             >= w * 97;
@@ -96,8 +104,8 @@ pub fn foreground_mask(img: &RgbImage, params: &ClassicalParams) -> Vec<bool> {
         if uniform && !close(med, wall, tol) {
             continue;
         }
-        for x in 0..w {
-            mask[y * w + x] = !close(img.get_pixel(x as u32, y as u32).0, wall, tol);
+        for (m, p) in mask[y * w..(y + 1) * w].iter_mut().zip(line.chunks_exact(3)) {
+            *m = !close(px(p), wall, tol);
         }
     }
     mask

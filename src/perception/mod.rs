@@ -15,6 +15,7 @@
 //!
 //! See `docs/perception.md` for the models, the evaluation protocol and measured results.
 
+pub mod anomaly_types;
 pub mod cli;
 pub mod dataset;
 pub mod detect;

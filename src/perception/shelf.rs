@@ -238,6 +238,50 @@ fn procedural(group: &str, colour: [u8; 3], w: u32, h: u32) -> RgbImage {
     })
 }
 
+/// Dataset folders and photos already read while rendering one shelf.
+#[derive(Default)]
+struct PhotoCache {
+    datasets: HashMap<PathBuf, Dataset>,
+    photos: HashMap<(PathBuf, String, u64), RgbImage>,
+}
+
+/// The `w x h` picture of one product (procedural, or the dataset photo resized).
+fn sprite(
+    appearance: &Appearance,
+    w: u32,
+    h: u32,
+    seed: u64,
+    cache: &mut PhotoCache,
+) -> Result<RgbImage, PerceptionError> {
+    match appearance {
+        Appearance::Procedural { group, colour } => Ok(procedural(group, *colour, w, h)),
+        Appearance::Dataset {
+            root,
+            class,
+            variant,
+        } => {
+            let v = variant.unwrap_or_else(|| seed ^ hash(class));
+            let key = (root.clone(), class.clone(), v);
+            if !cache.photos.contains_key(&key) {
+                if !cache.datasets.contains_key(root) {
+                    cache.datasets.insert(root.clone(), Dataset::open(root)?);
+                }
+                let ds = cache
+                    .datasets
+                    .get(root)
+                    .ok_or_else(|| PerceptionError::Dataset("dataset cache".into()))?;
+                let p = ds.photo_of_class(class, v)?;
+                cache.photos.insert(key.clone(), load_rgb(&p)?);
+            }
+            let photo = cache
+                .photos
+                .get(&key)
+                .ok_or_else(|| PerceptionError::Dataset("photo cache".into()))?;
+            Ok(image::imageops::resize(photo, w, h, FilterType::Triangle))
+        }
+    }
+}
+
 /// Renders the shelf. Dataset photos are read from disk (an error names a missing class or an
 /// unreadable file); procedural items need nothing.
 pub fn render_shelf(spec: &ShelfSpec) -> Result<RenderedShelf, PerceptionError> {
@@ -273,8 +317,7 @@ pub fn render_shelf(spec: &ShelfSpec) -> Result<RenderedShelf, PerceptionError> 
     let mut img = RgbImage::from_fn(width, height, |_, y| {
         Rgb(mix(WALL, [150, 150, 150], 0.08 * y as f32 / height as f32))
     });
-    let mut datasets: HashMap<PathBuf, Dataset> = HashMap::new();
-    let mut photos: HashMap<(PathBuf, String, u64), RgbImage> = HashMap::new();
+    let mut cache = PhotoCache::default();
     let mut rows = Vec::with_capacity(spec.rows.len());
     for (r, row) in spec.rows.iter().enumerate() {
         let top = MARGIN + r as u32 * row_h;
@@ -290,31 +333,7 @@ pub fn render_shelf(spec: &ShelfSpec) -> Result<RenderedShelf, PerceptionError> 
             let w = iw - jitter / 2 + rng.random_range(0..=jitter);
             let h = ih - rng.random_range(0..=(ih / 10).max(1));
             let y = board_y - h;
-            let sprite = match &slot.appearance {
-                Appearance::Procedural { group, colour } => procedural(group, *colour, w, h),
-                Appearance::Dataset {
-                    root,
-                    class,
-                    variant,
-                } => {
-                    let v = variant.unwrap_or_else(|| spec.seed ^ hash(class));
-                    let key = (root.clone(), class.clone(), v);
-                    if !photos.contains_key(&key) {
-                        if !datasets.contains_key(root) {
-                            datasets.insert(root.clone(), Dataset::open(root)?);
-                        }
-                        let ds = datasets
-                            .get(root)
-                            .ok_or_else(|| PerceptionError::Dataset("dataset cache".into()))?;
-                        let p = ds.photo_of_class(class, v)?;
-                        photos.insert(key.clone(), load_rgb(&p)?);
-                    }
-                    let photo = photos
-                        .get(&key)
-                        .ok_or_else(|| PerceptionError::Dataset("photo cache".into()))?;
-                    image::imageops::resize(photo, w, h, FilterType::Triangle)
-                }
-            };
+            let sprite = sprite(&slot.appearance, w, h, spec.seed, &mut cache)?;
             let gain = 1.0 + 0.06 * (rng.random::<f32>() - 0.5);
             for (sx, sy, p) in sprite.enumerate_pixels() {
                 if p.0 == WALL {
@@ -331,24 +350,7 @@ pub fn render_shelf(spec: &ShelfSpec) -> Result<RenderedShelf, PerceptionError> 
         }
         rows.push(gt);
     }
-    // Lighting: a soft left-to-right gain and per-pixel Gaussian noise.
-    let (g0, g1) = (
-        0.96 + 0.04 * rng.random::<f32>(),
-        0.96 + 0.04 * rng.random::<f32>(),
-    );
-    let sigma = spec.noise;
-    for (x, _, p) in img.enumerate_pixels_mut() {
-        let t = x as f32 / width as f32;
-        let gain = g0 * (1.0 - t) + g1 * t;
-        let n = if sigma > 0.0 {
-            sigma * gauss(&mut rng)
-        } else {
-            0.0
-        };
-        for c in 0..3 {
-            p.0[c] = (f32::from(p.0[c]) * gain + n).round().clamp(0.0, 255.0) as u8;
-        }
-    }
+    light(&mut img, &mut rng, spec.noise);
     Ok(RenderedShelf { image: img, rows })
 }
 
@@ -366,4 +368,253 @@ pub fn load_rgb(path: &Path) -> Result<RgbImage, PerceptionError> {
         });
     }
     Ok(rgb)
+}
+
+/// One product placed in a slot of a [`ShelfLayout`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlacedItem {
+    /// Item id (reported back in the ground-truth boxes).
+    pub item_id: String,
+    /// What the item looks like.
+    pub appearance: Appearance,
+    /// Upright size `[w, h]` in pixels (before the small per-item jitter).
+    pub size: [u32; 2],
+    /// Fallen over: drawn rotated 90° in the image plane, box width and height swapped.
+    pub lying: bool,
+}
+
+/// A shelf row at a fixed slot pitch: `None` slots stay empty (a gap in the image).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LayoutRow {
+    /// Slots, left to right.
+    pub slots: Vec<Option<PlacedItem>>,
+}
+
+/// Rows of slots to render, top row first. Unlike [`ShelfSpec`] (items packed left to right),
+/// every slot has a fixed place, so an empty slot is a gap and a detected box can be mapped
+/// back to its slot by its position along the row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShelfLayout {
+    /// Rows, top first.
+    pub rows: Vec<LayoutRow>,
+    /// Seed for jitter and noise (same layout and seed, same image).
+    pub seed: u64,
+    /// Standard deviation of the per-pixel lighting noise (0-255 scale).
+    pub noise: f32,
+    /// Minimum slot pitch in pixels (the pitch is at least the largest item extent, upright or
+    /// lying, plus a gap, so that neighbours never touch).
+    pub min_pitch: u32,
+}
+
+/// Where a rendered layout row lies in the image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct RowGeometry {
+    /// Top of the row's space (below the board above).
+    pub top: u32,
+    /// First pixel row of the row's board (products stand on it).
+    pub board_y: u32,
+    /// Board thickness.
+    pub board_h: u32,
+    /// Left edge of slot 0.
+    pub x0: u32,
+    /// Slot pitch.
+    pub pitch: u32,
+    /// Number of slots.
+    pub slots: usize,
+}
+
+impl RowGeometry {
+    /// Whether the pixel row `y` belongs to this shelf row (its space or its board).
+    pub fn contains_y(&self, y: f64) -> bool {
+        y >= f64::from(self.top) && y < f64::from(self.board_y + self.board_h)
+    }
+
+    /// The slot whose centre is nearest the horizontal position `x`, if `x` lies on the row.
+    pub fn slot_at(&self, x: f64) -> Option<usize> {
+        let rel = (x - f64::from(self.x0)) / f64::from(self.pitch);
+        if rel < 0.0 || rel >= self.slots as f64 {
+            return None;
+        }
+        Some((rel.floor() as usize).min(self.slots.saturating_sub(1)))
+    }
+}
+
+/// A rendered [`ShelfLayout`].
+#[derive(Debug, Clone)]
+pub struct RenderedLayout {
+    /// The picture.
+    pub image: RgbImage,
+    /// Geometry of each layout row, top first.
+    pub rows: Vec<RowGeometry>,
+    /// Ground-truth boxes of each row as `(slot, box)` (lying items with their lying box).
+    pub ground_truth: Vec<Vec<(usize, BoxGt)>>,
+}
+
+/// Renders a [`ShelfLayout`]: every row on its own board, products standing on the board at the
+/// centre of their slot (with a little jitter), lying products rotated 90°, then lighting gain
+/// and noise as [`render_shelf`].
+///
+/// ```
+/// use shelfbot::perception::shelf::{render_layout, LayoutRow, PlacedItem, ShelfLayout};
+/// use shelfbot::perception::Appearance;
+/// let item = |id: &str, lying| Some(PlacedItem {
+///     item_id: id.into(),
+///     appearance: Appearance::Procedural { group: "juice".into(), colour: [236, 140, 30] },
+///     size: [45, 96],
+///     lying,
+/// });
+/// let layout = ShelfLayout {
+///     rows: vec![LayoutRow { slots: vec![item("j1", false), None, item("j2", true)] }],
+///     seed: 1,
+///     noise: 3.0,
+///     min_pitch: 64,
+/// };
+/// let shelf = render_layout(&layout).unwrap();
+/// let boxes = &shelf.ground_truth[0];
+/// assert_eq!(boxes.len(), 2);
+/// assert_eq!(boxes[1].0, 2); // j2 is in slot 2
+/// assert!(boxes[1].1.bbox.w > boxes[1].1.bbox.h); // lying
+/// ```
+pub fn render_layout(layout: &ShelfLayout) -> Result<RenderedLayout, PerceptionError> {
+    if layout.rows.is_empty() {
+        return Err(PerceptionError::Spec(
+            "a shelf needs at least one row".into(),
+        ));
+    }
+    if !(0.0..=64.0).contains(&layout.noise) {
+        return Err(PerceptionError::Spec(format!(
+            "noise {} outside 0..=64",
+            layout.noise
+        )));
+    }
+    let items = || layout.rows.iter().flat_map(|r| r.slots.iter().flatten());
+    for it in items() {
+        let [w, h] = it.size;
+        if !(8..=1024).contains(&w) || !(8..=1024).contains(&h) {
+            return Err(PerceptionError::Spec(format!(
+                "item {} size {w}x{h}: each side must be 8..=1024",
+                it.item_id
+            )));
+        }
+    }
+    let mut rng = Pcg64::seed_from_u64(layout.seed);
+    let max_extent = items()
+        .map(|it| it.size[0].max(it.size[1]) + it.size[0] / 10 + 1)
+        .max()
+        .unwrap_or(8);
+    let pitch = layout.min_pitch.max(max_extent + GAP);
+    let max_slots = layout
+        .rows
+        .iter()
+        .map(|r| r.slots.len())
+        .max()
+        .unwrap_or(0)
+        .max(1) as u32;
+    let width = 2 * MARGIN + max_slots * pitch;
+    // Each row is as tall as its tallest standing item (or the tallest item overall when empty).
+    let tallest = items().map(|it| it.size[1]).max().unwrap_or(8);
+    let row_space: Vec<u32> = layout
+        .rows
+        .iter()
+        .map(|r| {
+            r.slots
+                .iter()
+                .flatten()
+                .map(|it| if it.lying { it.size[0] } else { it.size[1] })
+                .max()
+                .unwrap_or(tallest)
+        })
+        .collect();
+    let height = MARGIN + row_space.iter().map(|h| TOP_GAP + h + BOARD).sum::<u32>() + MARGIN;
+    let mut img = RgbImage::from_fn(width, height, |_, y| {
+        Rgb(mix(WALL, [150, 150, 150], 0.08 * y as f32 / height as f32))
+    });
+    let mut cache = PhotoCache::default();
+    let mut geometry = Vec::with_capacity(layout.rows.len());
+    let mut ground_truth = Vec::with_capacity(layout.rows.len());
+    let mut top = MARGIN;
+    for (row, space) in layout.rows.iter().zip(&row_space) {
+        let board_y = top + TOP_GAP + space;
+        let board = Rgb(BOARD_COLOUR);
+        for y in board_y..board_y + BOARD {
+            for x in 0..width {
+                img.put_pixel(x, y, board);
+            }
+        }
+        let mut gt = Vec::new();
+        for (s, slot) in row.slots.iter().enumerate() {
+            let Some(it) = slot else { continue };
+            let [iw, ih] = it.size;
+            let jitter = (iw / 10).max(1);
+            let w = iw - jitter / 2 + rng.random_range(0..=jitter);
+            let h = ih - rng.random_range(0..=(ih / 10).max(1));
+            let dx: i64 = rng.random_range(-(i64::from(GAP) / 3)..=i64::from(GAP) / 3);
+            let upright = sprite(&it.appearance, w, h, layout.seed, &mut cache)?;
+            let sprite = if it.lying {
+                image::imageops::rotate90(&upright)
+            } else {
+                upright
+            };
+            let (sw, sh) = sprite.dimensions();
+            let centre = i64::from(MARGIN) + s as i64 * i64::from(pitch) + i64::from(pitch) / 2;
+            let x = (centre - i64::from(sw) / 2 + dx).clamp(0, i64::from(width - sw)) as u32;
+            let y = board_y - sh;
+            let gain = 1.0 + 0.06 * (rng.random::<f32>() - 0.5);
+            for (sx, sy, p) in sprite.enumerate_pixels() {
+                if p.0 == WALL {
+                    continue; // procedural transparency
+                }
+                let q = p.0.map(|c| (f32::from(c) * gain).clamp(0.0, 255.0) as u8);
+                img.put_pixel(x + sx, y + sy, Rgb(q));
+            }
+            gt.push((
+                s,
+                BoxGt {
+                    item_id: it.item_id.clone(),
+                    bbox: BBox { x, y, w: sw, h: sh },
+                },
+            ));
+        }
+        geometry.push(RowGeometry {
+            top,
+            board_y,
+            board_h: BOARD,
+            x0: MARGIN,
+            pitch,
+            slots: row.slots.len(),
+        });
+        ground_truth.push(gt);
+        top = board_y + BOARD;
+    }
+    light(&mut img, &mut rng, layout.noise);
+    Ok(RenderedLayout {
+        image: img,
+        rows: geometry,
+        ground_truth,
+    })
+}
+
+/// Lighting: a soft left-to-right gain and per-pixel Gaussian noise (row slices, so the loop is
+/// cheap even in an unoptimised build).
+fn light(img: &mut RgbImage, rng: &mut Pcg64, sigma: f32) {
+    let width = img.width() as usize;
+    let (g0, g1) = (
+        0.96 + 0.04 * rng.random::<f32>(),
+        0.96 + 0.04 * rng.random::<f32>(),
+    );
+    let gains: Vec<f32> = (0..width)
+        .map(|x| {
+            let t = x as f32 / width as f32;
+            g0 * (1.0 - t) + g1 * t
+        })
+        .collect();
+    let buf: &mut [u8] = img;
+    for row in buf.chunks_exact_mut(width * 3) {
+        for (px, gain) in row.chunks_exact_mut(3).zip(&gains) {
+            let n = if sigma > 0.0 { sigma * gauss(rng) } else { 0.0 };
+            for c in px.iter_mut() {
+                *c = (f32::from(*c) * gain + n).round().clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
 }

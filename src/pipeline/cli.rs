@@ -87,6 +87,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
     let path = out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", path.display()))?;
+    if let Some(img) = report.perception.annotated_image() {
+        let png = out.join("shelf.png");
+        img.save(&png)
+            .with_context(|| format!("writing {}", png.display()))?;
+        println!("shelf image: {}", png.display());
+    }
     for e in &report.expect {
         println!(
             "   expect {} at {}: {}",
