@@ -14,7 +14,8 @@ pub struct RunArgs {
     /// Where to write `report.json` (default `out/<scenario name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// The robot backend: `mock` (in-process kinematic mock).
+    /// The robot: `mock` (the in-process kinematic mock, honours `faults:`), or
+    /// `rtde://HOST[:PORT]` (a UR controller or `shelfbot mock-ur` over RTDE).
     #[arg(long, default_value = "mock")]
     pub driver: String,
 }
@@ -27,6 +28,43 @@ pub struct KbArgs {
     /// Print the PDDL problem the KB produces.
     #[arg(long)]
     pub emit_problem: bool,
+}
+
+/// Live progress: a bar over the plan's actions (on a terminal) and one line per event (always,
+/// printed above the bar).
+struct Progress {
+    bar: indicatif::ProgressBar,
+}
+
+impl Progress {
+    fn new() -> Self {
+        let bar = indicatif::ProgressBar::new_spinner();
+        bar.enable_steady_tick(std::time::Duration::from_millis(120));
+        Progress { bar }
+    }
+
+    fn on(&self, e: &Event) {
+        match e {
+            Event::StageStarted(s) => self.bar.set_message(s.to_string()),
+            Event::Plan(steps, _) => {
+                self.bar.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "{spinner} {msg:12} [{bar:30}] {pos}/{len} actions",
+                    )
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                    .progress_chars("=> "),
+                );
+                self.bar.set_length(steps.len() as u64);
+            }
+            Event::Executed(_) => self.bar.inc(1),
+            Event::Replan(r) => {
+                let pos = self.bar.position();
+                self.bar.set_length(pos + r.steps.len() as u64);
+            }
+            _ => {}
+        }
+        self.bar.suspend(|| print_event(e));
+    }
 }
 
 fn print_event(e: &Event) {
@@ -59,26 +97,61 @@ fn print_event(e: &Event) {
             }
         }
         Event::Executed(a) => println!(
-            "   [{}] {} {} ({:.1} s): {}",
-            a.index, a.action, a.status, a.duration_s, a.detail
+            "   [{}.{}] {} {} ({:.1} s){}",
+            a.plan,
+            a.index,
+            a.action,
+            a.status,
+            a.duration_s,
+            if a.detail.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", a.detail)
+            }
         ),
+        Event::Failure(f) => println!(
+            "   failure ({}): {}{}",
+            serde_json::to_value(f.kind)
+                .ok()
+                .and_then(|v| v.as_str().map(String::from))
+                .unwrap_or_default(),
+            f.detail,
+            if f.learnt.is_empty() {
+                String::new()
+            } else {
+                format!("; learnt {}", f.learnt.join(" "))
+            }
+        ),
+        Event::Replan(r) => {
+            println!(
+                "   replan {} ({} actions, cost {}):",
+                r.plan,
+                r.steps.len(),
+                r.cost + 0.0
+            );
+            for (k, s) in r.steps.iter().enumerate() {
+                println!("     {k:>2}. {s}");
+            }
+        }
     }
 }
 
 /// Runs `run`; returns the process exit code (0 only when `expect:` holds).
 pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
-    if args.driver != "mock" {
-        anyhow::bail!(
-            "driver `{}` is not available yet; use `--driver mock`",
-            args.driver
-        );
-    }
+    let driver: super::DriverSpec = args.driver.parse().map_err(anyhow::Error::msg)?;
     let scenario = Scenario::load(&args.scenario)?;
     println!(
         "scenario {}: {}",
         scenario.spec.name, scenario.spec.description
     );
-    let report = super::run(&scenario, &RunOptions::default(), &mut print_event)?;
+    let options = RunOptions {
+        driver,
+        ..RunOptions::default()
+    };
+    let progress = Progress::new();
+    let report = super::run(&scenario, &options, &mut |e| progress.on(e));
+    progress.bar.finish_and_clear();
+    let report = report?;
     let out = args
         .out
         .clone()
@@ -87,11 +160,17 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
     let path = out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", path.display()))?;
+    // The rendered shelf with the detected boxes (flagged in red); report.html embeds it.
     if let Some(img) = report.perception.annotated_image() {
         let png = out.join("shelf.png");
         img.save(&png)
             .with_context(|| format!("writing {}", png.display()))?;
         println!("shelf image: {}", png.display());
+    }
+    let html = crate::report::write(&out, &report, &scenario)
+        .with_context(|| format!("writing {}", out.join("report.html").display()))?;
+    for n in &report.notes {
+        println!("   note: {n}");
     }
     for e in &report.expect {
         println!(
@@ -101,7 +180,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
             if e.ok { "ok" } else { "NOT MET" }
         );
     }
-    println!("report: {}", path.display());
+    println!("report: {} and {}", path.display(), html.display());
     if report.success {
         println!("success");
         Ok(0)
