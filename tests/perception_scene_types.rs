@@ -33,23 +33,38 @@ fn found(p: &Perception) -> Vec<(AnomalyKind, String, usize, Option<String>)> {
     v
 }
 
-fn one(kind: AnomalyKind, row: &str, slot: usize, item: &str) -> (AnomalyKind, String, usize, Option<String>) {
+fn one(
+    kind: AnomalyKind,
+    row: &str,
+    slot: usize,
+    item: &str,
+) -> (AnomalyKind, String, usize, Option<String>) {
     (kind, row.into(), slot, Some(item.into()))
 }
 
 /// Moves items to the backroom stock (so that the scenario stays valid when rows lose them).
 fn with_stock(text: &str, stock: &str) -> String {
-    text.replace("  id: buffer\n", &format!("  id: buffer\n  stock: [{stock}]\n"))
+    text.replace(
+        "  id: buffer\n",
+        &format!("  id: buffer\n  stock: [{stock}]\n"),
+    )
 }
 
 #[test]
 fn misplaced_item_is_found_and_belongs_to_the_milk_row() {
     let p = perceive_text(&base());
-    assert_eq!(found(&p), vec![one(AnomalyKind::Misplaced, "a-top", 3, "m1")]);
+    assert_eq!(
+        found(&p),
+        vec![one(AnomalyKind::Misplaced, "a-top", 3, "m1")]
+    );
     let a = &p.anomalies[0];
     assert_eq!(a.belongs_to.as_deref(), Some("a-bottom"), "{}", a.reason);
     assert!(a.score > 0.0);
-    assert!(a.reason.contains("m1") && a.reason.contains("a-bottom"), "{}", a.reason);
+    assert!(
+        a.reason.contains("m1") && a.reason.contains("a-bottom"),
+        "{}",
+        a.reason
+    );
     // Every product was detected, each in its own slot, named by the records.
     let top = p.rows.iter().find(|r| r.row == "a-top").unwrap();
     let slots: Vec<usize> = top.boxes.iter().map(|b| b.slot).collect();
@@ -86,7 +101,11 @@ fn moving_the_misplaced_item_moves_the_flag() {
         ]
     );
     for a in &p.anomalies {
-        let other = if a.row == "a-top" { "a-bottom" } else { "a-top" };
+        let other = if a.row == "a-top" {
+            "a-bottom"
+        } else {
+            "a-top"
+        };
         assert_eq!(a.belongs_to.as_deref(), Some(other), "{}", a.reason);
     }
 }
@@ -103,10 +122,17 @@ fn an_empty_row_is_out_of_stock() {
         f.contains(&(AnomalyKind::OutOfStock, "a-bottom".into(), 0, None)),
         "{f:?}"
     );
-    assert!(f.contains(&one(AnomalyKind::Misplaced, "a-top", 3, "m1")), "{f:?}");
+    assert!(
+        f.contains(&one(AnomalyKind::Misplaced, "a-top", 3, "m1")),
+        "{f:?}"
+    );
     assert_eq!(f.len(), 2, "{f:?}");
     // The empty row has no centroid, so m1 belongs to no row.
-    let m1 = p.anomalies.iter().find(|a| a.item.as_deref() == Some("m1")).unwrap();
+    let m1 = p
+        .anomalies
+        .iter()
+        .find(|a| a.item.as_deref() == Some("m1"))
+        .unwrap();
     assert_eq!(m1.belongs_to, None);
 }
 
@@ -141,7 +167,11 @@ fn a_lying_item_is_misaligned_and_not_misplaced() {
         "{:#?}",
         p.anomalies
     );
-    let j5 = p.anomalies.iter().find(|a| a.item.as_deref() == Some("j5")).unwrap();
+    let j5 = p
+        .anomalies
+        .iter()
+        .find(|a| a.item.as_deref() == Some("j5"))
+        .unwrap();
     assert!(j5.score > 1.5, "{}", j5.reason);
     assert!(j5.reason.contains("w/h"), "{}", j5.reason);
 }
@@ -153,7 +183,10 @@ fn a_lying_misplaced_item_is_reported_once_as_misaligned() {
         "{ id: m1, group: milk, orientation: lying }",
     );
     let p = perceive_text(&text);
-    assert_eq!(found(&p), vec![one(AnomalyKind::Misaligned, "a-top", 3, "m1")]);
+    assert_eq!(
+        found(&p),
+        vec![one(AnomalyKind::Misaligned, "a-top", 3, "m1")]
+    );
     // Its upright crop still looks like the milk row.
     assert_eq!(p.anomalies[0].belongs_to.as_deref(), Some("a-bottom"));
 }
@@ -203,7 +236,11 @@ fn a_minority_of_two_is_rearranged_not_misplaced() {
         p.anomalies
     );
     for a in &p.anomalies {
-        let other = if a.row == "a-top" { "a-bottom" } else { "a-top" };
+        let other = if a.row == "a-top" {
+            "a-bottom"
+        } else {
+            "a-top"
+        };
         assert_eq!(a.belongs_to.as_deref(), Some(other), "{}", a.reason);
     }
 }

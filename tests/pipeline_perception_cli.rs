@@ -12,7 +12,12 @@ fn run_writes_the_shelf_image_with_the_flagged_box_in_red() {
         .arg(dir.path())
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
             .unwrap();
@@ -26,7 +31,10 @@ fn run_writes_the_shelf_image_with_the_flagged_box_in_red() {
         .collect();
     assert_eq!(flagged.len(), 1, "{flagged:?}");
     let b = &flagged[0]["bbox"];
-    let (x, y) = (b["x"].as_u64().unwrap() as u32, b["y"].as_u64().unwrap() as u32);
+    let (x, y) = (
+        b["x"].as_u64().unwrap() as u32,
+        b["y"].as_u64().unwrap() as u32,
+    );
     let w = b["w"].as_u64().unwrap() as u32;
     assert!(x + w < img.width() && y < img.height());
     let red = |p: &image::Rgb<u8>| p.0[0] > 200 && p.0[1] < 60 && p.0[2] < 60;

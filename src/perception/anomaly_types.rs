@@ -167,9 +167,11 @@ pub fn two_clusters(embeddings: &[Vec<f32>], metric: Metric) -> Option<TwoCluste
             s / k as f64
         }
     };
-    let between = mean(&mut minority
-        .iter()
-        .flat_map(|&i| majority.iter().map(move |&j| (i, j))));
+    let between = mean(
+        &mut minority
+            .iter()
+            .flat_map(|&i| majority.iter().map(move |&j| (i, j))),
+    );
     let within_pairs = |c: &[usize]| -> Vec<(usize, usize)> {
         c.iter()
             .enumerate()

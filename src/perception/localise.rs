@@ -104,7 +104,10 @@ pub fn foreground_mask(img: &RgbImage, params: &ClassicalParams) -> Vec<bool> {
         if uniform && !close(med, wall, tol) {
             continue;
         }
-        for (m, p) in mask[y * w..(y + 1) * w].iter_mut().zip(line.chunks_exact(3)) {
+        for (m, p) in mask[y * w..(y + 1) * w]
+            .iter_mut()
+            .zip(line.chunks_exact(3))
+        {
             *m = !close(px(p), wall, tol);
         }
     }

@@ -36,9 +36,7 @@ use crate::perception::encoder::ConceptEmbedding;
 use crate::perception::localise::{classical_detect, ClassicalParams};
 use crate::perception::outlier::OutlierReport;
 use crate::perception::scene::{pipeline_rule, SceneOptions};
-use crate::perception::shelf::{
-    render_layout, LayoutRow, PlacedItem, RowGeometry, ShelfLayout,
-};
+use crate::perception::shelf::{render_layout, LayoutRow, PlacedItem, RowGeometry, ShelfLayout};
 use crate::perception::{load_encoder, Appearance, BBox, ConceptEncoder, PerceptionError, Rule};
 use crate::scenario::schema::Orientation;
 use crate::scenario::Scenario;
@@ -406,7 +404,11 @@ pub fn perceive_with(
     let mut refs = Vec::with_capacity(dets.len());
     for row in &mut dets {
         let a: Vec<f64> = row.iter().map(|d| d.aspect).collect();
-        let reference = if a.len() >= 3 { median(&a) } else { shelf_median };
+        let reference = if a.len() >= 3 {
+            median(&a)
+        } else {
+            shelf_median
+        };
         if let Some(m) = reference {
             for d in row.iter_mut() {
                 d.misaligned = is_misaligned(d.aspect, m);
@@ -453,7 +455,11 @@ pub fn perceive_with(
         let (report, note) = match rule.apply(&embs) {
             Ok(mut r) => {
                 // Back to indices into the row.
-                r.flagged = r.flagged.iter().filter_map(|&k| judged.get(k).copied()).collect();
+                r.flagged = r
+                    .flagged
+                    .iter()
+                    .filter_map(|&k| judged.get(k).copied())
+                    .collect();
                 let mut scores = vec![0.0; row.len()];
                 for (&k, s) in judged.iter().zip(&r.scores) {
                     scores[k] = *s;
@@ -514,7 +520,12 @@ pub fn perceive_with(
                 (0..dets.len())
                     .filter(|&o| o != ri)
                     .filter_map(|o| row_centroid(&dets[o]).map(|(c, _)| c))
-                    .map(|oc| cc.iter().zip(&oc).map(|(a, b)| (a - b).powi(2)).sum::<f64>())
+                    .map(|oc| {
+                        cc.iter()
+                            .zip(&oc)
+                            .map(|(a, b)| (a - b).powi(2))
+                            .sum::<f64>()
+                    })
                     .fold(f64::INFINITY, f64::min)
             };
             if near(&split.majority) < near(&split.minority) {
@@ -538,7 +549,12 @@ pub fn perceive_with(
 
     // Where flagged items belong: the centroids of each row's unflagged items.
     let cents: Vec<Option<(Vec<f64>, f64)>> = dets.iter().map(|r| row_centroid(r)).collect();
-    let spreads: Vec<f64> = cents.iter().flatten().map(|(_, s)| *s).filter(|s| *s > 0.0).collect();
+    let spreads: Vec<f64> = cents
+        .iter()
+        .flatten()
+        .map(|(_, s)| *s)
+        .filter(|s| *s > 0.0)
+        .collect();
     let floor = median(&spreads).unwrap_or(0.0);
     let mut anomalies = Vec::new();
     let mut rows_out = Vec::with_capacity(world.rows.len());
@@ -577,7 +593,10 @@ pub fn perceive_with(
                 })
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             let belongs_to = belongs.map(|(o, _, _)| world.rows[order[o]].id.clone());
-            let name = d.item.clone().unwrap_or_else(|| "an unlisted product".into());
+            let name = d
+                .item
+                .clone()
+                .unwrap_or_else(|| "an unlisted product".into());
             let place = match &belongs {
                 Some((o, dd, limit)) => format!(
                     "; nearest row {} (distance {dd:.3} <= {limit:.3})",
