@@ -14,8 +14,8 @@
 //! which the false-alarm rate on the tuning split's clean rows is at most the target (5 %).
 //! `eval --calibrate-fa 0.05` on the tuning split (`train-holdout`) writes the whiskers into
 //! the JSON; `eval --calibration FILE` applies them unchanged on another split. The two ratio
-//! rules (median ratio, k-NN ratio) are calibrated the same way on the grid 1.00, 1.05, ...,
-//! 5.00.
+//! rules (median ratio, k-NN ratio) are calibrated the same way on [`ratio_grid`] (1.00, 1.05, ...,
+//! 5.00, then steps of 0.25 up to 50).
 
 use std::collections::{BTreeMap, HashMap};
 
@@ -245,7 +245,7 @@ pub fn calibrate_whisker(
     Ok(WHISKER_GRID[WHISKER_GRID.len() - 1])
 }
 
-/// The smallest ratio on the grid 1.00, 1.05, ..., 5.00 for which the median-ratio rule keeps
+/// The smallest ratio on [`ratio_grid`] for which the median-ratio rule keeps
 /// the false-alarm rate on `clean` at or below `target`.
 pub fn calibrate_ratio(
     embeddings: &[ConceptEmbedding],
@@ -299,15 +299,24 @@ fn calibrate_statistic(
             .collect();
         stats.push(statistic(&v, metric)?);
     }
-    for k in 0..=80 {
-        let r = 1.0 + 0.05 * f64::from(k);
+    let grid = ratio_grid();
+    for &r in &grid {
         let fa = stats.iter().filter(|&&x| x > r * (1.0 + 1e-6)).count() as f64
             / stats.len().max(1) as f64;
         if fa <= target {
             return Ok(r);
         }
     }
-    Ok(5.0)
+    Ok(grid[grid.len() - 1])
+}
+
+/// The ratio grid of the calibration: 1.00, 1.05, ..., 5.00, then 5.25, 5.50, ..., 50.00
+/// (cosine distances need large ratios).
+pub fn ratio_grid() -> Vec<f64> {
+    (0..=80)
+        .map(|k| 1.0 + 0.05 * f64::from(k))
+        .chain((1..=180).map(|k| 5.0 + 0.25 * f64::from(k)))
+        .collect()
 }
 
 /// One line of the results table.
@@ -482,6 +491,15 @@ mod tests {
                 coarse: (i / 24) as u32,
             })
             .collect()
+    }
+
+    #[test]
+    fn ratio_grid_is_increasing_and_reaches_fifty() {
+        let g = ratio_grid();
+        assert_eq!(g[0], 1.0);
+        assert!((g[80] - 5.0).abs() < 1e-12);
+        assert!((g[g.len() - 1] - 50.0).abs() < 1e-12);
+        assert!(g.windows(2).all(|w| w[1] > w[0]));
     }
 
     #[test]
