@@ -5,8 +5,10 @@
 //! planner-bench [--config NAME] [--timeout SECONDS] DOMAIN PROBLEM [DOMAIN PROBLEM ...]
 //! planner-bench --parse DIR            # parser throughput over every .pddl file under DIR
 //! ```
-//! Configurations: `default` (lazy greedy hFF with preferred operators), `astar-blind`,
-//! `astar-hmax`, `astar-lmcut`, `gbfs-ff`. One JSON object per problem on stdout.
+//! Configurations: `default` (lama-first-like: lazy greedy alternating hFF and the landmark
+//! count, preferred operators), `lazy-ff` (the same on hFF alone), `astar-blind`,
+//! `astar-hmax`, `astar-lmcut`, `gbfs-ff`, or any `SEARCH:HEURISTIC` such as
+//! `lazy-gbfs:lmcount`. One JSON object per problem on stdout.
 
 use shelfbot::planner::{
     ground, parse_domain, parse_problem, PlanOutcome, Planner, PlannerConfig, SearchKind, Validator,
@@ -21,7 +23,16 @@ fn config(name: &str) -> Option<PlannerConfig> {
         "astar-hmax" => (SearchKind::Astar, "hmax"),
         "astar-lmcut" => (SearchKind::Astar, "lmcut"),
         "gbfs-ff" => (SearchKind::Gbfs, "ff"),
-        _ => return None,
+        "lazy-ff" => (SearchKind::LazyGbfs, "ff"),
+        other => {
+            // SEARCH:HEURISTIC, e.g. `lazy-gbfs:lmcount`
+            let (s, h) = other.split_once(':')?;
+            return Some(PlannerConfig {
+                search: s.parse().ok()?,
+                heuristic: h.into(),
+                ..PlannerConfig::default()
+            });
+        }
     };
     Some(PlannerConfig {
         search,
@@ -56,6 +67,7 @@ fn parse_bench(dir: &Path) {
         })
         .collect();
     let bytes: usize = texts.iter().map(|t| t.1.len()).sum();
+    let c0 = cpu_seconds();
     let t = Instant::now();
     let mut ok = 0;
     for (name, text) in &texts {
@@ -68,11 +80,28 @@ fn parse_bench(dir: &Path) {
         ok += usize::from(r);
     }
     let s = t.elapsed().as_secs_f64();
+    let cpu = cpu_seconds() - c0;
     println!(
-        "{{\"parse_files\": {}, \"parsed_ok\": {ok}, \"bytes\": {bytes}, \"seconds\": {s:.3}, \"mb_per_s\": {:.1}}}",
+        "{{\"parse_files\": {}, \"parsed_ok\": {ok}, \"bytes\": {bytes}, \"seconds\": {s:.3}, \"mb_per_s\": {:.1}, \"cpu_seconds\": {cpu:.3}, \"mb_per_cpu_s\": {:.1}}}",
         texts.len(),
-        bytes as f64 / 1e6 / s
+        bytes as f64 / 1e6 / s,
+        bytes as f64 / 1e6 / cpu.max(1e-9)
     );
+}
+
+/// User plus system CPU time of this process in seconds (from `/proc/self/stat`, 10 ms
+/// ticks); 0 where unavailable. Less sensitive than wall time to other load on the machine.
+fn cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            let rest = s.rsplit_once(')')?.1;
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            let ut: f64 = f.get(11)?.parse().ok()?;
+            let st: f64 = f.get(12)?.parse().ok()?;
+            Some((ut + st) / 100.0)
+        })
+        .unwrap_or(0.0)
 }
 
 fn main() {
@@ -142,13 +171,15 @@ fn main() {
                     PlanOutcome::LimitReached => ("limit", 0.0, true),
                 };
                 let s = &r.stats;
+                let (nfacts, nops, naxioms) = ground(&d, &p, cfg.ground_limits)
+                    .map(|t| (t.facts.len(), t.ops.len(), t.axioms.len()))
+                    .unwrap_or_default();
                 let exp_s = if s.search_ms > 0.0 { s.expanded as f64 / (s.search_ms / 1e3) } else { 0.0 };
                 println!(
-                    "{{\"problem\": {pfile:?}, \"config\": {cfg_name:?}, \"outcome\": \"{outcome}\", \"valid\": {valid}, \"wall_s\": {wall:.3}, \"translate_ms\": {:.1}, \"search_ms\": {:.1}, \"expanded\": {}, \"generated\": {}, \"evaluated\": {}, \"cost\": {cost}, \"plan_length\": {}, \"expansions_per_s\": {exp_s:.0}, \"peak_memory_kb\": {}}}",
+                    "{{\"problem\": {pfile:?}, \"config\": {cfg_name:?}, \"outcome\": \"{outcome}\", \"valid\": {valid}, \"wall_s\": {wall:.3}, \"translate_ms\": {:.1}, \"search_ms\": {:.1}, \"expanded\": {}, \"generated\": {}, \"evaluated\": {}, \"cost\": {cost}, \"plan_length\": {}, \"expansions_per_s\": {exp_s:.0}, \"peak_memory_kb\": {}, \"facts\": {nfacts}, \"ops\": {nops}, \"axioms\": {naxioms}}}",
                     s.translate_ms, s.search_ms, s.expanded, s.generated, s.evaluated, s.plan_length, s.peak_memory_kb
                 );
             }
         }
-        let _ = ground::GroundLimits::default();
     }
 }
