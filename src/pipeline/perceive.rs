@@ -432,7 +432,7 @@ pub fn perceive_with(
     let embeddings: Vec<ConceptEmbedding> = if crops.is_empty() {
         Vec::new()
     } else {
-        encoder.encode(&crops)?
+        encoder.encode_concept(&crops, opts.rule.concept)?
     };
     let mut it = embeddings.iter();
     for d in dets.iter_mut().flatten() {
