@@ -18,6 +18,9 @@ pub struct RunArgs {
     /// `rtde://HOST[:PORT]` (a UR controller or `shelfbot mock-ur` over RTDE).
     #[arg(long, default_value = "mock")]
     pub driver: String,
+    /// Also log the run to a rerun recording (`.rrd`; needs the `rerun` cargo feature).
+    #[arg(long, value_name = "FILE.rrd")]
+    pub rerun: Option<PathBuf>,
 }
 
 /// `shelfbot kb SCENARIO --emit-problem`.
@@ -139,6 +142,11 @@ fn print_event(e: &Event) {
 /// Runs `run`; returns the process exit code (0 only when `expect:` holds).
 pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
     let driver: super::DriverSpec = args.driver.parse().map_err(anyhow::Error::msg)?;
+    if args.rerun.is_some() && !cfg!(feature = "rerun") {
+        anyhow::bail!(
+            "--rerun needs shelfbot built with the `rerun` feature: cargo run --release --features rerun -- run ..."
+        );
+    }
     let scenario = Scenario::load(&args.scenario)?;
     println!(
         "scenario {}: {}",
@@ -162,6 +170,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
         .with_context(|| format!("writing {}", path.display()))?;
     let html = crate::report::write(&out, &report, &scenario)
         .with_context(|| format!("writing {}", out.join("report.html").display()))?;
+    #[cfg(feature = "rerun")]
+    if let Some(rrd) = &args.rerun {
+        let png = std::fs::read(out.join("shelf.png")).ok();
+        crate::report::rerun_log::write_rrd(rrd, &report, &scenario, png.as_deref())
+            .map_err(|e| anyhow::anyhow!("writing {}: {e}", rrd.display()))?;
+        println!("rerun recording: {}", rrd.display());
+    }
     for n in &report.notes {
         println!("   note: {n}");
     }

@@ -13,6 +13,8 @@
 #![allow(clippy::write_with_newline)]
 
 pub mod plots;
+#[cfg(feature = "rerun")]
+pub mod rerun_log;
 
 use crate::pipeline::Report;
 use crate::scenario::Scenario;
