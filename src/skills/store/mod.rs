@@ -89,6 +89,8 @@ pub struct StoreCtx {
     trace: Vec<TraceSample>,
     last_sample: f64,
     robot_id: String,
+    /// The last robot time seen (s).
+    last_time: f64,
     /// The goal of the last navigation (ties between locations that share a stand point).
     nav_goal: Option<String>,
 }
@@ -161,6 +163,7 @@ impl StoreCtx {
             last_sample: f64::NEG_INFINITY,
             robot_id: scenario.spec.robot.id.clone(),
             nav_goal: None,
+            last_time: 0.0,
         };
         for f in &scenario.spec.faults {
             match f {
@@ -620,12 +623,12 @@ impl SkillSet for StoreSkills {
     }
 
     fn time(&mut self) -> f64 {
-        self.ctx
-            .borrow_mut()
-            .robot()
-            .state()
-            .map(|s| s.time)
-            .unwrap_or(0.0)
+        let mut c = self.ctx.borrow_mut();
+        // robot time; while the link is down, the last time seen
+        if let Ok(t) = c.robot().state().map(|s| s.time) {
+            c.last_time = t;
+        }
+        c.last_time
     }
 }
 
