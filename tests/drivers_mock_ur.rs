@@ -240,6 +240,10 @@ async fn watchdog_stops_the_program_without_heartbeat_and_data_gap_times_out() {
 
     m.shared
         .inject(ServerFault::DataGap(Duration::from_millis(400)));
+    // Packages already written before the fault (in the socket, or not yet read by the
+    // client's task on a busy machine) may still arrive: let them drain, then expect silence
+    // for 150 ms inside the 400 ms gap.
+    tokio::time::sleep(Duration::from_millis(50)).await;
     let err = recv
         .wait_update(Duration::from_millis(150))
         .await

@@ -149,9 +149,6 @@ pub struct Snapshot {
     pub tick: u64,
     /// Controller time (s).
     pub time: f64,
-    /// Whether data packages go out this cycle (false inside a data-gap fault and on the
-    /// cycles a slow-data fault skips).
-    pub publish: bool,
     q: [f64; 6],
     qd: [f64; 6],
     target_q: [f64; 6],
@@ -728,8 +725,6 @@ impl Controller {
         Snapshot {
             tick: self.tick,
             time: self.time,
-            publish: self.time >= self.data.gap_until
-                && self.tick.is_multiple_of(self.data.every.max(1)),
             q: self.arm.q(),
             qd: self.arm.qd(),
             target_q: self.arm.target_q(),

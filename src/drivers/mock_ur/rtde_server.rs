@@ -251,7 +251,13 @@ impl Conn {
         s: &Snapshot,
         w: &mut PackageWriter<tokio::net::tcp::OwnedWriteHalf>,
     ) -> Result<(), Error> {
-        if !s.publish {
+        // Read the data faults now, not when the snapshot was taken: a gap injected while
+        // snapshots wait in the broadcast queue suppresses them too.
+        let (gap_until, every) = {
+            let c = self.shared.ctl();
+            (c.data.gap_until, c.data.every.max(1))
+        };
+        if s.time < gap_until || !s.tick.is_multiple_of(every) {
             return Ok(());
         }
         // One write per cycle for all due recipes, encoded into a reused buffer.
