@@ -109,3 +109,21 @@ fn a_grasp_slip_is_learnt_and_the_pick_is_planned_again() {
         .collect();
     assert_eq!(picks, ["failure", "success"]);
 }
+
+#[test]
+fn the_camera_confirms_each_put_down_and_the_stood_up_package() {
+    // ScanRow renders the store as the robot left it and detects the row's boxes: the placed
+    // carton is seen in its new row (and nothing else of the old row), the realigned bottle
+    // is seen upright.
+    let (_, r) = run("scenarios/misplaced_item.yaml");
+    assert!(r
+        .observations
+        .contains(&"+(item-at m1 a-bottom)".to_string()));
+    let (_, r) = run("scenarios/misalignment.yaml");
+    assert!(
+        r.observations.contains(&"+(aligned j3)".to_string()),
+        "{:?}",
+        r.observations
+    );
+    assert!(r.observations.contains(&"+(item-at j3 a-top)".to_string()));
+}

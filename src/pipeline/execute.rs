@@ -10,12 +10,13 @@ use crate::drivers::BasePose;
 use crate::kb::KnowledgeBase;
 use crate::planner::ast::Domain;
 use crate::planner::{Plan, PlannerConfig};
+use crate::scenario::World;
 use crate::scenario::{Orientation, Scenario};
 use crate::skills::exec::{
     execute_with, ActionRecord, ExecConfig, ExecEvent, FailureRecord, ReplanRecord,
 };
 use crate::skills::store::geometry::{ARM_MOUNT, TOOL_LENGTH};
-use crate::skills::store::{Backend, StoreCtx, StoreSkills, TraceSample};
+use crate::skills::store::{Backend, RowScan, Scanner, StoreCtx, StoreSkills, TraceSample};
 use nalgebra::Isometry3;
 use std::cell::RefCell;
 use std::collections::BTreeMap;
@@ -159,10 +160,36 @@ pub fn execute(
     planner: &PlannerConfig,
     on_event: &mut dyn FnMut(&Event),
 ) -> Result<Execution, PipelineError> {
-    let ctx = Rc::new(RefCell::new(StoreCtx::new(
-        scenario,
-        backend(scenario, driver)?,
-    )));
+    // ScanRow looks with the perception stage: the store as the robot has left it is
+    // rendered and the row's boxes are detected (presence per slot, upright or lying).
+    let seen_from = scenario.clone();
+    let scanner: Scanner = Box::new(move |world: &World, row: &str| {
+        let mut now = seen_from.clone();
+        now.world = world.clone();
+        let p = super::perceive::perceive_with(&now, &super::perceive::PerceiveOptions::default())
+            .map_err(|e| e.to_string())?;
+        let r = p
+            .rows
+            .iter()
+            .find(|r| r.row == row)
+            .ok_or_else(|| format!("row `{row}` is not in the image"))?;
+        Ok(RowScan {
+            seen: r
+                .boxes
+                .iter()
+                .map(|b| {
+                    (
+                        b.slot,
+                        b.item.clone(),
+                        b.flagged != Some(super::AnomalyKind::Misaligned),
+                    )
+                })
+                .collect(),
+        })
+    });
+    let ctx = Rc::new(RefCell::new(
+        StoreCtx::new(scenario, backend(scenario, driver)?).with_scanner(scanner),
+    ));
     let mut skills = StoreSkills::new(ctx.clone(), domain, TICK)?;
     let mut knowledge = StoreKnowledge::new(kb, domain, scenario, problem_name);
     let cfg = ExecConfig {

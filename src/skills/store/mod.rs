@@ -91,6 +91,8 @@ pub struct StoreCtx {
     robot_id: String,
     /// The last robot time seen (s).
     last_time: f64,
+    /// Perception for `ScanRow` (`None`: the row is read off the robot's item tracking).
+    scanner: Option<Scanner>,
     /// The goal of the last navigation (ties between locations that share a stand point).
     nav_goal: Option<String>,
 }
@@ -164,6 +166,7 @@ impl StoreCtx {
             robot_id: scenario.spec.robot.id.clone(),
             nav_goal: None,
             last_time: 0.0,
+            scanner: None,
         };
         for f in &scenario.spec.faults {
             match f {
@@ -185,6 +188,57 @@ impl StoreCtx {
             }
         }
         ctx
+    }
+
+    /// `ScanRow` looks with `scanner` (perception on an image of the row) instead of reading
+    /// the row off the robot's item tracking.
+    pub fn with_scanner(mut self, scanner: Scanner) -> Self {
+        self.scanner = Some(scanner);
+        self
+    }
+
+    /// The store as it is now: every row's contents by slot (from where the items stand) and
+    /// every item's orientation and presence; the held item is on no row.
+    pub fn current_world(&self) -> World {
+        let mut w = self.world.clone();
+        for row in &mut w.rows {
+            row.contents = vec![None; row.slots.len()];
+        }
+        let ids: Vec<String> = w.items.iter().map(|i| i.id.clone()).collect();
+        for id in &ids {
+            let Some(p) = self.item_bottom(id) else {
+                if let Some(it) = w.items.iter_mut().find(|i| &i.id == id) {
+                    it.present = false;
+                }
+                continue;
+            };
+            let orientation = self.orientation(id);
+            if let Some(it) = w.items.iter_mut().find(|i| &i.id == id) {
+                it.present = true;
+                it.orientation = orientation;
+                it.size = self.size_now(id);
+                it.position = p;
+            }
+            let Some(loc) = self.world.locate(p) else {
+                continue;
+            };
+            if let Some(row) = w.rows.iter_mut().find(|r| r.id == loc) {
+                let k = row
+                    .slots
+                    .iter()
+                    .enumerate()
+                    .min_by(|a, b| {
+                        let da = (a.1[0] - p[0]).hypot(a.1[1] - p[1]);
+                        let db = (b.1[0] - p[0]).hypot(b.1[1] - p[1]);
+                        da.total_cmp(&db)
+                    })
+                    .map(|(k, _)| k);
+                if let Some(k) = k {
+                    row.contents[k] = Some(id.clone());
+                }
+            }
+        }
+        w
     }
 
     /// The robot.
@@ -411,6 +465,18 @@ pub fn classify(e: &DriverError) -> FailureKind {
         _ => FailureKind::Skill,
     }
 }
+
+/// What a look at one row saw: for each slot with a product in it, the item the robot's own
+/// tracking puts there (`None`: a product it cannot name) and whether it stands upright.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RowScan {
+    /// (slot, item, upright) for every slot where a product was seen.
+    pub seen: Vec<(usize, Option<String>, bool)>,
+}
+
+/// A camera on the robot: looks at row `row` of the store as it is now (`world`: the rows'
+/// contents and the items' orientation as the robot has left them) and reports what it sees.
+pub type Scanner = Box<dyn FnMut(&World, &str) -> Result<RowScan, String>>;
 
 /// The shared handle the nodes hold.
 pub type Shared = Rc<RefCell<StoreCtx>>;

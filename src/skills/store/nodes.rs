@@ -5,7 +5,7 @@
 use super::geometry::{
     grasp_pose, ik_chain, offset, turn_about_tool, HOVER, LIFT, PRE_GRASP, STOW,
 };
-use super::{Backend, Shared, StoreCtx};
+use super::{Backend, RowScan, Shared, StoreCtx};
 use crate::drivers::{BasePose, GripperCommand, Joints, SafetyMode};
 use crate::scenario::Orientation;
 use crate::skills::bt::{BtError, Factory, Ports, StatefulAction, Status};
@@ -725,27 +725,52 @@ impl StatefulAction for Realign {
 }
 
 /// ScanRow(row): look at the row and report what stands there (items, and whether each is
-/// upright) as an observation for the knowledge base.
+/// upright) as an observation for the knowledge base. With a scanner (perception on an image
+/// of the row as it is now), what the camera sees decides; without one, the robot's item
+/// tracking does.
 fn scan_row(ctx: &Shared, row: &str) -> Result<Status, BtError> {
     let mut c = ctx.borrow_mut();
-    if c.world.row(row).is_none() && row != c.world.buffer_id {
+    if c.world.row(row).is_none() {
         return Ok(Status::Success);
     }
-    let mut obs = Observation::default();
     let ids: Vec<String> = c.world.items.iter().map(|i| i.id.clone()).collect();
-    for i in ids {
-        let here = c.item_location(&i).as_deref() == Some(row);
-        let fact = ("item-at".to_string(), vec![i.clone(), row.to_string()]);
-        if here {
-            obs.add.push(fact);
-            let aligned = ("aligned".to_string(), vec![i.clone()]);
-            if c.orientation(&i) == Orientation::Upright {
-                obs.add.push(aligned);
-            } else {
-                obs.remove.push(aligned);
+    let seen: Vec<(String, bool)> = if c.scanner.is_some() {
+        let world = c.current_world();
+        let scan = match c.scanner.as_mut() {
+            Some(f) => f(&world, row),
+            None => Ok(RowScan::default()),
+        };
+        match scan {
+            Ok(s) => s
+                .seen
+                .into_iter()
+                .filter_map(|(_, item, upright)| item.map(|i| (i, upright)))
+                .collect(),
+            Err(e) => {
+                tracing::warn!(row, "ScanRow: perception failed: {e}");
+                return Ok(Status::Failure);
             }
-        } else {
-            obs.remove.push(fact);
+        }
+    } else {
+        ids.iter()
+            .filter(|i| c.item_location(i).as_deref() == Some(row))
+            .map(|i| (i.clone(), c.orientation(i) == Orientation::Upright))
+            .collect()
+    };
+    let mut obs = Observation::default();
+    for i in ids {
+        let fact = ("item-at".to_string(), vec![i.clone(), row.to_string()]);
+        match seen.iter().find(|(s, _)| *s == i) {
+            Some((_, upright)) => {
+                obs.add.push(fact);
+                let aligned = ("aligned".to_string(), vec![i.clone()]);
+                if *upright {
+                    obs.add.push(aligned);
+                } else {
+                    obs.remove.push(aligned);
+                }
+            }
+            None => obs.remove.push(fact),
         }
     }
     c.observations.extend(obs);
