@@ -326,11 +326,56 @@ impl Staged {
         None
     }
 
+    /// Starts `stages` from the first.
+    fn run(&mut self, stages: Vec<Stage>) -> Result<Status, BtError> {
+        self.stages = stages;
+        self.next = 0;
+        self.step()
+    }
+
+    /// Joint targets for `poses` from `q`; an unreachable pose fails the skill (Skill kind).
+    fn chain(
+        &self,
+        c: &mut StoreCtx,
+        item: &str,
+        base: &nalgebra::Isometry3<f64>,
+        poses: &[nalgebra::Isometry3<f64>],
+        q: &Joints,
+    ) -> Result<Vec<Joints>, Status> {
+        ik_chain(base, poses, q).map_err(|e| {
+            self.fail(
+                c,
+                FailureKind::Skill,
+                format!("{} `{item}`: {e}", self.name),
+                Observation::default(),
+            )
+        })
+    }
+
     fn halt(&mut self) {
         let mut c = self.ctx.borrow_mut();
         let _ = c.robot().stop_j(4.0);
         let _ = c.robot().move_base(&[], BASE_SPEED);
         self.waiting = false;
+    }
+}
+
+/// A store skill: it plans its stages when it starts; running and halting are the same for
+/// every skill (the stages run as the robot settles; a halt stops the robot).
+trait Skill {
+    fn staged(&mut self) -> &mut Staged;
+    fn start(&mut self, ports: &Ports) -> Result<Status, BtError>;
+}
+
+impl<T: Skill> StatefulAction for T {
+    fn on_start(&mut self, p: &Ports, _now: Duration) -> Result<Status, BtError> {
+        self.start(p)
+    }
+    fn on_running(&mut self, _p: &Ports, _now: Duration) -> Result<Status, BtError> {
+        self.staged().step()
+    }
+    fn on_halted(&mut self, _p: &Ports) {
+        self.staged().halt()
     }
 }
 
@@ -393,8 +438,11 @@ struct NavigateTo {
     s: Staged,
 }
 
-impl StatefulAction for NavigateTo {
-    fn on_start(&mut self, p: &Ports, _now: Duration) -> Result<Status, BtError> {
+impl Skill for NavigateTo {
+    fn staged(&mut self) -> &mut Staged {
+        &mut self.s
+    }
+    fn start(&mut self, p: &Ports) -> Result<Status, BtError> {
         let goal = port(p, "goal")?;
         let path = {
             let mut c = self.s.ctx.borrow_mut();
@@ -411,15 +459,7 @@ impl StatefulAction for NavigateTo {
                 }
             }
         };
-        self.s.stages = vec![Stage::MoveJ(STOW), Stage::Base(path)];
-        self.s.next = 0;
-        self.s.step()
-    }
-    fn on_running(&mut self, _p: &Ports, _now: Duration) -> Result<Status, BtError> {
-        self.s.step()
-    }
-    fn on_halted(&mut self, _p: &Ports) {
-        self.s.halt()
+        self.s.run(vec![Stage::MoveJ(STOW), Stage::Base(path)])
     }
 }
 
@@ -429,8 +469,11 @@ struct PickUp {
     s: Staged,
 }
 
-impl StatefulAction for PickUp {
-    fn on_start(&mut self, p: &Ports, _now: Duration) -> Result<Status, BtError> {
+impl Skill for PickUp {
+    fn staged(&mut self) -> &mut Staged {
+        &mut self.s
+    }
+    fn start(&mut self, p: &Ports) -> Result<Status, BtError> {
         let item = port(p, "item")?;
         let at = port(p, "at")?;
         let ctx = self.s.ctx.clone();
@@ -486,34 +529,19 @@ impl StatefulAction for PickUp {
             .arm_base_world()
             .map_err(|e| node_err("PickUp", e.to_string()))?;
         let poses = [offset(&g, back), g, offset(&g, up), offset(&g, up + back)];
-        let qs = match ik_chain(&base, &poses, &st.q) {
+        let qs = match self.s.chain(&mut c, &item, &base, &poses, &st.q) {
             Ok(q) => q,
-            Err(e) => {
-                return Ok(self.s.fail(
-                    &mut c,
-                    FailureKind::Skill,
-                    format!("PickUp `{item}`: {e}"),
-                    Observation::default(),
-                ))
-            }
+            Err(status) => return Ok(status),
         };
         drop(c);
-        self.s.stages = vec![
+        self.s.run(vec![
             Stage::Open,
             Stage::MoveJ(qs[0]),
             Stage::MoveJ(qs[1]),
             Stage::Close(item),
             Stage::MoveJ(qs[2]),
             Stage::MoveJ(qs[3]),
-        ];
-        self.s.next = 0;
-        self.s.step()
-    }
-    fn on_running(&mut self, _p: &Ports, _now: Duration) -> Result<Status, BtError> {
-        self.s.step()
-    }
-    fn on_halted(&mut self, _p: &Ports) {
-        self.s.halt()
+        ])
     }
 }
 
@@ -523,8 +551,11 @@ struct PutDown {
     s: Staged,
 }
 
-impl StatefulAction for PutDown {
-    fn on_start(&mut self, p: &Ports, _now: Duration) -> Result<Status, BtError> {
+impl Skill for PutDown {
+    fn staged(&mut self) -> &mut Staged {
+        &mut self.s
+    }
+    fn start(&mut self, p: &Ports) -> Result<Status, BtError> {
         let item = port(p, "item")?;
         let at = port(p, "at")?;
         let ctx = self.s.ctx.clone();
@@ -618,20 +649,13 @@ impl StatefulAction for PutDown {
             .arm_base_world()
             .map_err(|e| node_err("PutDown", e.to_string()))?;
         let poses = [offset(&g, up + back), offset(&g, up), g, offset(&g, back)];
-        let qs = match ik_chain(&base, &poses, &st.q) {
+        let qs = match self.s.chain(&mut c, &item, &base, &poses, &st.q) {
             Ok(q) => q,
-            Err(e) => {
-                return Ok(self.s.fail(
-                    &mut c,
-                    FailureKind::Skill,
-                    format!("PutDown `{item}`: {e}"),
-                    Observation::default(),
-                ))
-            }
+            Err(status) => return Ok(status),
         };
         let orientation = c.orientation(&item);
         drop(c);
-        self.s.stages = vec![
+        self.s.run(vec![
             Stage::MoveJ(qs[0]),
             Stage::MoveJ(qs[1]),
             Stage::MoveJ(qs[2]),
@@ -641,15 +665,7 @@ impl StatefulAction for PutDown {
                 orientation,
             },
             Stage::MoveJ(qs[3]),
-        ];
-        self.s.next = 0;
-        self.s.step()
-    }
-    fn on_running(&mut self, _p: &Ports, _now: Duration) -> Result<Status, BtError> {
-        self.s.step()
-    }
-    fn on_halted(&mut self, _p: &Ports) {
-        self.s.halt()
+        ])
     }
 }
 
@@ -659,8 +675,11 @@ struct Realign {
     s: Staged,
 }
 
-impl StatefulAction for Realign {
-    fn on_start(&mut self, p: &Ports, _now: Duration) -> Result<Status, BtError> {
+impl Skill for Realign {
+    fn staged(&mut self) -> &mut Staged {
+        &mut self.s
+    }
+    fn start(&mut self, p: &Ports) -> Result<Status, BtError> {
         let item = port(p, "item")?;
         let ctx = self.s.ctx.clone();
         let mut c = ctx.borrow_mut();
@@ -699,28 +718,13 @@ impl StatefulAction for Realign {
         // the fingers were vertical across the lying package: turning them back to horizontal
         // stands it up
         let turned = turn_about_tool(&raised, -std::f64::consts::FRAC_PI_2);
-        let qs = match ik_chain(&base, &[raised, turned], &st.q) {
+        let qs = match self.s.chain(&mut c, &item, &base, &[raised, turned], &st.q) {
             Ok(q) => q,
-            Err(e) => {
-                return Ok(self.s.fail(
-                    &mut c,
-                    FailureKind::Skill,
-                    format!("Realign `{item}`: {e}"),
-                    Observation::default(),
-                ))
-            }
+            Err(status) => return Ok(status),
         };
         c.orientation.insert(item.clone(), Orientation::Upright);
         drop(c);
-        self.s.stages = vec![Stage::MoveJ(qs[0]), Stage::MoveJ(qs[1])];
-        self.s.next = 0;
-        self.s.step()
-    }
-    fn on_running(&mut self, _p: &Ports, _now: Duration) -> Result<Status, BtError> {
-        self.s.step()
-    }
-    fn on_halted(&mut self, _p: &Ports) {
-        self.s.halt()
+        self.s.run(vec![Stage::MoveJ(qs[0]), Stage::MoveJ(qs[1])])
     }
 }
 
