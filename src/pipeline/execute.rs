@@ -166,8 +166,13 @@ pub fn execute(
     let scanner: Scanner = Box::new(move |world: &World, row: &str| {
         let mut now = seen_from.clone();
         now.world = world.clone();
-        let p = super::perceive::perceive_with(&now, &super::perceive::PerceiveOptions::default())
-            .map_err(|e| e.to_string())?;
+        // presence and aspect come from the boxes alone: the cheap colour histogram stands in
+        // for the ViT (no weights to load per scan)
+        let opts = super::perceive::PerceiveOptions {
+            encoder: "colour-histogram".into(),
+            ..Default::default()
+        };
+        let p = super::perceive::perceive_with(&now, &opts).map_err(|e| e.to_string())?;
         let r = p
             .rows
             .iter()
