@@ -152,10 +152,17 @@ pub struct DetectArgs {
     /// agglomerative.
     #[arg(long, default_value = "boxplot")]
     pub rule: String,
-    /// Ground-truth boxes (JSON from `perception render --gt`) instead of the classical
-    /// detector.
+    /// Ground-truth boxes (JSON from `perception render --gt`) instead of a detector.
     #[arg(long)]
     pub boxes: Option<PathBuf>,
+    /// Product localisation (without `--boxes`): `classical` (background subtraction and
+    /// connected components) or `onnx` (the ONNX objectness network at `--detector-model`;
+    /// needs the `onnx` feature).
+    #[arg(long, default_value = "classical")]
+    pub detector: String,
+    /// The ONNX detector model for `--detector onnx`.
+    #[arg(long, default_value = "models/detector.onnx")]
+    pub detector_model: PathBuf,
 }
 
 /// `perception render`.
@@ -417,6 +424,9 @@ pub struct DetectJson {
     pub image: PathBuf,
     /// Encoder used.
     pub encoder: String,
+    /// Localisation used: `ground-truth`, `classical` or `onnx`.
+    #[serde(default)]
+    pub detector: String,
     /// Rule used.
     pub rule: Rule,
     /// Rows.
@@ -480,15 +490,28 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
         whisker: a.whisker,
         ..Rule::default()
     };
-    let loc = match &a.boxes {
-        Some(p) => {
+    let (loc, detector) = match (&a.boxes, a.detector.as_str()) {
+        (Some(p), _) => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
             let rows: Vec<Vec<ItemBox>> =
                 serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
-            Localisation::GroundTruth(rows)
+            (Localisation::GroundTruth(rows), "ground-truth")
         }
-        None => Localisation::Classical,
+        (None, "classical") => (Localisation::Classical, "classical"),
+        #[cfg(feature = "onnx")]
+        (None, "onnx") => (
+            Localisation::Onnx {
+                model: a.detector_model.clone(),
+            },
+            "onnx",
+        ),
+        #[cfg(not(feature = "onnx"))]
+        (None, "onnx") => anyhow::bail!(
+            "--detector onnx: this shelfbot was built without the `onnx` feature \
+             (cargo build --features onnx)"
+        ),
+        (None, other) => anyhow::bail!("unknown detector `{other}` (classical, onnx)"),
     };
     let rows = detect_row_anomalies(&img, &loc, enc.as_ref(), &rule)?;
     for r in &rows {
@@ -511,6 +534,7 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
     let j = DetectJson {
         image: a.image.clone(),
         encoder: enc.name().to_string(),
+        detector: detector.to_string(),
         rule,
         rows,
     };

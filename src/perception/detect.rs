@@ -6,6 +6,8 @@ use serde::{Deserialize, Serialize};
 use super::encoder::{check_nonempty, Concept, ConceptEmbedding, ConceptEncoder};
 use super::error::PerceptionError;
 use super::localise::{classical_detect, ClassicalParams};
+#[cfg(feature = "onnx")]
+use super::onnx_detect::OnnxDetector;
 use super::outlier::{
     agglomerative, boxplot_whisker, knn_ratio, median_ratio, row_sums, Linkage, Metric,
     OutlierError, OutlierReport,
@@ -88,12 +90,45 @@ pub struct ItemBox {
 }
 
 /// Where the products are.
+///
+/// ```
+/// use shelfbot::perception::{
+///     detect_row_anomalies, render_shelf, Appearance, ColourHistogram, Localisation, RowSpec,
+///     Rule, ShelfSpec, SlotSpec,
+/// };
+/// let slot = |i: usize, colour| SlotSpec {
+///     item_id: format!("c{i}"),
+///     appearance: Appearance::Procedural { group: format!("{colour:?}"), colour },
+/// };
+/// let slots = (0..6)
+///     .map(|i| slot(i, if i == 4 { [30, 90, 200] } else { [200, 30, 30] }))
+///     .collect();
+/// let shelf = render_shelf(&ShelfSpec::new(vec![RowSpec { slots }])).unwrap();
+/// let mut locs = vec![Localisation::from_rows(&shelf.rows), Localisation::Classical];
+/// #[cfg(feature = "onnx")]
+/// locs.push(Localisation::Onnx {
+///     model: shelfbot::perception::onnx_detect::default_model_path(),
+/// });
+/// for loc in locs {
+///     let rows =
+///         detect_row_anomalies(&shelf.image, &loc, &ColourHistogram::default(), &Rule::default())
+///             .unwrap();
+///     assert_eq!(rows[0].flagged, vec![4], "{loc:?}");
+/// }
+/// ```
 #[derive(Debug, Clone)]
 pub enum Localisation {
     /// Known boxes, row by row (e.g. from the renderer).
     GroundTruth(Vec<Vec<ItemBox>>),
     /// The classical detector ([`classical_detect`]).
     Classical,
+    /// The ONNX objectness detector ([`OnnxDetector`]) with the model file at `model` (e.g.
+    /// [`super::onnx_detect::default_model_path`]); loaded on each call. Feature `onnx`.
+    #[cfg(feature = "onnx")]
+    Onnx {
+        /// The `.onnx` file.
+        model: std::path::PathBuf,
+    },
 }
 
 impl Localisation {
@@ -193,6 +228,23 @@ pub fn crop(img: &RgbImage, bbox: &BBox, index: usize) -> Result<RgbImage, Perce
     Ok(image::imageops::crop_imm(img, bbox.x, bbox.y, bbox.w, bbox.h).to_image())
 }
 
+/// Detected boxes with ids `r{row}s{slot}`.
+fn detected_items(rows: Vec<Vec<BBox>>) -> Vec<Vec<ItemBox>> {
+    rows.into_iter()
+        .enumerate()
+        .map(|(r, boxes)| {
+            boxes
+                .into_iter()
+                .enumerate()
+                .map(|(s, bbox)| ItemBox {
+                    id: format!("r{r}s{s}"),
+                    bbox,
+                })
+                .collect()
+        })
+        .collect()
+}
+
 /// Localises products, encodes each row's crops and applies the rule row by row.
 ///
 /// Errors: an empty image, a box outside the image, an encoder failure. A row with fewer
@@ -206,20 +258,11 @@ pub fn detect_row_anomalies(
     check_nonempty(image)?;
     let rows: Vec<Vec<ItemBox>> = match localisation {
         Localisation::GroundTruth(rows) => rows.clone(),
-        Localisation::Classical => classical_detect(image, &ClassicalParams::default())?
-            .into_iter()
-            .enumerate()
-            .map(|(r, boxes)| {
-                boxes
-                    .into_iter()
-                    .enumerate()
-                    .map(|(s, bbox)| ItemBox {
-                        id: format!("r{r}s{s}"),
-                        bbox,
-                    })
-                    .collect()
-            })
-            .collect(),
+        Localisation::Classical => {
+            detected_items(classical_detect(image, &ClassicalParams::default())?)
+        }
+        #[cfg(feature = "onnx")]
+        Localisation::Onnx { model } => detected_items(OnnxDetector::load(model)?.detect(image)?),
     };
     let mut out = Vec::with_capacity(rows.len());
     for (r, boxes) in rows.iter().enumerate() {

@@ -51,6 +51,15 @@ pub enum PerceptionError {
     /// Model construction, weights or shapes.
     #[error("model: {0}")]
     Model(String),
+    /// An ONNX detector model that cannot be loaded or run (bad file, wrong input or output
+    /// shape, inference failure).
+    #[error("ONNX detector {path}: {message}")]
+    Onnx {
+        /// The model file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
     /// An outlier rule could not judge a row.
     #[error(transparent)]
     Outlier(#[from] OutlierError),

@@ -130,6 +130,34 @@ pub fn classical_detect(
     check_nonempty(img)?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     let mask = foreground_mask(img, params);
+    Ok(rows_from_mask(&mask, w, h, params.min_side))
+}
+
+/// Steps 4 and 5 of the classical detector on any foreground mask (row-major, `w x h`,
+/// `true` = product pixel): shelf rows by horizontal projection profile, products by
+/// 8-connected components within each row (components smaller than `min_side x min_side / 2`
+/// pixels dropped, horizontally overlapping ones merged, boxes narrower or lower than
+/// `min_side` dropped). Rows top first, boxes left to right; a mask of the wrong length or
+/// with no foreground gives no rows.
+///
+/// ```
+/// use shelfbot::perception::localise::rows_from_mask;
+/// let (w, h) = (40, 20);
+/// let mut mask = vec![false; w * h];
+/// for y in 4..16 {
+///     for x in (2..12).chain(20..32) {
+///         mask[y * w + x] = true;
+///     }
+/// }
+/// let rows = rows_from_mask(&mask, w, h, 8);
+/// assert_eq!(rows.len(), 1);
+/// assert_eq!(rows[0].len(), 2);
+/// assert_eq!((rows[0][1].x, rows[0][1].w, rows[0][1].h), (20, 12, 12));
+/// ```
+pub fn rows_from_mask(mask: &[bool], w: usize, h: usize, min_side: u32) -> Vec<Vec<BBox>> {
+    if w == 0 || h == 0 || mask.len() != w * h {
+        return Vec::new();
+    }
     let min_count = (w / 50).max(3);
     let counts: Vec<usize> = (0..h)
         .map(|y| mask[y * w..(y + 1) * w].iter().filter(|&&m| m).count())
@@ -142,7 +170,7 @@ pub fn classical_detect(
             while y < h && counts[y] >= min_count {
                 y += 1;
             }
-            if y - start >= params.min_side as usize {
+            if y - start >= min_side as usize {
                 bands.push((start, y));
             }
         } else {
@@ -195,7 +223,7 @@ pub fn classical_detect(
                 }
             }
         }
-        let min_area = (params.min_side * params.min_side / 2) as usize;
+        let min_area = (min_side * min_side / 2) as usize;
         let mut boxes: Vec<(usize, usize, usize, usize)> = comps
             .values()
             .filter(|c| c.4 >= min_area)
@@ -221,11 +249,11 @@ pub fn classical_detect(
                 w: (x1 - x0 + 1) as u32,
                 h: (y1 - y0 + 1) as u32,
             })
-            .filter(|b| b.w >= params.min_side && b.h >= params.min_side)
+            .filter(|b| b.w >= min_side && b.h >= min_side)
             .collect();
         if !row.is_empty() {
             rows.push(row);
         }
     }
-    Ok(rows)
+    rows
 }

@@ -10,7 +10,8 @@
 //! The pipeline's entry points:
 //! - [`shelf::render_shelf`]: a [`shelf::ShelfSpec`] (rows of slots with item ids and
 //!   appearances) to an image with ground-truth boxes.
-//! - [`detect::detect_row_anomalies`]: image + [`detect::Localisation`] + a
+//! - [`detect::detect_row_anomalies`]: image + [`detect::Localisation`] (ground truth, the
+//!   classical detector or, with the `onnx` feature, the ONNX detector of `onnx_detect`) + a
 //!   [`encoder::ConceptEncoder`] + [`detect::Rule`] to one [`detect::RowResult`] per row.
 //!
 //! See `docs/perception.md` for the models, the evaluation protocol and measured results.
@@ -25,6 +26,8 @@ pub mod error;
 pub mod eval;
 pub mod histogram;
 pub mod localise;
+#[cfg(feature = "onnx")]
+pub mod onnx_detect;
 pub mod outlier;
 pub mod scene;
 pub mod shelf;

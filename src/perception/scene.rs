@@ -166,7 +166,7 @@ pub fn perceive_scene(
             )?;
             let all: Vec<&ItemBox> = match &gt {
                 Localisation::GroundTruth(r) => r.iter().flatten().collect(),
-                Localisation::Classical => Vec::new(),
+                _ => Vec::new(),
             };
             for row in &mut det {
                 for it in &mut row.items {
