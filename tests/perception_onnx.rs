@@ -129,7 +129,10 @@ fn onnx_detector_recall_on_procedural_shelves_vs_classical() {
     );
     assert_eq!(rows_ok, shelves, "every shelf's 3 rows found");
     assert!(onnx.recall() >= 0.95, "onnx recall {onnx:?}");
-    assert!(onnx.false_pos <= onnx.total / 50, "onnx false positives {onnx:?}");
+    assert!(
+        onnx.false_pos <= onnx.total / 50,
+        "onnx false positives {onnx:?}"
+    );
     // Not worse than the classical detector by more than one box in fifty.
     assert!(
         onnx.found + onnx.total / 50 >= classical.found,
@@ -163,8 +166,8 @@ fn onnx_detector_recall_on_photo_shelves_vs_classical() {
             .map(|r| RowSpec {
                 slots: (0..7)
                     .map(|s| {
-                        let (name, n) = &classes[(k * 7 + r * 3 + usize::from(s == 2) * 11)
-                            % classes.len()];
+                        let (name, n) =
+                            &classes[(k * 7 + r * 3 + usize::from(s == 2) * 11) % classes.len()];
                         SlotSpec {
                             item_id: format!("{r}-{s}"),
                             appearance: Appearance::Dataset {
@@ -198,7 +201,10 @@ fn onnx_detector_recall_on_photo_shelves_vs_classical() {
         classical.false_pos
     );
     assert!(onnx.recall() >= 0.95, "onnx recall {onnx:?}");
-    assert!(onnx.false_pos <= onnx.total / 20, "onnx false positives {onnx:?}");
+    assert!(
+        onnx.false_pos <= onnx.total / 20,
+        "onnx false positives {onnx:?}"
+    );
 }
 
 #[test]
@@ -214,9 +220,13 @@ fn localisation_onnx_flags_the_odd_package() {
     let loc = Localisation::Onnx {
         model: default_model_path(),
     };
-    let rows =
-        detect_row_anomalies(&shelf.image, &loc, &ColourHistogram::default(), &Rule::default())
-            .unwrap();
+    let rows = detect_row_anomalies(
+        &shelf.image,
+        &loc,
+        &ColourHistogram::default(),
+        &Rule::default(),
+    )
+    .unwrap();
     assert_eq!(rows.len(), 2);
     assert_eq!(rows[0].items.len(), 7);
     assert_eq!(rows[0].flagged, vec![2]);

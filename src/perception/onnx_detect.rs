@@ -128,7 +128,11 @@ impl OnnxDetector {
             .with_input_fact(0, f32::fact(shape).into())
             .and_then(|m| m.into_optimized())
             .and_then(|m| m.into_runnable())
-            .map_err(|e| bad(format!("cannot run with a 1x3xHxW input ({declared}): {e:#}")))?;
+            .map_err(|e| {
+                bad(format!(
+                    "cannot run with a 1x3xHxW input ({declared}): {e:#}"
+                ))
+            })?;
         tracing::debug!(path = %path.display(), "ONNX detector loaded");
         Ok(OnnxDetector {
             path: path.to_path_buf(),
@@ -200,11 +204,7 @@ impl OnnxDetector {
     /// The thresholded foreground mask at image resolution (row-major, `true` = product).
     pub fn foreground_mask(&self, img: &RgbImage) -> Result<Vec<bool>, PerceptionError> {
         let t = self.params.threshold;
-        Ok(self
-            .objectness(img)?
-            .into_iter()
-            .map(|p| p >= t)
-            .collect())
+        Ok(self.objectness(img)?.into_iter().map(|p| p >= t).collect())
     }
 
     /// Finds products, grouped in shelf rows (top first, each left to right), as
