@@ -215,3 +215,36 @@ fn train_writes_weights_loss_csv_and_png() {
     let e = enc.encode(&[RgbImage::new(30, 40)]).unwrap();
     assert_eq!(e[0].colour.len(), 192);
 }
+
+/// `detect --detector`: an unknown detector is an error naming the choices; `onnx` without the
+/// `onnx` feature says how to build it (with the feature, see `tests/perception_onnx.rs`).
+#[test]
+fn detect_detector_flag_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("wall.png");
+    RgbImage::from_pixel(64, 64, Rgb([206, 201, 190]))
+        .save(&png)
+        .unwrap();
+    let run = |detector: &str| {
+        shelfbot()
+            .args(["perception", "detect"])
+            .arg(&png)
+            .arg("--out")
+            .arg(dir.path().join("x.json"))
+            .args(["--encoder", "colour-histogram", "--detector", detector])
+            .output()
+            .unwrap()
+    };
+    let o = run("yolo");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("unknown detector `yolo` (classical, onnx)")
+    );
+    let o = run("classical");
+    assert!(o.status.success());
+    if cfg!(not(feature = "onnx")) {
+        let o = run("onnx");
+        assert_eq!(o.status.code(), Some(1));
+        assert!(String::from_utf8_lossy(&o.stderr).contains("--features onnx"));
+    }
+}
