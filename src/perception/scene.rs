@@ -53,25 +53,36 @@ pub struct SceneOptions {
     pub localisation: SceneLocalisation,
 }
 
-/// The calibrated median ratio of `vit-cm-dwt/colour` on `train-holdout` (500 clean rows,
-/// seed 1).
-pub const PIPELINE_RATIO: f64 = 3.35;
+/// The calibrated k-NN ratio of `vit-cm-dwt/colour` on `train-holdout` (500 clean rows,
+/// seed 1; `docs/perception-eval-train-holdout.json`, key `vit-cm-dwt/colour/knn-ratio`).
+pub const PIPELINE_RATIO: f64 = 3.10;
 
 /// The committed weights folder of this crate.
 pub fn default_models_dir() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"))
 }
 
-/// The rule the pipeline uses: the calibrated median-ratio rule of `perception eval` for
+/// The rule the pipeline uses: the calibrated k-NN ratio rule of `perception eval` for
 /// ViT-CM-DWT colour features (tuned on `train-holdout` for <= 5 % false alarms on clean rows
 /// of real photos, `docs/perception-eval-train-holdout.json`): Euclidean, the top item is
-/// flagged when its median distance to the others exceeds 3.35 times the row's median, at most
-/// one flag per row. The boxplot rule is scale-free on the row sums, so on a clean rendered
-/// row (near-identical packages) a 2-pixel box shift can push one score past Q3 + 9 IQR; the
-/// median ratio compares distances with the row's own typical distance instead.
+/// flagged when its mean distance to its nearest half of the others exceeds 3.10 times the
+/// row's median of that score, at most one flag per row. Of the calibrated rules it has the
+/// best success on the tuning split (29.4 % other-coarse at 4.8 % false alarms, against
+/// 22.8 % at 5.0 % for the median ratio 3.35 and 26.2 % at 4.4 % for the boxplot at 9 IQR).
+/// The boxplot rule is scale-free on the row sums, so on a clean rendered row (near-identical
+/// packages) a 2-pixel box shift can push one score past Q3 + 9 IQR; the ratio rules compare
+/// distances with the row's own typical distance instead.
+///
+/// ```
+/// use shelfbot::perception::{scene::pipeline_rule, RuleKind};
+/// let r = pipeline_rule();
+/// assert_eq!(r.kind, RuleKind::KnnRatio);
+/// assert_eq!(r.whisker, 3.10);
+/// assert_eq!(r.max_flags, Some(1));
+/// ```
 pub fn pipeline_rule() -> Rule {
     Rule {
-        kind: RuleKind::MedianRatio,
+        kind: RuleKind::KnnRatio,
         metric: Metric::Euclidean,
         concept: Concept::Colour,
         whisker: PIPELINE_RATIO,
