@@ -41,21 +41,25 @@ const PAIRS: [([u8; 3], [u8; 3]); 6] = [
 ];
 const SEEDS: std::ops::Range<u64> = 3000..3004;
 
+/// A statistic's range over samples, with where its extremes came from.
 #[derive(Default)]
 struct Range {
     min: f64,
     max: f64,
     n: usize,
+    at_min: String,
+    at_max: String,
 }
 
 impl Range {
-    fn add(&mut self, v: f64) {
-        if self.n == 0 {
+    fn add(&mut self, v: f64, at: &str) {
+        if self.n == 0 || v < self.min {
             self.min = v;
+            self.at_min = at.to_string();
+        }
+        if self.n == 0 || v > self.max {
             self.max = v;
-        } else {
-            self.min = self.min.min(v);
-            self.max = self.max.max(v);
+            self.at_max = at.to_string();
         }
         self.n += 1;
     }
@@ -156,37 +160,46 @@ fn every_threshold_separates_clean_rows_from_anomalous_ones() {
             let p = perceive(&clean, seed);
             for r in &p.rows {
                 if let Some(s) = knn_stat(r) {
-                    knn_clean.add(s);
+                    knn_clean.add(s, &format!("{a:?}/{b:?} seed {seed} {}", r.row));
                 }
                 for (_, f) in aspect_factors(r) {
-                    asp_clean.add(f);
+                    asp_clean.add(f, &format!("{a:?}/{b:?} seed {seed} {}", r.row));
                 }
                 if let Some(s) = split_ratio(r) {
-                    split_clean.add(s);
+                    split_clean.add(s, &format!("{a:?}/{b:?} seed {seed} {}", r.row));
                 }
             }
             // One misplaced carton (m1 among the juice): the top row is anomalous for the
             // concept rule, the bottom row clean.
             let p = perceive(&coloured, seed);
             let top = row(&p, "a-top");
-            knn_anom.add(knn_stat(top).expect("a-top judged"));
+            knn_anom.add(
+                knn_stat(top).expect("a-top judged"),
+                &format!("{a:?}/{b:?} seed {seed} a-top"),
+            );
             assert_eq!(top.boxes.len(), 8, "{a:?}/{b:?} seed {seed}: boxes");
             if let Some(s) = knn_stat(row(&p, "a-bottom")) {
-                knn_clean.add(s);
+                knn_clean.add(
+                    s,
+                    &format!("{a:?}/{b:?} seed {seed} a-bottom (misplaced shelf)"),
+                );
             }
             // One lying carton.
             let p = perceive(&lying, seed);
             for (item, f) in aspect_factors(row(&p, "a-top")) {
                 if item.as_deref() == Some("j5") {
-                    asp_anom.add(f);
+                    asp_anom.add(f, &format!("{a:?}/{b:?} seed {seed} j5"));
                 } else {
-                    asp_clean.add(f);
+                    asp_clean.add(f, &format!("{a:?}/{b:?} seed {seed} a-top (lying shelf)"));
                 }
             }
             // Two of the other row's cartons in each row: both rows rearranged.
             let p = perceive(&two, seed);
             for r in &p.rows {
-                split_anom.add(split_ratio(r).unwrap_or(0.0));
+                split_anom.add(
+                    split_ratio(r).unwrap_or(0.0),
+                    &format!("{a:?}/{b:?} seed {seed} {}", r.row),
+                );
             }
         }
     }
@@ -198,6 +211,16 @@ fn every_threshold_separates_clean_rows_from_anomalous_ones() {
         margin("rearranged: cluster ratio", REARRANGED_RATIO, &split_clean, &split_anom),
     ];
     eprintln!("{}", table.join("\n"));
+    for (name, c, an) in [
+        ("k-NN ratio", &knn_clean, &knn_anom),
+        ("aspect factor", &asp_clean, &asp_anom),
+        ("cluster ratio", &split_clean, &split_anom),
+    ] {
+        eprintln!(
+            "{name}: clean max at {}; anomalous min at {}",
+            c.at_max, an.at_min
+        );
+    }
     for (name, t, c, an) in [
         ("k-NN ratio", PIPELINE_RATIO, &knn_clean, &knn_anom),
         ("aspect factor", MISALIGNED_FACTOR, &asp_clean, &asp_anom),

@@ -14,9 +14,9 @@ pub const MISALIGNED_FACTOR: f64 = 1.5;
 
 /// A row is rearranged when its two average-linkage clusters (each of at least
 /// [`REARRANGED_MIN_ITEMS`] items) are this many times further apart (mean distance between
-/// clusters) than items within a cluster (mean distance inside the clusters). On clean rendered
-/// rows the ratio stays below 2 (any split of near-identical packages); two products give
-/// 10 or more with the ViT-CM-DWT colour slice (see `tests/perception_scene_types.rs`).
+/// clusters) than items within a cluster (mean distance inside the clusters). Measured on a
+/// rendered tuning set (`tests/perception_calibration.rs`, ViT-CM-DWT colour slice): 1.21-2.43
+/// on clean rows, 15.6-82.7 on rows with a minority of two.
 pub const REARRANGED_RATIO: f64 = 4.0;
 
 /// The smaller cluster must hold at least this many items (one item is the misplaced case).
