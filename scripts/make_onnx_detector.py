@@ -100,7 +100,7 @@ def make_spec(rng, seed, photo_classes, data):
         "rows": rows,
         "seed": seed,
         "item_size": [int(rng.integers(40, 90)), int(rng.integers(60, 130))],
-        "noise": float(rng.choice([0.0, 2.0, 3.0, 3.0, 5.0, 8.0])),
+        "noise": float(rng.choice([0.0, 2.0, 3.0, 3.0, 5.0, 8.0, 12.0, 16.0])),
     }
 
 

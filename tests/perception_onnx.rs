@@ -359,3 +359,128 @@ fn cli_detect_with_the_onnx_detector() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no-such-detector.onnx"));
 }
+
+/// The pipeline's renderer (`render_layout`: fixed slot pitch, empty slots, lying packages,
+/// product sizes of the scenarios), which training never used.
+#[test]
+fn onnx_detector_recall_on_layout_shelves_with_lying_items() {
+    use shelfbot::perception::shelf::{render_layout, LayoutRow, PlacedItem, ShelfLayout};
+    let det = detector();
+    let (mut onnx, mut classical) = (Score::default(), Score::default());
+    for seed in 700..706u64 {
+        let k = seed as usize;
+        let rows = (0..3)
+            .map(|r| LayoutRow {
+                slots: (0..8)
+                    .map(|s| {
+                        ((s + r + k) % 5 != 3).then(|| PlacedItem {
+                            item_id: format!("r{r}s{s}"),
+                            appearance: Appearance::Procedural {
+                                group: format!("g{r}"),
+                                colour: PALETTE[(k + r + usize::from(s == 1) * 3) % PALETTE.len()],
+                            },
+                            size: [45, 96],
+                            lying: (s + k) % 7 == 5,
+                        })
+                    })
+                    .collect(),
+            })
+            .collect();
+        let shelf = render_layout(&ShelfLayout {
+            rows,
+            seed,
+            noise: 3.0,
+            min_pitch: 64,
+        })
+        .unwrap();
+        let gt: Vec<BBox> = shelf
+            .ground_truth
+            .iter()
+            .flat_map(|r| r.iter().map(|(_, b)| b.bbox))
+            .collect();
+        onnx.add(&gt, &det.detect(&shelf.image).unwrap().concat());
+        let c = classical_detect(&shelf.image, &ClassicalParams::default()).unwrap();
+        classical.add(&gt, &c.concat());
+    }
+    eprintln!(
+        "layout shelves: onnx recall {:.3} ({}/{}), {} false positives; classical recall {:.3} \
+         ({}/{}), {} false positives",
+        onnx.recall(),
+        onnx.found,
+        onnx.total,
+        onnx.false_pos,
+        classical.recall(),
+        classical.found,
+        classical.total,
+        classical.false_pos
+    );
+    assert!(onnx.recall() >= 0.95, "onnx recall {onnx:?}");
+    assert!(
+        onnx.false_pos <= onnx.total / 20,
+        "onnx false positives {onnx:?}"
+    );
+}
+
+/// Heavy lighting noise (sigma 12 and 20; training saw 0-16): random package colours, seeds
+/// 800-809. At sigma 20 the classical detector's fixed colour tolerance breaks down; the
+/// learned 3x3 filter still finds the products.
+#[test]
+fn onnx_detector_under_heavy_noise_vs_classical() {
+    use rand::{Rng, SeedableRng};
+    let det = detector();
+    for noise in [12.0f32, 20.0] {
+        let (mut onnx, mut classical) = (Score::default(), Score::default());
+        for seed in 800..810u64 {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+            let rows = (0..3)
+                .map(|r| {
+                    let colour = [rng.random(), rng.random(), rng.random()];
+                    RowSpec {
+                        slots: (0..7)
+                            .map(|s| SlotSpec {
+                                item_id: format!("{r}-{s}"),
+                                appearance: Appearance::Procedural {
+                                    group: format!("g{seed}-{r}"),
+                                    colour,
+                                },
+                            })
+                            .collect(),
+                    }
+                })
+                .collect();
+            let spec = ShelfSpec {
+                seed,
+                noise,
+                ..ShelfSpec::new(rows)
+            };
+            let shelf = render_shelf(&spec).unwrap();
+            let gt = gt_boxes(&shelf);
+            onnx.add(&gt, &det.detect(&shelf.image).unwrap().concat());
+            let c = classical_detect(&shelf.image, &ClassicalParams::default()).unwrap();
+            classical.add(&gt, &c.concat());
+        }
+        eprintln!(
+            "noise {noise}: onnx recall {:.3} ({}/{}), {} false positives; classical recall \
+             {:.3} ({}/{}), {} false positives",
+            onnx.recall(),
+            onnx.found,
+            onnx.total,
+            onnx.false_pos,
+            classical.recall(),
+            classical.found,
+            classical.total,
+            classical.false_pos
+        );
+        assert!(onnx.recall() >= 0.95, "noise {noise}: onnx {onnx:?}");
+        assert!(
+            onnx.false_pos <= onnx.total / 20,
+            "noise {noise}: onnx {onnx:?}"
+        );
+        if noise >= 20.0 {
+            assert!(
+                onnx.found > classical.found + onnx.total / 2,
+                "noise {noise}: onnx {onnx:?} vs classical {classical:?}"
+            );
+        }
+    }
+}
