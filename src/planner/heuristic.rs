@@ -456,22 +456,43 @@ enum Kind {
     Ff,
 }
 
+fn key(c: f64) -> u64 {
+    c.to_bits() // non-negative floats order as their bits
+}
+
 /// h_max, h_add and h_FF.
+///
+/// The relaxation is packed into flat arrays (preconditions, effects, precondition-of and the
+/// operator data side by side), the exploration runs on [`CostQueue`] (buckets on integer
+/// costs) and no memory is allocated per evaluation.
 struct Relaxed {
-    r: Relaxation,
     kind: Kind,
+    goal_fact: u32,
+    ntask: usize,
+    neg: Vec<(u32, u32)>,
+    /// relaxed op `i`: preconditions `pre[pre_at[i]..pre_at[i+1]]`
+    pre_at: Vec<u32>,
+    pre: Vec<u32>,
+    eff_at: Vec<u32>,
+    eff: Vec<u32>,
+    /// relaxed ops with fact `f` as precondition
+    pre_of_at: Vec<u32>,
+    pre_of: Vec<u32>,
+    op_cost: Vec<f64>,
+    /// task operator of each relaxed op (`u32::MAX`: axiom or the artificial goal)
+    task_op: Vec<u32>,
+    /// relaxed ops without preconditions
+    no_pre: Vec<u32>,
+    /// precondition count of each relaxed op
+    npre: Vec<u32>,
     cost: Vec<f64>,
     supporter: Vec<u32>,
     unsat: Vec<u32>,
     opval: Vec<f64>,
-    heap: BinaryHeap<Reverse<(u64, u32)>>,
+    queue: CostQueue,
     marked: Vec<bool>,
     op_marked: Vec<bool>,
     stack: Vec<u32>,
-}
-
-fn key(c: f64) -> u64 {
-    c.to_bits() // non-negative floats order as their bits
 }
 
 impl Relaxed {
@@ -479,69 +500,125 @@ impl Relaxed {
         let r = Relaxation::new(task, unit_costs);
         let nf = r.nfacts;
         let no = r.ops.len();
+        // `u32::MAX - 1` marks an impossible goal: a precondition nothing reaches
+        let impossible = nf as u32;
+        let pres: Vec<Vec<u32>> = r
+            .ops
+            .iter()
+            .map(|o| {
+                o.pre
+                    .iter()
+                    .map(|&q| if (q as usize) < nf { q } else { impossible })
+                    .collect()
+            })
+            .collect();
+        let mut pre_of = vec![Vec::new(); nf + 1];
+        for (i, p) in pres.iter().enumerate() {
+            for &f in p {
+                pre_of[f as usize].push(i as u32);
+            }
+        }
+        let (pre_at, pre) = pack(&pres);
+        let (eff_at, eff) = pack(&r.ops.iter().map(|o| o.eff.clone()).collect::<Vec<_>>());
+        let (pre_of_at, pre_of) = pack(&pre_of);
+        let op_cost: Vec<f64> = r.ops.iter().map(|o| o.cost).collect();
+        let integral = op_cost.iter().all(|&c| c >= 0.0 && c.fract() == 0.0);
         Relaxed {
-            r,
             kind,
-            cost: vec![f64::INFINITY; nf],
-            supporter: vec![u32::MAX; nf],
+            goal_fact: r.goal_fact,
+            ntask: r.ntask,
+            neg: r.neg.clone(),
+            npre: pres.iter().map(|p| p.len() as u32).collect(),
+            no_pre: (0..no as u32)
+                .filter(|&i| pres[i as usize].is_empty())
+                .collect(),
+            task_op: r.ops.iter().map(|o| o.op).collect(),
+            pre_at,
+            pre,
+            eff_at,
+            eff,
+            pre_of_at,
+            pre_of,
+            op_cost,
+            cost: vec![f64::INFINITY; nf + 1],
+            supporter: vec![u32::MAX; nf + 1],
             unsat: vec![0; no],
             opval: vec![0.0; no],
-            heap: BinaryHeap::new(),
-            marked: vec![false; nf],
+            queue: CostQueue::new(integral),
+            marked: vec![false; nf + 1],
             op_marked: vec![false; no],
             stack: Vec::new(),
         }
     }
 
     fn explore(&mut self, s: &Bits) {
-        self.cost.iter_mut().for_each(|c| *c = f64::INFINITY);
-        self.supporter.iter_mut().for_each(|c| *c = u32::MAX);
-        self.heap.clear();
-        for (i, o) in self.r.ops.iter().enumerate() {
-            self.unsat[i] = o.pre.len() as u32;
-            self.opval[i] = 0.0;
-        }
-        let (cost, heap) = (&mut self.cost, &mut self.heap);
-        self.r.seed(s, |f| {
-            cost[f as usize] = 0.0;
-            heap.push(Reverse((0, f)));
-        });
-        for i in 0..self.r.ops.len() {
-            if self.unsat[i] == 0 {
-                self.fire(i, 0.0);
+        let Relaxed {
+            kind,
+            goal_fact,
+            ntask,
+            neg,
+            eff_at,
+            eff,
+            pre_of_at,
+            pre_of,
+            op_cost,
+            no_pre,
+            npre,
+            cost,
+            supporter,
+            unsat,
+            opval,
+            queue,
+            ..
+        } = self;
+        cost.fill(f64::INFINITY);
+        supporter.fill(u32::MAX);
+        unsat.copy_from_slice(npre);
+        opval.fill(0.0);
+        queue.clear();
+        for f in super::state::true_facts(s) {
+            if (f as usize) < *ntask {
+                cost[f as usize] = 0.0;
+                queue.push(0.0, f);
             }
         }
-        while let Some(Reverse((k, f))) = self.heap.pop() {
-            let c = f64::from_bits(k);
-            if c > self.cost[f as usize] {
-                continue;
+        for &(base, nf) in neg.iter() {
+            if !holds(s, base) {
+                cost[nf as usize] = 0.0;
+                queue.push(0.0, nf);
             }
-            if f == self.r.goal_fact {
-                break;
-            }
-            for j in 0..self.r.pre_of[f as usize].len() {
-                let i = self.r.pre_of[f as usize][j] as usize;
-                self.opval[i] = match self.kind {
-                    Kind::Max => self.opval[i].max(c),
-                    _ => self.opval[i] + c,
-                };
-                self.unsat[i] -= 1;
-                if self.unsat[i] == 0 {
-                    let v = self.opval[i];
-                    self.fire(i, v);
+        }
+        let mut fire = |i: usize, v: f64, cost: &mut [f64], queue: &mut CostQueue| {
+            let c = v + op_cost[i];
+            for &e in &eff[eff_at[i] as usize..eff_at[i + 1] as usize] {
+                let eu = e as usize;
+                if c < cost[eu] {
+                    cost[eu] = c;
+                    supporter[eu] = i as u32;
+                    queue.push(c, e);
                 }
             }
+        };
+        for &i in no_pre.iter() {
+            fire(i as usize, 0.0, cost, queue);
         }
-    }
-
-    fn fire(&mut self, i: usize, v: f64) {
-        let c = v + self.r.ops[i].cost;
-        for k in 0..self.r.ops[i].eff.len() {
-            let e = self.r.ops[i].eff[k] as usize;
-            if c < self.cost[e] {
-                self.cost[e] = c;
-                self.supporter[e] = i as u32;
-                self.heap.push(Reverse((key(c), e as u32)));
+        let max = *kind == Kind::Max;
+        while let Some((c, f)) = queue.pop() {
+            let fu = f as usize;
+            if c > cost[fu] {
+                continue;
+            }
+            if f == *goal_fact {
+                break;
+            }
+            for &i in &pre_of[pre_of_at[fu] as usize..pre_of_at[fu + 1] as usize] {
+                let i = i as usize;
+                let v = if max { opval[i].max(c) } else { opval[i] + c };
+                opval[i] = v;
+                unsat[i] -= 1;
+                if unsat[i] == 0 {
+                    fire(i, v, cost, queue);
+                }
             }
         }
     }
@@ -565,7 +642,7 @@ impl Heuristic for Relaxed {
     }
     fn estimate(&mut self, s: &Bits, preferred: Option<&mut Vec<u32>>) -> Estimate {
         self.explore(s);
-        let g = self.cost[self.r.goal_fact as usize];
+        let g = self.cost[self.goal_fact as usize];
         if !g.is_finite() {
             return Estimate::DeadEnd;
         }
@@ -573,10 +650,10 @@ impl Heuristic for Relaxed {
             return Estimate::Value(g);
         }
         // relaxed plan extraction from the h_add supporters
-        self.marked.iter_mut().for_each(|m| *m = false);
-        self.op_marked.iter_mut().for_each(|m| *m = false);
+        self.marked.fill(false);
+        self.op_marked.fill(false);
         self.stack.clear();
-        self.stack.push(self.r.goal_fact);
+        self.stack.push(self.goal_fact);
         let mut h = 0.0;
         let mut pref = preferred;
         while let Some(f) = self.stack.pop() {
@@ -588,19 +665,20 @@ impl Heuristic for Relaxed {
             if sup == u32::MAX {
                 continue;
             }
-            let o = &self.r.ops[sup as usize];
-            if !self.op_marked[sup as usize] {
-                self.op_marked[sup as usize] = true;
-                let task_op = o.op;
+            let su = sup as usize;
+            let pre = &self.pre[self.pre_at[su] as usize..self.pre_at[su + 1] as usize];
+            if !self.op_marked[su] {
+                self.op_marked[su] = true;
+                let task_op = self.task_op[su];
                 if task_op != u32::MAX {
-                    h += o.cost;
+                    h += self.op_cost[su];
                     if let Some(p) = pref.as_deref_mut() {
-                        if o.pre.iter().all(|&q| self.cost[q as usize] == 0.0) {
+                        if pre.iter().all(|&q| self.cost[q as usize] == 0.0) {
                             p.push(task_op);
                         }
                     }
                 }
-                for &q in &o.pre {
+                for &q in pre {
                     if !self.marked[q as usize] {
                         self.stack.push(q);
                     }
@@ -615,71 +693,70 @@ impl Heuristic for Relaxed {
     }
 }
 
-/// A monotone priority queue of facts keyed by cost: buckets when every cost is a small
-/// integer (unit and most IPC action costs), a binary heap otherwise.
-enum CostQueue {
-    Buckets {
-        b: Vec<Vec<u32>>,
-        cur: usize,
-        len: usize,
-    },
-    Heap(BinaryHeap<Reverse<(u64, u32)>>),
+/// A monotone priority queue of facts keyed by exact cost: buckets for small integer costs
+/// (unit and most IPC action costs), a binary heap for the rest (larger or fractional costs).
+///
+/// Costs pushed after a pop are never below the popped one (Dijkstra order), and every bucket
+/// cost is below every heap cost, so buckets drain first.
+struct CostQueue {
+    integral: bool,
+    buckets: Vec<Vec<u32>>,
+    cur: usize,
+    in_buckets: usize,
+    heap: BinaryHeap<Reverse<(u64, u32)>>,
 }
 
-/// Largest bucket index before falling back to the heap.
-const MAX_BUCKET: f64 = 1e6;
+/// Costs below this go to buckets (when every operator cost is an integer).
+const BUCKETS: f64 = 65536.0;
 
 impl CostQueue {
-    fn clear(&mut self) {
-        match self {
-            CostQueue::Buckets { b, cur, len } => {
-                if *len > 0 {
-                    for x in b.iter_mut().skip(*cur) {
-                        x.clear();
-                    }
-                }
-                *cur = 0;
-                *len = 0;
-            }
-            CostQueue::Heap(h) => h.clear(),
+    fn new(integral: bool) -> Self {
+        CostQueue {
+            integral,
+            buckets: Vec::new(),
+            cur: 0,
+            in_buckets: 0,
+            heap: BinaryHeap::new(),
         }
+    }
+    fn clear(&mut self) {
+        if self.in_buckets > 0 {
+            for b in self.buckets.iter_mut().skip(self.cur) {
+                b.clear();
+            }
+        }
+        self.cur = 0;
+        self.in_buckets = 0;
+        self.heap.clear();
     }
     #[inline]
     fn push(&mut self, c: f64, f: u32) {
-        match self {
-            CostQueue::Buckets { b, cur, len } => {
-                let k = if c < MAX_BUCKET {
-                    c as usize
-                } else {
-                    MAX_BUCKET as usize
-                };
-                if k >= b.len() {
-                    b.resize_with(k + 1, Vec::new);
-                }
-                if k < *cur {
-                    *cur = k;
-                }
-                b[k].push(f);
-                *len += 1;
+        if self.integral && c < BUCKETS {
+            let k = c as usize;
+            if k >= self.buckets.len() {
+                self.buckets.resize_with(k + 1, Vec::new);
             }
-            CostQueue::Heap(h) => h.push(Reverse((key(c), f))),
+            if k < self.cur {
+                self.cur = k;
+            }
+            self.buckets[k].push(f);
+            self.in_buckets += 1;
+        } else {
+            self.heap.push(Reverse((key(c), f)));
         }
     }
     #[inline]
     fn pop(&mut self) -> Option<(f64, u32)> {
-        match self {
-            CostQueue::Buckets { b, cur, len } => {
-                if *len == 0 {
-                    return None;
-                }
-                while b[*cur].is_empty() {
-                    *cur += 1;
-                }
-                *len -= 1;
-                b[*cur].pop().map(|f| (*cur as f64, f))
+        if self.in_buckets > 0 {
+            while self.buckets[self.cur].is_empty() {
+                self.cur += 1;
             }
-            CostQueue::Heap(h) => h.pop().map(|Reverse((k, f))| (f64::from_bits(k), f)),
+            self.in_buckets -= 1;
+            return self.buckets[self.cur].pop().map(|f| (self.cur as f64, f));
         }
+        self.heap
+            .pop()
+            .map(|Reverse((k, f))| (f64::from_bits(k), f))
     }
 }
 
@@ -731,6 +808,16 @@ fn pack(lists: &[Vec<u32>]) -> (Vec<u32>, Vec<u32>) {
         at.push(flat.len() as u32);
     }
     (at, flat)
+}
+
+/// The invariants the unchecked indexing of [`LmCut`]'s inner loops relies on: every op in
+/// `pre_of` is below `no` (the length of the per-op arrays, and `eff_at` has `no + 1`
+/// entries), and every fact in `eff` is below `nf` (the length of the per-fact arrays).
+fn check_indices(nf: usize, no: usize, pre_of: &[u32], eff: &[u32], eff_at: &[u32]) {
+    assert!(pre_of.iter().all(|&i| (i as usize) < no));
+    assert!(eff.iter().all(|&e| (e as usize) < nf));
+    assert_eq!(eff_at.len(), no + 1);
+    assert!(eff_at.windows(2).all(|w| w[0] <= w[1]) && eff_at[no] as usize == eff.len());
 }
 
 impl LmCut {
@@ -793,9 +880,8 @@ impl LmCut {
         let (eff_at, eff) = pack(&r.ops.iter().map(|o| o.eff.clone()).collect::<Vec<_>>());
         let (pre_of_at, pre_of) = pack(&pre_of);
         let (ach_at, ach) = pack(&achievers);
-        let integral = base_cost
-            .iter()
-            .all(|&c| c >= 0.0 && c.fract() == 0.0 && c <= 1e4);
+        check_indices(nf, no, &pre_of, &eff, &eff_at);
+        let integral = base_cost.iter().all(|&c| c >= 0.0 && c.fract() == 0.0);
         LmCut {
             ntask: r.ntask,
             neg: r.neg.clone(),
@@ -816,15 +902,7 @@ impl LmCut {
             unsat: vec![0; no],
             opmax: vec![0.0; no],
             supp: vec![u32::MAX; no],
-            queue: if integral {
-                CostQueue::Buckets {
-                    b: Vec::new(),
-                    cur: 0,
-                    len: 0,
-                }
-            } else {
-                CostQueue::Heap(BinaryHeap::new())
-            },
+            queue: CostQueue::new(integral),
             goal_zone: vec![false; nf],
             reached: vec![false; nf],
             stack: Vec::new(),
@@ -906,7 +984,6 @@ impl LmCut {
         let LmCut {
             hmax,
             queue,
-            unsat,
             pre_at,
             pre,
             opmax,
@@ -939,13 +1016,12 @@ impl LmCut {
             }
             for &i in &pre_of[pre_of_at[fu] as usize..pre_of_at[fu + 1] as usize] {
                 let i = i as usize;
-                if unsat[i] != 0 {
-                    continue;
-                }
                 // the supporter is the precondition of largest h_max: the operator's value
                 // can only fall when its supporter's does (as Fast Downward's incremental
-                // h_max)
-                if supp[i] != f || c >= opmax[i] {
+                // h_max); `supp` is set only for ops whose preconditions are all reached
+                // SAFETY: `check_indices` (in `LmCut::new`): ops in `pre_of` index `supp`
+                // and `opmax`.
+                if unsafe { *supp.get_unchecked(i) != f || c >= *opmax.get_unchecked(i) } {
                     continue;
                 }
                 let (mut m, mut sp) = (-1.0f64, u32::MAX);
@@ -981,7 +1057,6 @@ impl LmCut {
         let LmCut {
             reached,
             reached_list,
-            stack,
             goal_zone,
             ntask,
             neg,
@@ -991,7 +1066,6 @@ impl LmCut {
             eff_at,
             eff,
             supp,
-            unsat,
             cut,
             ..
         } = self;
@@ -999,42 +1073,60 @@ impl LmCut {
             reached[f as usize] = false;
         }
         reached_list.clear();
-        stack.clear();
-        let mut visit = |f: u32, reached: &mut Vec<bool>, stack: &mut Vec<u32>| {
-            reached[f as usize] = true;
-            reached_list.push(f);
-            stack.push(f);
-        };
+        // `reached_list` is also the work queue (breadth first): the facts reached and the
+        // cut do not depend on the order
         for f in super::state::true_facts(s) {
             if (f as usize) < *ntask && !goal_zone[f as usize] {
-                visit(f, reached, stack);
+                reached[f as usize] = true;
+                reached_list.push(f);
             }
         }
         for &(base, nf) in neg.iter() {
-            if !holds(s, base) && !goal_zone[nf as usize] {
-                visit(nf, reached, stack);
+            if !holds(s, base) && !goal_zone[nf as usize] && !reached[nf as usize] {
+                reached[nf as usize] = true;
+                reached_list.push(nf);
             }
         }
-        visit(*init_fact, reached, stack);
+        reached[*init_fact as usize] = true;
+        reached_list.push(*init_fact);
         cut.clear();
-        while let Some(f) = stack.pop() {
+        let mut head = 0;
+        while head < reached_list.len() {
+            let f = reached_list[head];
+            head += 1;
             let fu = f as usize;
-            for &i in &pre_of[pre_of_at[fu] as usize..pre_of_at[fu + 1] as usize] {
+            let ops = &pre_of[pre_of_at[fu] as usize..pre_of_at[fu + 1] as usize];
+            for &i in ops {
                 let iu = i as usize;
-                if supp[iu] != f || unsat[iu] != 0 {
-                    continue;
-                }
-                let mut in_cut = false;
-                for &e in &eff[eff_at[iu] as usize..eff_at[iu + 1] as usize] {
-                    let eu = e as usize;
-                    if goal_zone[eu] {
-                        in_cut = true;
-                    } else if !reached[eu] {
-                        visit(e, reached, stack);
+                // SAFETY: `LmCut::new` checks that every op in `pre_of` is below
+                // `supp.len()` and `eff_at.len() - 1`, and every fact in `eff` below
+                // `goal_zone.len()` and `reached.len()` (`check_indices`).
+                let (a, b) = unsafe {
+                    // `supp` is set only once every precondition is reached
+                    if *supp.get_unchecked(iu) != f {
+                        continue;
                     }
-                }
-                if in_cut {
+                    (
+                        *eff_at.get_unchecked(iu) as usize,
+                        *eff_at.get_unchecked(iu + 1) as usize,
+                    )
+                };
+                let effs = &eff[a..b];
+                // as Fast Downward: an op reaching the goal zone is in the cut, and its other
+                // effects are not explored
+                if effs
+                    .iter()
+                    .any(|&e| unsafe { *goal_zone.get_unchecked(e as usize) })
+                {
                     cut.push(i);
+                } else {
+                    for &e in effs {
+                        let r = unsafe { reached.get_unchecked_mut(e as usize) };
+                        if !*r {
+                            *r = true;
+                            reached_list.push(e);
+                        }
+                    }
                 }
             }
         }
