@@ -40,8 +40,10 @@ EXTRA = {
     "airport-adl": ["p05-airport2-p1", "p10-airport3-p1"],
 }
 OPTIMAL = [("gripper", "prob04"), ("blocks", "probBLOCKS-7-0"), ("logistics00", "probLOGISTICS-6-0"), ("miconic", "s7-0")]
-# larger LM-cut problems (blind search would run out of time or memory on them)
-OPTIMAL_LMCUT = [("miconic", "s9-0"), ("logistics00", "probLOGISTICS-7-0"), ("depot", "p01")]
+# larger LM-cut problems (blind search would run out of time or memory on them); the last
+# three are the ones issue 3 quotes Fast Downward's rates for (seconds of search each)
+OPTIMAL_LMCUT = [("miconic", "s9-0"), ("logistics00", "probLOGISTICS-7-0"), ("depot", "p01"),
+                 ("gripper", "prob05"), ("blocks", "probBLOCKS-10-0"), ("logistics00", "probLOGISTICS-10-0")]
 
 
 def run(cmd, timeout):
@@ -88,6 +90,9 @@ def main():
     ap.add_argument("--out")
     ap.add_argument("--skip-optimal", action="store_true")
     ap.add_argument("--skip-extra", action="store_true")
+    ap.add_argument("--only-rates", action="store_true", help="only the expansion-rate table (and the parser)")
+    ap.add_argument("--rates-timeout", type=int, default=180, help="limit per run of the rate table")
+    ap.add_argument("--domains", help="comma-separated subset of the suite's domains")
     a = ap.parse_args()
     if a.suite == "all":
         # every problem of the acceptance domains (coverage run; use a shorter --timeout)
@@ -95,6 +100,11 @@ def main():
                            if "domain" not in os.path.basename(f)) for d in FULL}
     else:
         suite = FULL if a.suite == "full" else QUICK
+    if a.domains:
+        keep = a.domains.split(",")
+        suite = {d: v for d, v in suite.items() if d in keep}
+    if a.only_rates:
+        suite, a.skip_extra = {}, True
     lines = []
     p = lambda s="": (print(s, flush=True), lines.append(s))
     p(f"Satisficing: shelfbot default (lazy greedy alternating hFF and the landmark count, preferred operators) vs Fast Downward lama-first, {a.timeout} s per problem, wall-clock seconds.")
@@ -167,8 +177,8 @@ def main():
         for dom, pr, (cfg, fdsearch) in runs:
             df = os.path.join(DATA, dom, "domain.pddl")
             pf = os.path.join(DATA, dom, pr + ".pddl")
-            o = ours(a.bin, cfg, df, pf, a.timeout)
-            f = fd(["--search", fdsearch], df, pf, a.timeout)
+            o = ours(a.bin, cfg, df, pf, a.rates_timeout)
+            f = fd(["--search", fdsearch], df, pf, a.rates_timeout)
             ors = o.get("expansions_per_s", 0)
             frs = f["expanded"] / f["search_s"] if f["search_s"] > 0 else 0
             r = f"{ors / frs:.2f}" if frs else "—"

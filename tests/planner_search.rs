@@ -186,3 +186,36 @@ fn adl_and_derived_domains_plan_and_validate() {
         assert!(report.valid, "{prob}: {report}");
     }
 }
+
+/// The default lazy greedy search breaks ties first-in-first-out (as Fast Downward);
+/// `lifo_ties` switches to last-in-first-out. Both plans are valid; on miconic s10-0 the
+/// searches are deterministic and FIFO's plan is far shorter (35 against 166 steps when
+/// measured), which is why it is the default.
+#[test]
+fn lazy_gbfs_tie_breaking_fifo_default_and_lifo_option() {
+    let Some((d, p)) = ipc("miconic/domain.pddl", "miconic/s10-0.pddl") else {
+        return;
+    };
+    assert!(!PlannerConfig::default().lifo_ties);
+    let mut costs = Vec::new();
+    for lifo_ties in [false, true] {
+        let r = Planner::new(PlannerConfig {
+            lifo_ties,
+            ..PlannerConfig::default()
+        })
+        .plan(&d, &p)
+        .unwrap();
+        let PlanOutcome::Found(plan) = &r.outcome else {
+            panic!("lifo_ties={lifo_ties}: {:?}", r.outcome)
+        };
+        let report = Validator::validate(&d, &p, &plan.steps).unwrap();
+        assert!(report.valid, "lifo_ties={lifo_ties}: {report}");
+        costs.push(plan.cost);
+    }
+    assert!(
+        costs[0] < costs[1],
+        "FIFO {} vs LIFO {}",
+        costs[0],
+        costs[1]
+    );
+}

@@ -6,7 +6,7 @@
 //! planner-bench --parse DIR            # parser throughput over every .pddl file under DIR
 //! ```
 //! Configurations: `default` (lama-first-like: lazy greedy alternating hFF and the landmark
-//! count, preferred operators), `lazy-ff` (the same on hFF alone), `astar-blind`,
+//! count, preferred operators), `default-lifo` (the same with last-in-first-out ties), `lazy-ff` (the same on hFF alone), `astar-blind`,
 //! `astar-hmax`, `astar-lmcut`, `gbfs-ff`, or any `SEARCH:HEURISTIC` such as
 //! `lazy-gbfs:lmcount`. One JSON object per problem on stdout.
 
@@ -19,6 +19,12 @@ use std::time::{Duration, Instant};
 fn config(name: &str) -> Option<PlannerConfig> {
     let (search, h) = match name {
         "default" => return Some(PlannerConfig::default()),
+        "default-lifo" => {
+            return Some(PlannerConfig {
+                lifo_ties: true,
+                ..PlannerConfig::default()
+            })
+        }
         "astar-blind" => (SearchKind::Astar, "blind"),
         "astar-hmax" => (SearchKind::Astar, "hmax"),
         "astar-lmcut" => (SearchKind::Astar, "lmcut"),

@@ -198,6 +198,10 @@ pub struct PlannerConfig {
     pub memory_limit_mb: Option<u64>,
     /// Grounding limits.
     pub ground_limits: GroundLimits,
+    /// Lazy greedy search: take entries of equal `h` last-in-first-out (deeper first)
+    /// instead of first-in-first-out as Fast Downward. Sometimes faster, usually much longer
+    /// plans (see docs/benchmarks.md).
+    pub lifo_ties: bool,
 }
 
 impl Default for PlannerConfig {
@@ -209,6 +213,7 @@ impl Default for PlannerConfig {
             timeout: None,
             memory_limit_mb: None,
             ground_limits: GroundLimits::default(),
+            lifo_ties: false,
         }
     }
 }
@@ -339,12 +344,11 @@ impl Planner {
                         .iter_mut()
                         .map(|h| -> &mut dyn heuristic::Heuristic { &mut **h })
                         .collect();
-                    // LIFO ties on unit-cost tasks, FIFO (better plans) with action costs
                     search::lazy_greedy_multi(
                         task,
                         &mut refs,
                         pref,
-                        task.unit_cost,
+                        self.config.lifo_ties,
                         &limits,
                         &mut stats,
                     )

@@ -58,6 +58,10 @@ pub struct PlanArgs {
     /// Memory limit for the search in MiB.
     #[arg(long = "memory-limit")]
     pub memory_limit: Option<u64>,
+    /// lazy-gbfs: break ties between equal heuristic values last-in-first-out (deeper first;
+    /// sometimes faster, usually longer plans) instead of first-in-first-out.
+    #[arg(long)]
+    pub lifo: bool,
     /// Also write the plan (IPC format) to this file.
     #[arg(long = "plan-file")]
     pub plan_file: Option<PathBuf>,
@@ -188,6 +192,7 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<u8> {
             .filter(|t| t.is_finite() && *t >= 0.0)
             .map(Duration::from_secs_f64),
         memory_limit_mb: args.memory_limit,
+        lifo_ties: args.lifo,
         ..PlannerConfig::default()
     };
     let result = match Planner::new(config).plan(&d, &p) {
