@@ -94,15 +94,25 @@ fn item_not_where_the_kb_says_updates_the_kb_and_replans() {
         r.failures[0].learnt,
         ["-(item-at m1 row-b)", "+(item-at m1 buffer)"]
     );
-    assert_eq!(
-        r.replans[0].steps,
-        [
-            "(move r row-b buffer)",
-            "(pick-up r m1 buffer)",
-            "(move r buffer row-a)",
-            "(put-down r m1 row-a)"
-        ]
+    // the new plan starts where the robot stands, fetches m1 from the buffer and ends with
+    // the put-down (the satisficing planner need not take the shortest route)
+    let steps = &r.replans[0].steps;
+    assert!(steps[0].starts_with("(move r row-b "), "{steps:?}");
+    let pick = steps.iter().position(|s| s == "(pick-up r m1 buffer)");
+    assert!(pick.is_some(), "{steps:?}");
+    assert!(
+        steps[..pick.unwrap()]
+            .iter()
+            .all(|s| s.starts_with("(move ")),
+        "{steps:?}"
     );
+    assert_eq!(
+        steps.last().map(String::as_str),
+        Some("(put-down r m1 row-a)")
+    );
+    assert!(!steps
+        .iter()
+        .any(|s| s.contains("row-b)") && s.starts_with("(pick-up")));
 }
 
 #[test]
