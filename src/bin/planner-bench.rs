@@ -6,9 +6,10 @@
 //! planner-bench --parse DIR            # parser throughput over every .pddl file under DIR
 //! ```
 //! Configurations: `default` (lama-first-like: lazy greedy alternating hFF and the landmark
-//! count, preferred operators), `default-lifo` (the same with last-in-first-out ties), `lazy-ff` (the same on hFF alone), `astar-blind`,
-//! `astar-hmax`, `astar-lmcut`, `gbfs-ff`, or any `SEARCH:HEURISTIC` such as
-//! `lazy-gbfs:lmcount`. One JSON object per problem on stdout.
+//! count, preferred operators), `default-lifo` (the same with last-in-first-out ties),
+//! `lazy-ff` (the same on hFF alone), `astar-blind`, `astar-hmax`, `astar-lmcut`, `gbfs-ff`,
+//! or any `SEARCH:HEURISTIC` such as `lazy-gbfs:lmcount`. One JSON object per problem on
+//! stdout.
 
 use shelfbot::planner::{
     ground, parse_domain, parse_problem, PlanOutcome, Planner, PlannerConfig, SearchKind, Validator,
