@@ -1114,6 +1114,7 @@ impl LmCut {
                 let effs = &eff[a..b];
                 // as Fast Downward: an op reaching the goal zone is in the cut, and its other
                 // effects are not explored
+                // SAFETY: facts in `eff` are below `goal_zone.len()` (`check_indices`)
                 if effs
                     .iter()
                     .any(|&e| unsafe { *goal_zone.get_unchecked(e as usize) })
@@ -1121,6 +1122,7 @@ impl LmCut {
                     cut.push(i);
                 } else {
                     for &e in effs {
+                        // SAFETY: facts in `eff` are below `reached.len()` (`check_indices`)
                         let r = unsafe { reached.get_unchecked_mut(e as usize) };
                         if !*r {
                             *r = true;
