@@ -435,16 +435,23 @@ impl Relaxation {
     /// Calls `f` on every relaxed fact true in `s`: its true task facts, and the negated
     /// facts of its false ones.
     #[inline]
-    pub(crate) fn seed(&self, s: &Bits, mut f: impl FnMut(u32)) {
-        for t in super::state::true_facts(s) {
-            if (t as usize) < self.ntask {
-                f(t);
-            }
+    pub(crate) fn seed(&self, s: &Bits, f: impl FnMut(u32)) {
+        seed_facts(s, self.ntask, &self.neg, f)
+    }
+}
+
+/// Calls `f` on every relaxed fact true in `s`: its true task facts (those below `ntask`),
+/// and the negated fact `nf` of each `(base, nf)` in `neg` whose `base` is false.
+#[inline]
+fn seed_facts(s: &Bits, ntask: usize, neg: &[(u32, u32)], mut f: impl FnMut(u32)) {
+    for t in super::state::true_facts(s) {
+        if (t as usize) < ntask {
+            f(t);
         }
-        for &(base, nf) in &self.neg {
-            if !holds(s, base) {
-                f(nf);
-            }
+    }
+    for &(base, nf) in neg {
+        if !holds(s, base) {
+            f(nf);
         }
     }
 }
@@ -576,18 +583,10 @@ impl Relaxed {
         unsat.copy_from_slice(npre);
         opval.fill(0.0);
         queue.clear();
-        for f in super::state::true_facts(s) {
-            if (f as usize) < *ntask {
-                cost[f as usize] = 0.0;
-                queue.push(0.0, f);
-            }
-        }
-        for &(base, nf) in neg.iter() {
-            if !holds(s, base) {
-                cost[nf as usize] = 0.0;
-                queue.push(0.0, nf);
-            }
-        }
+        seed_facts(s, *ntask, neg, |f| {
+            cost[f as usize] = 0.0;
+            queue.push(0.0, f);
+        });
         let mut fire = |i: usize, v: f64, cost: &mut [f64], queue: &mut CostQueue| {
             let c = v + op_cost[i];
             for &e in &eff[eff_at[i] as usize..eff_at[i + 1] as usize] {
@@ -939,18 +938,10 @@ impl LmCut {
         }
         opmax.fill(-1.0);
         supp.fill(u32::MAX);
-        for f in super::state::true_facts(s) {
-            if (f as usize) < *ntask {
-                hmax[f as usize] = 0.0;
-                queue.push(0.0, f);
-            }
-        }
-        for &(base, nf) in neg.iter() {
-            if !holds(s, base) {
-                hmax[nf as usize] = 0.0;
-                queue.push(0.0, nf);
-            }
-        }
+        seed_facts(s, *ntask, neg, |f| {
+            hmax[f as usize] = 0.0;
+            queue.push(0.0, f);
+        });
         hmax[*init_fact as usize] = 0.0;
         queue.push(0.0, *init_fact);
         while let Some((c, f)) = queue.pop() {
@@ -1075,18 +1066,12 @@ impl LmCut {
         reached_list.clear();
         // `reached_list` is also the work queue (breadth first): the facts reached and the
         // cut do not depend on the order
-        for f in super::state::true_facts(s) {
-            if (f as usize) < *ntask && !goal_zone[f as usize] {
+        seed_facts(s, *ntask, neg, |f| {
+            if !goal_zone[f as usize] {
                 reached[f as usize] = true;
                 reached_list.push(f);
             }
-        }
-        for &(base, nf) in neg.iter() {
-            if !holds(s, base) && !goal_zone[nf as usize] && !reached[nf as usize] {
-                reached[nf as usize] = true;
-                reached_list.push(nf);
-            }
-        }
+        });
         reached[*init_fact as usize] = true;
         reached_list.push(*init_fact);
         cut.clear();
