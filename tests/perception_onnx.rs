@@ -55,6 +55,19 @@ impl Score {
     }
 }
 
+impl std::fmt::Display for Score {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "recall {:.3} ({}/{}), {} false positives",
+            self.recall(),
+            self.found,
+            self.total,
+            self.false_pos
+        )
+    }
+}
+
 fn gt_boxes(shelf: &shelfbot::perception::RenderedShelf) -> Vec<BBox> {
     shelf
         .rows
@@ -115,18 +128,7 @@ fn onnx_detector_recall_on_procedural_shelves_vs_classical() {
         let c = classical_detect(&shelf.image, &ClassicalParams::default()).unwrap();
         classical.add(&gt, &c.concat());
     }
-    eprintln!(
-        "procedural shelves: onnx recall {:.3} ({}/{}), {} false positives; classical recall \
-         {:.3} ({}/{}), {} false positives",
-        onnx.recall(),
-        onnx.found,
-        onnx.total,
-        onnx.false_pos,
-        classical.recall(),
-        classical.found,
-        classical.total,
-        classical.false_pos
-    );
+    eprintln!("procedural shelves: onnx {onnx}; classical {classical}");
     assert_eq!(rows_ok, shelves, "every shelf's 3 rows found");
     assert!(onnx.recall() >= 0.95, "onnx recall {onnx:?}");
     assert!(
@@ -188,18 +190,7 @@ fn onnx_detector_recall_on_photo_shelves_vs_classical() {
         let c = classical_detect(&shelf.image, &ClassicalParams::default()).unwrap();
         classical.add(&gt, &c.concat());
     }
-    eprintln!(
-        "photo shelves: onnx recall {:.3} ({}/{}), {} false positives; classical recall {:.3} \
-         ({}/{}), {} false positives",
-        onnx.recall(),
-        onnx.found,
-        onnx.total,
-        onnx.false_pos,
-        classical.recall(),
-        classical.found,
-        classical.total,
-        classical.false_pos
-    );
+    eprintln!("photo shelves: onnx {onnx}; classical {classical}");
     assert!(onnx.recall() >= 0.95, "onnx recall {onnx:?}");
     assert!(
         onnx.false_pos <= onnx.total / 20,
@@ -402,18 +393,7 @@ fn onnx_detector_recall_on_layout_shelves_with_lying_items() {
         let c = classical_detect(&shelf.image, &ClassicalParams::default()).unwrap();
         classical.add(&gt, &c.concat());
     }
-    eprintln!(
-        "layout shelves: onnx recall {:.3} ({}/{}), {} false positives; classical recall {:.3} \
-         ({}/{}), {} false positives",
-        onnx.recall(),
-        onnx.found,
-        onnx.total,
-        onnx.false_pos,
-        classical.recall(),
-        classical.found,
-        classical.total,
-        classical.false_pos
-    );
+    eprintln!("layout shelves: onnx {onnx}; classical {classical}");
     assert!(onnx.recall() >= 0.95, "onnx recall {onnx:?}");
     assert!(
         onnx.false_pos <= onnx.total / 20,
@@ -459,18 +439,7 @@ fn onnx_detector_under_heavy_noise_vs_classical() {
             let c = classical_detect(&shelf.image, &ClassicalParams::default()).unwrap();
             classical.add(&gt, &c.concat());
         }
-        eprintln!(
-            "noise {noise}: onnx recall {:.3} ({}/{}), {} false positives; classical recall \
-             {:.3} ({}/{}), {} false positives",
-            onnx.recall(),
-            onnx.found,
-            onnx.total,
-            onnx.false_pos,
-            classical.recall(),
-            classical.found,
-            classical.total,
-            classical.false_pos
-        );
+        eprintln!("noise {noise}: onnx {onnx}; classical {classical}");
         assert!(onnx.recall() >= 0.95, "noise {noise}: onnx {onnx:?}");
         assert!(
             onnx.false_pos <= onnx.total / 20,
