@@ -29,6 +29,40 @@ fn run_writes_a_report_and_exits_zero() {
         assert!(report.get(key).is_some(), "missing {key}");
     }
     assert_eq!(report["success"], serde_json::Value::Bool(true));
+    assert_eq!(report["perception"]["detector"], "classical");
+}
+
+/// `--detector` is checked before the run starts: an unknown name, and (in a build without the
+/// `onnx` feature) `onnx`, exit 1 with the reason, and no report is written.
+#[test]
+fn run_and_kb_reject_a_detector_they_cannot_use() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cases = vec![("yolo", "unknown detector `yolo` (classical, onnx)")];
+    if !cfg!(feature = "onnx") {
+        cases.push(("onnx", "--features onnx"));
+    }
+    for (name, says) in cases {
+        for cmd in ["run", "kb"] {
+            let out = shelfbot()
+                .args([cmd, "scenarios/misplaced_item.yaml", "--detector", name])
+                .args(if cmd == "run" { vec!["--out"] } else { vec![] })
+                .args(if cmd == "run" {
+                    vec![dir.path().as_os_str()]
+                } else {
+                    vec![]
+                })
+                .output()
+                .unwrap();
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(
+                out.status.code(),
+                Some(1),
+                "{cmd} --detector {name}: {stderr}"
+            );
+            assert!(stderr.contains(says), "{cmd} --detector {name}: {stderr}");
+        }
+        assert!(!dir.path().join("report.json").exists());
+    }
 }
 
 #[test]

@@ -217,7 +217,8 @@ fn train_writes_weights_loss_csv_and_png() {
 }
 
 /// `detect --detector`: an unknown detector is an error naming the choices; `onnx` without the
-/// `onnx` feature says how to build it (with the feature, see `tests/perception_onnx.rs`).
+/// `onnx` feature says how to build it (with the feature, see `tests/perception_onnx.rs`);
+/// `--boxes` together with a detector flag is refused.
 #[test]
 fn detect_detector_flag_errors() {
     let dir = tempfile::tempdir().unwrap();
@@ -246,5 +247,28 @@ fn detect_detector_flag_errors() {
         let o = run("onnx");
         assert_eq!(o.status.code(), Some(1));
         assert!(String::from_utf8_lossy(&o.stderr).contains("--features onnx"));
+    }
+    // Ground-truth boxes replace the detector: naming both is a usage error (exit 2), not a
+    // silent choice of one.
+    let boxes = dir.path().join("boxes.json");
+    std::fs::write(&boxes, "[[]]").unwrap();
+    for flag in [["--detector", "classical"], ["--detector-model", "m.onnx"]] {
+        let o = shelfbot()
+            .args(["perception", "detect"])
+            .arg(&png)
+            .arg("--out")
+            .arg(dir.path().join("y.json"))
+            .arg("--boxes")
+            .arg(&boxes)
+            .args(flag)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{flag:?}");
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains("cannot be used with"),
+            "{flag:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(!dir.path().join("y.json").exists());
     }
 }

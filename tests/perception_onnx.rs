@@ -453,3 +453,85 @@ fn onnx_detector_under_heavy_noise_vs_classical() {
         }
     }
 }
+
+/// `shelfbot run`'s pipeline with the ONNX detector: the same scenario as the default run
+/// (`scenarios/misplaced_item.yaml`) succeeds, the report names the detector, and the
+/// perception stage flags the same misplaced item as with the classical detector.
+#[test]
+fn pipeline_run_with_the_onnx_detector() {
+    use shelfbot::perception::Detector;
+    use shelfbot::pipeline::{run, RunOptions};
+    let s = shelfbot::scenario::Scenario::load("scenarios/misplaced_item.yaml").unwrap();
+    let mut anomalies = Vec::new();
+    for detector in [
+        Detector::Classical,
+        Detector::Onnx {
+            model: default_model_path(),
+        },
+    ] {
+        let name = detector.name();
+        let opts = RunOptions {
+            detector,
+            ..RunOptions::default()
+        };
+        let report = run(&s, &opts, &mut |_| {}).unwrap();
+        assert!(report.success, "{name}: {:?}", report.reason);
+        assert_eq!(report.perception.detector, name);
+        assert_eq!(report.perception.error, None, "{name}");
+        anomalies.push(
+            report
+                .anomalies
+                .iter()
+                .map(|a| (a.item.clone(), a.belongs_to.clone()))
+                .collect::<Vec<_>>(),
+        );
+    }
+    assert_eq!(anomalies[0], anomalies[1]);
+    assert_eq!(anomalies[1].len(), 1);
+    // the CLI: `--detector onnx` runs, and a missing model fails before the run with its name
+    let dir = tempfile::tempdir().unwrap();
+    assert_cmd::Command::cargo_bin("shelfbot")
+        .unwrap()
+        .args([
+            "run",
+            "scenarios/misplaced_item.yaml",
+            "--detector",
+            "onnx",
+            "--out",
+        ])
+        .arg(dir.path())
+        .assert()
+        .success();
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(j["perception"]["detector"], "onnx");
+    let o = assert_cmd::Command::cargo_bin("shelfbot")
+        .unwrap()
+        .args(["run", "scenarios/misplaced_item.yaml", "--detector", "onnx"])
+        .args(["--detector-model", "no-such-detector.onnx", "--out"])
+        .arg(dir.path().join("x"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no-such-detector.onnx"));
+    assert!(!dir.path().join("x").join("report.json").exists());
+}
+
+/// The model is loaded once per file version: two loads of one unchanged file share it, and
+/// a copy at another path is its own entry.
+#[test]
+fn shared_detector_is_loaded_once_per_file() {
+    let a = OnnxDetector::shared(&default_model_path()).unwrap();
+    let b = OnnxDetector::shared(&default_model_path()).unwrap();
+    assert!(std::sync::Arc::ptr_eq(&a, &b));
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("copy.onnx");
+    std::fs::copy(default_model_path(), &copy).unwrap();
+    let c = OnnxDetector::shared(&copy).unwrap();
+    assert!(!std::sync::Arc::ptr_eq(&a, &c));
+    assert_eq!(c.path(), copy.as_path());
+    // a file that changed is loaded again
+    std::fs::write(&copy, b"not onnx").unwrap();
+    assert!(OnnxDetector::shared(&copy).is_err());
+}

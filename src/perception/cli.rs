@@ -12,12 +12,15 @@ use serde::{Deserialize, Serialize};
 
 use super::dataset::{load_crops_centre, Dataset};
 use super::detect::{detect_row_anomalies, ItemBox, Localisation, RowResult, Rule, RuleKind};
+use super::detector::Detector;
 use super::encoder::{Concept, ConceptEmbedding, ConceptEncoder};
+use super::error::PerceptionError;
 use super::eval::{
     calibrate_knn_ratio, calibrate_ratio, calibrate_whisker, embed_bar, format_table, make_sets,
     score_sets, table_rules, ConfigResult, Variant,
 };
 use super::outlier::{Linkage, Metric};
+use super::scene::default_models_dir;
 use super::shelf::{load_rgb, render_shelf, BBox, ShelfSpec};
 use super::train::{train_command, TrainOptions};
 use super::vit::{ModelKind, VitConfig};
@@ -153,16 +156,35 @@ pub struct DetectArgs {
     #[arg(long, default_value = "boxplot")]
     pub rule: String,
     /// Ground-truth boxes (JSON from `perception render --gt`) instead of a detector.
-    #[arg(long)]
+    #[arg(long, conflicts_with_all = ["detector", "detector_model"])]
     pub boxes: Option<PathBuf>,
-    /// Product localisation (without `--boxes`): `classical` (background subtraction and
-    /// connected components) or `onnx` (the ONNX objectness network at `--detector-model`;
-    /// needs the `onnx` feature).
+    /// Product localisation (unless `--boxes` gives the boxes).
+    #[command(flatten)]
+    pub localise: DetectorArgs,
+}
+
+/// `--detector` and `--detector-model`: the product detector (`perception detect`, `run`,
+/// `kb`).
+#[derive(Debug, Clone, Args)]
+pub struct DetectorArgs {
+    /// Product detector: `classical` (background subtraction and connected components) or
+    /// `onnx` (the ONNX objectness network at `--detector-model`; needs the `onnx` feature).
     #[arg(long, default_value = "classical")]
     pub detector: String,
-    /// The ONNX detector model for `--detector onnx`.
-    #[arg(long, default_value = "models/detector.onnx")]
-    pub detector_model: PathBuf,
+    /// The ONNX model for `--detector onnx` (default: the committed `models/detector.onnx`).
+    #[arg(long, value_name = "FILE.onnx")]
+    pub detector_model: Option<PathBuf>,
+}
+
+impl DetectorArgs {
+    /// The chosen detector; errors on an unknown name, or `onnx` without the `onnx` feature.
+    pub fn detector(&self) -> Result<Detector, PerceptionError> {
+        let model = self
+            .detector_model
+            .clone()
+            .unwrap_or_else(|| default_models_dir().join("detector.onnx"));
+        Detector::from_name(&self.detector, &model)
+    }
 }
 
 /// `perception render`.
@@ -490,28 +512,18 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
         whisker: a.whisker,
         ..Rule::default()
     };
-    let (loc, detector) = match (&a.boxes, a.detector.as_str()) {
-        (Some(p), _) => {
+    let (loc, detector) = match &a.boxes {
+        Some(p) => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
             let rows: Vec<Vec<ItemBox>> =
                 serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
             (Localisation::GroundTruth(rows), "ground-truth")
         }
-        (None, "classical") => (Localisation::Classical, "classical"),
-        #[cfg(feature = "onnx")]
-        (None, "onnx") => (
-            Localisation::Onnx {
-                model: a.detector_model.clone(),
-            },
-            "onnx",
-        ),
-        #[cfg(not(feature = "onnx"))]
-        (None, "onnx") => anyhow::bail!(
-            "--detector onnx: this shelfbot was built without the `onnx` feature \
-             (cargo build --features onnx)"
-        ),
-        (None, other) => anyhow::bail!("unknown detector `{other}` (classical, onnx)"),
+        None => {
+            let d = a.localise.detector()?;
+            (Localisation::from_detector(&d)?, d.name())
+        }
     };
     let rows = detect_row_anomalies(&img, &loc, enc.as_ref(), &rule)?;
     for r in &rows {

@@ -123,7 +123,8 @@ pub enum Localisation {
     /// The classical detector ([`classical_detect`]).
     Classical,
     /// The ONNX objectness detector ([`OnnxDetector`]) with the model file at `model` (e.g.
-    /// [`super::onnx_detect::default_model_path`]); loaded on each call. Feature `onnx`.
+    /// [`super::onnx_detect::default_model_path`]); loaded once per process and file version
+    /// ([`OnnxDetector::shared`]). Feature `onnx`.
     #[cfg(feature = "onnx")]
     Onnx {
         /// The `.onnx` file.
@@ -132,6 +133,21 @@ pub enum Localisation {
 }
 
 impl Localisation {
+    /// The localisation that runs `detector` (errors only for `onnx` in a build without the
+    /// `onnx` feature).
+    pub fn from_detector(detector: &super::detector::Detector) -> Result<Self, PerceptionError> {
+        use super::detector::Detector;
+        match detector {
+            Detector::Classical => Ok(Localisation::Classical),
+            #[cfg(feature = "onnx")]
+            Detector::Onnx { model } => Ok(Localisation::Onnx {
+                model: model.clone(),
+            }),
+            #[cfg(not(feature = "onnx"))]
+            Detector::Onnx { .. } => Err(super::detector::onnx_disabled()),
+        }
+    }
+
     /// Ground truth from a rendered shelf.
     pub fn from_rows(rows: &[RowGt]) -> Self {
         Localisation::GroundTruth(
@@ -262,7 +278,7 @@ pub fn detect_row_anomalies(
             detected_items(classical_detect(image, &ClassicalParams::default())?)
         }
         #[cfg(feature = "onnx")]
-        Localisation::Onnx { model } => detected_items(OnnxDetector::load(model)?.detect(image)?),
+        Localisation::Onnx { model } => detected_items(OnnxDetector::shared(model)?.detect(image)?),
     };
     let mut out = Vec::with_capacity(rows.len());
     for (r, boxes) in rows.iter().enumerate() {

@@ -60,6 +60,9 @@ pub enum PerceptionError {
         /// What went wrong.
         message: String,
     },
+    /// A product detector that cannot be had (unknown name, or a feature this build lacks).
+    #[error("detector: {0}")]
+    Detector(String),
     /// An outlier rule could not judge a row.
     #[error(transparent)]
     Outlier(#[from] OutlierError),

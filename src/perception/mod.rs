@@ -20,6 +20,7 @@ pub mod anomaly_types;
 pub mod cli;
 pub mod dataset;
 pub mod detect;
+pub mod detector;
 pub mod dwt;
 pub mod encoder;
 pub mod error;
@@ -35,6 +36,7 @@ pub mod train;
 pub mod vit;
 
 pub use detect::{detect_row_anomalies, Localisation, RowResult, Rule, RuleKind};
+pub use detector::Detector;
 pub use encoder::{Concept, ConceptEmbedding, ConceptEncoder};
 pub use error::PerceptionError;
 pub use histogram::ColourHistogram;

@@ -12,7 +12,10 @@
 //! rendered by shelfbot (see `models/README.md`). Any ONNX model with that input and output
 //! contract can replace it.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, OnceLock};
+use std::time::SystemTime;
 
 use image::RgbImage;
 use tract_onnx::prelude::*;
@@ -78,6 +81,38 @@ impl OnnxDetector {
     /// `1 x 3 x H x W` (fixed or symbolic `H`, `W`) and one output. Errors name the file.
     pub fn load(path: &Path) -> Result<Self, PerceptionError> {
         Self::load_with(path, OnnxParams::default())
+    }
+
+    /// The detector at `path` with the default parameters, loaded once per process and file
+    /// version: while the file keeps its size and modification time, every call returns the
+    /// same loaded model (`Localisation::Onnx` and `Detector::Onnx` use this, so a robot that
+    /// rescans rows does not re-optimise the network each time). A changed file is loaded
+    /// again and replaces the old entry.
+    ///
+    /// ```
+    /// use shelfbot::perception::onnx_detect::{default_model_path, OnnxDetector};
+    /// let a = OnnxDetector::shared(&default_model_path()).unwrap();
+    /// let b = OnnxDetector::shared(&default_model_path()).unwrap();
+    /// assert!(std::sync::Arc::ptr_eq(&a, &b));
+    /// ```
+    pub fn shared(path: &Path) -> Result<Arc<Self>, PerceptionError> {
+        type Version = (u64, Option<SystemTime>);
+        type Cache = Mutex<HashMap<PathBuf, (Version, Arc<OnnxDetector>)>>;
+        static CACHE: OnceLock<Cache> = OnceLock::new();
+        let meta = std::fs::metadata(path).map_err(|e| PerceptionError::io(path, e))?;
+        let version = (meta.len(), meta.modified().ok());
+        let cache = CACHE.get_or_init(Default::default);
+        // a poisoned lock only means another thread panicked while inserting; the map is
+        // still whole
+        let lock = || cache.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some((v, d)) = lock().get(path) {
+            if *v == version {
+                return Ok(Arc::clone(d));
+            }
+        }
+        let d = Arc::new(Self::load(path)?);
+        lock().insert(path.to_path_buf(), (version, Arc::clone(&d)));
+        Ok(d)
     }
 
     /// [`OnnxDetector::load`] with decoding parameters.

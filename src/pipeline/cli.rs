@@ -1,12 +1,14 @@
 //! `shelfbot run` and `shelfbot kb`.
 
 use super::{Event, RunOptions};
+use crate::perception::cli::DetectorArgs;
+use crate::perception::Detector;
 use crate::scenario::Scenario;
 use anyhow::Context;
 use clap::Args;
 use std::path::PathBuf;
 
-/// `shelfbot run SCENARIO [--out DIR] [--driver mock|rtde://HOST]`.
+/// `shelfbot run SCENARIO [--out DIR] [--driver mock|rtde://HOST] [--detector classical|onnx]`.
 #[derive(Debug, Args)]
 pub struct RunArgs {
     /// The scenario YAML.
@@ -21,6 +23,9 @@ pub struct RunArgs {
     /// Also log the run to a rerun recording (`.rrd`; needs the `rerun` cargo feature).
     #[arg(long, value_name = "FILE.rrd")]
     pub rerun: Option<PathBuf>,
+    /// Product localisation of the perception stage and of the row scans.
+    #[command(flatten)]
+    pub localise: DetectorArgs,
 }
 
 /// `shelfbot kb SCENARIO --emit-problem`.
@@ -31,6 +36,9 @@ pub struct KbArgs {
     /// Print the PDDL problem the KB produces.
     #[arg(long)]
     pub emit_problem: bool,
+    /// Product localisation of the perception stage.
+    #[command(flatten)]
+    pub localise: DetectorArgs,
 }
 
 /// Live progress: a bar over the plan's actions (on a terminal) and one line per event (always,
@@ -139,6 +147,14 @@ fn print_event(e: &Event) {
     }
 }
 
+/// The detector of `--detector`, its model loaded, so that a bad choice fails before the run.
+fn prepared_detector(args: &DetectorArgs) -> anyhow::Result<Detector> {
+    let d = args.detector()?;
+    d.prepare()
+        .with_context(|| format!("--detector {}", d.name()))?;
+    Ok(d)
+}
+
 /// Runs `run`; returns the process exit code (0 only when `expect:` holds).
 pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
     let driver: super::DriverSpec = args.driver.parse().map_err(anyhow::Error::msg)?;
@@ -147,6 +163,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
             "--rerun needs shelfbot built with the `rerun` feature: cargo run --release --features rerun -- run ..."
         );
     }
+    let detector = prepared_detector(&args.localise)?;
     let scenario = Scenario::load(&args.scenario)?;
     println!(
         "scenario {}: {}",
@@ -154,6 +171,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
     );
     let options = RunOptions {
         driver,
+        detector,
         ..RunOptions::default()
     };
     let progress = Progress::new();
@@ -215,7 +233,11 @@ pub fn kb(args: &KbArgs) -> anyhow::Result<u8> {
     let text = std::fs::read_to_string(&domain_path)
         .with_context(|| format!("reading {}", domain_path.display()))?;
     let domain = crate::planner::parse_domain(&text, &domain_path.display().to_string())?;
-    let perception = super::perceive::perceive(&scenario);
+    let opts = super::perceive::PerceiveOptions {
+        detector: prepared_detector(&args.localise)?,
+        ..Default::default()
+    };
+    let perception = super::perceive::perceive_or_report(&scenario, &opts);
     let mut kb = super::knowledge::store_kb(&domain, &scenario)?;
     super::knowledge::add_goal(&mut kb, &scenario, &perception)?;
     let name = scenario.spec.name.replace(['_', ' '], "-");

@@ -8,6 +8,7 @@ use crate::drivers::mock::MockRobot;
 use crate::drivers::native::{RtdeConfig, RtdeRobot};
 use crate::drivers::BasePose;
 use crate::kb::KnowledgeBase;
+use crate::perception::Detector;
 use crate::planner::ast::Domain;
 use crate::planner::{Plan, PlannerConfig};
 use crate::scenario::World;
@@ -158,11 +159,13 @@ pub fn execute(
     plan: &Plan,
     driver: &DriverSpec,
     planner: &PlannerConfig,
+    detector: &Detector,
     on_event: &mut dyn FnMut(&Event),
 ) -> Result<Execution, PipelineError> {
     // ScanRow looks with the perception stage: the store as the robot has left it is
     // rendered and the row's boxes are detected (presence per slot, upright or lying).
     let seen_from = scenario.clone();
+    let detector = detector.clone();
     let scanner: Scanner = Box::new(move |world: &World, row: &str| {
         let mut now = seen_from.clone();
         now.world = world.clone();
@@ -170,6 +173,7 @@ pub fn execute(
         // for the ViT (no weights to load per scan)
         let opts = super::perceive::PerceiveOptions {
             encoder: "colour-histogram".into(),
+            detector: detector.clone(),
             ..Default::default()
         };
         let p = super::perceive::perceive_with(&now, &opts).map_err(|e| e.to_string())?;

@@ -146,6 +146,8 @@ pub struct RunOptions {
     pub planner: planner::PlannerConfig,
     /// The robot.
     pub driver: DriverSpec,
+    /// The product detector of the perception stage and of every row scan during execution.
+    pub detector: crate::perception::Detector,
 }
 
 impl Default for RunOptions {
@@ -153,6 +155,7 @@ impl Default for RunOptions {
         RunOptions {
             planner: planner::PlannerConfig::astar("lmcut"),
             driver: DriverSpec::Mock,
+            detector: crate::perception::Detector::Classical,
         }
     }
 }
@@ -192,7 +195,13 @@ pub fn run(
     };
 
     let s = stage("perception", on_event);
-    let perception = perceive::perceive(scenario);
+    let perception = perceive::perceive_or_report(
+        scenario,
+        &perceive::PerceiveOptions {
+            detector: options.detector.clone(),
+            ..Default::default()
+        },
+    );
     for a in &perception.anomalies {
         on_event(&Event::Anomaly(a.clone()));
     }
@@ -261,6 +270,7 @@ pub fn run(
         &plan,
         &options.driver,
         &options.planner,
+        &options.detector,
         on_event,
     )?;
     finish(s, &mut stages_ms, on_event);

@@ -33,11 +33,12 @@ use crate::perception::anomaly_types::{
 };
 use crate::perception::detect::crop;
 use crate::perception::encoder::ConceptEmbedding;
-use crate::perception::localise::{classical_detect, ClassicalParams};
 use crate::perception::outlier::OutlierReport;
 use crate::perception::scene::{pipeline_rule, SceneOptions};
 use crate::perception::shelf::{render_layout, LayoutRow, PlacedItem, RowGeometry, ShelfLayout};
-use crate::perception::{load_encoder, Appearance, BBox, ConceptEncoder, PerceptionError, Rule};
+use crate::perception::{
+    load_encoder, Appearance, BBox, ConceptEncoder, Detector, PerceptionError, Rule,
+};
 use crate::scenario::schema::Orientation;
 use crate::scenario::Scenario;
 
@@ -121,6 +122,8 @@ pub struct Perception {
     pub anomalies: Vec<Anomaly>,
     /// The encoder that produced the embeddings (empty when perception failed).
     pub encoder: String,
+    /// The product detector that found the boxes (`classical` or `onnx`).
+    pub detector: String,
     /// Why perception could not run, if it could not (then `rows` and `anomalies` are empty).
     pub error: Option<String>,
     /// The rendered shelf image perception worked on.
@@ -134,6 +137,7 @@ impl std::fmt::Debug for Perception {
             .field("rows", &self.rows)
             .field("anomalies", &self.anomalies)
             .field("encoder", &self.encoder)
+            .field("detector", &self.detector)
             .field("error", &self.error)
             .field("image", &self.image.as_ref().map(|i| i.dimensions()))
             .finish()
@@ -194,6 +198,8 @@ pub struct PerceiveOptions {
     pub encoder: String,
     /// Folder with the weights.
     pub models: PathBuf,
+    /// The product detector (default: the classical one).
+    pub detector: Detector,
     /// The concept outlier rule (misplaced).
     pub rule: Rule,
     /// Lighting noise of the renderer (0-255 scale).
@@ -209,6 +215,7 @@ impl Default for PerceiveOptions {
             data: s.data,
             encoder: s.encoder,
             models: s.models,
+            detector: Detector::Classical,
             rule: pipeline_rule(),
             noise: 3.0,
             seed: None,
@@ -228,7 +235,12 @@ impl Default for PerceiveOptions {
 /// assert_eq!(p.anomalies[0].belongs_to.as_deref(), Some("a-bottom"));
 /// ```
 pub fn perceive(scenario: &Scenario) -> Perception {
-    match perceive_with(scenario, &PerceiveOptions::default()) {
+    perceive_or_report(scenario, &PerceiveOptions::default())
+}
+
+/// [`perceive_with`], with a failure reported in [`Perception::error`] as [`perceive`] does.
+pub fn perceive_or_report(scenario: &Scenario, opts: &PerceiveOptions) -> Perception {
+    match perceive_with(scenario, opts) {
         Ok(p) => p,
         Err(e) => {
             tracing::error!("perception failed: {e}");
@@ -236,6 +248,7 @@ pub fn perceive(scenario: &Scenario) -> Perception {
                 rows: Vec::new(),
                 anomalies: Vec::new(),
                 encoder: String::new(),
+                detector: opts.detector.name().to_string(),
                 error: Some(e.to_string()),
                 image: None,
             }
@@ -361,7 +374,7 @@ pub fn perceive_with(
 
     // Localise, then map every box to an image row (by its vertical centre) and a slot (by its
     // horizontal centre); boxes of one slot are merged (an over-split product).
-    let detected = classical_detect(&image, &ClassicalParams::default())?;
+    let detected = opts.detector.detect(&image)?;
     let mut per_row: Vec<Vec<(usize, BBox)>> = vec![Vec::new(); order.len()];
     for b in detected.into_iter().flatten() {
         let cy = f64::from(b.y) + f64::from(b.h) / 2.0;
@@ -675,6 +688,7 @@ pub fn perceive_with(
         rows: rows_out,
         anomalies,
         encoder: encoder.name().to_string(),
+        detector: opts.detector.name().to_string(),
         error: None,
         image: Some(image),
     })
