@@ -16,9 +16,6 @@ use super::shelf::BBox;
 /// Detector names, in the order `--detector` lists them.
 pub const DETECTORS: &[&str] = &["classical", "onnx"];
 
-/// Where the committed ONNX detector lies, relative to the crate root.
-pub const DEFAULT_ONNX_MODEL: &str = "models/detector.onnx";
-
 /// A product detector: finds product boxes in a shelf image, grouped in shelf rows (top
 /// first, each row left to right).
 ///
@@ -124,11 +121,14 @@ mod tests {
     #[test]
     fn names_round_trip() {
         for name in DETECTORS {
-            match Detector::from_name(name, Path::new(DEFAULT_ONNX_MODEL)) {
-                Ok(d) => assert_eq!(d.name(), *name),
+            let available = *name == "classical" || cfg!(feature = "onnx");
+            match Detector::from_name(name, Path::new("models/detector.onnx")) {
+                Ok(d) => {
+                    assert!(available, "{name}");
+                    assert_eq!(d.name(), *name);
+                }
                 Err(e) => {
-                    assert_eq!(*name, "onnx");
-                    assert!(!cfg!(feature = "onnx"));
+                    assert!(!available, "{name}: {e}");
                     assert!(e.to_string().contains("--features onnx"), "{e}");
                 }
             }
