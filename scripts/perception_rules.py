@@ -13,7 +13,10 @@ distance to the others), `half` (mean distance to the nearest half of the others
 ratio rule), `knn2`. Row statistics: `box` ((top - Q3) / IQR), `mratio` (top / median score),
 `rz` (leave-one-out robust z with MAD), `gap` ((top - 2nd) / (2nd - median)), `z`.
 With `--fit DIR` (a dump of `--split train-fit`), it also fits Fisher LDA on the train-fit
-labels and scores the projected holdout slices.
+labels and scores the projected holdout slices. `--overlap` prints, per model, percentiles of
+the row statistic top score / second score (item score `half`, Euclidean) on clean rows and on
+other-coarse sets whose anomaly is ranked first: where they overlap, no threshold separates
+them.
 """
 import json
 import sys
@@ -124,7 +127,28 @@ def line(label, top1, res):
 def main():
     meta, load, sets = load_dump(sys.argv[1])
     fit = sys.argv[sys.argv.index("--fit") + 1] if "--fit" in sys.argv else None
-    models = [m for m in ["colour-histogram", "vit-cm", "vit-cm-dwt"] if f"{m}.colour" in meta["dims"]]
+    models = [
+        m for m in ["colour-histogram", "joint-histogram", "vit-cm", "vit-cm-dwt"] if f"{m}.colour" in meta["dims"]
+    ]
+    if "--overlap" in sys.argv:
+        print("top/2nd score (half, euclidean): clean rows p50 p90 p95 p99 | ranked-first anomalies p10 p25 p50 p75")
+        for name in models:
+            x = load(name, "colour")
+
+            def ratio(m):
+                s = np.sort(item_scores(pdist(x[m], "euc"), "half"))
+                return s[-1] / s[-2] if s[-2] > 0 else np.inf
+
+            clean = [ratio(m) for m, _ in sets["clean"]]
+            anom = [
+                ratio(m)
+                for m, a in sets["other"]
+                if int(np.argmax(item_scores(pdist(x[m], "euc"), "half"))) == a
+            ]
+            c = np.percentile(clean, [50, 90, 95, 99])
+            q = np.percentile(anom, [10, 25, 50, 75])
+            print(f"{name:18s} " + " ".join(f"{v:5.2f}" for v in c) + " | " + " ".join(f"{v:5.2f}" for v in q))
+        return
     print("config (colour slice) | top-1 other same | calibrated success other/same at <= 5 % false alarms")
     for name in models:
         x = load(name, "colour")

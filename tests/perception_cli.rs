@@ -133,6 +133,7 @@ fn eval_runs_on_a_folder_with_test_txt() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("| colour-histogram (colour) |"), "{stdout}");
+    assert!(stdout.contains("| joint-histogram (colour) |"), "{stdout}");
     // The dump: 72 photos x 48 histogram bins, and the sets.
     let colour = std::fs::read(dir.path().join("dump/colour-histogram.colour.f32")).unwrap();
     assert_eq!(colour.len(), 72 * 48 * 4);

@@ -1,5 +1,11 @@
-//! The no-training baseline: colour histogram (colour) and gradient-orientation histogram
+//! The no-training baselines: colour histograms (colour) and a gradient-orientation histogram
 //! (content).
+//!
+//! - [`ColourHistogram`] (`colour-histogram`): one histogram per RGB channel, the issue's
+//!   baseline.
+//! - [`JointHistogram`] (`joint-histogram`): one histogram over RGB cells (8 x 8 x 8 by
+//!   default), stored as the square roots of the bin fractions, so that the Euclidean distance
+//!   of two embeddings is the Hellinger distance of their histograms (times sqrt 2).
 
 use image::RgbImage;
 
@@ -36,6 +42,7 @@ impl ColourHistogram {
         h
     }
 
+    /// The content part both histogram encoders share.
     fn content(img: &RgbImage) -> Vec<f32> {
         const CELLS: usize = 4;
         const ORI: usize = 9;
@@ -93,6 +100,69 @@ impl ConceptEncoder for ColourHistogram {
     }
 }
 
+/// Colour: the joint histogram of RGB cells, `bins` per channel (`bins^3` values), each the
+/// square root of the fraction of the crop's pixels in that cell (unit L2 norm, so the
+/// Euclidean distance is the Hellinger distance up to a factor sqrt 2). Content: as
+/// [`ColourHistogram`]. Crops are resized to 64x64 first. No training.
+///
+/// A joint histogram keeps which colours occur together (a red-and-white label is not a pink
+/// one); the per-channel histogram does not.
+///
+/// ```
+/// use image::{Rgb, RgbImage};
+/// use shelfbot::perception::{ConceptEncoder, JointHistogram};
+/// let red = RgbImage::from_pixel(10, 10, Rgb([220, 10, 10]));
+/// let e = JointHistogram::default().encode(&[red]).unwrap();
+/// assert_eq!(e[0].colour.len(), 512);
+/// // one cell holds every pixel: sqrt(1) = 1, all others 0
+/// assert_eq!(e[0].colour.iter().filter(|&&v| v == 1.0).count(), 1);
+/// assert_eq!(e[0].colour.iter().sum::<f32>(), 1.0);
+/// ```
+#[derive(Debug, Clone)]
+pub struct JointHistogram {
+    /// Cells per channel (8: 512 cells).
+    pub bins: usize,
+}
+
+impl Default for JointHistogram {
+    fn default() -> Self {
+        JointHistogram { bins: 8 }
+    }
+}
+
+impl JointHistogram {
+    fn colour(&self, img: &RgbImage) -> Vec<f32> {
+        let bins = self.bins.clamp(1, 32);
+        let mut h = vec![0f32; bins * bins * bins];
+        for p in img.pixels() {
+            let cell = |c: usize| (usize::from(p.0[c]) * bins) / 256;
+            h[(cell(0) * bins + cell(1)) * bins + cell(2)] += 1.0;
+        }
+        let n = (img.width() * img.height()) as f32;
+        h.iter_mut().for_each(|x| *x = (*x / n).sqrt());
+        h
+    }
+}
+
+impl ConceptEncoder for JointHistogram {
+    fn name(&self) -> &str {
+        "joint-histogram"
+    }
+
+    fn encode(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
+        crops
+            .iter()
+            .map(|c| {
+                let small = prepare_crop(c, 64)?;
+                Ok(ConceptEmbedding {
+                    colour: self.colour(&small),
+                    content: ColourHistogram::content(&small),
+                })
+            })
+            .collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -115,6 +185,40 @@ mod tests {
         let empty = RgbImage::new(0, 5);
         assert!(matches!(
             ColourHistogram::default().encode(&[empty]),
+            Err(PerceptionError::EmptyImage { .. })
+        ));
+    }
+
+    /// Two crops with the same per-channel histograms but different colour pairs: the
+    /// per-channel histogram cannot tell them apart, the joint one can.
+    #[test]
+    fn joint_histogram_keeps_colour_pairs_and_is_hellinger() {
+        let halves = |a: [u8; 3], b: [u8; 3]| {
+            RgbImage::from_fn(64, 64, |x, _| Rgb(if x < 32 { a } else { b }))
+        };
+        // red + blue against magenta + black: R, G and B each take the same two values
+        let rb = halves([220, 0, 0], [0, 0, 220]);
+        let mk = halves([220, 0, 220], [0, 0, 0]);
+        let marginal = ColourHistogram::default()
+            .encode(&[rb.clone(), mk.clone()])
+            .unwrap();
+        assert_eq!(marginal[0].colour, marginal[1].colour);
+        let joint = JointHistogram::default().encode(&[rb, mk]).unwrap();
+        let (a, b) = (&joint[0].colour, &joint[1].colour);
+        for v in [a, b] {
+            let norm: f32 = v.iter().map(|x| x * x).sum();
+            assert!((norm - 1.0).abs() < 1e-6, "unit norm, got {norm}");
+        }
+        // disjoint cells: Hellinger distance 1, Euclidean sqrt 2
+        let d: f32 = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x - y) * (x - y))
+            .sum::<f32>()
+            .sqrt();
+        assert!((d - 2f32.sqrt()).abs() < 1e-6, "{d}");
+        assert!(matches!(
+            JointHistogram::default().encode(&[RgbImage::new(3, 0)]),
             Err(PerceptionError::EmptyImage { .. })
         ));
     }

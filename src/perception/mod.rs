@@ -39,14 +39,20 @@ pub use detect::{detect_row_anomalies, Localisation, RowResult, Rule, RuleKind};
 pub use detector::Detector;
 pub use encoder::{Concept, ConceptEmbedding, ConceptEncoder};
 pub use error::PerceptionError;
-pub use histogram::ColourHistogram;
+pub use histogram::{ColourHistogram, JointHistogram};
 pub use scene::{perceive_scene, SceneItem, SceneLocalisation, SceneOptions, ScenePerception};
 pub use shelf::{render_shelf, Appearance, BBox, RenderedShelf, RowSpec, ShelfSpec, SlotSpec};
 
 /// Encoder names, in table order.
-pub const ENCODERS: &[&str] = &["colour-histogram", "vit-ae", "vit-cm", "vit-cm-dwt"];
+pub const ENCODERS: &[&str] = &[
+    "colour-histogram",
+    "joint-histogram",
+    "vit-ae",
+    "vit-cm",
+    "vit-cm-dwt",
+];
 
-/// An encoder by name: `colour-histogram` (no weights), or `vit-ae` / `vit-cm` / `vit-cm-dwt`
+/// An encoder by name: `colour-histogram` or `joint-histogram` (no weights), or `vit-ae` / `vit-cm` / `vit-cm-dwt`
 /// loaded from `models/<name>.safetensors`.
 pub fn load_encoder(
     name: &str,
@@ -54,6 +60,7 @@ pub fn load_encoder(
 ) -> Result<Box<dyn ConceptEncoder>, PerceptionError> {
     match name {
         "colour-histogram" | "histogram" => Ok(Box::new(ColourHistogram::default())),
+        "joint-histogram" => Ok(Box::new(JointHistogram::default())),
         "vit-ae" | "vit-cm" | "vit-cm-dwt" => Ok(Box::new(vit::VitEncoder::load(
             &models.join(format!("{name}.safetensors")),
         )?)),
