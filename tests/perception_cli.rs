@@ -31,18 +31,32 @@ fn render_then_detect_writes_json_and_png_with_the_flag() {
         .arg(&png)
         .assert()
         .success();
-    for enc in ["colour-histogram", "vit-cm-dwt"] {
-        let out = dir.path().join(format!("{enc}.json"));
+    // (encoder, rule, the rule's kind and threshold in the JSON)
+    let cases = [
+        ("colour-histogram", "boxplot", "boxplot", 1.5),
+        ("vit-cm-dwt", "boxplot", "boxplot", 1.5),
+        ("vit-cm-dwt", "pipeline", "knn_ratio", 3.10),
+        ("joint-histogram", "knn-ratio", "knn_ratio", 3.10),
+    ];
+    for (k, (enc, rule, kind, threshold)) in cases.into_iter().enumerate() {
+        let out = dir.path().join(format!("{k}-{enc}.json"));
         shelfbot()
             .args(["perception", "detect"])
             .arg(&png)
             .arg("--out")
             .arg(&out)
-            .args(["--encoder", enc])
+            .args(["--encoder", enc, "--rule", rule])
             .assert()
             .success();
         let j: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        let enc = format!("{enc} {rule}");
+        assert_eq!(j["rule"]["whisker"], serde_json::json!(threshold), "{enc}");
+        assert!(
+            j["rule"]["kind"].to_string().contains(kind),
+            "{enc}: {}",
+            j["rule"]
+        );
         let rows = j["rows"].as_array().unwrap();
         assert_eq!(rows.len(), 2, "{enc}");
         assert_eq!(
@@ -77,6 +91,26 @@ fn render_then_detect_writes_json_and_png_with_the_flag() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("bad.png"));
+    // A bad rule or threshold: exit 1, the reason, no JSON.
+    for (args, says) in [
+        (vec!["--rule", "mean"], "unknown rule `mean`"),
+        (vec!["--rule", "knn-ratio", "--whisker", "0"], "--whisker 0"),
+        (vec!["--whisker", "NaN"], "--whisker NaN"),
+    ] {
+        let o = shelfbot()
+            .args(["perception", "detect"])
+            .arg(&png)
+            .arg("--out")
+            .arg(dir.path().join("bad-rule.json"))
+            .args(["--encoder", "colour-histogram"])
+            .args(&args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+        assert!(!dir.path().join("bad-rule.json").exists());
+    }
 }
 
 #[test]

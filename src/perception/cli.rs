@@ -20,7 +20,7 @@ use super::eval::{
     score_sets, table_rules, ConfigResult, Variant,
 };
 use super::outlier::{Linkage, Metric};
-use super::scene::default_models_dir;
+use super::scene::{default_models_dir, pipeline_rule, PIPELINE_RATIO};
 use super::shelf::{load_rgb, render_shelf, BBox, ShelfSpec};
 use super::train::{train_command, TrainOptions};
 use super::vit::{ModelKind, VitConfig};
@@ -139,7 +139,7 @@ pub struct DetectArgs {
     /// Annotated PNG (default: `<out>.png`): boxes green, flagged items red.
     #[arg(long)]
     pub png: Option<PathBuf>,
-    /// Encoder: colour-histogram, vit-ae, vit-cm, vit-cm-dwt.
+    /// Encoder: colour-histogram, joint-histogram, vit-ae, vit-cm, vit-cm-dwt.
     #[arg(long, default_value = "vit-cm-dwt")]
     pub encoder: String,
     /// Folder with the weights.
@@ -148,11 +148,13 @@ pub struct DetectArgs {
     /// Concept slice: colour, content, both.
     #[arg(long, default_value = "colour")]
     pub concept: Concept,
-    /// Boxplot whisker.
-    #[arg(long, default_value_t = 1.5)]
-    pub whisker: f64,
-    /// Rule: boxplot, median-ratio or knn-ratio (then `--whisker` is the ratio), or
-    /// agglomerative.
+    /// Boxplot whisker, or the ratio of the ratio rules. Default: 1.5 for boxplot and
+    /// agglomerative, the pipeline's calibrated 3.10 for knn-ratio, median-ratio and pipeline.
+    #[arg(long)]
+    pub whisker: Option<f64>,
+    /// Rule: boxplot (the paper's), median-ratio or knn-ratio (then `--whisker` is the
+    /// ratio), agglomerative, or pipeline (what `shelfbot run` applies: k-NN ratio 3.10
+    /// calibrated for <= 5 % false alarms on real photos, at most one flag per row).
     #[arg(long, default_value = "boxplot")]
     pub rule: String,
     /// Ground-truth boxes (JSON from `perception render --gt`) instead of a detector.
@@ -495,23 +497,36 @@ pub fn annotate(img: &RgbImage, rows: &[RowResult]) -> RgbImage {
 fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
     let img = load_rgb(&a.image)?;
     let enc = load_encoder(&a.encoder, &a.models)?;
-    let kind = match a.rule.as_str() {
-        "boxplot" => RuleKind::Boxplot,
-        "median-ratio" => RuleKind::MedianRatio,
-        "knn-ratio" => RuleKind::KnnRatio,
-        "agglomerative" => RuleKind::Agglomerative {
-            linkage: Linkage::Average,
-        },
-        other => anyhow::bail!(
-            "unknown rule `{other}` (boxplot, median-ratio, knn-ratio, agglomerative)"
-        ),
-    };
-    let rule = Rule {
+    let base = |kind| Rule {
         kind,
-        concept: a.concept,
-        whisker: a.whisker,
+        whisker: 1.5,
         ..Rule::default()
     };
+    let ratio = |kind| Rule {
+        kind,
+        whisker: PIPELINE_RATIO,
+        ..Rule::default()
+    };
+    let mut rule = match a.rule.as_str() {
+        "boxplot" => base(RuleKind::Boxplot),
+        "median-ratio" => ratio(RuleKind::MedianRatio),
+        "knn-ratio" => ratio(RuleKind::KnnRatio),
+        "agglomerative" => base(RuleKind::Agglomerative {
+            linkage: Linkage::Average,
+        }),
+        "pipeline" => pipeline_rule(),
+        other => anyhow::bail!(
+            "unknown rule `{other}` (boxplot, median-ratio, knn-ratio, agglomerative, pipeline)"
+        ),
+    };
+    rule.concept = a.concept;
+    if let Some(w) = a.whisker {
+        anyhow::ensure!(
+            w.is_finite() && w > 0.0,
+            "--whisker {w}: must be a positive number"
+        );
+        rule.whisker = w;
+    }
     let (loc, detector) = match &a.boxes {
         Some(p) => {
             let text =
