@@ -16,7 +16,10 @@ With `--fit DIR` (a dump of `--split train-fit`), it also fits Fisher LDA on the
 labels and scores the projected holdout slices. `--overlap` prints, per model, percentiles of
 the row statistic top score / second score (item score `half`, Euclidean) on clean rows and on
 other-coarse sets whose anomaly is ranked first: where they overlap, no threshold separates
-them.
+them. `--softmax FITDIR` trains a multinomial logistic regression (numpy, full-batch Adam, L2)
+on the train-fit dump's fine labels for each model's colour slice, prints its accuracy on
+this split's photos, and scores the sets with the square roots of its class probabilities as
+embeddings: a supervised upper reference that Co-AD (no labels) does not have.
 """
 import json
 import sys
@@ -118,6 +121,37 @@ def lda(x, y, k, reg):
     return mu, wm @ u[:, ::-1][:, :k]
 
 
+def softmax_fit(x, y, l2, iters=600, lr=0.05):
+    classes = np.unique(y)
+    yi = np.searchsorted(classes, y)
+    mu, sd = x.mean(0), x.std(0) + 1e-6
+    z = (x - mu) / sd
+    w = np.zeros((z.shape[1], len(classes)))
+    b = np.zeros(len(classes))
+    onehot = np.eye(len(classes))[yi]
+    m = [np.zeros_like(w), np.zeros_like(b)]
+    v = [np.zeros_like(w), np.zeros_like(b)]
+    for t in range(1, iters + 1):
+        logits = z @ w + b
+        logits -= logits.max(1, keepdims=True)
+        p = np.exp(logits)
+        p /= p.sum(1, keepdims=True)
+        g = (p - onehot) / len(z)
+        grads = [z.T @ g + l2 * w, g.sum(0)]
+        for k, (param, grad) in enumerate(zip([w, b], grads)):
+            m[k] = 0.9 * m[k] + 0.1 * grad
+            v[k] = 0.999 * v[k] + 0.001 * grad * grad
+            param -= lr * (m[k] / (1 - 0.9**t)) / (np.sqrt(v[k] / (1 - 0.999**t)) + 1e-8)
+
+    def proba(xx):
+        lg = ((xx - mu) / sd) @ w + b
+        lg -= lg.max(1, keepdims=True)
+        e = np.exp(lg)
+        return e / e.sum(1, keepdims=True)
+
+    return classes, proba
+
+
 def line(label, top1, res):
     return f"{label:44s} top1 {100 * top1['other']:5.1f} {100 * top1['same']:5.1f} | " + " ".join(
         f"{k}:{100 * v[0]:4.1f}/{100 * v[1]:4.1f}" for k, v in res.items()
@@ -130,6 +164,17 @@ def main():
     models = [
         m for m in ["colour-histogram", "joint-histogram", "vit-cm", "vit-cm-dwt"] if f"{m}.colour" in meta["dims"]
     ]
+    if "--softmax" in sys.argv:
+        fmeta, fload, _ = load_dump(sys.argv[sys.argv.index("--softmax") + 1])
+        y, yh = np.array(fmeta["fine"]), np.array(meta["fine"])
+        for name in models:
+            for l2 in [1e-2, 1e-3]:
+                classes, proba = softmax_fit(fload(name, "colour"), y, l2)
+                p = proba(load(name, "colour"))
+                acc = np.mean(classes[p.argmax(1)] == yh)
+                label = f"{name} softmax(train-fit, l2 {l2:g}) acc {100 * acc:.1f}"
+                print(line(label, *evaluate(sets, np.sqrt(p), "euc", "half")), flush=True)
+        return
     if "--overlap" in sys.argv:
         print("top/2nd score (half, euclidean): clean rows p50 p90 p95 p99 | ranked-first anomalies p10 p25 p50 p75")
         for name in models:
