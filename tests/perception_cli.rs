@@ -307,3 +307,78 @@ fn detect_detector_flag_errors() {
         assert!(!dir.path().join("y.json").exists());
     }
 }
+
+/// `perception codebook`: fits colour words to the committed ViT-CM's tokens of a small
+/// folder, writes a codebook that pools red and blue photos apart, and refuses more words than
+/// tokens.
+#[test]
+fn codebook_fits_writes_and_refuses_too_many_words() {
+    use shelfbot::perception::bow::{BowEncoder, ColourCodebook};
+    use shelfbot::perception::vit::VitEncoder;
+    use shelfbot::perception::ConceptEncoder;
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+    let mut list = String::new();
+    std::fs::create_dir_all(dir.path().join("train/x")).unwrap();
+    for (fine, col) in [[200u8, 40, 40], [40, 60, 200], [40, 170, 60]]
+        .iter()
+        .enumerate()
+    {
+        for k in 0..4 {
+            let img = RgbImage::from_fn(40, 56, |_, _| {
+                Rgb(col.map(|c| (i32::from(c) + rng.random_range(-20..=20)).clamp(0, 255) as u8))
+            });
+            let rel = format!("train/x/c{fine}_{k}.png");
+            img.save(dir.path().join(&rel)).unwrap();
+            list.push_str(&format!("{rel}, {fine}, {fine}\n"));
+        }
+    }
+    std::fs::write(dir.path().join("train.txt"), &list).unwrap();
+    let out = dir.path().join("cb.json");
+    let run = |k: &str| {
+        shelfbot()
+            .env("SHELFBOT_CACHE", dir.path().join("cache"))
+            .args([
+                "perception",
+                "codebook",
+                "--model",
+                "vit-cm",
+                "--split",
+                "train",
+            ])
+            .args(["--k", k, "--models", "models"])
+            .arg("--data")
+            .arg(dir.path())
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap()
+    };
+    let o = run("6");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout)
+        .contains("6 colour words of dimension 192 from 192 tokens of 12 photos"));
+    let cb = ColourCodebook::load(&out).unwrap();
+    assert_eq!((cb.model.as_str(), cb.k(), cb.dim), ("vit-cm", 6, 192));
+    let vit = VitEncoder::load(std::path::Path::new("models/vit-cm.safetensors")).unwrap();
+    let enc = BowEncoder::new(vit, cb).unwrap();
+    let crops: Vec<RgbImage> = [[200u8, 40, 40], [205, 45, 35], [40, 60, 200]]
+        .iter()
+        .map(|&c| RgbImage::from_pixel(40, 56, Rgb(c)))
+        .collect();
+    let e = enc.encode(&crops).unwrap();
+    let d = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y) * (x - y))
+            .sum::<f32>()
+            .sqrt()
+    };
+    assert!(d(&e[0].colour, &e[1].colour) < d(&e[0].colour, &e[2].colour) / 3.0);
+    // 12 photos x 16 patches = 192 tokens: 500 words cannot be fitted
+    std::fs::remove_file(&out).unwrap();
+    let o = run("500");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("192 tokens for 500 words"));
+    assert!(!out.exists());
+}

@@ -10,6 +10,7 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
+use super::bow::{codebook_path, ColourCodebook};
 use super::dataset::{load_crops_centre, Dataset};
 use super::detect::{detect_row_anomalies, ItemBox, Localisation, RowResult, Rule, RuleKind};
 use super::detector::Detector;
@@ -23,7 +24,7 @@ use super::outlier::{Linkage, Metric};
 use super::scene::{default_models_dir, pipeline_rule, PIPELINE_RATIO};
 use super::shelf::{load_rgb, render_shelf, BBox, ShelfSpec};
 use super::train::{train_command, TrainOptions};
-use super::vit::{ModelKind, VitConfig};
+use super::vit::{ModelKind, VitConfig, VitEncoder};
 use super::{load_encoder, ENCODERS};
 
 /// Perception subcommands.
@@ -37,6 +38,83 @@ pub enum PerceptionCommand {
     Detect(DetectArgs),
     /// Render a shelf spec (JSON) to a PNG and its ground-truth boxes.
     Render(RenderArgs),
+    /// Fit the colour codebook of a trained ViT-CM(-DWT) (k-means of its colour tokens, no
+    /// labels), the `vit-cm-bow` / `vit-cm-dwt-bow` encoders' pooling.
+    Codebook(CodebookArgs),
+}
+
+/// `perception codebook`.
+#[derive(Debug, Args)]
+pub struct CodebookArgs {
+    /// Dataset folder (Grocery Store layout).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// vit-cm or vit-cm-dwt (its weights are read from `--models`).
+    #[arg(long)]
+    pub model: ModelKind,
+    /// Folder with `<model>.safetensors`.
+    #[arg(long, default_value = "models")]
+    pub models: PathBuf,
+    /// Where to write the codebook (default: `<models>/<model>.codebook.json`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Split whose photos give the tokens (default: the encoders' training split).
+    #[arg(long, default_value = "train-fit")]
+    pub split: String,
+    /// Use only the first N photos of the split.
+    #[arg(long)]
+    pub limit: Option<usize>,
+    /// Number of colour words.
+    #[arg(long, default_value_t = 32)]
+    pub k: usize,
+    /// Temperature of the soft assignment, relative to the median squared token-word
+    /// distance.
+    #[arg(long, default_value_t = 0.1)]
+    pub tau: f32,
+    /// k-means seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+fn codebook(a: &CodebookArgs) -> anyhow::Result<u8> {
+    let weights = a.models.join(format!("{}.safetensors", a.model.name()));
+    let vit = VitEncoder::load(&weights)?;
+    let ds = Dataset::open(&a.data)?;
+    let mut entries = ds.split(&a.split)?;
+    if let Some(n) = a.limit {
+        entries.truncate(n);
+    }
+    anyhow::ensure!(!entries.is_empty(), "split `{}` is empty", a.split);
+    let crops = load_crops_centre(&entries, vit.model().config.size as u32, 1.0)?;
+    let pb = embed_bar(crops.len(), a.model.name());
+    let mut tokens = Vec::new();
+    for chunk in crops.chunks(64) {
+        tokens.extend(vit.colour_tokens(chunk)?.into_iter().flatten());
+        pb.inc(chunk.len() as u64);
+    }
+    pb.finish_and_clear();
+    let dim = 3 * vit.model().config.dim / 2;
+    let t = std::time::Instant::now();
+    let mut cb = ColourCodebook::fit(&tokens, dim, a.k, a.tau, a.seed)?;
+    cb.model = a.model.name().to_string();
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| codebook_path(&a.models, a.model.name()));
+    cb.save(&out)?;
+    println!(
+        "{} colour words of dimension {dim} from {} tokens of {} photos ({} split) in {:.1} s; \
+         temperature {} x {:.4}; wrote {}",
+        cb.k(),
+        tokens.len() / dim,
+        crops.len(),
+        a.split,
+        t.elapsed().as_secs_f64(),
+        cb.tau,
+        cb.median_sq_dist,
+        out.display()
+    );
+    Ok(0)
 }
 
 /// `perception train`.
@@ -609,5 +687,6 @@ pub fn run(cmd: &PerceptionCommand) -> anyhow::Result<u8> {
         PerceptionCommand::Eval(a) => eval(a),
         PerceptionCommand::Detect(a) => detect(a),
         PerceptionCommand::Render(a) => render(a),
+        PerceptionCommand::Codebook(a) => codebook(a),
     }
 }

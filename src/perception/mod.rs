@@ -17,6 +17,7 @@
 //! See `docs/perception.md` for the models, the evaluation protocol and measured results.
 
 pub mod anomaly_types;
+pub mod bow;
 pub mod cli;
 pub mod dataset;
 pub mod detect;
@@ -50,9 +51,13 @@ pub const ENCODERS: &[&str] = &[
     "vit-ae",
     "vit-cm",
     "vit-cm-dwt",
+    "vit-cm-bow",
+    "vit-cm-dwt-bow",
 ];
 
-/// An encoder by name: `colour-histogram` or `joint-histogram` (no weights), or `vit-ae` / `vit-cm` / `vit-cm-dwt`
+/// An encoder by name: `colour-histogram` or `joint-histogram` (no weights);
+/// `vit-cm-bow` / `vit-cm-dwt-bow` (the ViT's weights and `models/<vit>.codebook.json`, see
+/// [`bow`]); or `vit-ae` / `vit-cm` / `vit-cm-dwt`
 /// loaded from `models/<name>.safetensors`.
 pub fn load_encoder(
     name: &str,
@@ -63,6 +68,10 @@ pub fn load_encoder(
         "joint-histogram" => Ok(Box::new(JointHistogram::default())),
         "vit-ae" | "vit-cm" | "vit-cm-dwt" => Ok(Box::new(vit::VitEncoder::load(
             &models.join(format!("{name}.safetensors")),
+        )?)),
+        "vit-cm-bow" | "vit-cm-dwt-bow" => Ok(Box::new(bow::BowEncoder::load(
+            models,
+            name.trim_end_matches("-bow"),
         )?)),
         other => Err(PerceptionError::Model(format!(
             "unknown encoder `{other}` ({})",

@@ -384,10 +384,11 @@ impl VitModel {
         Tensor::from_data(TensorData::new(input, [b, n, 3 * pp]), &self.device)
     }
 
-    /// The colour slice only (mean over patches of the R, G, B colour tokens): the patch
-    /// embedding and the three colour encoders, no content encoder and no decoder. `None`
-    /// for ViT-AE (its latent is entangled).
-    pub fn embed_colour(
+    /// The colour tokens only: for each crop, its `N` patch tokens `[f_R, f_G, f_B]` (`N x
+    /// 3 * dim / 2` values, patch-major), from the patch embedding and the three colour
+    /// encoders; no content encoder and no decoder. `None` for ViT-AE (its latent is
+    /// entangled).
+    pub fn colour_tokens(
         &self,
         crops: &[RgbImage],
     ) -> Result<Option<Vec<Vec<f32>>>, PerceptionError> {
@@ -408,43 +409,55 @@ impl VitModel {
             .map(|enc| enc.forward(TransformerEncoderInput::new(k_in.clone())))
             .collect();
         let k: Tensor<3> = Tensor::cat(colour, 2);
-        let kd = k.dims()[2];
-        let flat = k
-            .mean_dim(1)
-            .reshape([b, kd])
-            .into_data()
-            .try_to_vec::<f32>()
-            .map_err(|e| PerceptionError::Model(format!("tensor readback: {e:?}")))?;
-        Ok(Some(flat.chunks_exact(kd).map(<[f32]>::to_vec).collect()))
+        Ok(Some(per_crop(readback(k)?, b)))
     }
 
-    /// Embeddings of crops already at `size` x `size`.
-    pub fn embed(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
+    /// The colour slice only (mean over patches of the R, G, B colour tokens, see
+    /// [`VitModel::colour_tokens`]). `None` for ViT-AE.
+    pub fn embed_colour(
+        &self,
+        crops: &[RgbImage],
+    ) -> Result<Option<Vec<Vec<f32>>>, PerceptionError> {
+        let n = self.config.tokens();
+        Ok(self
+            .colour_tokens(crops)?
+            .map(|t| t.iter().map(|v| mean_tokens(v, n)).collect()))
+    }
+
+    /// Per crop: the content slice (all content tokens, flattened) and the colour tokens
+    /// (`N x 3 * dim / 2`, patch-major; empty for ViT-AE).
+    pub fn embed_tokens(
+        &self,
+        crops: &[RgbImage],
+    ) -> Result<Vec<(Vec<f32>, Vec<f32>)>, PerceptionError> {
         if crops.is_empty() {
             return Ok(Vec::new());
         }
         let (content, colour) = self.features(self.input(crops));
         let b = crops.len();
-        let to_vec = |t: Tensor<2>| -> Result<Vec<f32>, PerceptionError> {
-            t.into_data()
-                .try_to_vec::<f32>()
-                .map_err(|e| PerceptionError::Model(format!("tensor readback: {e:?}")))
-        };
-        let c: Tensor<3> = Tensor::cat(content, 2);
-        let [_, n, d] = c.dims();
-        let content_flat = to_vec(c.reshape([b, n * d]))?;
-        let colour_flat = if colour.is_empty() {
-            content_flat.clone()
+        let content = per_crop(readback(Tensor::cat(content, 2))?, b);
+        let colour = if colour.is_empty() {
+            vec![Vec::new(); b]
         } else {
-            let k: Tensor<3> = Tensor::cat(colour, 2);
-            let kd = k.dims()[2];
-            to_vec(k.mean_dim(1).reshape([b, kd]))?
+            per_crop(readback(Tensor::cat(colour, 2))?, b)
         };
-        let (cd, kd) = (content_flat.len() / b, colour_flat.len() / b);
-        Ok((0..b)
-            .map(|i| ConceptEmbedding {
-                colour: colour_flat[i * kd..(i + 1) * kd].to_vec(),
-                content: content_flat[i * cd..(i + 1) * cd].to_vec(),
+        Ok(content.into_iter().zip(colour).collect())
+    }
+
+    /// Embeddings of crops already at `size` x `size`.
+    pub fn embed(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
+        let n = self.config.tokens();
+        Ok(self
+            .embed_tokens(crops)?
+            .into_iter()
+            .map(|(content, tokens)| ConceptEmbedding {
+                // ViT-AE: the entangled latent in both parts
+                colour: if tokens.is_empty() {
+                    content.clone()
+                } else {
+                    mean_tokens(&tokens, n)
+                },
+                content,
             })
             .collect())
     }
@@ -498,6 +511,33 @@ impl VitModel {
     }
 }
 
+/// All values of a `[B, ...]` tensor, row-major.
+fn readback<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>, PerceptionError> {
+    t.into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| PerceptionError::Model(format!("tensor readback: {e:?}")))
+}
+
+/// Splits a batch's values into `b` equal rows.
+fn per_crop(flat: Vec<f32>, b: usize) -> Vec<Vec<f32>> {
+    let len = flat.len() / b.max(1);
+    if len == 0 {
+        return vec![Vec::new(); b];
+    }
+    flat.chunks_exact(len).map(<[f32]>::to_vec).collect()
+}
+
+/// The mean of `n` patch-major tokens.
+fn mean_tokens(tokens: &[f32], n: usize) -> Vec<f32> {
+    let d = tokens.len() / n.max(1);
+    let mut m = vec![0f32; d];
+    for t in tokens.chunks_exact(d.max(1)) {
+        m.iter_mut().zip(t).for_each(|(a, x)| *a += x);
+    }
+    m.iter_mut().for_each(|a| *a /= n as f32);
+    m
+}
+
 /// `models/x.safetensors` -> `models/x.json`.
 pub fn config_path(weights: &Path) -> std::path::PathBuf {
     weights.with_extension("json")
@@ -537,6 +577,35 @@ impl VitEncoder {
     fn prepare(&self, crops: &[RgbImage]) -> Result<Vec<RgbImage>, PerceptionError> {
         let size = self.model.config.size as u32;
         crops.iter().map(|c| prepare_crop(c, size)).collect()
+    }
+
+    /// Per crop (any size; resized first): the content slice and the colour tokens
+    /// ([`VitModel::embed_tokens`]).
+    pub fn encode_tokens(
+        &self,
+        crops: &[RgbImage],
+    ) -> Result<Vec<(Vec<f32>, Vec<f32>)>, PerceptionError> {
+        let prepared = self.prepare(crops)?;
+        let mut out = Vec::with_capacity(crops.len());
+        for chunk in prepared.chunks(self.batch.max(1)) {
+            out.extend(self.model.embed_tokens(chunk)?);
+        }
+        Ok(out)
+    }
+
+    /// Per crop (any size; resized first): the colour tokens only
+    /// ([`VitModel::colour_tokens`]). Errors for ViT-AE, which has none.
+    pub fn colour_tokens(&self, crops: &[RgbImage]) -> Result<Vec<Vec<f32>>, PerceptionError> {
+        let prepared = self.prepare(crops)?;
+        let mut out = Vec::with_capacity(crops.len());
+        for chunk in prepared.chunks(self.batch.max(1)) {
+            out.extend(
+                self.model
+                    .colour_tokens(chunk)?
+                    .ok_or_else(|| PerceptionError::Model("vit-ae has no colour tokens".into()))?,
+            );
+        }
+        Ok(out)
     }
 }
 
