@@ -72,7 +72,7 @@ fn perceive(text: &str, seed: u64) -> Perception {
         ..PerceiveOptions::default()
     };
     let p = perceive_with(&s, &opts).expect("perception runs");
-    assert_eq!(p.encoder, "vit-cm-dwt", "the pipeline's encoder");
+    assert_eq!(p.encoder, "vit-cm-dwt-bow", "the pipeline's encoder");
     p
 }
 

@@ -35,8 +35,8 @@ fn render_then_detect_writes_json_and_png_with_the_flag() {
     let cases = [
         ("colour-histogram", "boxplot", "boxplot", 1.5),
         ("vit-cm-dwt", "boxplot", "boxplot", 1.5),
-        ("vit-cm-dwt", "pipeline", "knn_ratio", 3.10),
-        ("joint-histogram", "knn-ratio", "knn_ratio", 3.10),
+        ("vit-cm-dwt-bow", "pipeline", "knn_ratio", 2.30),
+        ("joint-histogram", "knn-ratio", "knn_ratio", 2.30),
     ];
     for (k, (enc, rule, kind, threshold)) in cases.into_iter().enumerate() {
         let out = dir.path().join(format!("{k}-{enc}.json"));

@@ -15,8 +15,9 @@ pub const MISALIGNED_FACTOR: f64 = 1.5;
 /// A row is rearranged when its two average-linkage clusters (each of at least
 /// [`REARRANGED_MIN_ITEMS`] items) are this many times further apart (mean distance between
 /// clusters) than items within a cluster (mean distance inside the clusters). Measured on a
-/// rendered tuning set (`tests/perception_calibration.rs`, ViT-CM-DWT colour slice): 1.21-2.43
-/// on clean rows, 15.6-82.7 on rows with a minority of two.
+/// rendered tuning set (`tests/perception_calibration.rs`, the pipeline's `vit-cm-dwt-bow`
+/// colour slice, within spread floored at 0.1 by [`TwoClusters::floored`]): 0-1.58 on clean
+/// rows, 10.4-14.1 on rows with a minority of two.
 pub const REARRANGED_RATIO: f64 = 4.0;
 
 /// The smaller cluster must hold at least this many items (one item is the misplaced case).
@@ -104,6 +105,26 @@ impl TwoClusters {
     }
 }
 
+fn spread_ratio(between: f64, within: f64) -> f64 {
+    if within > 0.0 {
+        between / within
+    } else if between > 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    }
+}
+
+impl TwoClusters {
+    /// The same split with the within-cluster spread taken as at least `floor` (the noise
+    /// floor of the pipeline's rule, [`super::detect::Rule::floor`]): identical packages
+    /// under pixel noise are not two clusters.
+    pub fn floored(mut self, floor: f64) -> Self {
+        self.ratio = spread_ratio(self.between, self.within.max(floor));
+        self
+    }
+}
+
 /// Splits a row's embeddings into two clusters by average-linkage agglomerative clustering
 /// (the last merge undone). `None` for fewer than 2 items or inconsistent embeddings. When
 /// both clusters have the same size, the minority is the cluster without the row's first item
@@ -181,13 +202,7 @@ pub fn two_clusters(embeddings: &[Vec<f32>], metric: Metric) -> Option<TwoCluste
     let mut wp = within_pairs(&minority);
     wp.extend(within_pairs(&majority));
     let within = mean(&mut wp.into_iter());
-    let ratio = if within > 0.0 {
-        between / within
-    } else if between > 0.0 {
-        f64::INFINITY
-    } else {
-        0.0
-    };
+    let ratio = spread_ratio(between, within);
     Some(TwoClusters {
         minority,
         majority,

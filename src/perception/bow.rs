@@ -103,22 +103,21 @@ fn kmeans(points: &[f32], dim: usize, k: usize, iters: usize, seed: u64) -> (Vec
         rounds += 1;
         let mut changed = false;
         let mut dist = vec![0f32; n];
-        for i in 0..n {
+        for (i, (a, di)) in assign.iter_mut().zip(dist.iter_mut()).enumerate() {
             let (j, d) = (0..k)
                 .map(|j| (j, sq(row(i), &centres[j * dim..(j + 1) * dim])))
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .unwrap_or((0, 0.0));
-            changed |= assign[i] != j;
-            assign[i] = j;
-            dist[i] = d;
+            changed |= *a != j;
+            *a = j;
+            *di = d;
         }
         if !changed {
             break;
         }
         let mut sums = vec![0f64; k * dim];
         let mut counts = vec![0usize; k];
-        for i in 0..n {
-            let j = assign[i];
+        for (i, &j) in assign.iter().enumerate() {
             counts[j] += 1;
             for (s, &x) in sums[j * dim..(j + 1) * dim].iter_mut().zip(row(i)) {
                 *s += f64::from(x);
@@ -158,7 +157,7 @@ impl ColourCodebook {
         seed: u64,
     ) -> Result<Self, PerceptionError> {
         let bad = |m: String| Err(PerceptionError::Model(format!("colour codebook: {m}")));
-        if dim == 0 || k == 0 || tokens.len() % dim != 0 {
+        if dim == 0 || k == 0 || !tokens.len().is_multiple_of(dim) {
             return bad(format!(
                 "{} values are not whole tokens of dimension {dim} (k = {k})",
                 tokens.len()
@@ -201,16 +200,16 @@ impl ColourCodebook {
     }
 
     fn check(&self) -> Result<(), String> {
-        if self.dim == 0 || self.centres.is_empty() || self.centres.len() % self.dim != 0 {
+        if self.dim == 0 || self.centres.is_empty() || !self.centres.len().is_multiple_of(self.dim)
+        {
             return Err(format!(
                 "{} centre values are not whole words of dimension {}",
                 self.centres.len(),
                 self.dim
             ));
         }
-        if !(self.tau.is_finite() && self.tau > 0.0)
-            || !(self.median_sq_dist.is_finite() && self.median_sq_dist > 0.0)
-        {
+        let positive = |v: f32| v.is_finite() && v > 0.0;
+        if !positive(self.tau) || !positive(self.median_sq_dist) {
             return Err(format!(
                 "temperature tau {} x {} must be positive",
                 self.tau, self.median_sq_dist
@@ -226,7 +225,7 @@ impl ColourCodebook {
     /// soft word assignment (`k` values, unit L2 norm).
     pub fn pool(&self, tokens: &[f32]) -> Result<Vec<f32>, PerceptionError> {
         let dim = self.dim;
-        if dim == 0 || tokens.is_empty() || tokens.len() % dim != 0 {
+        if dim == 0 || tokens.is_empty() || !tokens.len().is_multiple_of(dim) {
             return Err(PerceptionError::Model(format!(
                 "colour codebook: {} values are not tokens of dimension {dim}",
                 tokens.len()

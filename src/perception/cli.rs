@@ -196,6 +196,10 @@ pub struct EvalArgs {
     /// Write the results as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Noise floor of the k-NN ratio rule (its calibration and its columns): the row's
+    /// median score counts as at least this distance (0 = scale-free; the pipeline uses 0.1).
+    #[arg(long, default_value_t = 0.0)]
+    pub floor: f64,
     /// Use the central fraction of each photo (both sides), e.g. 0.8; 1 = the whole photo.
     #[arg(long, default_value_t = 1.0)]
     pub centre: f64,
@@ -217,8 +221,9 @@ pub struct DetectArgs {
     /// Annotated PNG (default: `<out>.png`): boxes green, flagged items red.
     #[arg(long)]
     pub png: Option<PathBuf>,
-    /// Encoder: colour-histogram, joint-histogram, vit-ae, vit-cm, vit-cm-dwt.
-    #[arg(long, default_value = "vit-cm-dwt")]
+    /// Encoder: colour-histogram, joint-histogram, vit-ae, vit-cm, vit-cm-dwt, vit-cm-bow,
+    /// vit-cm-dwt-bow (the pipeline's).
+    #[arg(long, default_value = "vit-cm-dwt-bow")]
     pub encoder: String,
     /// Folder with the weights.
     #[arg(long, default_value = "models")]
@@ -227,12 +232,13 @@ pub struct DetectArgs {
     #[arg(long, default_value = "colour")]
     pub concept: Concept,
     /// Boxplot whisker, or the ratio of the ratio rules. Default: 1.5 for boxplot and
-    /// agglomerative, the pipeline's calibrated 3.10 for knn-ratio, median-ratio and pipeline.
+    /// agglomerative, the pipeline's calibrated 2.30 for knn-ratio, median-ratio and pipeline.
     #[arg(long)]
     pub whisker: Option<f64>,
     /// Rule: boxplot (the paper's), median-ratio or knn-ratio (then `--whisker` is the
-    /// ratio), agglomerative, or pipeline (what `shelfbot run` applies: k-NN ratio 3.10
-    /// calibrated for <= 5 % false alarms on real photos, at most one flag per row).
+    /// ratio), agglomerative, or pipeline (what `shelfbot run` applies: k-NN ratio 2.30 with
+    /// noise floor 0.1, calibrated for <= 5 % false alarms on real photos with vit-cm-dwt-bow,
+    /// at most one flag per row).
     #[arg(long, default_value = "boxplot")]
     pub rule: String,
     /// Ground-truth boxes (JSON from `perception render --gt`) instead of a detector.
@@ -415,13 +421,13 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
             let kkey = format!("{key}/knn-ratio");
             let knn = match a.calibrate_fa {
                 Some(t) => {
-                    let r = calibrate_knn_ratio(&emb, &clean, concept, metric, t)?;
+                    let r = calibrate_knn_ratio(&emb, &clean, concept, metric, t, a.floor)?;
                     calibration.insert(kkey, r);
                     Some(r)
                 }
                 None => calibration.get(&kkey).copied(),
             };
-            for (rule_name, rule) in table_rules(concept, metric, whisker, ratio, knn) {
+            for (rule_name, rule) in table_rules(concept, metric, whisker, ratio, knn, a.floor) {
                 results.push(ConfigResult {
                     model: name.to_string(),
                     concept,

@@ -9,7 +9,7 @@ use super::localise::{classical_detect, ClassicalParams};
 #[cfg(feature = "onnx")]
 use super::onnx_detect::OnnxDetector;
 use super::outlier::{
-    agglomerative, boxplot_whisker, knn_ratio, median_ratio, row_sums, Linkage, Metric,
+    agglomerative, boxplot_whisker, knn_ratio_floor, median_ratio, row_sums, Linkage, Metric,
     OutlierError, OutlierReport,
 };
 use super::shelf::{BBox, RowGt};
@@ -46,6 +46,11 @@ pub struct Rule {
     pub whisker: f64,
     /// Keep at most this many flags (highest scores first); `None` keeps all.
     pub max_flags: Option<usize>,
+    /// Noise floor of the k-NN ratio rule ([`super::outlier::knn_ratio_floor`]): the row's
+    /// median score counts as at least this distance. 0 (the default) keeps the rule
+    /// scale-free; the other rules ignore it.
+    #[serde(default)]
+    pub floor: f64,
 }
 
 impl Default for Rule {
@@ -57,6 +62,7 @@ impl Default for Rule {
             concept: Concept::Colour,
             whisker: 1.5,
             max_flags: None,
+            floor: 0.0,
         }
     }
 }
@@ -68,7 +74,7 @@ impl Rule {
         let mut r = match self.kind {
             RuleKind::Boxplot => boxplot_whisker(&row_sums(&v, self.metric)?, self.whisker)?,
             RuleKind::MedianRatio => median_ratio(&v, self.metric, self.whisker)?,
-            RuleKind::KnnRatio => knn_ratio(&v, self.metric, self.whisker)?,
+            RuleKind::KnnRatio => knn_ratio_floor(&v, self.metric, self.whisker, self.floor)?,
             RuleKind::Agglomerative { linkage } => {
                 agglomerative(&v, self.metric, linkage, self.whisker)?
             }

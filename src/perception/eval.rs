@@ -30,7 +30,7 @@ use super::detect::{Rule, RuleKind};
 use super::encoder::{Concept, ConceptEmbedding};
 use super::error::PerceptionError;
 use super::outlier::{
-    knn_ratio_statistic, median_ratio_statistic, quantile_sorted, row_sums, Linkage, Metric,
+    knn_ratio_statistic_floor, median_ratio_statistic, quantile_sorted, row_sums, Linkage, Metric,
 };
 
 /// Set variant.
@@ -254,41 +254,32 @@ pub fn calibrate_ratio(
     metric: Metric,
     target: f64,
 ) -> Result<f64, PerceptionError> {
-    calibrate_statistic(
-        embeddings,
-        clean,
-        concept,
-        metric,
-        target,
-        median_ratio_statistic,
-    )
+    calibrate_statistic(embeddings, clean, concept, target, |v| {
+        median_ratio_statistic(v, metric)
+    })
 }
 
-/// The same calibration for the k-NN ratio rule ([`super::outlier::knn_ratio`]).
+/// The same calibration for the k-NN ratio rule with noise floor `floor`
+/// ([`super::outlier::knn_ratio_floor`]; 0 = [`super::outlier::knn_ratio`]).
 pub fn calibrate_knn_ratio(
     embeddings: &[ConceptEmbedding],
     clean: &[EvalSet],
     concept: Concept,
     metric: Metric,
     target: f64,
+    floor: f64,
 ) -> Result<f64, PerceptionError> {
-    calibrate_statistic(
-        embeddings,
-        clean,
-        concept,
-        metric,
-        target,
-        knn_ratio_statistic,
-    )
+    calibrate_statistic(embeddings, clean, concept, target, |v| {
+        knn_ratio_statistic_floor(v, metric, floor)
+    })
 }
 
 fn calibrate_statistic(
     embeddings: &[ConceptEmbedding],
     clean: &[EvalSet],
     concept: Concept,
-    metric: Metric,
     target: f64,
-    statistic: fn(&[Vec<f32>], Metric) -> Result<f64, super::outlier::OutlierError>,
+    statistic: impl Fn(&[Vec<f32>]) -> Result<f64, super::outlier::OutlierError>,
 ) -> Result<f64, PerceptionError> {
     let mut stats = Vec::with_capacity(clean.len());
     for s in clean {
@@ -297,7 +288,7 @@ fn calibrate_statistic(
             .iter()
             .map(|&i| embeddings[i].slice(concept))
             .collect();
-        stats.push(statistic(&v, metric)?);
+        stats.push(statistic(&v)?);
     }
     let grid = ratio_grid();
     for &r in &grid {
@@ -348,6 +339,7 @@ pub fn table_rules(
     calibrated: Option<f64>,
     ratio: Option<f64>,
     knn: Option<f64>,
+    floor: f64,
 ) -> Vec<(String, Rule)> {
     let mut v = vec![
         (
@@ -360,6 +352,7 @@ pub fn table_rules(
                 concept,
                 whisker: 1.5,
                 max_flags: None,
+                floor: 0.0,
             },
         ),
         (
@@ -370,6 +363,7 @@ pub fn table_rules(
                 concept,
                 whisker: 1.5,
                 max_flags: None,
+                floor: 0.0,
             },
         ),
     ];
@@ -382,6 +376,7 @@ pub fn table_rules(
                 concept,
                 whisker: w,
                 max_flags: Some(1),
+                floor: 0.0,
             },
         ));
     }
@@ -394,6 +389,7 @@ pub fn table_rules(
                 concept,
                 whisker: r,
                 max_flags: Some(1),
+                floor: 0.0,
             },
         ));
     }
@@ -406,6 +402,7 @@ pub fn table_rules(
                 concept,
                 whisker: r,
                 max_flags: Some(1),
+                floor,
             },
         ));
     }

@@ -243,7 +243,7 @@ pub fn median_ratio(
     ratio: f64,
 ) -> Result<OutlierReport, OutlierError> {
     need_three(embeddings.len())?;
-    ratio_report(median_distances(embeddings, metric)?, ratio)
+    ratio_report(median_distances(embeddings, metric)?, ratio, 0.0)
 }
 
 /// The statistic [`median_ratio`] thresholds: top score / median score (0 for a flat row).
@@ -251,7 +251,7 @@ pub fn median_ratio_statistic(
     embeddings: &[Vec<f32>],
     metric: Metric,
 ) -> Result<f64, OutlierError> {
-    Ok(top_over_median(median_distances(embeddings, metric)?))
+    Ok(top_over_median(median_distances(embeddings, metric)?, 0.0))
 }
 
 /// Per-item mean distance to its `k` nearest other items (`k` clamped to `1..=n-1`): a
@@ -297,22 +297,53 @@ pub fn knn_ratio(
     metric: Metric,
     ratio: f64,
 ) -> Result<OutlierReport, OutlierError> {
+    knn_ratio_floor(embeddings, metric, ratio, 0.0)
+}
+
+/// [`knn_ratio`] with a noise floor: the row's median score counts as at least `floor`
+/// (distance units of `metric`). A row whose items all lie within `floor` of each other,
+/// such as identical packages under pixel noise, is then judged against `floor`, not against
+/// its own noise; `floor = 0` is [`knn_ratio`].
+///
+/// ```
+/// use shelfbot::perception::outlier::{knn_ratio, knn_ratio_floor, Metric};
+/// // five near-identical items: one is 4x further from the rest than typical, by 0.004
+/// let row = vec![vec![0.0], vec![0.001], vec![0.0005], vec![0.0015], vec![0.006]];
+/// assert_eq!(knn_ratio(&row, Metric::Euclidean, 2.3).unwrap().flagged, vec![4]);
+/// assert!(knn_ratio_floor(&row, Metric::Euclidean, 2.3, 0.1).unwrap().flagged.is_empty());
+/// ```
+pub fn knn_ratio_floor(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+    ratio: f64,
+    floor: f64,
+) -> Result<OutlierReport, OutlierError> {
     need_three(embeddings.len())?;
     ratio_report(
         knn_distances(embeddings, metric, knn_k(embeddings.len()))?,
         ratio,
+        floor,
     )
 }
 
 /// The statistic [`knn_ratio`] thresholds: top score / median score (0 for a flat row).
 pub fn knn_ratio_statistic(embeddings: &[Vec<f32>], metric: Metric) -> Result<f64, OutlierError> {
-    let s = knn_distances(embeddings, metric, knn_k(embeddings.len()))?;
-    Ok(top_over_median(s))
+    knn_ratio_statistic_floor(embeddings, metric, 0.0)
 }
 
-fn top_over_median(mut s: Vec<f64>) -> f64 {
+/// The statistic [`knn_ratio_floor`] thresholds: top score / max(median score, `floor`).
+pub fn knn_ratio_statistic_floor(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+    floor: f64,
+) -> Result<f64, OutlierError> {
+    let s = knn_distances(embeddings, metric, knn_k(embeddings.len()))?;
+    Ok(top_over_median(s, floor))
+}
+
+fn top_over_median(mut s: Vec<f64>, floor: f64) -> f64 {
     s.sort_by(f64::total_cmp);
-    let med = quantile_sorted(&s, 0.5);
+    let med = quantile_sorted(&s, 0.5).max(floor);
     let top = s.last().copied().unwrap_or(0.0);
     if med > 0.0 {
         top / med
@@ -323,11 +354,11 @@ fn top_over_median(mut s: Vec<f64>) -> f64 {
     }
 }
 
-/// Flags the top score when it exceeds `ratio` times the median score.
-fn ratio_report(scores: Vec<f64>, ratio: f64) -> Result<OutlierReport, OutlierError> {
+/// Flags the top score when it exceeds `ratio` times the median score (at least `floor`).
+fn ratio_report(scores: Vec<f64>, ratio: f64, floor: f64) -> Result<OutlierReport, OutlierError> {
     let mut sorted = scores.clone();
     sorted.sort_by(f64::total_cmp);
-    let med = quantile_sorted(&sorted, 0.5);
+    let med = quantile_sorted(&sorted, 0.5).max(floor);
     let threshold = ratio * med;
     let report = OutlierReport {
         q1: quantile_sorted(&sorted, 0.25),

@@ -53,31 +53,39 @@ pub struct SceneOptions {
     pub localisation: SceneLocalisation,
 }
 
-/// The calibrated k-NN ratio of `vit-cm-dwt/colour` on `train-holdout` (500 clean rows,
-/// seed 1; `docs/perception-eval-train-holdout.json`, key `vit-cm-dwt/colour/knn-ratio`).
-pub const PIPELINE_RATIO: f64 = 3.10;
+/// The calibrated k-NN ratio of `vit-cm-dwt-bow/colour` on `train-holdout` (500 clean rows,
+/// seed 1, noise floor [`PIPELINE_FLOOR`]; `docs/perception-eval-train-holdout-floor.json`,
+/// key `vit-cm-dwt-bow/colour/knn-ratio`).
+pub const PIPELINE_RATIO: f64 = 2.30;
+
+/// The pipeline rule's noise floor: the row's median k-NN score counts as at least 0.1 (the
+/// colour-word slice has unit norm, so distances lie in `[0, sqrt 2]`). Photos never reach
+/// it (the lowest median on 500 clean `train-holdout` rows is 0.097, and the calibrated
+/// ratio is the same with and without it); rendered rows of identical packages, whose
+/// distances are pixel noise (0.02-0.08), do.
+pub const PIPELINE_FLOOR: f64 = 0.1;
 
 /// The committed weights folder of this crate.
 pub fn default_models_dir() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"))
 }
 
-/// The rule the pipeline uses: the calibrated k-NN ratio rule of `perception eval` for
-/// ViT-CM-DWT colour features (tuned on `train-holdout` for <= 5 % false alarms on clean rows
-/// of real photos, `docs/perception-eval-train-holdout.json`): Euclidean, the top item is
-/// flagged when its mean distance to its nearest half of the others exceeds 3.10 times the
-/// row's median of that score, at most one flag per row. Of the calibrated rules it has the
-/// best success on the tuning split (29.4 % other-coarse at 4.8 % false alarms, against
-/// 22.8 % at 5.0 % for the median ratio 3.35 and 26.2 % at 4.4 % for the boxplot at 9 IQR).
-/// The boxplot rule is scale-free on the row sums, so on a clean rendered row (near-identical
-/// packages) a 2-pixel box shift can push one score past Q3 + 9 IQR; the ratio rules compare
-/// distances with the row's own typical distance instead.
+/// The rule the pipeline uses: the calibrated k-NN ratio rule of `perception eval` for the
+/// colour words of ViT-CM-DWT (`vit-cm-dwt-bow`, tuned on `train-holdout` for <= 5 % false
+/// alarms on clean rows of real photos): Euclidean, the top item is flagged when its mean
+/// distance to its nearest half of the others exceeds 2.30 times the row's median of that
+/// score (the median taken as at least [`PIPELINE_FLOOR`]), at most one flag per row. On the
+/// tuning split it succeeds on 40.4 % of other-coarse sets at 4.8 % false alarms (`val`: 51.0 %
+/// at 5.2 %), against 29.4 % (34.4 %) for the mean-pooled ViT-CM-DWT colour slice with its own
+/// calibrated ratio 3.10. The ratio rules compare distances with the row's own typical
+/// distance; the boxplot rule, scale-free on the row sums, flags a clean rendered row after a
+/// 2-pixel box shift.
 ///
 /// ```
 /// use shelfbot::perception::{scene::pipeline_rule, RuleKind};
 /// let r = pipeline_rule();
 /// assert_eq!(r.kind, RuleKind::KnnRatio);
-/// assert_eq!(r.whisker, 3.10);
+/// assert_eq!((r.whisker, r.floor), (2.30, 0.1));
 /// assert_eq!(r.max_flags, Some(1));
 /// ```
 pub fn pipeline_rule() -> Rule {
@@ -87,6 +95,7 @@ pub fn pipeline_rule() -> Rule {
         concept: Concept::Colour,
         whisker: PIPELINE_RATIO,
         max_flags: Some(1),
+        floor: PIPELINE_FLOOR,
     }
 }
 
@@ -104,7 +113,7 @@ impl Default for SceneOptions {
         SceneOptions {
             seed: 1,
             data,
-            encoder: "vit-cm-dwt".into(),
+            encoder: "vit-cm-dwt-bow".into(),
             models: default_models_dir(),
             rule: pipeline_rule(),
             localisation: SceneLocalisation::GroundTruth,

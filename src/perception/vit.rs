@@ -426,10 +426,7 @@ impl VitModel {
 
     /// Per crop: the content slice (all content tokens, flattened) and the colour tokens
     /// (`N x 3 * dim / 2`, patch-major; empty for ViT-AE).
-    pub fn embed_tokens(
-        &self,
-        crops: &[RgbImage],
-    ) -> Result<Vec<(Vec<f32>, Vec<f32>)>, PerceptionError> {
+    pub fn embed_tokens(&self, crops: &[RgbImage]) -> Result<Vec<CropTokens>, PerceptionError> {
         if crops.is_empty() {
             return Ok(Vec::new());
         }
@@ -511,6 +508,9 @@ impl VitModel {
     }
 }
 
+/// One crop's content slice and colour tokens (see [`VitModel::embed_tokens`]).
+pub type CropTokens = (Vec<f32>, Vec<f32>);
+
 /// All values of a `[B, ...]` tensor, row-major.
 fn readback<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>, PerceptionError> {
     t.into_data()
@@ -581,10 +581,7 @@ impl VitEncoder {
 
     /// Per crop (any size; resized first): the content slice and the colour tokens
     /// ([`VitModel::embed_tokens`]).
-    pub fn encode_tokens(
-        &self,
-        crops: &[RgbImage],
-    ) -> Result<Vec<(Vec<f32>, Vec<f32>)>, PerceptionError> {
+    pub fn encode_tokens(&self, crops: &[RgbImage]) -> Result<Vec<CropTokens>, PerceptionError> {
         let prepared = self.prepare(crops)?;
         let mut out = Vec::with_capacity(crops.len());
         for chunk in prepared.chunks(self.batch.max(1)) {

@@ -489,7 +489,8 @@ pub fn perceive_with(
         }
         let v: Vec<Vec<f32>> = judged.iter().map(|&k| row[k].emb.clone()).collect();
         splits.push(if v.len() >= 4 {
-            two_clusters(&v, rule.metric).map(|mut s| {
+            two_clusters(&v, rule.metric).map(|s| {
+                let mut s = s.floored(rule.floor);
                 s.minority = s.minority.iter().map(|&k| judged[k]).collect();
                 s.majority = s.majority.iter().map(|&k| judged[k]).collect();
                 s
