@@ -328,6 +328,9 @@ pub struct EvalJson {
     pub calibration: BTreeMap<String, f64>,
     /// Split the whiskers were tuned on.
     pub calibrated_on: Option<String>,
+    /// Noise floor of the k-NN ratio rule (`--floor`).
+    #[serde(default)]
+    pub floor: f64,
     /// All results.
     pub results: Vec<ConfigResult>,
 }
@@ -356,6 +359,13 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
             serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
         calibration = j.calibration;
         calibrated_on = j.calibrated_on;
+        anyhow::ensure!(
+            j.floor == a.floor,
+            "{} was calibrated with --floor {}; pass the same --floor (got {})",
+            p.display(),
+            j.floor,
+            a.floor
+        );
     }
     let mut results = Vec::new();
     for name in ENCODERS {
@@ -481,6 +491,7 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
             metric,
             calibration,
             calibrated_on,
+            floor: a.floor,
             results,
         };
         std::fs::write(p, serde_json::to_string_pretty(&j)?)

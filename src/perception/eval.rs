@@ -490,6 +490,41 @@ mod tests {
             .collect()
     }
 
+    /// Clean rows of near-identical embeddings (noise of 0.001-0.01): scale-free, the
+    /// calibration must raise the ratio past the noise; with a floor above the noise, the
+    /// lowest ratio of the grid already keeps every clean row quiet.
+    #[test]
+    fn knn_ratio_calibration_with_a_noise_floor() {
+        let emb: Vec<ConceptEmbedding> = (0..40)
+            .map(|i| ConceptEmbedding {
+                colour: vec![1.0 + 0.001 * (i % 7) as f32 + if i % 5 == 0 { 0.01 } else { 0.0 }],
+                content: vec![0.0],
+            })
+            .collect();
+        let clean: Vec<EvalSet> = (0..8)
+            .map(|r| EvalSet {
+                members: (r * 5..r * 5 + 5).collect(),
+                anomaly: None,
+            })
+            .collect();
+        let c = Concept::Colour;
+        let m = Metric::Euclidean;
+        let free = calibrate_knn_ratio(&emb, &clean, c, m, 0.0, 0.0).unwrap();
+        let floored = calibrate_knn_ratio(&emb, &clean, c, m, 0.0, 0.1).unwrap();
+        assert!(free > 2.0, "pixel noise sets the scale-free ratio: {free}");
+        assert_eq!(floored, 1.0);
+        // the rules of the table carry the floor into the k-NN column only
+        let rules = table_rules(c, m, Some(9.0), Some(3.0), Some(floored), 0.1);
+        for (name, r) in rules {
+            let want = if name == "knn-ratio-calibrated" {
+                0.1
+            } else {
+                0.0
+            };
+            assert_eq!(r.floor, want, "{name}");
+        }
+    }
+
     #[test]
     fn ratio_grid_is_increasing_and_reaches_fifty() {
         let g = ratio_grid();
