@@ -464,6 +464,12 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
     if let Some(on) = &calibrated_on {
         println!("calibrated rules (top-1 boxplot, median-ratio, k-NN ratio): tuned on `{on}` for <= 5 % false alarms");
     }
+    if a.floor > 0.0 {
+        println!(
+            "k-NN ratio with noise floor {}: the row's median score counts as at least {}",
+            a.floor, a.floor
+        );
+    }
     print!("{}", format_table(&results));
     if let Some(d) = &a.dump {
         let sets = |v: &[super::eval::EvalSet]| -> Vec<serde_json::Value> {
