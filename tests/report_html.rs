@@ -61,6 +61,10 @@ fn report_html_is_self_contained_and_renders_in_chromium() {
     }
     assert!(page.matches("<svg").count() >= 3);
     assert!(page.contains("grasp-slip"));
+    assert!(
+        page.contains("id=\"perception-config\">products found by the <code>classical</code> detector, embedded by <code>vit-cm-dwt-bow</code></p>"),
+        "perception line"
+    );
     let has_shelf = dir.path().join("shelf.png").exists();
     if has_shelf {
         assert!(page.contains("src=\"data:image/png;base64,"));

@@ -94,6 +94,17 @@ pub fn html(report: &Report, scenario: &Scenario, shelf_png: Option<&[u8]>) -> S
         }
         None => h.push_str("<p>(no shelf image was written for this run)</p>\n"),
     }
+    let p = &report.perception;
+    let _ = write!(
+        h,
+        "<p id=\"perception-config\">products found by the <code>{}</code> detector, embedded by <code>{}</code>{}</p>\n",
+        escape(&p.detector),
+        escape(if p.encoder.is_empty() { "-" } else { &p.encoder }),
+        p.error
+            .as_deref()
+            .map(|e| format!("; perception failed: {}", escape(e)))
+            .unwrap_or_default()
+    );
     h.push_str("<table id=\"anomalies\"><tr><th>kind</th><th>row</th><th>slot</th><th>item</th><th>score</th><th>belongs to</th><th>why</th></tr>");
     for a in &report.anomalies {
         let kind = serde_json::to_value(a.kind)
