@@ -196,7 +196,7 @@ impl NodeKind {
 }
 
 /// The behaviour of one node. Implementations hold their children as [`NodeRef`]s and tick them
-/// through [`TreeNode::tick`], which keeps states, counters and the log.
+/// through [`NodeRef::tick`], which keeps states, counters and the log.
 ///
 /// Contracts (BT.CPP's): `tick` never returns while a previous child is left running unless the
 /// node itself returns `Running`; `halt` is only called on a running node, must stop whatever
@@ -263,7 +263,7 @@ impl<'a> TickCtx<'a> {
         self.pending_halts.len() != before
     }
 
-    /// Halts every pending node; called by [`TreeNode::tick`] right before an asynchronous leaf
+    /// Halts every pending node; called by [`NodeRef::tick`] right before an asynchronous leaf
     /// leaves idle, so that no two actions ever run together.
     pub fn before_start(&mut self) {
         let pending = std::mem::take(&mut self.pending_halts);

@@ -2,7 +2,7 @@
 //!
 //! The behaviour-tree nodes that carry out the PDDL actions in a store — `NavigateTo`,
 //! `PickUp`, `PutDown`, `Realign`, `ScanRow` ([`register_store_nodes`]) — written once against
-//! [`Robot`](crate::drivers::Robot), so they run on the in-process kinematic mock, the native
+//! [`crate::drivers::Robot`], so they run on the in-process kinematic mock, the native
 //! RTDE client or ur_rtde alike. [`StoreSkills`] is the [`SkillSet`] the executor
 //! ([`super::exec`]) drives: it builds each action's tree from [`super::exec::ACTION_TREES`],
 //! lets simulated (or real) time pass between ticks, injects the scenario's `faults:` into the
