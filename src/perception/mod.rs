@@ -1,8 +1,10 @@
 //! # perception: Co-AD anomaly detection
 //!
-//! Owns shelf rendering, product localisation, the `ConceptEncoder` trait and its encoders
-//! (colour histogram, ViT-AE, ViT-CM, ViT-CM-DWT), the Haar DWT, the outlier rules
-//! (row-wise pairwise-distance sum + boxplot rule, agglomerative clustering) and evaluation.
+//! Owns shelf rendering, product localisation (classical, and ONNX with the `onnx` feature;
+//! [`Detector`] picks one by name), the `ConceptEncoder` trait and its encoders (colour
+//! histograms, ViT-AE, ViT-CM, ViT-CM-DWT, and the colour-word pooling of [`bow`]), the Haar
+//! DWT, the outlier rules (row-wise pairwise-distance sum + boxplot rule, agglomerative
+//! clustering, shelfbot's ratio rules) and evaluation.
 //!
 //! May depend on: image and ML crates only. It reports what it found in its own types
 //! (rows, boxes, per-item scores, the flagged item); the pipeline turns those into KB facts.
