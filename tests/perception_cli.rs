@@ -113,12 +113,42 @@ fn render_then_detect_writes_json_and_png_with_the_flag() {
     }
 }
 
+/// A tiny Grocery-Store-style split: `per_class` flat-colour 40x56 photos per fine class
+/// (uniform noise of +-`noise` per channel), listed in `<split>.txt` as `path, fine, coarse`.
+struct FlatSplit {
+    split: &'static str,
+    per_class: usize,
+    noise: i32,
+    seed: u64,
+    coarse_of: fn(usize) -> usize,
+}
+
+impl FlatSplit {
+    fn write(&self, root: &std::path::Path, colours: &[[u8; 3]]) {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(self.seed);
+        let mut list = String::new();
+        std::fs::create_dir_all(root.join(self.split).join("x")).unwrap();
+        for (fine, col) in colours.iter().enumerate() {
+            for k in 0..self.per_class {
+                let img = RgbImage::from_fn(40, 56, |_, _| {
+                    Rgb(col.map(|c| {
+                        (i32::from(c) + rng.random_range(-self.noise..=self.noise)).clamp(0, 255)
+                            as u8
+                    }))
+                });
+                let rel = format!("{}/x/c{fine}_{k}.png", self.split);
+                img.save(root.join(&rel)).unwrap();
+                list.push_str(&format!("{rel}, {fine}, {}\n", (self.coarse_of)(fine)));
+            }
+        }
+        std::fs::write(root.join(format!("{}.txt", self.split)), list).unwrap();
+    }
+}
+
 #[test]
 fn eval_runs_on_a_folder_with_test_txt() {
     // A tiny dataset: 6 fine classes (3 coarse), 12 flat-colour photos each, listed in test.txt.
     let dir = tempfile::tempdir().unwrap();
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
-    let mut list = String::new();
     let base = [
         [200u8, 40, 40],
         [210, 60, 50],
@@ -127,18 +157,14 @@ fn eval_runs_on_a_folder_with_test_txt() {
         [40, 170, 60],
         [60, 180, 80],
     ];
-    std::fs::create_dir_all(dir.path().join("test/x")).unwrap();
-    for (fine, col) in base.iter().enumerate() {
-        for k in 0..12 {
-            let img = RgbImage::from_fn(40, 56, |_, _| {
-                Rgb(col.map(|c| (i32::from(c) + rng.random_range(-25..=25)).clamp(0, 255) as u8))
-            });
-            let rel = format!("test/x/c{fine}_{k}.png");
-            img.save(dir.path().join(&rel)).unwrap();
-            list.push_str(&format!("{rel}, {fine}, {}\n", fine / 2));
-        }
-    }
-    std::fs::write(dir.path().join("test.txt"), list).unwrap();
+    let spec = FlatSplit {
+        split: "test",
+        per_class: 12,
+        noise: 25,
+        seed: 5,
+        coarse_of: |fine| fine / 2,
+    };
+    spec.write(dir.path(), &base);
     let json = dir.path().join("eval.json");
     let o = shelfbot()
         .env("SHELFBOT_CACHE", dir.path().join("cache"))
@@ -317,23 +343,14 @@ fn codebook_fits_writes_and_refuses_too_many_words() {
     use shelfbot::perception::vit::VitEncoder;
     use shelfbot::perception::ConceptEncoder;
     let dir = tempfile::tempdir().unwrap();
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
-    let mut list = String::new();
-    std::fs::create_dir_all(dir.path().join("train/x")).unwrap();
-    for (fine, col) in [[200u8, 40, 40], [40, 60, 200], [40, 170, 60]]
-        .iter()
-        .enumerate()
-    {
-        for k in 0..4 {
-            let img = RgbImage::from_fn(40, 56, |_, _| {
-                Rgb(col.map(|c| (i32::from(c) + rng.random_range(-20..=20)).clamp(0, 255) as u8))
-            });
-            let rel = format!("train/x/c{fine}_{k}.png");
-            img.save(dir.path().join(&rel)).unwrap();
-            list.push_str(&format!("{rel}, {fine}, {fine}\n"));
-        }
-    }
-    std::fs::write(dir.path().join("train.txt"), &list).unwrap();
+    let spec = FlatSplit {
+        split: "train",
+        per_class: 4,
+        noise: 20,
+        seed: 9,
+        coarse_of: |fine| fine,
+    };
+    spec.write(dir.path(), &[[200, 40, 40], [40, 60, 200], [40, 170, 60]]);
     let out = dir.path().join("cb.json");
     let run = |k: &str| {
         shelfbot()

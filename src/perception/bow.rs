@@ -241,9 +241,10 @@ impl ColourCodebook {
                 *dj = t.iter().zip(c).map(|(x, y)| (x - y) * (x - y)).sum();
             }
             let m = d.iter().copied().fold(f32::INFINITY, f32::min);
-            let w: Vec<f32> = d.iter().map(|&dj| (-(dj - m) / temp).exp()).collect();
-            let total: f32 = w.iter().sum();
-            for (h, wj) in hist.iter_mut().zip(&w) {
+            // the distances become the weights in place (no allocation per token)
+            d.iter_mut().for_each(|dj| *dj = (-(*dj - m) / temp).exp());
+            let total: f32 = d.iter().sum();
+            for (h, wj) in hist.iter_mut().zip(&d) {
                 *h += wj / total;
             }
         }

@@ -81,22 +81,31 @@ impl ColourHistogram {
     }
 }
 
+/// Both histogram encoders: each crop resized to 64x64, `colour` of it, and the shared
+/// gradient-orientation content.
+fn encode_with(
+    crops: &[RgbImage],
+    colour: impl Fn(&RgbImage) -> Vec<f32>,
+) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
+    crops
+        .iter()
+        .map(|c| {
+            let small = prepare_crop(c, 64)?;
+            Ok(ConceptEmbedding {
+                colour: colour(&small),
+                content: ColourHistogram::content(&small),
+            })
+        })
+        .collect()
+}
+
 impl ConceptEncoder for ColourHistogram {
     fn name(&self) -> &str {
         "colour-histogram"
     }
 
     fn encode(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
-        crops
-            .iter()
-            .map(|c| {
-                let small = prepare_crop(c, 64)?;
-                Ok(ConceptEmbedding {
-                    colour: self.colour(&small),
-                    content: Self::content(&small),
-                })
-            })
-            .collect()
+        encode_with(crops, |c| self.colour(c))
     }
 }
 
@@ -150,16 +159,7 @@ impl ConceptEncoder for JointHistogram {
     }
 
     fn encode(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
-        crops
-            .iter()
-            .map(|c| {
-                let small = prepare_crop(c, 64)?;
-                Ok(ConceptEmbedding {
-                    colour: self.colour(&small),
-                    content: ColourHistogram::content(&small),
-                })
-            })
-            .collect()
+        encode_with(crops, |c| self.colour(c))
     }
 }
 
