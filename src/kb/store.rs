@@ -311,6 +311,36 @@ impl KnowledgeBase {
         Ok(())
     }
 
+    /// Replaces the facts among the objects that `keep` accepts (the facts of a
+    /// [`to_problem_over`](Self::to_problem_over) task, after a step of its plan) with
+    /// `facts`; facts that name any other object stay as they are. Each new fact is checked;
+    /// on error nothing changes.
+    pub fn replace_facts_over(
+        &mut self,
+        keep: &dyn Fn(&str) -> bool,
+        facts: impl IntoIterator<Item = Fact>,
+    ) -> Result<(), KbError> {
+        let goal_objects: BTreeSet<String> = self
+            .goal
+            .iter()
+            .chain(&self.negative_goal)
+            .flat_map(|f| f.args.iter().cloned())
+            .collect();
+        let kept = |o: &str| keep(o) || goal_objects.contains(o) || self.constants.contains_key(o);
+        let mut new: BTreeSet<Fact> = self
+            .facts
+            .iter()
+            .filter(|f| !f.args.iter().all(|a| kept(a)))
+            .cloned()
+            .collect();
+        for f in facts {
+            self.check_fact(&f)?;
+            new.insert(f);
+        }
+        self.facts = new;
+        Ok(())
+    }
+
     /// Sets a numeric fluent such as `(distance a b) = 3.5` (checked like a fact).
     pub fn set_fluent(&mut self, fluent: Fact, value: f64) -> Result<(), KbError> {
         self.check(&fluent, &self.functions)?;
@@ -347,6 +377,40 @@ impl KnowledgeBase {
 
     /// The PDDL problem for the current state and goal.
     pub fn to_problem(&self, name: &str) -> Problem {
+        self.to_problem_over(name, &|_| true)
+    }
+
+    /// The PDDL problem over the objects that `keep` accepts, with every fact, fluent and goal
+    /// among them: the task a planner needs when most objects are only context (a store's
+    /// items that no goal names). Objects named by a goal are always kept. A plan for it is a
+    /// plan for [`to_problem`](Self::to_problem) as long as the domain quantifies over no
+    /// object (no `forall` / `exists`), which the caller checks.
+    ///
+    /// ```
+    /// use shelfbot::kb::{Fact, KnowledgeBase};
+    /// let src = "(define (domain d) (:requirements :typing) (:types item location)
+    ///            (:predicates (at ?i - item ?l - location)))";
+    /// let domain = shelfbot::planner::parse_domain(src, "d.pddl").unwrap();
+    /// let mut kb = KnowledgeBase::new(&domain);
+    /// for (o, t) in [("m1", "item"), ("m2", "item"), ("a", "location"), ("b", "location")] {
+    ///     kb.add_object(o, t).unwrap();
+    /// }
+    /// kb.add_fact(Fact::new("at", ["m1", "a"])).unwrap();
+    /// kb.add_fact(Fact::new("at", ["m2", "a"])).unwrap();
+    /// kb.add_goal(Fact::new("at", ["m1", "b"]), true).unwrap();
+    /// let p = kb.to_problem_over("p", &|o| o != "m2");
+    /// assert_eq!(p.objects.len(), 3);
+    /// assert_eq!(p.init.len(), 1); // (at m1 a)
+    /// ```
+    pub fn to_problem_over(&self, name: &str, keep: &dyn Fn(&str) -> bool) -> Problem {
+        let goal_objects: BTreeSet<&str> = self
+            .goal
+            .iter()
+            .chain(&self.negative_goal)
+            .flat_map(|f| f.args.iter().map(String::as_str))
+            .collect();
+        let kept = |o: &str| keep(o) || goal_objects.contains(o) || self.constants.contains_key(o);
+        let within = |f: &Fact| f.args.iter().all(|a| kept(a));
         let atom = |f: &Fact| Atom {
             predicate: Ident::new(&f.predicate),
             args: f.args.iter().map(|a| Term::Const(Ident::new(a))).collect(),
@@ -355,6 +419,7 @@ impl KnowledgeBase {
         let mut init: Vec<InitEntry> = self
             .facts
             .iter()
+            .filter(|f| within(f))
             .map(|f| InitEntry::Atom(atom(f)))
             .collect();
         let has_cost = self.functions.contains_key("total-cost");
@@ -367,6 +432,7 @@ impl KnowledgeBase {
         init.extend(
             self.fluents
                 .iter()
+                .filter(|(f, _)| within(f))
                 .map(|(f, v)| InitEntry::Assign(atom(f), *v)),
         );
         let mut goal: Vec<Condition> = self.goal.iter().map(|f| Condition::Atom(atom(f))).collect();
@@ -382,6 +448,7 @@ impl KnowledgeBase {
             objects: self
                 .objects
                 .iter()
+                .filter(|(o, _)| kept(o))
                 .map(|(o, t)| Typed {
                     name: Ident::new(o),
                     ty: crate::planner::ast::TypeRef::Named(Ident::new(t)),

@@ -33,9 +33,13 @@ pub struct RunArgs {
 pub struct KbArgs {
     /// The scenario YAML.
     pub scenario: PathBuf,
-    /// Print the PDDL problem the KB produces.
+    /// Print the PDDL problem the KB produces (the whole store).
     #[arg(long)]
     pub emit_problem: bool,
+    /// With --emit-problem: the problem the planner gets, over the goal-relevant objects only
+    /// (the items a goal names, the rows they are on or go to, the buffer, the robot).
+    #[arg(long, requires = "emit_problem")]
+    pub relevant: bool,
     /// Product localisation of the perception stage.
     #[command(flatten)]
     pub localise: DetectorArgs,
@@ -133,18 +137,42 @@ fn print_event(e: &Event) {
                 format!("; learnt {}", f.learnt.join(" "))
             }
         ),
+        Event::Planned(p) => println!("   {}", planning_line(p)),
         Event::Replan(r) => {
             println!(
-                "   replan {} ({} actions, cost {}):",
+                "   replan {} ({} actions, cost {}; {}):",
                 r.plan,
                 r.steps.len(),
-                r.cost + 0.0
+                r.cost + 0.0,
+                planning_line(&super::PlanningRecord::new(r.plan, r.found, &r.search, 0.0))
             );
             for (k, s) in r.steps.iter().enumerate() {
                 println!("     {k:>2}. {s}");
             }
         }
     }
+}
+
+/// One planning call in words: time, costs, improvements, optimality, task size.
+fn planning_line(p: &super::PlanningRecord) -> String {
+    let budget = if p.budget_s > 0.0 {
+        format!(" of {} s", p.budget_s)
+    } else {
+        String::new()
+    };
+    if !p.found {
+        return format!("no plan in {:.0} ms{budget}", p.time_ms);
+    }
+    format!(
+        "planned in {:.0} ms{budget}: first cost {}, final cost {} after {} improvement{}, optimality {}; {} ground operators",
+        p.time_ms,
+        p.first_cost,
+        p.final_cost,
+        p.improvements,
+        if p.improvements == 1 { "" } else { "s" },
+        if p.proven_optimal { "proven" } else { "not proven" },
+        p.ground_ops
+    )
 }
 
 /// The detector of `--detector`, its model loaded, so that a bad choice fails before the run.
@@ -241,7 +269,11 @@ pub fn kb(args: &KbArgs) -> anyhow::Result<u8> {
     let mut kb = super::knowledge::store_kb(&domain, &scenario)?;
     super::knowledge::add_goal(&mut kb, &scenario, &perception)?;
     let name = scenario.spec.name.replace(['_', ' '], "-");
-    if args.emit_problem {
+    if args.emit_problem && args.relevant {
+        use crate::skills::exec::KnowledgeStore;
+        let knowledge = super::knowledge::StoreKnowledge::new(kb, &domain, &scenario, &name);
+        print!("{}", crate::planner::print_problem(&knowledge.problem()));
+    } else if args.emit_problem {
         print!("{}", kb.emit_problem(&name));
     } else {
         for (o, t) in kb.objects() {

@@ -7,7 +7,6 @@ use super::{Event, PipelineError};
 use crate::drivers::mock::MockRobot;
 use crate::drivers::native::{RtdeConfig, RtdeRobot};
 use crate::drivers::BasePose;
-use crate::kb::KnowledgeBase;
 use crate::perception::Detector;
 use crate::planner::ast::Domain;
 use crate::planner::{Plan, PlannerConfig};
@@ -148,27 +147,41 @@ fn backend(scenario: &Scenario, driver: &DriverSpec) -> Result<Backend, Pipeline
     }
 }
 
-/// Runs `plan` against the live knowledge `kb` on a fresh robot of the scenario's store,
+/// Runs `plan` against the live `knowledge` on a fresh robot of the scenario's store,
 /// replanning with `planner` after failures.
 #[allow(clippy::too_many_arguments)]
 pub fn execute(
     scenario: &Scenario,
     domain: &Domain,
-    kb: KnowledgeBase,
-    problem_name: &str,
+    knowledge: StoreKnowledge<'_>,
     plan: &Plan,
     driver: &DriverSpec,
     planner: &PlannerConfig,
     detector: &Detector,
     on_event: &mut dyn FnMut(&Event),
 ) -> Result<Execution, PipelineError> {
+    let mut knowledge = knowledge;
     // ScanRow looks with the perception stage: the store as the robot has left it is
     // rendered and the row's boxes are detected (presence per slot, upright or lying).
-    let seen_from = scenario.clone();
+    // Only the scanned row is rendered and looked at (the camera sees one row), so a scan
+    // costs what the row holds, not what the store holds.
+    let mut seen_from = Scenario {
+        path: scenario.path.clone(),
+        spec: scenario.spec.clone(),
+        world: World::default(),
+    };
+    seen_from.spec.shelves.clear();
+    seen_from.spec.items.clear();
     let detector = detector.clone();
     let scanner: Scanner = Box::new(move |world: &World, row: &str| {
-        let mut now = seen_from.clone();
-        now.world = world.clone();
+        let view = world
+            .row_view(row)
+            .ok_or_else(|| format!("row `{row}` is not in the store"))?;
+        let now = Scenario {
+            path: seen_from.path.clone(),
+            spec: seen_from.spec.clone(),
+            world: view,
+        };
         // presence and aspect come from the boxes alone: the cheap colour histogram stands in
         // for the ViT (no weights to load per scan)
         let opts = super::perceive::PerceiveOptions {
@@ -200,7 +213,6 @@ pub fn execute(
         StoreCtx::new(scenario, backend(scenario, driver)?).with_scanner(scanner),
     ));
     let mut skills = StoreSkills::new(ctx.clone(), domain, TICK)?;
-    let mut knowledge = StoreKnowledge::new(kb, domain, scenario, problem_name);
     let cfg = ExecConfig {
         max_replans: 5,
         max_ticks_per_action: 200_000,

@@ -10,7 +10,7 @@ use crate::planner::ast::{Domain, Problem};
 use crate::scenario::{LocationKind, Policy, Scenario};
 use crate::skills::exec::{ExecError, GroundFact, KnowledgeStore, Observation};
 use serde::Serialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 /// How many items the buffer table takes.
 pub const BUFFER_CAPACITY: usize = 8;
@@ -287,6 +287,66 @@ pub fn add_goal(
     Ok(corrections)
 }
 
+/// Whether a plan for a task with fewer objects is a plan for the full task: true when no
+/// precondition, goal or effect of the domain quantifies over objects (`forall`, `exists`)
+/// and no derived predicate does, so that leaving an object out changes nothing the
+/// remaining actions can see.
+pub fn reducible(domain: &Domain) -> bool {
+    use crate::planner::ast::{Condition, Effect};
+    fn cond(c: &Condition) -> bool {
+        match c {
+            Condition::Exists(..) | Condition::Forall(..) => false,
+            Condition::Not(c) => cond(c),
+            Condition::And(cs) | Condition::Or(cs) => cs.iter().all(cond),
+            Condition::Imply(a, b) => cond(a) && cond(b),
+            Condition::Atom(_) | Condition::Equal(..) => true,
+        }
+    }
+    fn eff(e: &Effect) -> bool {
+        match e {
+            Effect::Forall(..) => false,
+            Effect::And(es) => es.iter().all(eff),
+            Effect::When(c, e) => cond(c) && eff(e),
+            Effect::Add(_) | Effect::Delete(_) | Effect::Increase(..) => true,
+        }
+    }
+    domain.derived.is_empty()
+        && domain.actions.iter().all(|a| {
+            a.precondition.as_ref().is_none_or(cond) && a.effect.as_ref().is_none_or(eff)
+        })
+}
+
+/// The objects a plan can need in the store: every object that is neither an item nor a
+/// location (the robot, product groups, counts), the items a goal names or the robot holds,
+/// and the locations where the robot or one of those items is, the buffer, and every
+/// location a goal names. Every other item is occupancy (it is counted in the `free` facts of
+/// its row) and every other row a place the plan never needs to go: a store of thousands of
+/// items grounds into the few hundred operators its anomalies need.
+pub fn planning_objects(kb: &KnowledgeBase, scenario: &Scenario) -> BTreeSet<String> {
+    let world = &scenario.world;
+    let is_item = |o: &str| kb.type_of(o).is_some_and(|t| kb.is_subtype(t, "item"));
+    let is_location = |o: &str| kb.type_of(o).is_some_and(|t| kb.is_subtype(t, "location"));
+    let mut keep: BTreeSet<String> = kb
+        .objects()
+        .filter(|(o, _)| !is_item(o) && !is_location(o))
+        .map(|(o, _)| o.to_string())
+        .collect();
+    keep.insert(world.buffer_id.clone());
+    for g in kb.goal() {
+        keep.extend(g.args.iter().cloned());
+    }
+    for f in kb.facts_of("holding").chain(kb.facts_of("robot-at")) {
+        keep.extend(f.args.iter().cloned());
+    }
+    let located: Vec<String> = kb
+        .facts_of("item-at")
+        .filter(|f| keep.contains(&f.args[0]))
+        .filter_map(|f| f.args.get(1).cloned())
+        .collect();
+    keep.extend(located);
+    keep
+}
+
 /// The live knowledge of a run, as the executor sees it: the knowledge base, kept consistent
 /// (free-slot counts follow the items), with goals revised when an item turns out to be gone.
 pub struct StoreKnowledge<'a> {
@@ -295,20 +355,40 @@ pub struct StoreKnowledge<'a> {
     scenario: &'a Scenario,
     name: String,
     counted: bool,
+    /// Whether the planner gets the whole store ([`planning_objects`] not applied).
+    full: bool,
     /// What the knowledge learnt that changed the goal, in order.
     pub notes: Vec<String>,
 }
 
 impl<'a> StoreKnowledge<'a> {
-    /// Wraps `kb` (from [`store_kb`] and [`add_goal`]) for the executor.
+    /// Wraps `kb` (from [`store_kb`] and [`add_goal`]) for the executor. The planner gets the
+    /// objects of [`planning_objects`] only, where the domain allows it ([`reducible`]).
     pub fn new(kb: KnowledgeBase, domain: &Domain, scenario: &'a Scenario, name: &str) -> Self {
         StoreKnowledge {
             kb,
             scenario,
             name: name.to_string(),
             counted: has_capacity(domain),
+            full: !reducible(domain),
             notes: Vec::new(),
         }
+    }
+
+    /// The same knowledge, with the planner given the whole store (every item and row).
+    pub fn with_full_store(mut self, full: bool) -> Self {
+        self.full = self.full || full;
+        self
+    }
+
+    /// Whether the planner gets the whole store.
+    pub fn is_full(&self) -> bool {
+        self.full
+    }
+
+    /// Which objects the planner gets now (`None`: all of them).
+    fn keep(&self) -> Option<BTreeSet<String>> {
+        (!self.full).then(|| planning_objects(&self.kb, self.scenario))
     }
 
     fn fact((p, a): &GroundFact) -> Fact {
@@ -381,12 +461,28 @@ impl<'a> StoreKnowledge<'a> {
 
 impl KnowledgeStore for StoreKnowledge<'_> {
     fn problem(&self) -> Problem {
+        match self.keep() {
+            Some(keep) => self
+                .kb
+                .to_problem_over(&self.name, &|o| keep.contains(o)),
+            None => self.kb.to_problem(&self.name),
+        }
+    }
+    fn full_problem(&self) -> Problem {
         self.kb.to_problem(&self.name)
     }
+    fn widen(&mut self) -> bool {
+        !std::mem::replace(&mut self.full, true)
+    }
     fn set_facts(&mut self, facts: &[GroundFact]) -> Result<(), ExecError> {
-        self.kb
-            .replace_facts(facts.iter().map(Self::fact))
-            .map_err(|e| ExecError::Knowledge(e.to_string()))
+        let facts = facts.iter().map(Self::fact);
+        match self.keep() {
+            Some(keep) => self
+                .kb
+                .replace_facts_over(&|o| keep.contains(o), facts),
+            None => self.kb.replace_facts(facts),
+        }
+        .map_err(|e| ExecError::Knowledge(e.to_string()))
     }
     fn observe(&mut self, obs: &Observation) -> Result<(), ExecError> {
         let k = |e: KbError| ExecError::Knowledge(e.to_string());

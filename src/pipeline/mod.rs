@@ -70,6 +70,8 @@ pub enum Event {
     Correction(Correction),
     /// The planner returned a plan.
     Plan(Vec<String>, f64),
+    /// A planning call ended (the first plan; replans come with [`Event::Replan`]).
+    Planned(PlanningRecord),
     /// An action finished (successfully or not).
     Executed(ExecutedAction),
     /// An action failed and the failure was diagnosed.
@@ -116,8 +118,11 @@ pub struct Report {
     pub plan: Vec<String>,
     /// The plan's cost.
     pub plan_cost: f64,
-    /// Search statistics of the planner.
+    /// Search statistics of the first planning call.
     pub search: SearchStats,
+    /// Every planning call: the first plan and each replan, with its first and final cost,
+    /// improvements, proven optimality, time and budget.
+    pub planning: Vec<PlanningRecord>,
     /// Which robot ran the plan (`mock`, `rtde://HOST:PORT`).
     pub driver: String,
     /// Every executed action in order, over all plans.
@@ -139,23 +144,76 @@ pub struct Report {
 }
 
 /// Options of a run.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct RunOptions {
-    /// Planner configuration (default: A* with LM-cut, so the robot drives the shortest
-    /// total distance; store tasks are small).
-    pub planner: planner::PlannerConfig,
+    /// Planner configuration of every planning call (`None`, the default: what the
+    /// scenario's `planning:` asks for, see [`planner_config`]).
+    pub planner: Option<planner::PlannerConfig>,
     /// The robot.
     pub driver: DriverSpec,
     /// The product detector of the perception stage and of every row scan during execution.
     pub detector: crate::perception::Detector,
 }
 
-impl Default for RunOptions {
-    fn default() -> Self {
-        RunOptions {
-            planner: planner::PlannerConfig::astar("lmcut"),
-            driver: DriverSpec::Mock,
-            detector: crate::perception::Detector::Classical,
+/// The planner configuration for a scenario's `planning:`: the anytime search within the
+/// budget, or with `optimal: true` A* with LM-cut limited to the budget.
+///
+/// ```
+/// use shelfbot::planner::SearchKind;
+/// use shelfbot::scenario::PlanningSpec;
+/// let c = shelfbot::pipeline::planner_config(&PlanningSpec::default());
+/// assert_eq!(c.search, SearchKind::Anytime);
+/// assert_eq!(c.timeout.unwrap().as_secs_f64(), 2.0);
+/// let c = shelfbot::pipeline::planner_config(&PlanningSpec { budget_s: 5.0, optimal: true });
+/// assert_eq!((c.search, c.heuristic.as_str()), (SearchKind::Astar, "lmcut"));
+/// ```
+pub fn planner_config(spec: &crate::scenario::PlanningSpec) -> planner::PlannerConfig {
+    let budget = std::time::Duration::from_secs_f64(spec.budget_s);
+    if spec.optimal {
+        planner::PlannerConfig {
+            timeout: Some(budget),
+            ..planner::PlannerConfig::astar("lmcut")
+        }
+    } else {
+        planner::PlannerConfig::anytime(budget)
+    }
+}
+
+/// One planning call of a run (the first plan, or a replan after a failure).
+#[derive(Debug, Clone, Serialize)]
+pub struct PlanningRecord {
+    /// Which plan (0: the first, 1: after the first replan, ...).
+    pub plan: usize,
+    /// Whether a plan was found.
+    pub found: bool,
+    /// Cost of the first plan the search found.
+    pub first_cost: f64,
+    /// Cost of the plan used (the best found).
+    pub final_cost: f64,
+    /// How many times the anytime search improved on its first plan.
+    pub improvements: usize,
+    /// Whether the plan used is proven optimal.
+    pub proven_optimal: bool,
+    /// Wall time of the call (grounding and search), milliseconds.
+    pub time_ms: f64,
+    /// The budget of the call, seconds.
+    pub budget_s: f64,
+    /// Ground operators of the task searched.
+    pub ground_ops: usize,
+}
+
+impl PlanningRecord {
+    fn new(plan: usize, found: bool, stats: &SearchStats, budget_s: f64) -> Self {
+        PlanningRecord {
+            plan,
+            found,
+            first_cost: if found { stats.first_cost() } else { 0.0 },
+            final_cost: if found { stats.cost } else { 0.0 },
+            improvements: stats.improvements.len().saturating_sub(1),
+            proven_optimal: found && stats.proven_optimal,
+            time_ms: stats.translate_ms + stats.search_ms,
+            budget_s,
+            ground_ops: stats.ground_ops,
         }
     }
 }
@@ -181,20 +239,13 @@ pub fn run(
     options: &RunOptions,
     on_event: &mut dyn FnMut(&Event),
 ) -> Result<Report, PipelineError> {
-    let mut stages_ms = BTreeMap::new();
-    let stage = |name: &'static str, on_event: &mut dyn FnMut(&Event)| {
-        on_event(&Event::StageStarted(name));
-        (name, Instant::now())
-    };
-    let finish = |(name, t): (&'static str, Instant),
-                  stages_ms: &mut BTreeMap<String, f64>,
-                  on_event: &mut dyn FnMut(&Event)| {
-        let ms = t.elapsed().as_secs_f64() * 1e3;
-        stages_ms.insert(name.to_string(), ms);
-        on_event(&Event::StageFinished(name, ms));
-    };
+    let mut stages = Stages::default();
+    let planner = options
+        .planner
+        .clone()
+        .unwrap_or_else(|| planner_config(&scenario.spec.planning));
 
-    let s = stage("perception", on_event);
+    let s = stages.start("perception", on_event);
     let perception = perceive::perceive_or_report(
         scenario,
         &perceive::PerceiveOptions {
@@ -205,9 +256,139 @@ pub fn run(
     for a in &perception.anomalies {
         on_event(&Event::Anomaly(a.clone()));
     }
-    finish(s, &mut stages_ms, on_event);
+    stages.finish(s, on_event);
 
-    let s = stage("knowledge", on_event);
+    let s = stages.start("knowledge", on_event);
+    let (domain, kb, corrections, problem_name) = knowledge_stage(scenario, &perception)?;
+    for c in &corrections {
+        on_event(&Event::Correction(c.clone()));
+    }
+    stages.finish(s, on_event);
+
+    let s = stages.start("planning", on_event);
+    let planned = plan_stage(&domain, scenario, kb, &problem_name, &planner)?;
+    if let Some(p) = &planned.plan {
+        on_event(&Event::Plan(
+            p.steps.iter().map(|s| s.to_string()).collect(),
+            p.cost,
+        ));
+    }
+    let budget_s = planner.timeout.map_or(0.0, |t| t.as_secs_f64());
+    let mut planning = vec![PlanningRecord::new(
+        0,
+        planned.plan.is_some(),
+        &planned.stats,
+        budget_s,
+    )];
+    on_event(&Event::Planned(planning[0].clone()));
+    stages.finish(s, on_event);
+
+    let mut report = Report {
+        scenario: scenario.spec.name.clone(),
+        success: false,
+        reason: None,
+        anomalies: perception.anomalies.clone(),
+        perception,
+        corrections,
+        plan: vec![],
+        plan_cost: 0.0,
+        search: planned.stats.clone(),
+        planning: vec![],
+        driver: driver_name(&options.driver),
+        executed: vec![],
+        failures: vec![],
+        replans: vec![],
+        observations: vec![],
+        notes: vec![],
+        trace: vec![],
+        expect: vec![],
+        stages_ms: BTreeMap::new(),
+    };
+    let Some(plan) = planned.plan else {
+        report.reason = Some(no_plan_reason(&planned.outcome, &planner));
+        report.planning = planning;
+        report.stages_ms = stages.ms;
+        return Ok(report);
+    };
+
+    let s = stages.start("execution", on_event);
+    let execution = execute::execute(
+        scenario,
+        &domain,
+        planned.kb,
+        &plan,
+        &options.driver,
+        &planner,
+        &options.detector,
+        on_event,
+    )?;
+    stages.finish(s, on_event);
+
+    planning.extend(
+        execution
+            .replans
+            .iter()
+            .map(|r| PlanningRecord::new(r.plan, r.found, &r.search, budget_s)),
+    );
+    let expect = expect_results(scenario, &execution);
+    let failed = unmet_expectations(&expect);
+    report.reason = if let Some(f) = &execution.failure {
+        Some(format!("execution failed: {f}"))
+    } else if !failed.is_empty() {
+        Some(failed.join("; "))
+    } else {
+        None
+    };
+    report.success = report.reason.is_none();
+    report.plan = plan.steps.iter().map(|s| s.to_string()).collect();
+    report.plan_cost = plan.cost;
+    report.planning = planning;
+    report.executed = execution.executed;
+    report.failures = execution.failures;
+    report.replans = execution.replans;
+    report.observations = execution.observations;
+    report.notes = execution.notes;
+    report.trace = execution.trace;
+    report.expect = expect;
+    report.stages_ms = stages.ms;
+    Ok(report)
+}
+
+/// Stage wall times, reported as they end.
+#[derive(Default)]
+struct Stages {
+    ms: BTreeMap<String, f64>,
+}
+
+impl Stages {
+    fn start(
+        &mut self,
+        name: &'static str,
+        on_event: &mut dyn FnMut(&Event),
+    ) -> (&'static str, Instant) {
+        on_event(&Event::StageStarted(name));
+        (name, Instant::now())
+    }
+    fn finish(&mut self, (name, t): (&'static str, Instant), on_event: &mut dyn FnMut(&Event)) {
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        self.ms.insert(name.to_string(), ms);
+        on_event(&Event::StageFinished(name, ms));
+    }
+}
+
+/// The domain, the knowledge base with its goal, the corrections and the problem's name.
+fn knowledge_stage(
+    scenario: &Scenario,
+    perception: &Perception,
+) -> Result<
+    (
+        planner::ast::Domain,
+        crate::kb::KnowledgeBase,
+        Vec<Correction>,
+        String,
+    ),
+    PipelineError,
+> {
     let domain_path = scenario.domain_path();
     let domain_text =
         std::fs::read_to_string(&domain_path).map_err(|source| PipelineError::Io {
@@ -216,66 +397,62 @@ pub fn run(
         })?;
     let domain = planner::parse_domain(&domain_text, &domain_path.display().to_string())?;
     let mut kb = knowledge::store_kb(&domain, scenario)?;
-    let corrections = knowledge::add_goal(&mut kb, scenario, &perception)?;
-    for c in &corrections {
-        on_event(&Event::Correction(c.clone()));
-    }
+    let corrections = knowledge::add_goal(&mut kb, scenario, perception)?;
     let problem_name = scenario.spec.name.replace(['_', ' '], "-");
-    let problem = kb.to_problem(&problem_name);
-    finish(s, &mut stages_ms, on_event);
+    Ok((domain, kb, corrections, problem_name))
+}
 
-    let s = stage("planning", on_event);
-    let result = planner::Planner::new(options.planner.clone()).plan(&domain, &problem)?;
-    let (plan, search) = match result.outcome {
-        PlanOutcome::Found(plan) => (Some(plan), result.stats),
-        PlanOutcome::Unsolvable | PlanOutcome::LimitReached => (None, result.stats),
+/// What the planning stage produced.
+struct Planned<'a> {
+    plan: Option<planner::Plan>,
+    outcome: PlanOutcome,
+    stats: SearchStats,
+    /// The live knowledge, given the whole store when the reduced task was unsolvable.
+    kb: knowledge::StoreKnowledge<'a>,
+}
+
+/// Plans on the task the knowledge gives the planner (the goal-relevant part of the store),
+/// on the whole store when that proves unsolvable, and validates the plan on the whole store.
+fn plan_stage<'a>(
+    domain: &planner::ast::Domain,
+    scenario: &'a Scenario,
+    kb: crate::kb::KnowledgeBase,
+    problem_name: &str,
+    config: &planner::PlannerConfig,
+) -> Result<Planned<'a>, PipelineError> {
+    let mut knowledge = knowledge::StoreKnowledge::new(kb, domain, scenario, problem_name);
+    let result = crate::skills::exec::replan(domain, &mut knowledge, config)?;
+    let plan = match &result.outcome {
+        PlanOutcome::Found(p) => Some(p.clone()),
+        PlanOutcome::Unsolvable | PlanOutcome::LimitReached => None,
     };
-    if let Some(p) = &plan {
-        on_event(&Event::Plan(
-            p.steps.iter().map(|s| s.to_string()).collect(),
-            p.cost,
-        ));
+    Ok(Planned {
+        plan,
+        outcome: result.outcome,
+        stats: result.stats,
+        kb: knowledge,
+    })
+}
+
+/// Why the planning stage gave no plan, in words that name the budget.
+fn no_plan_reason(outcome: &PlanOutcome, config: &planner::PlannerConfig) -> String {
+    let budget = config
+        .timeout
+        .map_or_else(|| "no".to_string(), |t| format!("{} s", t.as_secs_f64()));
+    match (outcome, config.search) {
+        (PlanOutcome::Unsolvable, _) => "the planner found no plan: the task is unsolvable".into(),
+        (_, planner::SearchKind::Astar) => format!(
+            "the planner found no optimal plan (A* with {}) within the planning budget of {budget} \
+             (scenario key planning.budget_s; planning.optimal: false plans anytime instead)",
+            config.heuristic
+        ),
+        _ => format!("the planner found no plan within the planning budget of {budget} (planning.budget_s)"),
     }
-    finish(s, &mut stages_ms, on_event);
+}
 
-    let Some(plan) = plan else {
-        return Ok(Report {
-            scenario: scenario.spec.name.clone(),
-            success: false,
-            reason: Some("the planner found no plan".into()),
-            anomalies: perception.anomalies.clone(),
-            perception,
-            corrections,
-            plan: vec![],
-            plan_cost: 0.0,
-            search,
-            driver: driver_name(&options.driver),
-            executed: vec![],
-            failures: vec![],
-            replans: vec![],
-            observations: vec![],
-            notes: vec![],
-            trace: vec![],
-            expect: vec![],
-            stages_ms,
-        });
-    };
-
-    let s = stage("execution", on_event);
-    let execution = execute::execute(
-        scenario,
-        &domain,
-        kb,
-        &problem_name,
-        &plan,
-        &options.driver,
-        &options.planner,
-        &options.detector,
-        on_event,
-    )?;
-    finish(s, &mut stages_ms, on_event);
-
-    let expect: Vec<ExpectResult> = scenario
+/// Each `expect:` entry against where execution left the items.
+fn expect_results(scenario: &Scenario, execution: &Execution) -> Vec<ExpectResult> {
+    scenario
         .spec
         .expect
         .iter()
@@ -290,18 +467,27 @@ pub fn run(
                 .get(&e.item.value)
                 .copied()
                 .unwrap_or_default();
+            let want = e.at.value.as_str();
+            // a row id or the buffer, or a group: any row meant for it
+            let place_ok = found.as_deref() == Some(want)
+                || found.as_deref().is_some_and(|f| {
+                    scenario.world.row(f).and_then(|r| r.group.as_deref()) == Some(want)
+                });
             ExpectResult {
                 item: e.item.value.clone(),
                 expected: e.at.value.clone(),
-                ok: found.as_deref() == Some(e.at.value.as_str())
-                    && e.orientation.is_none_or(|o| o == found_orientation),
+                ok: place_ok && e.orientation.is_none_or(|o| o == found_orientation),
                 found,
                 orientation: e.orientation,
                 found_orientation,
             }
         })
-        .collect();
-    let failed: Vec<String> = expect
+        .collect()
+}
+
+/// The unmet entries, in words.
+fn unmet_expectations(expect: &[ExpectResult]) -> Vec<String> {
+    expect
         .iter()
         .filter(|e| !e.ok)
         .map(|e| {
@@ -319,32 +505,5 @@ pub fn run(
                 e.expected,
             )
         })
-        .collect();
-    let reason = if let Some(f) = &execution.failure {
-        Some(format!("execution failed: {f}"))
-    } else if !failed.is_empty() {
-        Some(failed.join("; "))
-    } else {
-        None
-    };
-    Ok(Report {
-        scenario: scenario.spec.name.clone(),
-        success: reason.is_none(),
-        reason,
-        anomalies: perception.anomalies.clone(),
-        perception,
-        corrections,
-        plan: plan.steps.iter().map(|s| s.to_string()).collect(),
-        plan_cost: plan.cost,
-        search,
-        driver: driver_name(&options.driver),
-        executed: execution.executed,
-        failures: execution.failures,
-        replans: execution.replans,
-        observations: execution.observations,
-        notes: execution.notes,
-        trace: execution.trace,
-        expect,
-        stages_ms,
-    })
+        .collect()
 }

@@ -4,8 +4,8 @@ use super::ast::{self, Condition, Term};
 use super::check::{self, TypeTable};
 use super::error::PlannerError;
 use super::ground::{self, GroundLimits, GroundTask};
-use super::heuristic;
-use super::search::{self, CancelToken, Limits, SearchOutcome, SearchStats};
+use super::anytime;
+use super::search::{CancelToken, Improvement, Limits, SearchOutcome, SearchStats};
 use super::state::{holds, true_facts, StateSpace};
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, HashSet};
@@ -154,6 +154,10 @@ pub enum SearchKind {
     Gbfs,
     /// Lazy greedy best-first search with preferred operators.
     LazyGbfs,
+    /// Anytime search as LAMA: a lazy greedy first plan, then restarting weighted A* with
+    /// falling weights and A* with LM-cut, each bounded by the best cost so far, until the
+    /// time limit ([`PlannerConfig::timeout`]) or a proof of optimality.
+    Anytime,
 }
 
 impl std::str::FromStr for SearchKind {
@@ -164,9 +168,10 @@ impl std::str::FromStr for SearchKind {
             "wastar" => SearchKind::Wastar,
             "gbfs" => SearchKind::Gbfs,
             "lazy-gbfs" => SearchKind::LazyGbfs,
+            "anytime" => SearchKind::Anytime,
             _ => {
                 return Err(format!(
-                    "unknown search `{s}` (astar, wastar, gbfs, lazy-gbfs)"
+                    "unknown search `{s}` (astar, wastar, gbfs, lazy-gbfs, anytime)"
                 ))
             }
         })
@@ -187,7 +192,7 @@ impl std::str::FromStr for SearchKind {
 pub struct PlannerConfig {
     /// Search engine.
     pub search: SearchKind,
-    /// Heuristic name (see [`heuristic::REGISTRY`]), or several joined by `+` that
+    /// Heuristic name (see [`crate::planner::heuristic::REGISTRY`]), or several joined by `+` that
     /// `lazy-gbfs` alternates between (`ff+lmcount`).
     pub heuristic: String,
     /// Weight for weighted A*.
@@ -224,6 +229,24 @@ impl PlannerConfig {
         PlannerConfig {
             search: SearchKind::Astar,
             heuristic: heuristic.into(),
+            ..Self::default()
+        }
+    }
+
+    /// The anytime search ([`SearchKind::Anytime`]) with a time budget for grounding and
+    /// search together: the best plan found within it wins.
+    ///
+    /// ```
+    /// use shelfbot::planner::{PlannerConfig, SearchKind};
+    /// let c = PlannerConfig::anytime(std::time::Duration::from_secs(2));
+    /// assert_eq!(c.search, SearchKind::Anytime);
+    /// assert_eq!(c.timeout, Some(std::time::Duration::from_secs(2)));
+    /// ```
+    pub fn anytime(budget: Duration) -> Self {
+        PlannerConfig {
+            search: SearchKind::Anytime,
+            heuristic: "ff+lmcount".into(),
+            timeout: Some(budget),
             ..Self::default()
         }
     }
@@ -278,40 +301,58 @@ impl Planner {
 
     /// Checks, grounds and searches. Bad input is an `Err`; no plan is an `Ok` outcome.
     pub fn plan(&self, d: &ast::Domain, p: &ast::Problem) -> Result<PlanResult, PlannerError> {
+        self.plan_with(d, p, &mut |_, _| {})
+    }
+
+    /// [`plan`](Self::plan), calling `on_plan` with every plan as it is found (with the
+    /// anytime search, each one cheaper than the one before; the result holds the last).
+    ///
+    /// ```
+    /// use shelfbot::planner::{parse_domain, parse_problem, Planner, PlannerConfig};
+    /// use std::time::Duration;
+    /// let d = parse_domain("(define (domain sw) (:predicates (on) (off))
+    ///     (:action flip :parameters () :precondition (off) :effect (and (on) (not (off)))))", "sw.pddl").unwrap();
+    /// let p = parse_problem("(define (problem p) (:domain sw) (:init (off)) (:goal (on)))", "p.pddl").unwrap();
+    /// let mut costs = Vec::new();
+    /// let planner = Planner::new(PlannerConfig::anytime(Duration::from_secs(2)));
+    /// let r = planner.plan_with(&d, &p, &mut |plan, _| costs.push(plan.cost)).unwrap();
+    /// assert_eq!(costs, vec![1.0]);
+    /// assert!(r.stats.proven_optimal);
+    /// ```
+    pub fn plan_with(
+        &self,
+        d: &ast::Domain,
+        p: &ast::Problem,
+        on_plan: &mut dyn FnMut(&Plan, &Improvement),
+    ) -> Result<PlanResult, PlannerError> {
         let t0 = Instant::now();
         validate_task(d, p)?;
         let task = ground::ground(d, p, self.config.ground_limits)?;
         let translate_ms = t0.elapsed().as_secs_f64() * 1e3;
         let deadline = self.config.timeout.map(|t| t0 + t);
-        let mut r = self.plan_task_until(&task, deadline)?;
+        let mut r = self.plan_task_until(&task, deadline, t0, on_plan)?;
         r.stats.translate_ms = translate_ms;
+        r.stats.ground_ops = task.ops.len();
         Ok(r)
     }
 
     /// Searches an already grounded task.
     pub fn plan_task(&self, task: &GroundTask) -> Result<PlanResult, PlannerError> {
-        let deadline = self.config.timeout.map(|t| Instant::now() + t);
-        self.plan_task_until(task, deadline)
+        let t0 = Instant::now();
+        let deadline = self.config.timeout.map(|t| t0 + t);
+        let mut r = self.plan_task_until(task, deadline, t0, &mut |_, _| {})?;
+        r.stats.ground_ops = task.ops.len();
+        Ok(r)
     }
 
     fn plan_task_until(
         &self,
         task: &GroundTask,
         deadline: Option<Instant>,
+        started: Instant,
+        on_plan: &mut dyn FnMut(&Plan, &Improvement),
     ) -> Result<PlanResult, PlannerError> {
         let _span = tracing::info_span!("search", search = ?self.config.search, heuristic = %self.config.heuristic).entered();
-        let greedy = matches!(self.config.search, SearchKind::Gbfs | SearchKind::LazyGbfs);
-        let names: Vec<&str> = self.config.heuristic.split('+').map(str::trim).collect();
-        if names.len() > 1 && self.config.search != SearchKind::LazyGbfs {
-            return Err(PlannerError::Invalid(format!(
-                "heuristic `{}`: alternating between several heuristics needs --search lazy-gbfs",
-                self.config.heuristic
-            )));
-        }
-        let mut hs = names
-            .iter()
-            .map(|n| heuristic::make(n, task, greedy))
-            .collect::<Result<Vec<_>, _>>()?;
         let limits = Limits {
             deadline,
             memory_bytes: self.config.memory_limit_mb.map(|m| (m as usize) << 20),
@@ -319,64 +360,52 @@ impl Planner {
         };
         let mut stats = SearchStats::default();
         let t = Instant::now();
-        let out = if task.goal_impossible {
-            SearchOutcome::Unsolvable
+        let to_plan = |ops: &[u32]| Plan {
+            steps: ops
+                .iter()
+                .map(|&o| {
+                    let op = &task.ops[o as usize];
+                    PlanStep {
+                        action: op.action.clone(),
+                        args: op.args.clone(),
+                    }
+                })
+                .collect(),
+            cost: anytime::plan_cost(task, ops),
+            unit_cost: task.unit_cost,
+        };
+        let out = if self.config.search == SearchKind::Anytime {
+            anytime::anytime(task, &limits, &mut stats, started, &mut |ops, imp| {
+                on_plan(&to_plan(ops), imp)
+            })?
         } else {
-            match self.config.search {
-                SearchKind::Astar => {
-                    search::eager(task, hs[0].as_mut(), 1.0, 1.0, true, &limits, &mut stats)
-                }
-                SearchKind::Wastar => search::eager(
-                    task,
-                    hs[0].as_mut(),
-                    1.0,
-                    self.config.weight,
-                    true,
-                    &limits,
-                    &mut stats,
-                ),
-                SearchKind::Gbfs => {
-                    search::eager(task, hs[0].as_mut(), 0.0, 1.0, false, &limits, &mut stats)
-                }
-                SearchKind::LazyGbfs => {
-                    let pref = hs.iter().any(|h| h.properties().preferred_operators);
-                    let mut refs: Vec<&mut dyn heuristic::Heuristic> = hs
-                        .iter_mut()
-                        .map(|h| -> &mut dyn heuristic::Heuristic { &mut **h })
-                        .collect();
-                    search::lazy_greedy_multi(
-                        task,
-                        &mut refs,
-                        pref,
-                        self.config.lifo_ties,
-                        &limits,
-                        &mut stats,
-                    )
-                }
+            let config = anytime::SearchConfig {
+                search: self.config.search,
+                heuristic: &self.config.heuristic,
+                weight: self.config.weight,
+                lifo_ties: self.config.lifo_ties,
+            };
+            let out = anytime::run_config(task, &config, f64::INFINITY, &limits, &mut stats)?;
+            if let SearchOutcome::Plan(ops) = &out {
+                let imp = Improvement {
+                    config: config.to_string(),
+                    cost: anytime::plan_cost(task, ops),
+                    length: ops.len(),
+                    at_ms: started.elapsed().as_secs_f64() * 1e3,
+                };
+                on_plan(&to_plan(ops), &imp);
+                stats.improvements.push(imp);
             }
+            out
         };
         stats.search_ms = t.elapsed().as_secs_f64() * 1e3;
-        stats.peak_memory_kb = search::peak_memory_kb();
+        stats.peak_memory_kb = super::search::peak_memory_kb();
         let outcome = match out {
             SearchOutcome::Plan(ops) => {
-                let steps: Vec<PlanStep> = ops
-                    .iter()
-                    .map(|&o| {
-                        let op = &task.ops[o as usize];
-                        PlanStep {
-                            action: op.action.clone(),
-                            args: op.args.clone(),
-                        }
-                    })
-                    .collect();
-                let cost = ops.iter().map(|&o| task.ops[o as usize].cost).sum();
-                stats.plan_length = steps.len();
-                stats.cost = cost;
-                PlanOutcome::Found(Plan {
-                    steps,
-                    cost,
-                    unit_cost: task.unit_cost,
-                })
+                let plan = to_plan(&ops);
+                stats.plan_length = plan.steps.len();
+                stats.cost = plan.cost;
+                PlanOutcome::Found(plan)
             }
             SearchOutcome::Unsolvable => PlanOutcome::Unsolvable,
             SearchOutcome::LimitReached => PlanOutcome::LimitReached,
@@ -789,6 +818,199 @@ impl std::fmt::Display for ValidationReport {
     }
 }
 
+/// Plan validation on the lifted task, as VAL does: each step's action is instantiated with
+/// its arguments, its precondition evaluated on the current atoms and its effects applied,
+/// so a plan is checked without grounding the task (a store of thousands of items grounds
+/// into millions of operators, but its plans are checked in milliseconds).
+struct LiftedRun<'a> {
+    domain: &'a ast::Domain,
+    eval: Evaluator,
+    facts: AtomSet,
+    fluents: HashMap<(String, Vec<String>), f64>,
+    unit_cost: bool,
+}
+
+impl<'a> LiftedRun<'a> {
+    /// `None` where the lifted check does not apply (derived predicates): the caller grounds.
+    fn new(d: &'a ast::Domain, p: &ast::Problem) -> Option<Self> {
+        if !d.derived.is_empty() {
+            return None;
+        }
+        let sim_objects = {
+            let mut objects: Vec<(String, ast::TypeRef)> = Vec::new();
+            let mut seen = HashSet::new();
+            for o in d.constants.iter().chain(&p.objects) {
+                if seen.insert(o.name.name.to_ascii_lowercase()) {
+                    objects.push((o.name.name.to_ascii_lowercase(), o.ty.clone()));
+                }
+            }
+            objects
+        };
+        let eval = Evaluator {
+            types: TypeTable::new(d),
+            objects: sim_objects,
+        };
+        let mut facts = AtomSet::new();
+        let mut fluents = HashMap::new();
+        for e in &p.init {
+            match e {
+                ast::InitEntry::Atom(a) => {
+                    facts.insert(lower(eval.atom_text(a, &[])));
+                }
+                ast::InitEntry::Assign(a, v) => {
+                    fluents.insert(lower(eval.atom_text(a, &[])), *v);
+                }
+            }
+        }
+        Some(LiftedRun {
+            domain: d,
+            eval,
+            facts,
+            fluents,
+            unit_cost: p.metric.is_none(),
+        })
+    }
+
+    /// Applies `step`; its cost, or why it cannot be applied.
+    fn apply(&mut self, step: &PlanStep) -> Result<f64, Unmet> {
+        let unknown = || Unmet {
+            step: step.to_string(),
+            unknown_action: true,
+            unmet: Vec::new(),
+        };
+        let a = self
+            .domain
+            .actions
+            .iter()
+            .find(|a| a.name.name.eq_ignore_ascii_case(&step.action))
+            .ok_or_else(unknown)?;
+        if a.params.len() != step.args.len() {
+            return Err(unknown());
+        }
+        let mut env: Vec<(String, String)> = a
+            .params
+            .iter()
+            .map(|p| p.name.name.clone())
+            .zip(step.args.iter().map(|s| s.to_ascii_lowercase()))
+            .collect();
+        let mut unmet = Vec::new();
+        for (prm, obj) in a.params.iter().zip(&step.args) {
+            let obj = obj.to_ascii_lowercase();
+            match self.eval.objects.iter().find(|(o, _)| *o == obj) {
+                None => unmet.push(format!("unknown object `{obj}`")),
+                Some((_, ty)) if !self.eval.types.fits(ty, &prm.ty) => unmet.push(format!(
+                    "`{obj}` is not of type `{}`",
+                    prm.ty.names().join(" ")
+                )),
+                _ => {}
+            }
+        }
+        if let Some(pre) = &a.precondition {
+            self.eval.unmet(pre, &mut env, &self.facts, &mut unmet);
+        }
+        if !unmet.is_empty() {
+            return Err(Unmet {
+                step: step.to_string(),
+                unknown_action: false,
+                unmet,
+            });
+        }
+        let mut change = EffectSet::default();
+        if let Some(e) = &a.effect {
+            self.collect(e, &mut env, &mut change).map_err(|why| Unmet {
+                step: step.to_string(),
+                unknown_action: false,
+                unmet: vec![why],
+            })?;
+        }
+        for d in &change.del {
+            self.facts.remove(d);
+        }
+        self.facts.extend(change.add);
+        Ok(if self.unit_cost { 1.0 } else { change.cost })
+    }
+
+    /// Collects the effects of `e` under `env` (conditions read the state before the step).
+    fn collect(
+        &self,
+        e: &ast::Effect,
+        env: &mut Vec<(String, String)>,
+        out: &mut EffectSet,
+    ) -> Result<(), String> {
+        match e {
+            ast::Effect::Add(a) => out.add.push(lower(self.eval.atom_text(a, env))),
+            ast::Effect::Delete(a) => out.del.push(lower(self.eval.atom_text(a, env))),
+            ast::Effect::And(es) => {
+                for e in es {
+                    self.collect(e, env, out)?;
+                }
+            }
+            ast::Effect::When(c, body) => {
+                if self.eval.eval(c, env, &self.facts) {
+                    self.collect(body, env, out)?;
+                }
+            }
+            ast::Effect::Forall(vs, body) => self.collect_forall(vs, body, env, out)?,
+            ast::Effect::Increase(target, expr) => {
+                if target.predicate.name.eq_ignore_ascii_case("total-cost") {
+                    out.cost += match expr {
+                        ast::NumExpr::Number(n) => *n,
+                        ast::NumExpr::Fluent(f) => {
+                            let key = lower(self.eval.atom_text(f, env));
+                            *self.fluents.get(&key).ok_or_else(|| {
+                                format!("undefined fluent {}", fmt_atom(&key.0, &key.1))
+                            })?
+                        }
+                    };
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn collect_forall(
+        &self,
+        vs: &[ast::Typed],
+        body: &ast::Effect,
+        env: &mut Vec<(String, String)>,
+        out: &mut EffectSet,
+    ) -> Result<(), String> {
+        let Some((first, rest)) = vs.split_first() else {
+            return self.collect(body, env, out);
+        };
+        for o in self.eval.objs(&first.ty) {
+            env.push((first.name.name.clone(), o));
+            let r = self.collect_forall(rest, body, env, out);
+            env.pop();
+            r?;
+        }
+        Ok(())
+    }
+
+    fn unmet_goals(&self, p: &ast::Problem) -> Vec<String> {
+        let mut out = Vec::new();
+        if let Some(g) = &p.goal {
+            self.eval.unmet(g, &mut Vec::new(), &self.facts, &mut out);
+        }
+        out
+    }
+}
+
+/// What one step adds, deletes and costs.
+#[derive(Default)]
+struct EffectSet {
+    add: Vec<(String, Vec<String>)>,
+    del: Vec<(String, Vec<String>)>,
+    cost: f64,
+}
+
+fn lower((p, args): (String, Vec<String>)) -> (String, Vec<String>) {
+    (
+        p.to_ascii_lowercase(),
+        args.into_iter().map(|a| a.to_ascii_lowercase()).collect(),
+    )
+}
+
 /// Runs plans and reports the first failing step or the unmet goal facts.
 ///
 /// ```
@@ -805,14 +1027,46 @@ impl std::fmt::Display for ValidationReport {
 pub struct Validator;
 
 impl Validator {
-    /// Validates `steps` on the task.
+    /// Validates `steps` on the task. The task is not grounded (each step is checked on the
+    /// lifted actions, so this is fast on tasks of any size), except for domains with derived
+    /// predicates, which go through a [`Simulator`].
     pub fn validate(
         d: &ast::Domain,
         p: &ast::Problem,
         steps: &[PlanStep],
     ) -> Result<ValidationReport, PlannerError> {
-        let sim = Simulator::new(d, p)?;
-        Ok(Self::validate_with(&sim, steps))
+        validate_task(d, p)?;
+        let Some(mut run) = LiftedRun::new(d, p) else {
+            let sim = Simulator::new(d, p)?;
+            return Ok(Self::validate_with(&sim, steps));
+        };
+        let mut cost = 0.0;
+        for (i, st) in steps.iter().enumerate() {
+            match run.apply(st) {
+                Ok(c) => cost += c,
+                Err(u) => {
+                    return Ok(ValidationReport {
+                        valid: false,
+                        failed_step: Some(i),
+                        unmet: if u.unknown_action {
+                            vec!["unknown action".to_string()]
+                        } else {
+                            u.unmet
+                        },
+                        unmet_goals: Vec::new(),
+                        cost,
+                    })
+                }
+            }
+        }
+        let unmet_goals = run.unmet_goals(p);
+        Ok(ValidationReport {
+            valid: unmet_goals.is_empty(),
+            failed_step: None,
+            unmet: Vec::new(),
+            unmet_goals,
+            cost,
+        })
     }
 
     /// Validates `steps` with an existing simulator.

@@ -40,8 +40,11 @@ pub struct PlanArgs {
     pub domain: PathBuf,
     /// The problem file.
     pub problem: PathBuf,
-    /// Search engine: astar, wastar, gbfs, lazy-gbfs (default: lazy-gbfs with preferred
-    /// operators, a lama-first-like configuration).
+    /// Search engine: astar, wastar, gbfs, lazy-gbfs, anytime (default: lazy-gbfs with
+    /// preferred operators, a lama-first-like configuration; anytime: LAMA's schedule of a
+    /// greedy first plan, then weighted A* with falling weights and A* + LM-cut, each bounded
+    /// by the best cost so far, until --timeout; it prints every improvement and ignores
+    /// --heuristic and --weight).
     #[arg(long, default_value = "lazy-gbfs")]
     pub search: SearchKind,
     /// Heuristic: blind, goalcount, hmax, hadd, ff, lmcut, lmcount, or several joined by `+`
@@ -195,20 +198,39 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<u8> {
         lifo_ties: args.lifo,
         ..PlannerConfig::default()
     };
-    let result = match Planner::new(config).plan(&d, &p) {
+    let anytime = config.search == SearchKind::Anytime;
+    let mut write_error = None;
+    let mut on_plan = |plan: &super::Plan, imp: &super::Improvement| {
+        if !anytime {
+            return;
+        }
+        println!(
+            "; plan found: cost {}, {} steps, {:.1} ms, by {}",
+            imp.cost, imp.length, imp.at_ms, imp.config
+        );
+        // the best plan so far is on disk at once: a run stopped later keeps it
+        if let Some(f) = &args.plan_file {
+            if let Err(e) = write_atomically(f, &plan.to_ipc()) {
+                write_error.get_or_insert(e);
+            }
+        }
+    };
+    let result = match Planner::new(config).plan_with(&d, &p, &mut on_plan) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
             return Ok(EXIT_INPUT_ERROR);
         }
     };
+    if let Some(e) = write_error {
+        return Err(e);
+    }
     let code = match &result.outcome {
         PlanOutcome::Found(plan) => {
             let text = plan.to_ipc();
             print!("{text}");
             if let Some(f) = &args.plan_file {
-                std::fs::write(f, &text)
-                    .with_context(|| format!("cannot write {}", f.display()))?;
+                write_atomically(f, &text)?;
             }
             EXIT_OK
         }
@@ -223,6 +245,16 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<u8> {
     };
     println!("{}", result.stats);
     Ok(code)
+}
+
+/// Writes `text` to `path` through a temporary file in the same folder and a rename, so
+/// that a reader never sees half a plan.
+fn write_atomically(path: &Path, text: &str) -> anyhow::Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Runs `validate`; returns the process exit code.

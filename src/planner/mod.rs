@@ -22,6 +22,7 @@
 #![warn(missing_docs)]
 
 mod api;
+pub mod anytime;
 pub mod ast;
 pub(crate) mod check;
 pub mod cli;
@@ -42,7 +43,7 @@ pub use api::{
 pub use error::{PddlError, PlannerError, Severity};
 pub use ground::{ground, GroundLimits, GroundTask};
 pub use print::{print_domain, print_problem};
-pub use search::{CancelToken, SearchStats};
+pub use search::{CancelToken, Improvement, SearchStats};
 pub use span::Span;
 
 use error::SourceFile;

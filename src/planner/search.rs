@@ -27,10 +27,41 @@ pub struct SearchStats {
     pub cost: f64,
     /// Parsing-to-ground-task time in milliseconds.
     pub translate_ms: f64,
+    /// Ground operators of the task searched.
+    #[serde(default)]
+    pub ground_ops: usize,
     /// Search time in milliseconds.
     pub search_ms: f64,
     /// Peak resident memory of the process in KiB (0 where unknown).
     pub peak_memory_kb: u64,
+    /// Every plan the search found, in order, each cheaper than the one before (one entry
+    /// for a search that stops at its first plan; several for the anytime search).
+    #[serde(default)]
+    pub improvements: Vec<Improvement>,
+    /// Whether the final plan is proven optimal (found by A* with an admissible heuristic,
+    /// or no cheaper plan exists below it).
+    #[serde(default)]
+    pub proven_optimal: bool,
+}
+
+/// One plan found during a search: which configuration found it, its cost and when.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Improvement {
+    /// The configuration that found it (`lazy-gbfs(ff+lmcount)`, `wastar(ff, w=3)`, ...).
+    pub config: String,
+    /// The plan's cost.
+    pub cost: f64,
+    /// Steps of the plan.
+    pub length: usize,
+    /// Milliseconds since the planning call began (grounding included).
+    pub at_ms: f64,
+}
+
+impl SearchStats {
+    /// The cost of the first plan found (0 without a plan).
+    pub fn first_cost(&self) -> f64 {
+        self.improvements.first().map_or(self.cost, |i| i.cost)
+    }
 }
 
 impl std::fmt::Display for SearchStats {
@@ -40,8 +71,25 @@ impl std::fmt::Display for SearchStats {
         writeln!(f, "; evaluated:      {}", self.evaluated)?;
         writeln!(f, "; plan length:    {}", self.plan_length)?;
         writeln!(f, "; cost:           {}", self.cost)?;
+        writeln!(f, "; ground ops:     {}", self.ground_ops)?;
         writeln!(f, "; translate time: {:.1} ms", self.translate_ms)?;
         writeln!(f, "; search time:    {:.1} ms", self.search_ms)?;
+        if self.improvements.len() > 1 {
+            writeln!(
+                f,
+                "; improvements:   {} (first cost {}, final cost {})",
+                self.improvements.len() - 1,
+                self.first_cost(),
+                self.cost
+            )?;
+        }
+        if self.plan_length > 0 || self.cost > 0.0 {
+            writeln!(
+                f,
+                "; optimal:        {}",
+                if self.proven_optimal { "proven" } else { "not proven" }
+            )?;
+        }
         write!(f, "; peak memory:    {} KB", self.peak_memory_kb)
     }
 }
@@ -245,6 +293,33 @@ pub fn eager(
     limits: &Limits,
     stats: &mut SearchStats,
 ) -> SearchOutcome {
+    eager_bounded(task, h, wg, wh, reopen, f64::INFINITY, limits, stats)
+}
+
+/// Whether a node with cost so far `g` and estimate `h` can still lead to a plan cheaper
+/// than `bound`: `g + h < bound` for an admissible `h`, `g < bound` otherwise (costs are
+/// never negative). A small tolerance keeps sums of fractional costs from passing as
+/// improvements.
+fn within_bound(g: f64, h: f64, admissible: bool, bound: f64) -> bool {
+    let lower = if admissible { g + h } else { g };
+    lower < bound - 1e-6 * bound.abs().max(1.0)
+}
+
+/// [`eager`] that only looks for plans cheaper than `bound` (as Fast Downward's `bound=`):
+/// successors that cannot lead to one are never queued, so a run that exhausts the space
+/// proves that no plan cheaper than `bound` exists ([`SearchOutcome::Unsolvable`]).
+#[allow(clippy::too_many_arguments)]
+pub fn eager_bounded(
+    task: &GroundTask,
+    h: &mut dyn Heuristic,
+    wg: f64,
+    wh: f64,
+    reopen: bool,
+    bound: f64,
+    limits: &Limits,
+    stats: &mut SearchStats,
+) -> SearchOutcome {
+    let admissible = h.properties().admissible;
     let space = StateSpace::new(task);
     let mut reg = Registry::new(space.words);
     let mut nodes: Vec<Node> = Vec::new();
@@ -256,6 +331,9 @@ pub fn eager(
     stats.evaluated += 1;
     let h0 = match eval(h, &init, &paths, root, 0, None) {
         Estimate::DeadEnd => return SearchOutcome::Unsolvable,
+        Estimate::Value(v) if !within_bound(0.0, v, admissible, bound) => {
+            return SearchOutcome::Unsolvable
+        }
         Estimate::Value(v) => v,
     };
     nodes.push(Node {
@@ -345,6 +423,10 @@ pub fn eager(
                 m.op = o;
                 m.h
             };
+            if !within_bound(g, hv, admissible, bound) {
+                // recorded (a cheaper path may still reach it), never queued at this cost
+                continue;
+            }
             order += 1;
             open.push(Entry {
                 f: wg * g + wh * hv,

@@ -1,4 +1,4 @@
-//! `shelfbot scenario validate FILE...` and `shelfbot scenario schema`.
+//! `shelfbot scenario validate FILE...`, `shelfbot scenario schema` and `shelfbot scenario generate`.
 
 use super::{schema::ScenarioFile, Scenario};
 use clap::Subcommand;
@@ -16,6 +16,29 @@ pub enum ScenarioCommand {
     },
     /// Print the JSON Schema of scenario files (generated from the Rust types).
     Schema,
+    /// Print a solvable generated store (scenario YAML with `expect:`): shelves of rows of
+    /// slots, with anomalies of the four kinds mixed (misplaced, out-of-stock with backroom
+    /// stock, fallen, shuffled).
+    Generate {
+        /// Shelves (one shelf unit each).
+        #[arg(long, default_value_t = 2)]
+        shelves: usize,
+        /// Rows per shelf (1-4).
+        #[arg(long, default_value_t = 2)]
+        rows: usize,
+        /// Slots per row (4-40).
+        #[arg(long, default_value_t = 10)]
+        slots: usize,
+        /// Empty slots in every row (room for items that go home).
+        #[arg(long, default_value_t = 2)]
+        free: usize,
+        /// Anomalies (one row each).
+        #[arg(long, default_value_t = 4)]
+        anomalies: usize,
+        /// Seed of every random choice (the same seed gives the same file).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
 }
 
 /// The JSON Schema of a scenario file, pretty-printed.
@@ -35,6 +58,25 @@ pub fn run(cmd: &ScenarioCommand) -> anyhow::Result<u8> {
     match cmd {
         ScenarioCommand::Schema => {
             print!("{}", schema_json());
+            Ok(0)
+        }
+        &ScenarioCommand::Generate {
+            shelves,
+            rows,
+            slots,
+            free,
+            anomalies,
+            seed,
+        } => {
+            let store = super::generate::Store {
+                shelves,
+                rows,
+                slots,
+                free,
+                anomalies,
+                seed,
+            };
+            print!("{}", store.generate()?);
             Ok(0)
         }
         ScenarioCommand::Validate { files } => {

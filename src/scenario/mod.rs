@@ -11,6 +11,7 @@
 //! maintained, panic-free on bad input and reports every error with line, column and a snippet.
 
 pub mod cli;
+pub mod generate;
 pub mod schema;
 mod world;
 
@@ -139,6 +140,7 @@ impl Scenario {
             other => other,
         };
         check(&spec, path).map_err(with_key)?;
+        check_planning(&spec, path, text)?;
         let world = World::build(&spec)
             .map_err(|(loc, message)| ScenarioError::Invalid {
                 path: path.to_path_buf(),
@@ -170,6 +172,27 @@ fn invalid<T>(path: &Path, id: &serde_saphyr::Spanned<T>, message: String) -> Sc
         column: id.referenced.column(),
         message,
     }
+}
+
+/// `planning.budget_s` must be a positive number of seconds.
+fn check_planning(spec: &ScenarioFile, path: &Path, text: &str) -> Result<(), ScenarioError> {
+    let b = spec.planning.budget_s;
+    if b.is_finite() && b > 0.0 && b <= 86_400.0 {
+        return Ok(());
+    }
+    let (line, column) = text
+        .lines()
+        .enumerate()
+        .find_map(|(i, l)| l.find("budget_s").map(|c| (i as u64 + 1, c as u64 + 1)))
+        .unwrap_or((0, 0));
+    Err(ScenarioError::Invalid {
+        path: path.to_path_buf(),
+        line,
+        column,
+        message: format!(
+            "key `planning.budget_s`: {b} is not a planning budget (seconds, more than 0, at most a day)"
+        ),
+    })
 }
 
 /// Cross-reference checks: every id unique, every reference resolves, every item in one slot.
@@ -334,12 +357,15 @@ fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
                 format!("expect: unknown item `{}`", e.item.value),
             ));
         }
-        if !rows.contains(e.at.value.as_str()) && e.at.value != spec.buffer.id {
+        if !rows.contains(e.at.value.as_str())
+            && !groups.contains(e.at.value.as_str())
+            && e.at.value != spec.buffer.id
+        {
             return Err(invalid(
                 path,
                 &e.at,
                 format!(
-                    "expect: `{}` is neither a row nor the buffer `{}`",
+                    "expect: `{}` is neither a row, a product group nor the buffer `{}`",
                     e.at.value, spec.buffer.id
                 ),
             ));

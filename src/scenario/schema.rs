@@ -44,6 +44,38 @@ pub struct ScenarioFile {
     /// Faults the (mock) robot and store inject during the run.
     #[serde(default)]
     pub faults: Vec<FaultSpec>,
+    /// How the robot plans: the time budget of each planning call, and whether only a proven
+    /// optimal plan will do.
+    #[serde(default)]
+    pub planning: PlanningSpec,
+}
+
+/// `planning:`: the budget of every planning call of the run (the first plan and every
+/// replan).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PlanningSpec {
+    /// Seconds for grounding and search together (default 2). The anytime search returns the
+    /// best plan found within it.
+    #[serde(default = "default_budget")]
+    pub budget_s: f64,
+    /// Only an optimal plan (A* with LM-cut) will do; without one within the budget the run
+    /// ends unsuccessfully, naming the budget (default false: anytime search).
+    #[serde(default)]
+    pub optimal: bool,
+}
+
+fn default_budget() -> f64 {
+    2.0
+}
+
+impl Default for PlanningSpec {
+    fn default() -> Self {
+        PlanningSpec {
+            budget_s: default_budget(),
+            optimal: false,
+        }
+    }
 }
 
 /// The store map: an occupancy grid drawn with characters.
@@ -234,7 +266,9 @@ pub struct ExpectSpec {
     /// The item.
     #[schemars(with = "String")]
     pub item: Id,
-    /// Row id or buffer id.
+    /// Row id, buffer id, or a product group id: then any row meant for that group will do
+    /// (a store with several rows of a group puts a stray item back on whichever row it looks
+    /// closest to).
     #[schemars(with = "String")]
     pub at: Id,
     /// How it must stand there (default: not checked).

@@ -87,7 +87,7 @@ pub struct WorldItem {
 }
 
 /// The geometry of a scenario.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct World {
     /// Grid width (cells).
     pub width: usize,
@@ -353,6 +353,30 @@ impl World {
     /// The item with this id.
     pub fn item(&self, id: &str) -> Option<&WorldItem> {
         self.items.iter().find(|i| i.id == id)
+    }
+
+    /// The world as one row's camera view needs it: that row and the items in its slots
+    /// only (no map, no other rows or locations), so that looking at one row costs what the
+    /// row holds, not what the store holds. `None` for an unknown row.
+    pub fn row_view(&self, row: &str) -> Option<World> {
+        let r = self.row(row)?;
+        let ids: std::collections::HashSet<&str> = r.contents.iter().flatten().map(String::as_str).collect();
+        Some(World {
+            width: 0,
+            height: 0,
+            resolution: self.resolution,
+            occupied: Vec::new(),
+            rows: vec![r.clone()],
+            items: self
+                .items
+                .iter()
+                .filter(|i| ids.contains(i.id.as_str()))
+                .cloned()
+                .collect(),
+            locations: BTreeMap::new(),
+            buffer_table: self.buffer_table,
+            buffer_id: self.buffer_id.clone(),
+        })
     }
 
     /// The location an item resting at `p` (bottom centre) is in: a row id, the buffer id, or

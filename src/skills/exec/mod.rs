@@ -31,7 +31,9 @@ mod library;
 pub use library::{default_diagnosis, failed_nodes, BtSkills, ScriptedSkills, ACTION_TREES};
 
 use crate::planner::ast::{Atom, Domain, Ident, InitEntry, Problem, Term};
-use crate::planner::{Plan, PlanOutcome, PlanStep, Planner, PlannerConfig, Simulator, Validator};
+use crate::planner::{
+    Plan, PlanOutcome, PlanStep, Planner, PlannerConfig, SearchStats, Simulator, Validator,
+};
 use crate::skills::bt::{BtError, Status, Tree};
 use serde::Serialize;
 
@@ -103,12 +105,25 @@ impl Observation {
 /// It is implemented for [`Problem`] (the facts are its `:init`); the pipeline's knowledge
 /// base implements it by emitting its problem and replacing its facts.
 pub trait KnowledgeStore {
-    /// The current state and goal as a problem.
+    /// The current state and goal as the problem the planner gets (it may leave out objects
+    /// that no goal needs; see [`full_problem`](Self::full_problem)).
     fn problem(&self) -> Problem;
-    /// Replaces all facts by `facts` (the state after an action's effects).
+    /// Replaces the facts of [`problem`](Self::problem)'s objects by `facts` (the state after
+    /// an action's effects).
     fn set_facts(&mut self, facts: &[GroundFact]) -> Result<(), ExecError>;
     /// Applies an observation.
     fn observe(&mut self, obs: &Observation) -> Result<(), ExecError>;
+    /// The whole state and goal, every object included (the same as
+    /// [`problem`](Self::problem) for a store that leaves nothing out): every plan is
+    /// validated on it.
+    fn full_problem(&self) -> Problem {
+        self.problem()
+    }
+    /// Makes [`problem`](Self::problem) the full problem from now on, after a reduced one
+    /// proved unsolvable; returns whether anything changed.
+    fn widen(&mut self) -> bool {
+        false
+    }
 }
 
 fn atom(p: &str, args: &[String]) -> Atom {
@@ -295,6 +310,9 @@ pub struct ReplanRecord {
     pub cost: f64,
     /// Whether the planner found a plan.
     pub found: bool,
+    /// The planner's statistics (grounded operators, first and final cost of an anytime
+    /// search, its improvements, whether optimality was proven, times).
+    pub search: SearchStats,
 }
 
 /// The outcome of executing a plan with replanning.
@@ -549,7 +567,7 @@ pub fn execute_with(
             kb.observe(&obs)?;
         }
         plan_no += 1;
-        let result = Planner::new(cfg.planner.clone()).plan(domain, &kb.problem())?;
+        let result = replan(domain, kb, &cfg.planner)?;
         match result.outcome {
             PlanOutcome::Found(p) => {
                 tracing::info!(plan = plan_no, steps = p.steps.len(), "replanned");
@@ -559,6 +577,7 @@ pub fn execute_with(
                     steps: p.steps.iter().map(|s| s.to_string()).collect(),
                     cost: p.cost,
                     found: true,
+                    search: result.stats,
                 });
                 if let Some(r) = report.replans.last() {
                     on_event(ExecEvent::Replan(r));
@@ -572,6 +591,7 @@ pub fn execute_with(
                     steps: Vec::new(),
                     cost: 0.0,
                     found: false,
+                    search: result.stats,
                 });
                 give_up(
                     &mut report,
@@ -582,6 +602,30 @@ pub fn execute_with(
             }
         }
     }
+}
+
+/// Plans from the live knowledge: on the task `kb` gives the planner, and on the full task
+/// once more if that one is a reduced task that proved unsolvable. A plan found is
+/// validated on the full task before it is used.
+pub fn replan(
+    domain: &Domain,
+    kb: &mut dyn KnowledgeStore,
+    planner: &PlannerConfig,
+) -> Result<crate::planner::PlanResult, ExecError> {
+    let mut result = Planner::new(planner.clone()).plan(domain, &kb.problem())?;
+    if result.outcome == PlanOutcome::Unsolvable && kb.widen() {
+        tracing::info!("the reduced task is unsolvable: planning on the full task");
+        result = Planner::new(planner.clone()).plan(domain, &kb.problem())?;
+    }
+    if let PlanOutcome::Found(p) = &result.outcome {
+        let check = Validator::validate(domain, &kb.full_problem(), &p.steps)?;
+        if !check.valid {
+            return Err(ExecError::Knowledge(format!(
+                "the plan for the reduced task is not valid on the full task: {check}"
+            )));
+        }
+    }
+    Ok(result)
 }
 
 fn sorted_facts(atoms: &[GroundFact]) -> Vec<String> {

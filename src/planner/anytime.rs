@@ -1,0 +1,177 @@
+//! Running one search configuration, and the anytime schedule built from them.
+//!
+//! The anytime search follows LAMA: a greedy first plan as fast as possible (lazy greedy
+//! best-first search on h_FF and the landmark count with unit costs, as lama-first), then
+//! restarting weighted A* on the real costs with falling weights, and last A* with LM-cut.
+//! Every phase after the first only looks for plans cheaper than the best so far (Fast
+//! Downward's `bound=`), so each plan found is an improvement; a bounded phase that exhausts
+//! its space proves that the best plan is optimal. All phases share one deadline, one cancel
+//! token and one set of counters.
+
+use super::ground::GroundTask;
+use super::heuristic::{self, Heuristic};
+use super::search::{self, Improvement, Limits, SearchOutcome, SearchStats};
+use super::{PlannerError, SearchKind};
+use std::time::Instant;
+
+/// One search configuration: engine, heuristic(s) and weight.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SearchConfig<'a> {
+    /// The engine (not [`SearchKind::Anytime`]).
+    pub search: SearchKind,
+    /// Heuristic name, or several joined by `+` for `lazy-gbfs`.
+    pub heuristic: &'a str,
+    /// Weight of weighted A*.
+    pub weight: f64,
+    /// Lazy greedy search: ties last-in-first-out.
+    pub lifo_ties: bool,
+}
+
+impl std::fmt::Display for SearchConfig<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let name = match self.search {
+            SearchKind::Astar => "astar",
+            SearchKind::Wastar => "wastar",
+            SearchKind::Gbfs => "gbfs",
+            SearchKind::LazyGbfs => "lazy-gbfs",
+            SearchKind::Anytime => "anytime",
+        };
+        if self.search == SearchKind::Wastar {
+            write!(f, "{name}({}, w={})", self.heuristic, self.weight)
+        } else {
+            write!(f, "{name}({})", self.heuristic)
+        }
+    }
+}
+
+/// The anytime schedule after the first plan: weighted A* on h_FF with real costs, with
+/// falling weights, then A* with LM-cut (admissible: what it finds, or fails to find below
+/// the bound, is proven optimal).
+pub const IMPROVE: &[(SearchKind, &str, f64)] = &[
+    (SearchKind::Wastar, "ff", 5.0),
+    (SearchKind::Wastar, "ff", 3.0),
+    (SearchKind::Wastar, "ff", 2.0),
+    (SearchKind::Wastar, "ff", 1.5),
+    (SearchKind::Astar, "lmcut", 1.0),
+];
+
+/// The first phase: lama-first's configuration.
+pub const FIRST: (SearchKind, &str) = (SearchKind::LazyGbfs, "ff+lmcount");
+
+/// Runs one configuration on `task`, looking only for plans cheaper than `bound` (eager
+/// engines; lazy greedy search ignores the bound and returns its first plan).
+pub fn run_config(
+    task: &GroundTask,
+    config: &SearchConfig<'_>,
+    bound: f64,
+    limits: &Limits,
+    stats: &mut SearchStats,
+) -> Result<SearchOutcome, PlannerError> {
+    let greedy = matches!(config.search, SearchKind::Gbfs | SearchKind::LazyGbfs);
+    let names: Vec<&str> = config.heuristic.split('+').map(str::trim).collect();
+    if names.len() > 1 && config.search != SearchKind::LazyGbfs {
+        return Err(PlannerError::Invalid(format!(
+            "heuristic `{}`: alternating between several heuristics needs --search lazy-gbfs",
+            config.heuristic
+        )));
+    }
+    let mut hs = names
+        .iter()
+        .map(|n| heuristic::make(n, task, greedy))
+        .collect::<Result<Vec<_>, _>>()?;
+    if task.goal_impossible {
+        return Ok(SearchOutcome::Unsolvable);
+    }
+    let admissible = hs[0].properties().admissible;
+    let h0 = hs[0].as_mut();
+    let out = match config.search {
+        SearchKind::Astar => search::eager_bounded(task, h0, 1.0, 1.0, true, bound, limits, stats),
+        SearchKind::Wastar => {
+            search::eager_bounded(task, h0, 1.0, config.weight, true, bound, limits, stats)
+        }
+        SearchKind::Gbfs => search::eager_bounded(task, h0, 0.0, 1.0, false, bound, limits, stats),
+        SearchKind::LazyGbfs => {
+            let pref = hs.iter().any(|h| h.properties().preferred_operators);
+            let mut refs: Vec<&mut dyn Heuristic> = hs
+                .iter_mut()
+                .map(|h| -> &mut dyn Heuristic { &mut **h })
+                .collect();
+            search::lazy_greedy_multi(task, &mut refs, pref, config.lifo_ties, limits, stats)
+        }
+        SearchKind::Anytime => {
+            return Err(PlannerError::Invalid(
+                "the anytime search is a schedule of configurations, not one".into(),
+            ))
+        }
+    };
+    if matches!(out, SearchOutcome::Plan(_)) && config.search == SearchKind::Astar && admissible {
+        stats.proven_optimal = true;
+    }
+    Ok(out)
+}
+
+/// The cost of a plan given as operator indices.
+pub fn plan_cost(task: &GroundTask, ops: &[u32]) -> f64 {
+    ops.iter().map(|&o| task.ops[o as usize].cost).sum()
+}
+
+/// The anytime search: [`FIRST`], then every configuration of [`IMPROVE`] bounded by the best
+/// cost so far, until the schedule ends, optimality is proven or `limits` stop it. Calls
+/// `on_plan` with each plan found (each cheaper than the one before) and records it in
+/// `stats.improvements` (`started` is when the planning call began, for their times).
+/// Returns the best plan, or what stopped the first phase.
+pub fn anytime(
+    task: &GroundTask,
+    limits: &Limits,
+    stats: &mut SearchStats,
+    started: Instant,
+    on_plan: &mut dyn FnMut(&[u32], &Improvement),
+) -> Result<SearchOutcome, PlannerError> {
+    let first = SearchConfig {
+        search: FIRST.0,
+        heuristic: FIRST.1,
+        weight: 1.0,
+        lifo_ties: false,
+    };
+    let mut best = match run_config(task, &first, f64::INFINITY, limits, stats)? {
+        SearchOutcome::Plan(ops) => ops,
+        other => return Ok(other),
+    };
+    let mut record = |ops: &[u32], config: &SearchConfig<'_>, stats: &mut SearchStats| {
+        let imp = Improvement {
+            config: config.to_string(),
+            cost: plan_cost(task, ops),
+            length: ops.len(),
+            at_ms: started.elapsed().as_secs_f64() * 1e3,
+        };
+        tracing::info!(config = %imp.config, cost = imp.cost, at_ms = imp.at_ms, "plan found");
+        on_plan(ops, &imp);
+        stats.improvements.push(imp);
+    };
+    record(&best, &first, stats);
+    for &(search, heuristic, weight) in IMPROVE {
+        let config = SearchConfig {
+            search,
+            heuristic,
+            weight,
+            lifo_ties: false,
+        };
+        let bound = plan_cost(task, &best);
+        match run_config(task, &config, bound, limits, stats)? {
+            SearchOutcome::Plan(ops) => {
+                record(&ops, &config, stats);
+                best = ops;
+                if stats.proven_optimal {
+                    break;
+                }
+            }
+            SearchOutcome::Unsolvable => {
+                // the whole space below the bound was searched: nothing cheaper exists
+                stats.proven_optimal = true;
+                break;
+            }
+            SearchOutcome::LimitReached => break,
+        }
+    }
+    Ok(SearchOutcome::Plan(best))
+}

@@ -1,0 +1,391 @@
+//! `shelfbot scenario generate`: a solvable store of any size with anomalies of the four
+//! kinds, written as scenario YAML with `expect:` entries, for benchmarks and tests.
+//!
+//! The store is a grid of single-sided shelves facing south, in lines with a 1.5 m aisle in
+//! front of each, a free corridor at both ends of every aisle, and the backroom buffer in the
+//! bottom right corner. Rows are given product groups in turn (well-separated package colours);
+//! every row keeps [`Store::free`] empty slots so that stray items can go home. Anomalies each
+//! take a row of their own:
+//! - misplaced: one item of a group of a distant colour in the row; expected on a row of its
+//!   group (`at:` names the group, since perception picks the nearest of its rows),
+//! - out-of-stock: an empty row, its group's stock in the backroom; expected on that row,
+//! - fallen: one item lying; expected upright in its row,
+//! - shuffled: two items of another group in the row; expected on a row of their group.
+//!
+//! A group takes in at most `free` stray items, so every home row has room.
+
+use rand::seq::{IndexedRandom, SliceRandom};
+use rand::{Rng, SeedableRng};
+use std::fmt::Write;
+
+/// The size and contents of a generated store.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Store {
+    /// Shelves (each one shelf unit of `rows` rows).
+    pub shelves: usize,
+    /// Rows per shelf (1 to 4).
+    pub rows: usize,
+    /// Slots per row (4 to 40).
+    pub slots: usize,
+    /// Empty slots left in every row (0 to `slots` - 3).
+    pub free: usize,
+    /// Anomalies, mixed over the four kinds in turn.
+    pub anomalies: usize,
+    /// Seed of every random choice.
+    pub seed: u64,
+}
+
+impl Default for Store {
+    fn default() -> Self {
+        Store {
+            shelves: 2,
+            rows: 2,
+            slots: 10,
+            free: 2,
+            anomalies: 4,
+            seed: 1,
+        }
+    }
+}
+
+/// Why a store cannot be generated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("scenario generate: {0}")]
+pub struct GenerateError(pub String);
+
+/// Package colours far apart in RGB.
+const PALETTE: &[(&str, [u8; 3])] = &[
+    ("juice", [236, 140, 30]),
+    ("milk", [40, 90, 200]),
+    ("cereal", [60, 170, 70]),
+    ("soup", [200, 40, 50]),
+    ("tea", [140, 60, 180]),
+    ("pasta", [230, 210, 40]),
+    ("soap", [40, 190, 200]),
+    ("candy", [230, 110, 170]),
+    ("coffee", [120, 80, 40]),
+];
+
+/// The four anomaly kinds, in the order the generator mixes them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Misplaced,
+    OutOfStock,
+    Fallen,
+    Shuffled,
+}
+
+const KINDS: [Kind; 4] = [Kind::Misplaced, Kind::OutOfStock, Kind::Fallen, Kind::Shuffled];
+
+/// One row as generated: its group and its slots (item ids).
+struct Row {
+    id: String,
+    group: usize,
+    slots: Vec<Option<String>>,
+}
+
+/// What the generator has decided so far.
+struct Plan {
+    rows: Vec<Row>,
+    /// Item id -> (group, lying).
+    items: Vec<(String, usize, bool)>,
+    stock: Vec<String>,
+    expect: Vec<String>,
+    /// Stray items each group takes in so far.
+    incoming: Vec<usize>,
+    /// Items made so far (for unique ids).
+    next: usize,
+}
+
+impl Plan {
+    /// Puts a new item into a slot of row `r`, taking out the item that stood there.
+    fn replace(&mut self, r: usize, slot: usize, group: usize, lying: bool) -> String {
+        if let Some(old) = self.rows[r].slots[slot].take() {
+            self.items.retain(|(id, _, _)| *id != old);
+        }
+        let id = self.new_item(group, lying);
+        self.rows[r].slots[slot] = Some(id.clone());
+        id
+    }
+
+    fn new_item(&mut self, group: usize, lying: bool) -> String {
+        self.next += 1;
+        let id = format!("{}{}", PALETTE[group].0, self.next);
+        self.items.push((id.clone(), group, lying));
+        id
+    }
+}
+
+fn colour_distance(a: usize, b: usize) -> f64 {
+    let (p, q) = (PALETTE[a].1, PALETTE[b].1);
+    p.iter()
+        .zip(&q)
+        .map(|(x, y)| (f64::from(*x) - f64::from(*y)).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+impl Store {
+    fn check(&self) -> Result<(), GenerateError> {
+        let bad = |m: String| Err(GenerateError(m));
+        if self.shelves == 0 || self.shelves > 400 {
+            return bad(format!("--shelves {}: 1 to 400", self.shelves));
+        }
+        if !(1..=4).contains(&self.rows) {
+            return bad(format!("--rows {}: 1 to 4 rows per shelf", self.rows));
+        }
+        if !(4..=40).contains(&self.slots) {
+            return bad(format!("--slots {}: 4 to 40 slots per row", self.slots));
+        }
+        if self.free + 3 > self.slots {
+            return bad(format!(
+                "--free {}: a row of {} slots needs at least 3 products for perception",
+                self.free, self.slots
+            ));
+        }
+        let rows = self.shelves * self.rows;
+        // every anomaly takes a row, and every group needs a clean row to go home to
+        let groups = PALETTE.len().min(rows);
+        if self.anomalies + groups > rows {
+            return bad(format!(
+                "--anomalies {}: a store of {rows} rows holds at most {} (one row each, and one clean row per product group)",
+                self.anomalies,
+                rows.saturating_sub(groups)
+            ));
+        }
+        Ok(())
+    }
+
+    /// The scenario YAML of this store.
+    ///
+    /// ```
+    /// use shelfbot::scenario::{generate::Store, Scenario};
+    /// let yaml = Store { shelves: 2, rows: 2, slots: 10, free: 2, anomalies: 3, seed: 7 }
+    ///     .generate()
+    ///     .unwrap();
+    /// let s = Scenario::from_str(&yaml, "store.yaml".as_ref()).unwrap();
+    /// assert_eq!(s.world.rows.len(), 4);
+    /// assert!(s.spec.expect.len() >= 3);
+    /// ```
+    pub fn generate(&self) -> Result<String, GenerateError> {
+        self.check()?;
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(self.seed);
+        let mut plan = self.clean_rows();
+        let mut anomaly_rows: Vec<usize> = (0..plan.rows.len()).collect();
+        anomaly_rows.shuffle(&mut rng);
+        // keep the first row of every group clean: it is where strays go home
+        let groups = PALETTE.len().min(plan.rows.len());
+        anomaly_rows.retain(|&r| r >= groups);
+        let mut placed = 0;
+        for (k, &r) in anomaly_rows.iter().enumerate() {
+            if placed == self.anomalies {
+                break;
+            }
+            let kind = KINDS[(k + self.seed as usize) % KINDS.len()];
+            if self.place(kind, r, groups, &mut plan, &mut rng) {
+                placed += 1;
+            }
+        }
+        if placed < self.anomalies {
+            return Err(GenerateError(format!(
+                "could place only {placed} of {} anomalies in this store (too few groups or free slots)",
+                self.anomalies
+            )));
+        }
+        Ok(self.yaml(&plan, placed))
+    }
+
+    fn clean_rows(&self) -> Plan {
+        let n = self.shelves * self.rows;
+        let groups = PALETTE.len().min(n);
+        let mut plan = Plan {
+            rows: Vec::with_capacity(n),
+            items: Vec::new(),
+            stock: Vec::new(),
+            expect: Vec::new(),
+            incoming: vec![0; groups],
+            next: 0,
+        };
+        for r in 0..n {
+            let group = r % groups;
+            let mut slots = Vec::with_capacity(self.slots);
+            for s in 0..self.slots {
+                slots.push((s < self.slots - self.free).then(|| plan.new_item(group, false)));
+            }
+            plan.rows.push(Row {
+                id: format!("s{}-r{}", r / self.rows + 1, r % self.rows + 1),
+                group,
+                slots,
+            });
+        }
+        plan
+    }
+
+    /// Puts one anomaly of `kind` into row `r`; false when it does not fit.
+    fn place(
+        &self,
+        kind: Kind,
+        r: usize,
+        groups: usize,
+        plan: &mut Plan,
+        rng: &mut impl Rng,
+    ) -> bool {
+        let own = plan.rows[r].group;
+        let far: Vec<usize> = (0..groups)
+            .filter(|&g| g != own && colour_distance(g, own) > 150.0)
+            .collect();
+        let filled = self.slots - self.free;
+        match kind {
+            Kind::Misplaced | Kind::Shuffled => {
+                let n = if kind == Kind::Misplaced { 1 } else { 2 };
+                let Some(&g) = far
+                    .iter()
+                    .filter(|&&g| plan.incoming[g] + n <= self.free)
+                    .collect::<Vec<_>>()
+                    .choose(rng)
+                    .copied()
+                else {
+                    return false;
+                };
+                plan.incoming[g] += n;
+                let mut at: Vec<usize> = (0..filled).collect();
+                at.shuffle(rng);
+                for &slot in at.iter().take(n) {
+                    let id = plan.replace(r, slot, g, false);
+                    plan.expect.push(format!("{{ item: {id}, at: {} }}", PALETTE[g].0));
+                }
+            }
+            Kind::OutOfStock => {
+                // one backroom stock per group, so the restock is unambiguous
+                let stocked = plan.stock.iter().any(|i| {
+                    plan.items
+                        .iter()
+                        .any(|(id, g, _)| id == i && *g == own)
+                });
+                if stocked || plan.stock.len() + 2 > 8 {
+                    return false;
+                }
+                let gone: Vec<String> = plan.rows[r].slots.iter_mut().filter_map(Option::take).collect();
+                plan.items.retain(|(id, _, _)| !gone.contains(id));
+                for _ in 0..2 {
+                    let id = plan.new_item(own, false);
+                    plan.expect
+                        .push(format!("{{ item: {id}, at: {} }}", plan.rows[r].id));
+                    plan.stock.push(id);
+                }
+            }
+            Kind::Fallen => {
+                let slot = rng.random_range(0..filled);
+                let id = plan.replace(r, slot, own, true);
+                plan.expect.push(format!(
+                    "{{ item: {id}, at: {}, orientation: upright }}",
+                    plan.rows[r].id
+                ));
+            }
+        }
+        true
+    }
+
+    /// Cells of one shelf along its line, and shelves per line.
+    fn geometry(&self) -> (usize, usize) {
+        let cells = (self.slots as f64 * 0.1 / 0.5).ceil() as usize;
+        let per_line = (self.shelves as f64).sqrt().ceil().max(1.0) as usize;
+        (cells, per_line)
+    }
+
+    fn yaml(&self, plan: &Plan, anomalies: usize) -> String {
+        let (cells, per_line) = self.geometry();
+        let lines = self.shelves.div_ceil(per_line);
+        // wall, corridor, shelves with a gap after each, corridor, buffer table, wall
+        let width = 1 + 1 + per_line * (cells + 1) + 3 + 1;
+        let height = 4 * lines + 2;
+        let mut grid = vec![vec!['.'; width]; height];
+        for (y, row) in grid.iter_mut().enumerate() {
+            for (x, c) in row.iter_mut().enumerate() {
+                if x == 0 || y == 0 || x == width - 1 || y == height - 1 {
+                    *c = '#';
+                }
+            }
+        }
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "# Generated by `shelfbot scenario generate --shelves {} --rows {} --slots {} --free {} --anomalies {} --seed {}`.",
+            self.shelves, self.rows, self.slots, self.free, self.anomalies, self.seed
+        );
+        let _ = writeln!(out, "name: store_{}x{}x{}_{}a_seed{}", self.shelves, self.rows, self.slots, anomalies, self.seed);
+        let _ = writeln!(
+            out,
+            "description: Generated store, {} shelves of {} rows of {} slots, {} items, {} anomalies.",
+            self.shelves,
+            self.rows,
+            self.slots,
+            plan.items.len(),
+            anomalies
+        );
+        let _ = writeln!(out, "seed: {}", self.seed);
+        let mut shelves = String::new();
+        for s in 0..self.shelves {
+            let (line, j) = (s / per_line, s % per_line);
+            let x0 = 2 + j * (cells + 1);
+            let y_cell = 4 + 4 * line;
+            for x in x0..x0 + cells {
+                grid[height - 1 - y_cell][x] = 'S';
+            }
+            let _ = writeln!(shelves, "  - id: s{}", s + 1);
+            let _ = writeln!(
+                shelves,
+                "    origin: [{:.1}, {:.1}]",
+                x0 as f64 * 0.5,
+                y_cell as f64 * 0.5
+            );
+            let _ = writeln!(shelves, "    facing: south\n    rows:");
+            let step = if self.rows > 1 { (0.65f64 / (self.rows - 1) as f64).min(0.3) } else { 0.0 };
+            for k in 0..self.rows {
+                let row = &plan.rows[s * self.rows + k];
+                let slots: Vec<&str> = row.slots.iter().map(|x| x.as_deref().unwrap_or("~")).collect();
+                let _ = writeln!(
+                    shelves,
+                    "      - id: {}\n        height: {:.2}\n        group: {}\n        slots: [{}]",
+                    row.id,
+                    0.35 + step * k as f64,
+                    PALETTE[row.group].0,
+                    slots.join(", ")
+                );
+            }
+        }
+        // the buffer table in the bottom right corner, the base 0.55 m to its left
+        let table = [(width - 2) as f64 * 0.5 + 0.25, 0.75];
+        grid[height - 2][width - 2] = 'S';
+        out.push_str("map:\n  resolution: 0.5\n  grid:\n");
+        for row in &grid {
+            let _ = writeln!(out, "    - \"{}\"", row.iter().collect::<String>());
+        }
+        out.push_str("groups:\n");
+        for (name, c) in PALETTE.iter().take(plan.incoming.len()) {
+            let _ = writeln!(out, "  - {{ id: {name}, colour: [{}, {}, {}] }}", c[0], c[1], c[2]);
+        }
+        out.push_str("shelves:\n");
+        out.push_str(&shelves);
+        out.push_str("items:\n");
+        for (id, g, lying) in &plan.items {
+            let o = if *lying { ", orientation: lying" } else { "" };
+            let _ = writeln!(out, "  - {{ id: {id}, group: {}{o} }}", PALETTE[*g].0);
+        }
+        let _ = writeln!(out, "robot:\n  id: robot\n  start: [0.75, 0.75]");
+        let _ = writeln!(
+            out,
+            "buffer:\n  id: buffer\n  position: [{:.2}, {:.2}]\n  table: [{:.2}, {:.2}]\n  height: 0.7\n  stock: [{}]",
+            table[0] - 0.55,
+            table[1],
+            table[0],
+            table[1],
+            plan.stock.join(", ")
+        );
+        out.push_str("goal:\n  policy: group-row\nexpect:\n");
+        for e in &plan.expect {
+            let _ = writeln!(out, "  - {e}");
+        }
+        out
+    }
+}
