@@ -77,7 +77,54 @@ fn strip_times(r: &Report) -> serde_json::Value {
     let o = v.as_object_mut().unwrap();
     o.remove("stages_ms");
     o.remove("search");
+    o.remove("planning");
+    for r in o["replans"].as_array_mut().unwrap() {
+        r.as_object_mut().unwrap().remove("search");
+    }
     v
+}
+
+/// The anytime search within the default 2 s budget reaches the cost of the optimal plan
+/// (A* with LM-cut, no time limit, on the whole store as the pipeline used to plan) on every
+/// scenario, and says so.
+#[test]
+fn the_anytime_plan_of_every_scenario_is_optimal() {
+    use shelfbot::planner::{PlanOutcome, Planner, PlannerConfig};
+    for path in scenario_files() {
+        let (s, r) = run(&path);
+        let text = std::fs::read_to_string(s.domain_path()).unwrap();
+        let domain = shelfbot::planner::parse_domain(&text, "store.pddl").unwrap();
+        let mut kb = pipeline::knowledge::store_kb(&domain, &s).unwrap();
+        pipeline::knowledge::add_goal(&mut kb, &s, &r.perception).unwrap();
+        let full = kb.to_problem("optimal");
+        let opt = Planner::new(PlannerConfig::astar("lmcut"))
+            .plan(&domain, &full)
+            .unwrap();
+        let PlanOutcome::Found(best) = opt.outcome else {
+            panic!("{path}: no optimal plan")
+        };
+        let first = &r.planning[0];
+        assert!(first.found, "{path}");
+        assert!(
+            r.plan_cost <= best.cost + 1e-6,
+            "{path}: anytime cost {} > optimal {}",
+            r.plan_cost,
+            best.cost
+        );
+        assert_eq!(r.plan_cost, first.final_cost, "{path}");
+        assert!(first.first_cost >= first.final_cost, "{path}: {first:?}");
+        assert!(first.proven_optimal, "{path}: {first:?}");
+        assert!(first.time_ms <= first.budget_s * 1.1e3, "{path}: {first:?}");
+        // the planner saw only what the goals need, and the plan holds on the whole store
+        assert!(first.ground_ops > 0 && first.ground_ops <= opt.stats.ground_ops, "{path}");
+        let check = shelfbot::planner::Validator::validate(
+            &domain,
+            &full,
+            &r.plan.iter().map(|l| shelfbot::planner::PlanStep::parse_line(l).unwrap().unwrap()).collect::<Vec<_>>(),
+        )
+        .unwrap();
+        assert!(check.valid, "{path}: {check}");
+    }
 }
 
 #[test]

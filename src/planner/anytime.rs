@@ -149,7 +149,7 @@ pub fn anytime(
         stats.improvements.push(imp);
     };
     record(&best, &first, stats);
-    for &(search, heuristic, weight) in IMPROVE {
+    for (k, &(search, heuristic, weight)) in IMPROVE.iter().enumerate() {
         let config = SearchConfig {
             search,
             heuristic,
@@ -157,7 +157,8 @@ pub fn anytime(
             lifo_ties: false,
         };
         let bound = plan_cost(task, &best);
-        match run_config(task, &config, bound, limits, stats)? {
+        let phase = phase_limits(limits, IMPROVE.len() - k);
+        match run_config(task, &config, bound, &phase, stats)? {
             SearchOutcome::Plan(ops) => {
                 record(&ops, &config, stats);
                 best = ops;
@@ -170,8 +171,33 @@ pub fn anytime(
                 stats.proven_optimal = true;
                 break;
             }
-            SearchOutcome::LimitReached => break,
+            SearchOutcome::LimitReached => {
+                // the phase's slice ran out: the next (harder) phase gets the rest, unless
+                // the whole budget is spent or the caller cancelled
+                let spent = limits.deadline.is_some_and(|d| Instant::now() >= d);
+                let cancelled = limits.cancel.as_ref().is_some_and(|c| c.is_cancelled());
+                if spent || cancelled || phase.deadline == limits.deadline {
+                    break;
+                }
+            }
         }
     }
     Ok(SearchOutcome::Plan(best))
+}
+
+/// The limits of one improvement phase when `left` phases remain: an equal share of the
+/// time that is left (the last phase gets all of it), so that one phase that cannot finish
+/// does not keep the later ones, A* with LM-cut among them, from running. Without a deadline
+/// every phase runs to its end.
+fn phase_limits(limits: &Limits, left: usize) -> Limits {
+    let mut phase = limits.clone();
+    if let Some(d) = limits.deadline {
+        let now = Instant::now();
+        let rest = d.saturating_duration_since(now);
+        phase.deadline = Some(now + rest / left.max(1) as u32);
+        if left <= 1 {
+            phase.deadline = Some(d);
+        }
+    }
+    phase
 }

@@ -258,11 +258,11 @@ struct Checker<'l> {
 }
 
 impl Checker<'_> {
+    /// Called once per expansion. The clock and the cancel token are read every time (an
+    /// expansion with an expensive heuristic on a large task takes milliseconds, so counting
+    /// expansions would overrun a deadline by seconds); the memory estimate every 256th.
     fn stop(&mut self, bytes: impl FnOnce() -> usize) -> bool {
-        self.tick += 1;
-        if self.tick & 255 != 0 {
-            return false;
-        }
+        self.tick = self.tick.wrapping_add(1);
         if let Some(d) = self.limits.deadline {
             if Instant::now() >= d {
                 return true;
@@ -272,6 +272,9 @@ impl Checker<'_> {
             if c.is_cancelled() {
                 return true;
             }
+        }
+        if self.tick & 255 != 0 {
+            return false;
         }
         if let Some(m) = self.limits.memory_bytes {
             if bytes() > m {
@@ -301,6 +304,9 @@ pub fn eager(
 /// never negative). A small tolerance keeps sums of fractional costs from passing as
 /// improvements.
 fn within_bound(g: f64, h: f64, admissible: bool, bound: f64) -> bool {
+    if bound == f64::INFINITY {
+        return true;
+    }
     let lower = if admissible { g + h } else { g };
     lower < bound - 1e-6 * bound.abs().max(1.0)
 }

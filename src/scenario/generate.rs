@@ -144,13 +144,10 @@ impl Store {
             ));
         }
         let rows = self.shelves * self.rows;
-        // every anomaly takes a row, and every group needs a clean row to go home to
-        let groups = PALETTE.len().min(rows);
-        if self.anomalies + groups > rows {
+        if self.anomalies > rows {
             return bad(format!(
-                "--anomalies {}: a store of {rows} rows holds at most {} (one row each, and one clean row per product group)",
-                self.anomalies,
-                rows.saturating_sub(groups)
+                "--anomalies {}: a store of {rows} rows holds at most {rows} (one row each)",
+                self.anomalies
             ));
         }
         Ok(())
@@ -173,16 +170,18 @@ impl Store {
         let mut plan = self.clean_rows();
         let mut anomaly_rows: Vec<usize> = (0..plan.rows.len()).collect();
         anomaly_rows.shuffle(&mut rng);
-        // keep the first row of every group clean: it is where strays go home
-        let groups = PALETTE.len().min(plan.rows.len());
-        anomaly_rows.retain(|&r| r >= groups);
+        let groups = plan.incoming.len();
         let mut placed = 0;
-        for (k, &r) in anomaly_rows.iter().enumerate() {
+        for &r in &anomaly_rows {
             if placed == self.anomalies {
                 break;
             }
-            let kind = KINDS[(k + self.seed as usize) % KINDS.len()];
-            if self.place(kind, r, groups, &mut plan, &mut rng) {
+            // the kinds in turn; a row that cannot take the next kind takes the one after
+            let fits = (0..KINDS.len()).any(|k| {
+                let kind = KINDS[(placed + k + self.seed as usize) % KINDS.len()];
+                self.place(kind, r, groups, &mut plan, &mut rng)
+            });
+            if fits {
                 placed += 1;
             }
         }
@@ -197,7 +196,9 @@ impl Store {
 
     fn clean_rows(&self) -> Plan {
         let n = self.shelves * self.rows;
-        let groups = PALETTE.len().min(n);
+        // at least two rows per group where the store has them, so that a group keeps a row
+        // with products when another of its rows is out of stock
+        let groups = (n / 2).clamp(1, PALETTE.len());
         let mut plan = Plan {
             rows: Vec::with_capacity(n),
             items: Vec::new(),
@@ -256,13 +257,19 @@ impl Store {
                 }
             }
             Kind::OutOfStock => {
-                // one backroom stock per group, so the restock is unambiguous
+                // one backroom stock per group, so the restock is unambiguous, and the group
+                // keeps a row with products (where its strays go home)
                 let stocked = plan.stock.iter().any(|i| {
                     plan.items
                         .iter()
                         .any(|(id, g, _)| id == i && *g == own)
                 });
-                if stocked || plan.stock.len() + 2 > 8 {
+                let other_rows = plan
+                    .rows
+                    .iter()
+                    .enumerate()
+                    .any(|(k, row)| k != r && row.group == own && row.slots.iter().any(Option::is_some));
+                if stocked || !other_rows || plan.stock.len() + 2 > 8 {
                     return false;
                 }
                 let gone: Vec<String> = plan.rows[r].slots.iter_mut().filter_map(Option::take).collect();
