@@ -108,9 +108,16 @@ fn a_bounded_search_below_the_optimum_proves_it() {
     let w = eager_bounded(&task, ff.as_mut(), 1.0, 3.0, true, opt, &limits, &mut st);
     assert_eq!(w, SearchOutcome::Unsolvable);
     // a bound just above the optimum lets the optimum through
-    let SearchOutcome::Plan(again) =
-        eager_bounded(&task, h.as_mut(), 1.0, 1.0, true, opt + 0.5, &limits, &mut st)
-    else {
+    let SearchOutcome::Plan(again) = eager_bounded(
+        &task,
+        h.as_mut(),
+        1.0,
+        1.0,
+        true,
+        opt + 0.5,
+        &limits,
+        &mut st,
+    ) else {
         panic!()
     };
     let c: f64 = again.iter().map(|&o| task.ops[o as usize].cost).sum();
@@ -176,16 +183,23 @@ fn the_cli_prints_each_improvement_and_writes_the_best_plan() {
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}");
-    let found: Vec<&str> = stdout.lines().filter(|l| l.starts_with("; plan found: cost")).collect();
+    let found: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.starts_with("; plan found: cost"))
+        .collect();
     assert!(!found.is_empty(), "{stdout}");
     assert!(stdout.contains("; optimal:        proven"), "{stdout}");
     // the plan file holds the last (best) plan, valid on the whole store as well
-    let steps = shelfbot::planner::PlanStep::parse_plan(&std::fs::read_to_string(&plan).unwrap())
-        .unwrap();
+    let steps =
+        shelfbot::planner::PlanStep::parse_plan(&std::fs::read_to_string(&plan).unwrap()).unwrap();
     let check = Validator::validate(&d, &full, &steps).unwrap();
     assert!(check.valid, "{check}");
     let last = found.last().unwrap();
-    assert!(last.contains(&format!("cost {},", check.cost)), "{last} vs {}", check.cost);
+    assert!(
+        last.contains(&format!("cost {},", check.cost)),
+        "{last} vs {}",
+        check.cost
+    );
     let v = Command::cargo_bin("shelfbot")
         .unwrap()
         .args(["validate", "domains/store.pddl"])
@@ -193,5 +207,10 @@ fn the_cli_prints_each_improvement_and_writes_the_best_plan() {
         .arg(&plan)
         .output()
         .unwrap();
-    assert_eq!(v.status.code(), Some(0), "{}", String::from_utf8_lossy(&v.stdout));
+    assert_eq!(
+        v.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&v.stdout)
+    );
 }

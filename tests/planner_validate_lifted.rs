@@ -30,8 +30,14 @@ fn tasks() -> Vec<(String, ast::Domain, ast::Problem)> {
     )];
     for (d, p) in [
         ("blocks/domain.pddl", "blocks/probBLOCKS-5-0.pddl"),
-        ("miconic-simpleadl/domain.pddl", "miconic-simpleadl/s3-0.pddl"),
-        ("elevators-sat08-strips/domain.pddl", "elevators-sat08-strips/p01.pddl"),
+        (
+            "miconic-simpleadl/domain.pddl",
+            "miconic-simpleadl/s3-0.pddl",
+        ),
+        (
+            "elevators-sat08-strips/domain.pddl",
+            "elevators-sat08-strips/p01.pddl",
+        ),
         ("assembly/domain.pddl", "assembly/prob01.pddl"),
         ("gripper/domain.pddl", "gripper/prob02.pddl"),
     ] {
@@ -56,11 +62,23 @@ fn plan(d: &ast::Domain, p: &ast::Problem) -> Option<Vec<PlanStep>> {
     }
 }
 
-fn same_verdict(name: &str, d: &ast::Domain, p: &ast::Problem, sim: &Simulator, steps: &[PlanStep]) {
+fn same_verdict(
+    name: &str,
+    d: &ast::Domain,
+    p: &ast::Problem,
+    sim: &Simulator,
+    steps: &[PlanStep],
+) {
     let lifted = Validator::validate(d, p, steps).unwrap();
     let grounded = Validator::validate_with(sim, steps);
-    assert_eq!(lifted.valid, grounded.valid, "{name}: {lifted} / {grounded}");
-    assert_eq!(lifted.failed_step, grounded.failed_step, "{name}: {lifted} / {grounded}");
+    assert_eq!(
+        lifted.valid, grounded.valid,
+        "{name}: {lifted} / {grounded}"
+    );
+    assert_eq!(
+        lifted.failed_step, grounded.failed_step,
+        "{name}: {lifted} / {grounded}"
+    );
     assert_eq!(lifted.cost, grounded.cost, "{name}");
     if lifted.failed_step.is_none() {
         assert_eq!(lifted.unmet_goals, grounded.unmet_goals, "{name}");
@@ -133,7 +151,8 @@ fn mutation() -> impl Strategy<Value = Mutation> {
         any::<usize>().prop_map(Mutation::Drop),
         (any::<usize>(), any::<usize>()).prop_map(|(a, b)| Mutation::Swap(a, b)),
         any::<usize>().prop_map(Mutation::Repeat),
-        (any::<usize>(), any::<usize>(), any::<usize>()).prop_map(|(a, b, c)| Mutation::Arg(a, b, c)),
+        (any::<usize>(), any::<usize>(), any::<usize>())
+            .prop_map(|(a, b, c)| Mutation::Arg(a, b, c)),
         any::<usize>().prop_map(Mutation::Unknown),
     ]
 }

@@ -60,6 +60,18 @@ const BROKEN: &[(&str, &str, &str, &str)] = &[
         "cell",
     ),
     (
+        "a planning budget that is no time",
+        "expect:\n",
+        "planning: { budget_s: -2 }\nexpect:\n",
+        "planning.budget_s",
+    ),
+    (
+        "a planning key misspelt",
+        "expect:\n",
+        "planning: { budget: 2 }\nexpect:\n",
+        "budget",
+    ),
+    (
         "unknown fault",
         "expect:\n",
         "faults:\n  - meteor-strike: { at: 3 }\nexpect:\n",

@@ -78,9 +78,6 @@ fn strip_times(r: &Report) -> serde_json::Value {
     o.remove("stages_ms");
     o.remove("search");
     o.remove("planning");
-    for r in o["replans"].as_array_mut().unwrap() {
-        r.as_object_mut().unwrap().remove("search");
-    }
     v
 }
 
@@ -116,11 +113,17 @@ fn the_anytime_plan_of_every_scenario_is_optimal() {
         assert!(first.proven_optimal, "{path}: {first:?}");
         assert!(first.time_ms <= first.budget_s * 1.1e3, "{path}: {first:?}");
         // the planner saw only what the goals need, and the plan holds on the whole store
-        assert!(first.ground_ops > 0 && first.ground_ops <= opt.stats.ground_ops, "{path}");
+        assert!(
+            first.ground_ops > 0 && first.ground_ops <= opt.stats.ground_ops,
+            "{path}"
+        );
         let check = shelfbot::planner::Validator::validate(
             &domain,
             &full,
-            &r.plan.iter().map(|l| shelfbot::planner::PlanStep::parse_line(l).unwrap().unwrap()).collect::<Vec<_>>(),
+            &r.plan
+                .iter()
+                .map(|l| shelfbot::planner::PlanStep::parse_line(l).unwrap().unwrap())
+                .collect::<Vec<_>>(),
         )
         .unwrap();
         assert!(check.valid, "{path}: {check}");

@@ -178,7 +178,10 @@ fn print_table(rows: &[Row], budget: f64, reference: Option<f64>) {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     );
     println!("| items | rows | anomalies | ground ops | perception s | knowledge ms | planning s | execution s | first cost | final cost | longest plan call s | replans | success | run s |{}", if reference.is_some() { " A*+LM-cut cost | final / A* |" } else { "" });
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|{}", if reference.is_some() { "---|---|" } else { "" });
+    println!(
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|{}",
+        if reference.is_some() { "---|---|" } else { "" }
+    );
     for r in rows {
         let refcol = match (reference, r.reference) {
             (Some(_), Some((c, _))) => format!(" {c} | {:.3} |", r.last / c),
@@ -204,8 +207,13 @@ fn print_table(rows: &[Row], budget: f64, reference: Option<f64>) {
         );
     }
     let items: Vec<f64> = rows.iter().map(|r| r.items as f64).collect();
-    println!("\ngrowth with the number of items (log-log slope, smallest to largest store; 1 = linear):");
-    for (k, name) in ["perception", "knowledge", "planning", "execution"].iter().enumerate() {
+    println!(
+        "\ngrowth with the number of items (log-log slope, smallest to largest store; 1 = linear):"
+    );
+    for (k, name) in ["perception", "knowledge", "planning", "execution"]
+        .iter()
+        .enumerate()
+    {
         let t: Vec<f64> = rows.iter().map(|r| r.stages[k]).collect();
         println!("- {name}: {}", growth(&items, &t));
     }

@@ -494,6 +494,51 @@ mod tests {
     }
 
     #[test]
+    fn a_problem_over_some_objects_keeps_their_facts_and_the_goals() {
+        let mut kb = kb();
+        kb.add_object("m2", "item").unwrap();
+        kb.add_object("r2", "shelf-row").unwrap();
+        kb.add_fact(Fact::new("at", ["m1", "r1"])).unwrap();
+        kb.add_fact(Fact::new("at", ["m2", "r2"])).unwrap();
+        kb.add_fact(Fact::new("robot-at", ["bot", "home"])).unwrap();
+        kb.add_goal(Fact::new("at", ["m1", "r2"]), true).unwrap();
+        // keep the robot only: the goal's objects and the constants come along
+        let p = kb.to_problem_over("p", &|o| o == "bot");
+        let names: Vec<&str> = p.objects.iter().map(|o| o.name.name.as_str()).collect();
+        assert_eq!(names, ["bot", "m1", "r2"]);
+        let init = crate::planner::print_problem(&p);
+        assert!(init.contains("(robot-at bot home)"), "{init}");
+        assert!(!init.contains("(at m1 r1)"), "r1 is left out: {init}");
+        assert!(!init.contains("m2"), "{init}");
+        // after a step of that task, its facts are replaced and the others stay
+        kb.replace_facts_over(
+            &|o| o == "bot",
+            [
+                Fact::new("robot-at", ["bot", "r2"]),
+                Fact::new("at", ["m1", "r2"]),
+            ],
+        )
+        .unwrap();
+        assert!(kb.holds(&Fact::new("robot-at", ["bot", "r2"])));
+        assert!(!kb.holds(&Fact::new("robot-at", ["bot", "home"])));
+        assert!(
+            kb.holds(&Fact::new("at", ["m2", "r2"])),
+            "m2 was not in the task"
+        );
+        assert!(
+            kb.holds(&Fact::new("at", ["m1", "r1"])),
+            "r1 was not in the task"
+        );
+        assert!(kb.holds(&Fact::new("at", ["m1", "r2"])));
+        // a bad fact changes nothing
+        let before: Vec<Fact> = kb.facts().cloned().collect();
+        assert!(kb
+            .replace_facts_over(&|_| true, [Fact::new("at", ["r1", "m1"])])
+            .is_err());
+        assert_eq!(kb.facts().cloned().collect::<Vec<_>>(), before);
+    }
+
+    #[test]
     fn subtypes_and_constants_are_accepted() {
         let mut kb = kb();
         kb.add_fact(Fact::new("at", ["m1", "r1"])).unwrap();

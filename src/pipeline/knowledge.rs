@@ -311,9 +311,10 @@ pub fn reducible(domain: &Domain) -> bool {
         }
     }
     domain.derived.is_empty()
-        && domain.actions.iter().all(|a| {
-            a.precondition.as_ref().is_none_or(cond) && a.effect.as_ref().is_none_or(eff)
-        })
+        && domain
+            .actions
+            .iter()
+            .all(|a| a.precondition.as_ref().is_none_or(cond) && a.effect.as_ref().is_none_or(eff))
 }
 
 /// The objects a plan can need in the store: every object that is neither an item nor a
@@ -462,9 +463,7 @@ impl<'a> StoreKnowledge<'a> {
 impl KnowledgeStore for StoreKnowledge<'_> {
     fn problem(&self) -> Problem {
         match self.keep() {
-            Some(keep) => self
-                .kb
-                .to_problem_over(&self.name, &|o| keep.contains(o)),
+            Some(keep) => self.kb.to_problem_over(&self.name, &|o| keep.contains(o)),
             None => self.kb.to_problem(&self.name),
         }
     }
@@ -477,9 +476,7 @@ impl KnowledgeStore for StoreKnowledge<'_> {
     fn set_facts(&mut self, facts: &[GroundFact]) -> Result<(), ExecError> {
         let facts = facts.iter().map(Self::fact);
         match self.keep() {
-            Some(keep) => self
-                .kb
-                .replace_facts_over(&|o| keep.contains(o), facts),
+            Some(keep) => self.kb.replace_facts_over(&|o| keep.contains(o), facts),
             None => self.kb.replace_facts(facts),
         }
         .map_err(|e| ExecError::Knowledge(e.to_string()))

@@ -446,7 +446,9 @@ fn no_plan_reason(outcome: &PlanOutcome, config: &planner::PlannerConfig) -> Str
              (scenario key planning.budget_s; planning.optimal: false plans anytime instead)",
             config.heuristic
         ),
-        _ => format!("the planner found no plan within the planning budget of {budget} (planning.budget_s)"),
+        _ => format!(
+            "the planner found no plan within the planning budget of {budget} (planning.budget_s)"
+        ),
     }
 }
 

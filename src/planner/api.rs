@@ -1,10 +1,10 @@
 //! The library facade: [`Planner`], [`Simulator`], [`Validator`] and their value types.
 
+use super::anytime;
 use super::ast::{self, Condition, Term};
 use super::check::{self, TypeTable};
 use super::error::PlannerError;
 use super::ground::{self, GroundLimits, GroundTask};
-use super::anytime;
 use super::search::{CancelToken, Improvement, Limits, SearchOutcome, SearchStats};
 use super::state::{holds, true_facts, StateSpace};
 use serde::{Deserialize, Serialize};
@@ -917,11 +917,12 @@ impl<'a> LiftedRun<'a> {
         }
         let mut change = EffectSet::default();
         if let Some(e) = &a.effect {
-            self.collect(e, &mut env, &mut change).map_err(|why| Unmet {
-                step: step.to_string(),
-                unknown_action: false,
-                unmet: vec![why],
-            })?;
+            self.collect(e, &mut env, &mut change)
+                .map_err(|why| Unmet {
+                    step: step.to_string(),
+                    unknown_action: false,
+                    unmet: vec![why],
+                })?;
         }
         for d in &change.del {
             self.facts.remove(d);

@@ -21,8 +21,8 @@
 //! ```
 #![warn(missing_docs)]
 
-mod api;
 pub mod anytime;
+mod api;
 pub mod ast;
 pub(crate) mod check;
 pub mod cli;

@@ -87,7 +87,11 @@ impl std::fmt::Display for SearchStats {
             writeln!(
                 f,
                 "; optimal:        {}",
-                if self.proven_optimal { "proven" } else { "not proven" }
+                if self.proven_optimal {
+                    "proven"
+                } else {
+                    "not proven"
+                }
             )?;
         }
         write!(f, "; peak memory:    {} KB", self.peak_memory_kb)

@@ -360,7 +360,8 @@ impl World {
     /// row holds, not what the store holds. `None` for an unknown row.
     pub fn row_view(&self, row: &str) -> Option<World> {
         let r = self.row(row)?;
-        let ids: std::collections::HashSet<&str> = r.contents.iter().flatten().map(String::as_str).collect();
+        let ids: std::collections::HashSet<&str> =
+            r.contents.iter().flatten().map(String::as_str).collect();
         Some(World {
             width: 0,
             height: 0,

@@ -311,7 +311,10 @@ pub struct ReplanRecord {
     /// Whether the planner found a plan.
     pub found: bool,
     /// The planner's statistics (grounded operators, first and final cost of an anytime
-    /// search, its improvements, whether optimality was proven, times).
+    /// search, its improvements, whether optimality was proven, times). Not serialised, so
+    /// that the execution report holds no wall-clock times; `shelfbot run` reports them in
+    /// `planning`.
+    #[serde(skip)]
     pub search: SearchStats,
 }
 
