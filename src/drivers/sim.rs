@@ -379,6 +379,8 @@ struct BaseMotion {
     next: usize,
     speed: f64,
     seg_start: BasePose,
+    /// Path length covered along the current segment (m; 0.25 m per radian of turning).
+    done: f64,
 }
 
 /// A kinematic mobile base: follows a polyline of waypoints at a constant speed, turning
@@ -430,6 +432,7 @@ impl BaseSim {
             next: 0,
             speed,
             seg_start: self.pose,
+            done: 0.0,
         });
         Ok(())
     }
@@ -466,26 +469,22 @@ impl BaseSim {
             let Some(goal) = m.waypoints.get(m.next).copied() else {
                 break;
             };
-            let (dx, dy) = (goal.x - self.pose.x, goal.y - self.pose.y);
-            let lin = (dx * dx + dy * dy).sqrt();
             let seg_dth = kinematics::wrap_angle(goal.theta - m.seg_start.theta);
             let seg_lin =
                 ((goal.x - m.seg_start.x).powi(2) + (goal.y - m.seg_start.y).powi(2)).sqrt();
             let seg_len = seg_lin.max(seg_dth.abs() * 0.25);
-            let done_len = if seg_lin > 1e-12 {
-                seg_lin - lin
-            } else {
-                let rem = kinematics::wrap_angle(goal.theta - self.pose.theta).abs();
-                (seg_dth.abs() - rem) * 0.25
-            };
-            let left = (seg_len - done_len).max(0.0);
+            // progress is counted along the segment, not read back from the pose: a segment
+            // that is mostly a turn over a tiny distance would otherwise never advance
+            let left = (seg_len - m.done).max(0.0);
             if left <= budget {
                 budget -= left;
                 self.pose = goal;
                 m.seg_start = goal;
                 m.next += 1;
+                m.done = 0.0;
             } else {
-                let f = ((done_len + budget) / seg_len).min(1.0);
+                m.done += budget;
+                let f = (m.done / seg_len).min(1.0);
                 self.pose.x = m.seg_start.x + (goal.x - m.seg_start.x) * f;
                 self.pose.y = m.seg_start.y + (goal.y - m.seg_start.y) * f;
                 self.pose.theta = kinematics::wrap_angle(m.seg_start.theta + seg_dth * f);
@@ -528,6 +527,41 @@ mod tests {
         for _ in 0..n {
             arm.step(0.002);
         }
+    }
+
+    #[test]
+    fn a_turn_over_a_tiny_distance_finishes() {
+        // a waypoint a nanometre away but turned by 3 rad: 0.75 m of turning at 0.5 m/s
+        let start = BasePose {
+            x: 6.0,
+            y: 5.7,
+            theta: 0.0,
+        };
+        let mut base = BaseSim::new(start);
+        let goal = BasePose {
+            x: 6.0 + 1e-9,
+            y: 5.7,
+            theta: 3.0,
+        };
+        let next = BasePose {
+            x: 5.0,
+            y: 5.7,
+            theta: 3.0,
+        };
+        base.start(&[goal, next], 0.5).unwrap();
+        let mut t: f64 = 0.0;
+        while base.is_moving() && t < 10.0 {
+            base.step(0.01);
+            t += 0.01;
+        }
+        assert!(
+            !base.is_moving(),
+            "still moving after {t:.2} s at {:?}",
+            base.pose()
+        );
+        // 0.75 m of turning and 1 m of driving
+        assert!((t - 3.5).abs() < 0.05, "{t}");
+        assert!((base.pose().x - 5.0).abs() < 1e-9);
     }
 
     #[test]

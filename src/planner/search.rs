@@ -262,6 +262,17 @@ struct Checker<'l> {
 }
 
 impl Checker<'_> {
+    /// Whether the deadline has passed or the caller cancelled (read before every heuristic
+    /// evaluation of an eager expansion: one expansion evaluates every successor).
+    fn expired(&self) -> bool {
+        self.limits.deadline.is_some_and(|d| Instant::now() >= d)
+            || self
+                .limits
+                .cancel
+                .as_ref()
+                .is_some_and(|c| c.is_cancelled())
+    }
+
     /// Called once per expansion. The clock and the cancel token are read every time (an
     /// expansion with an expensive heuristic on a large task takes milliseconds, so counting
     /// expansions would overrun a deadline by seconds); the memory estimate every 256th.
@@ -392,6 +403,9 @@ pub fn eager_bounded(
             let g = n.g + op.cost;
             let (sid, new) = reg.insert(&succ);
             let hv = if new {
+                if check.expired() {
+                    return SearchOutcome::LimitReached;
+                }
                 stats.evaluated += 1;
                 paths.push(id, |_, parent, out| {
                     if let Some(p) = parent {
