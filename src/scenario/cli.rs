@@ -26,7 +26,7 @@ pub enum ScenarioCommand {
         /// Rows per shelf (1-4).
         #[arg(long, default_value_t = 2)]
         rows: usize,
-        /// Slots per row (4-40).
+        /// Slots per row (4-14).
         #[arg(long, default_value_t = 10)]
         slots: usize,
         /// Empty slots in every row (room for items that go home).

@@ -25,7 +25,7 @@ pub struct Store {
     pub shelves: usize,
     /// Rows per shelf (1 to 4).
     pub rows: usize,
-    /// Slots per row (4 to 40).
+    /// Slots per row (4 to [`MAX_SLOTS`]).
     pub slots: usize,
     /// Empty slots left in every row (0 to `slots` - 3).
     pub free: usize,
@@ -52,6 +52,11 @@ impl Default for Store {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("scenario generate: {0}")]
 pub struct GenerateError(pub String);
+
+/// The most slots a generated row has: a shelf of 14 slots of 0.1 m is 1.4 m long, and the
+/// arm, at the shelf's stand point in the middle, reaches the end slots of every row
+/// (longer shelves need the base to move along them, which the skills do not do).
+pub const MAX_SLOTS: usize = 14;
 
 /// Package colours far apart in RGB.
 const PALETTE: &[(&str, [u8; 3])] = &[
@@ -139,8 +144,11 @@ impl Store {
         if !(1..=4).contains(&self.rows) {
             return bad(format!("--rows {}: 1 to 4 rows per shelf", self.rows));
         }
-        if !(4..=40).contains(&self.slots) {
-            return bad(format!("--slots {}: 4 to 40 slots per row", self.slots));
+        if !(4..=MAX_SLOTS).contains(&self.slots) {
+            return bad(format!(
+                "--slots {}: 4 to {MAX_SLOTS} slots per row (the base stands at the middle of a shelf, and the arm reaches 0.65 m to each side)",
+                self.slots
+            ));
         }
         if self.free + 3 > self.slots {
             return bad(format!(
