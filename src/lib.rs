@@ -31,4 +31,5 @@ pub mod pipeline;
 pub mod planner;
 pub mod report;
 pub mod scenario;
+pub mod signals;
 pub mod skills;

@@ -26,6 +26,10 @@ pub struct RunArgs {
     /// Product localisation of the perception stage and of the row scans.
     #[command(flatten)]
     pub localise: DetectorArgs,
+    /// Carry on the interrupted run whose journal is `DIR/journal.jsonl` (`--out DIR`): from
+    /// the state after its last finished action, re-observing what is uncertain.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 /// `shelfbot kb SCENARIO --emit-problem`.
@@ -169,22 +173,34 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
         "scenario {}: {}",
         scenario.spec.name, scenario.spec.description
     );
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(&scenario.spec.name));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let journal_path = out.join(super::journal::FILE_NAME);
+    let resume = if args.resume {
+        Some(resume_point(&journal_path, &scenario)?)
+    } else {
+        None
+    };
+    let interrupt = crate::skills::exec::Interrupt::default();
+    crate::signals::watch(interrupt.clone(), stop_command(&driver))
+        .context("installing the SIGINT/SIGTERM handlers")?;
     let options = RunOptions {
         driver,
         detector,
+        interrupt,
+        journal: Some(journal_path),
+        resume,
         ..RunOptions::default()
     };
     let progress = Progress::new();
     let report = super::run(&scenario, &options, &mut |e| progress.on(e));
     progress.bar.finish_and_clear();
     let report = report?;
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("out").join(&scenario.spec.name));
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let path = out.join("report.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&report)?)
+    super::journal::write_atomic(&path, serde_json::to_string_pretty(&report)?.as_bytes())
         .with_context(|| format!("writing {}", path.display()))?;
     // The rendered shelf with the detected boxes (flagged in red); report.html embeds it.
     if let Some(img) = report.perception.annotated_image() {
@@ -214,6 +230,15 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
         );
     }
     println!("report: {} and {}", path.display(), html.display());
+    if let Some(why) = &report.interrupted {
+        println!(
+            "INTERRUPTED by {why} after {} actions; carry on with: shelfbot run {} --out {} --resume",
+            report.executed.len(),
+            args.scenario.display(),
+            out.display()
+        );
+        return Ok(crate::signals::Signal::from_name(why).map_or(1, |s| s.exit_code()));
+    }
     if report.success {
         println!("success");
         Ok(0)
@@ -223,6 +248,62 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
             report.reason.as_deref().unwrap_or("expectations not met")
         );
         Ok(1)
+    }
+}
+
+/// The interrupted run in `path`, checked against `scenario`; says where it resumes.
+fn resume_point(
+    path: &std::path::Path,
+    scenario: &Scenario,
+) -> anyhow::Result<super::ResumePoint> {
+    let r = super::ResumePoint::load(path, scenario)?;
+    if let Some(bad) = &r.info.journal_problem {
+        println!(
+            "   journal {}: {bad}; resuming from the lines before it",
+            path.display()
+        );
+    }
+    println!(
+        "   resuming after {} finished actions{}{}",
+        r.executed.len(),
+        r.info
+            .previous_interruption
+            .as_ref()
+            .map(|s| format!(" (stopped by {s})"))
+            .unwrap_or_default(),
+        if r.info.uncertain.is_empty() {
+            String::new()
+        } else {
+            format!("; re-observing after {}", r.info.uncertain.join(", "))
+        }
+    );
+    Ok(r)
+}
+
+/// What a second signal sends before the process exits: a dashboard `stop` to a UR controller
+/// (at most half a second); nothing for the in-process mock, which ends with the process.
+fn stop_command(driver: &super::DriverSpec) -> impl FnOnce() + Send + 'static {
+    let target = match driver {
+        super::DriverSpec::Rtde {
+            host,
+            dashboard_port,
+            ..
+        } => Some(format!("{host}:{dashboard_port}")),
+        super::DriverSpec::Mock => None,
+    };
+    move || {
+        let Some(addr) = target else { return };
+        let Ok(rt) = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+        else {
+            return;
+        };
+        let limit = std::time::Duration::from_millis(500);
+        let _ = rt.block_on(tokio::time::timeout(limit, async {
+            let mut d = crate::drivers::dashboard::Dashboard::connect(&addr, limit).await?;
+            d.stop().await
+        }));
     }
 }
 

@@ -2,7 +2,9 @@
 //! ([`crate::skills::store`]) on the chosen robot, monitored against the live knowledge base
 //! and replanned after failures ([`crate::skills::exec`]).
 
+use super::journal::{self, Checkpoint, Entry};
 use super::knowledge::StoreKnowledge;
+use super::resume::ResumePoint;
 use super::{Event, PipelineError};
 use crate::drivers::mock::MockRobot;
 use crate::drivers::native::{RtdeConfig, RtdeRobot};
@@ -14,7 +16,8 @@ use crate::planner::{Plan, PlannerConfig};
 use crate::scenario::World;
 use crate::scenario::{Orientation, Scenario};
 use crate::skills::exec::{
-    execute_with, ActionRecord, ExecConfig, ExecEvent, FailureRecord, ReplanRecord,
+    execute_with, ActionRecord, ExecConfig, ExecError, ExecEvent, FailureRecord, GroundFact,
+    Interrupt, KnowledgeStore, Observation, ReplanRecord,
 };
 use crate::skills::store::geometry::{ARM_MOUNT, TOOL_LENGTH};
 use crate::skills::store::{Backend, RowScan, Scanner, StoreCtx, StoreSkills, TraceSample};
@@ -106,12 +109,73 @@ pub struct Execution {
     pub final_orientation: BTreeMap<String, Orientation>,
     /// The robot's motion, sampled.
     pub trace: Vec<TraceSample>,
+    /// Why execution was stopped before its end (`SIGINT`, ...), if it was.
+    pub interrupted: Option<String>,
+    /// On a resumed run: what the re-observation learnt and the plan made from there.
+    pub resumed: Option<(Vec<String>, Vec<String>)>,
+}
+
+/// What a run adds to its execution: a stop request, a journal, and the state to resume from.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Session<'a> {
+    /// Checked before every action and between ticks.
+    pub interrupt: Option<&'a Interrupt>,
+    /// Where every event and state is written as it happens.
+    pub journal: Option<&'a journal::Writer>,
+    /// The interrupted run this one carries on.
+    pub resume: Option<&'a ResumePoint>,
+}
+
+/// The live knowledge, journaled: every change is followed by a [`Checkpoint`] with the
+/// skills' state.
+struct Journaled<'s, 'j> {
+    knowledge: StoreKnowledge<'s>,
+    ctx: Rc<RefCell<StoreCtx>>,
+    journal: Option<&'j journal::Writer>,
+}
+
+impl Journaled<'_, '_> {
+    fn checkpoint(&self) {
+        let Some(j) = self.journal else { return };
+        let fact = |f: &crate::kb::Fact| -> GroundFact { (f.predicate.clone(), f.args.clone()) };
+        let kb = &self.knowledge.kb;
+        let world = self.ctx.borrow_mut().snapshot();
+        j.append(&Entry::Checkpoint(Box::new(Checkpoint {
+            actions: j.actions(),
+            facts: kb.facts().map(fact).collect(),
+            goal: kb.goal().iter().map(fact).collect(),
+            notes: self.knowledge.notes.clone(),
+            world,
+        })));
+    }
+}
+
+impl KnowledgeStore for Journaled<'_, '_> {
+    fn problem(&self) -> crate::planner::ast::Problem {
+        self.knowledge.problem()
+    }
+    fn set_facts(&mut self, facts: &[GroundFact]) -> Result<(), ExecError> {
+        let r = self.knowledge.set_facts(facts);
+        self.checkpoint();
+        r
+    }
+    fn observe(&mut self, obs: &Observation) -> Result<(), ExecError> {
+        let r = self.knowledge.observe(obs);
+        self.checkpoint();
+        r
+    }
 }
 
 /// Tick period of the behaviour trees (robot time).
 const TICK: Duration = Duration::from_millis(10);
 
-fn backend(scenario: &Scenario, driver: &DriverSpec) -> Result<Backend, PipelineError> {
+/// The robot; a remote robot's dead-reckoned base starts at `base` (default: the scenario's
+/// start).
+fn backend(
+    scenario: &Scenario,
+    driver: &DriverSpec,
+    base: Option<[f64; 3]>,
+) -> Result<Backend, PipelineError> {
     match driver {
         DriverSpec::Mock => Ok(Backend::Mock(Box::new(
             MockRobot::new()
@@ -133,11 +197,13 @@ fn backend(scenario: &Scenario, driver: &DriverSpec) -> Result<Backend, Pipeline
             cfg.dashboard_port = *dashboard_port;
             cfg.script_port = *script_port + 1;
             let mut robot = RtdeRobot::connect(cfg)?;
-            let start = scenario
-                .world
-                .locations
-                .get(&format!("{}-start", scenario.spec.robot.id))
-                .map_or([0.0; 3], |l| l.stand);
+            let start = base.unwrap_or_else(|| {
+                scenario
+                    .world
+                    .locations
+                    .get(&format!("{}-start", scenario.spec.robot.id))
+                    .map_or([0.0; 3], |l| l.stand)
+            });
             robot.set_base(BasePose {
                 x: start[0],
                 y: start[1],
@@ -160,6 +226,7 @@ pub fn execute(
     driver: &DriverSpec,
     planner: &PlannerConfig,
     detector: &Detector,
+    session: Session<'_>,
     on_event: &mut dyn FnMut(&Event),
 ) -> Result<Execution, PipelineError> {
     // ScanRow looks with the perception stage: the store as the robot has left it is
@@ -196,36 +263,81 @@ pub fn execute(
                 .collect(),
         })
     });
+    let checkpoint = session.resume.and_then(|r| r.checkpoint.as_ref());
+    let snapshot = checkpoint.and_then(|c| c.world.as_ref());
+    let robot = backend(scenario, driver, snapshot.map(|w| w.base))?;
     let ctx = Rc::new(RefCell::new(
-        StoreCtx::new(scenario, backend(scenario, driver)?).with_scanner(scanner),
+        StoreCtx::new(scenario, robot).with_scanner(scanner),
     ));
+    if let Some(w) = snapshot {
+        ctx.borrow_mut().restore(w);
+    }
     let mut skills = StoreSkills::new(ctx.clone(), domain, TICK)?;
-    let mut knowledge = StoreKnowledge::new(kb, domain, scenario, problem_name);
+    if let Some(i) = session.interrupt {
+        skills = skills.with_interrupt(i.clone());
+    }
+    let mut knowledge = Journaled {
+        knowledge: StoreKnowledge::new(kb, domain, scenario, problem_name),
+        ctx: ctx.clone(),
+        journal: session.journal,
+    };
+    if let Some(c) = checkpoint {
+        knowledge.knowledge.notes = c.notes.clone();
+    }
+    knowledge.checkpoint();
     let cfg = ExecConfig {
         max_replans: 5,
         max_ticks_per_action: 200_000,
         planner: planner.clone(),
     };
-    let report = execute_with(
+    let (plan, resumed) = match session.resume {
+        Some(r) => {
+            let (p, learnt) = reobserve_and_plan(r, &mut skills, &mut knowledge, domain, plan, planner)?;
+            if let Some(j) = session.journal {
+                j.append(&Entry::Resumed {
+                    after_actions: r.executed.len(),
+                    uncertain: r.info.uncertain.clone(),
+                    learnt: learnt.clone(),
+                    steps: p.steps.iter().map(|s| s.to_string()).collect(),
+                });
+            }
+            let steps = p.steps.iter().map(|s| s.to_string()).collect();
+            (p, Some((learnt, steps)))
+        }
+        None => (plan.clone(), None),
+    };
+    let offset = session.resume.map_or(0, |r| r.plan_offset());
+    let mut report = execute_with(
         domain,
         &mut knowledge,
-        plan,
+        &plan,
         &mut skills,
         &cfg,
         &mut |e| match e {
-            ExecEvent::Action(a) => on_event(&Event::Executed(a.clone())),
-            ExecEvent::Failure(f) => on_event(&Event::Failure(f.clone())),
-            ExecEvent::Replan(r) => on_event(&Event::Replan(r.clone())),
-            ExecEvent::Started(..) => {}
+            ExecEvent::Action(a) => on_event(&Event::Executed(shifted_action(session, a))),
+            ExecEvent::Failure(f) => on_event(&Event::Failure(shifted_failure(session, f))),
+            ExecEvent::Replan(r) => on_event(&Event::Replan(shifted_replan(session, r))),
+            ExecEvent::Started(step, plan_no) => {
+                if let Some(j) = session.journal {
+                    j.append(&Entry::ActionStart {
+                        plan: plan_no + offset,
+                        action: step.to_string(),
+                        args: step.args.clone(),
+                    });
+                }
+            }
         },
     )?;
+    report.actions = report.actions.iter().map(|a| shifted_action(session, a)).collect();
+    report.failures = report.failures.iter().map(|f| shifted_failure(session, f)).collect();
+    report.replans = report.replans.iter().map(|r| shifted_replan(session, r)).collect();
     let c = ctx.borrow();
     Ok(Execution {
         executed: report.actions,
         failures: report.failures,
         replans: report.replans,
         observations: report.observations,
-        notes: knowledge.notes,
+        notes: knowledge.knowledge.notes,
         failure: report.reason,
         final_locations: c.final_locations(),
         final_orientation: c
@@ -235,5 +347,72 @@ pub fn execute(
             .map(|i| (i.id.clone(), c.orientation(&i.id)))
             .collect(),
         trace: c.trace().to_vec(),
+        interrupted: report.interrupted,
+        resumed,
     })
+}
+
+fn shifted_action(session: Session<'_>, a: &ActionRecord) -> ActionRecord {
+    let mut a = a.clone();
+    if let Some(r) = session.resume {
+        r.shift_action(&mut a);
+    }
+    a
+}
+
+fn shifted_failure(session: Session<'_>, f: &FailureRecord) -> FailureRecord {
+    let mut f = f.clone();
+    if let Some(r) = session.resume {
+        r.shift_failure(&mut f);
+    }
+    f
+}
+
+fn shifted_replan(session: Session<'_>, r: &ReplanRecord) -> ReplanRecord {
+    let mut x = r.clone();
+    if let Some(p) = session.resume {
+        p.shift_replan(&mut x);
+    }
+    x
+}
+
+/// A resumed run's first look: the robot stopped, its gripper and base read, the rows of the
+/// uncertain actions scanned; when that changes what the knowledge holds, a new plan from
+/// there. Returns the plan and what changed (`+(fact)`, `-(fact)`).
+fn reobserve_and_plan(
+    r: &ResumePoint,
+    skills: &mut StoreSkills,
+    knowledge: &mut Journaled<'_, '_>,
+    domain: &Domain,
+    plan: &Plan,
+    planner: &PlannerConfig,
+) -> Result<(Plan, Vec<String>), PipelineError> {
+    let uncertain: Vec<Vec<String>> = r.uncertain.iter().map(|(_, a)| a.clone()).collect();
+    let before: std::collections::BTreeSet<crate::kb::Fact> =
+        knowledge.knowledge.kb.facts().cloned().collect();
+    let obs = skills.reobserve(&uncertain);
+    knowledge.observe(&obs)?;
+    let after: std::collections::BTreeSet<crate::kb::Fact> =
+        knowledge.knowledge.kb.facts().cloned().collect();
+    let learnt: Vec<String> = before
+        .difference(&after)
+        .map(|f| format!("-{f}"))
+        .chain(after.difference(&before).map(|f| format!("+{f}")))
+        .collect();
+    if learnt.is_empty() {
+        return Ok((plan.clone(), learnt));
+    }
+    tracing::info!(learnt = ?learnt, "resume: re-observation changed the knowledge; planning again");
+    let result = crate::planner::Planner::new(planner.clone()).plan(domain, &knowledge.problem())?;
+    let plan = match result.outcome {
+        crate::planner::PlanOutcome::Found(p) => p,
+        crate::planner::PlanOutcome::Unsolvable | crate::planner::PlanOutcome::LimitReached => {
+            Plan {
+                steps: Vec::new(),
+                cost: 0.0,
+                unit_cost: true,
+            }
+        }
+    };
+    Ok((plan, learnt))
 }

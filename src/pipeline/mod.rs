@@ -10,10 +10,13 @@
 
 pub mod cli;
 mod execute;
+pub mod journal;
 pub mod knowledge;
 pub mod perceive;
+pub mod resume;
 
-pub use execute::{DriverSpec, ExecutedAction, Execution};
+pub use execute::{DriverSpec, ExecutedAction, Execution, Session};
+pub use resume::{ResumeError, ResumePoint, Resumed};
 pub use knowledge::Correction;
 pub use perceive::{Anomaly, AnomalyKind, Perception};
 
@@ -57,6 +60,14 @@ pub enum PipelineError {
     /// Execution could not go on (no skill for an action, the knowledge refused an update).
     #[error("execution: {0}")]
     Exec(#[from] crate::skills::exec::ExecError),
+    /// The journal could not be written.
+    #[error("journal {path}: {source}")]
+    Journal {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
 }
 
 /// Something that happened during a run, in order (for live progress output).
@@ -136,6 +147,12 @@ pub struct Report {
     pub expect: Vec<ExpectResult>,
     /// Wall time of each stage in milliseconds.
     pub stages_ms: BTreeMap<String, f64>,
+    /// The signal that stopped the run (`SIGINT`, `SIGTERM`), if one did; `executed` then
+    /// ends with the action it stopped (status `interrupted`).
+    pub interrupted: Option<String>,
+    /// Where a resumed run carried on (`--resume`); `executed`, `failures` and `replans` then
+    /// cover every part of the run.
+    pub resumed: Option<Resumed>,
 }
 
 /// Options of a run.
@@ -148,6 +165,13 @@ pub struct RunOptions {
     pub driver: DriverSpec,
     /// The product detector of the perception stage and of every row scan during execution.
     pub detector: crate::perception::Detector,
+    /// A stop request (a signal): the running skill is halted, the robot stopped, and the run
+    /// ends with `interrupted` set.
+    pub interrupt: crate::skills::exec::Interrupt,
+    /// Write the run journal here (`DIR/journal.jsonl`; `None`: no journal).
+    pub journal: Option<std::path::PathBuf>,
+    /// Carry on this interrupted run (from its journal) instead of starting afresh.
+    pub resume: Option<ResumePoint>,
 }
 
 impl Default for RunOptions {
@@ -156,6 +180,9 @@ impl Default for RunOptions {
             planner: planner::PlannerConfig::astar("lmcut"),
             driver: DriverSpec::Mock,
             detector: crate::perception::Detector::Classical,
+            interrupt: Default::default(),
+            journal: None,
+            resume: None,
         }
     }
 }
@@ -179,6 +206,31 @@ fn driver_name(d: &DriverSpec) -> String {
 pub fn run(
     scenario: &Scenario,
     options: &RunOptions,
+    on_event: &mut dyn FnMut(&Event),
+) -> Result<Report, PipelineError> {
+    let writer = journal::open(scenario, options)?;
+    let mut tee = |e: &Event| {
+        if let Some(w) = &writer {
+            w.event(e);
+        }
+        on_event(e)
+    };
+    let report = run_stages(scenario, options, writer.as_ref(), &mut tee)?;
+    let report = match &options.resume {
+        Some(r) => r.merge(report),
+        None => report,
+    };
+    if let Some(w) = &writer {
+        w.finish(&report);
+    }
+    Ok(report)
+}
+
+/// The stages of [`run`], journaled to `writer`.
+fn run_stages(
+    scenario: &Scenario,
+    options: &RunOptions,
+    writer: Option<&journal::Writer>,
     on_event: &mut dyn FnMut(&Event),
 ) -> Result<Report, PipelineError> {
     let mut stages_ms = BTreeMap::new();
@@ -220,6 +272,10 @@ pub fn run(
     for c in &corrections {
         on_event(&Event::Correction(c.clone()));
     }
+    if let Some(r) = &options.resume {
+        // the facts and goal the interrupted run had reached
+        r.restore_kb(&mut kb)?;
+    }
     let problem_name = scenario.spec.name.replace(['_', ' '], "-");
     let problem = kb.to_problem(&problem_name);
     finish(s, &mut stages_ms, on_event);
@@ -258,6 +314,8 @@ pub fn run(
             trace: vec![],
             expect: vec![],
             stages_ms,
+            interrupted: None,
+            resumed: None,
         });
     };
 
@@ -271,6 +329,11 @@ pub fn run(
         &options.driver,
         &options.planner,
         &options.detector,
+        Session {
+            interrupt: Some(&options.interrupt),
+            journal: writer,
+            resume: options.resume.as_ref(),
+        },
         on_event,
     )?;
     finish(s, &mut stages_ms, on_event);
@@ -320,7 +383,12 @@ pub fn run(
             )
         })
         .collect();
-    let reason = if let Some(f) = &execution.failure {
+    let reason = if let Some(why) = &execution.interrupted {
+        Some(format!(
+            "interrupted by {why} after {} actions",
+            execution.executed.len()
+        ))
+    } else if let Some(f) = &execution.failure {
         Some(format!("execution failed: {f}"))
     } else if !failed.is_empty() {
         Some(failed.join("; "))
@@ -346,5 +414,11 @@ pub fn run(
         trace: execution.trace,
         expect,
         stages_ms,
+        interrupted: execution.interrupted,
+        resumed: execution.resumed.map(|(learnt, plan)| Resumed {
+            learnt,
+            plan,
+            ..Default::default()
+        }),
     })
 }

@@ -26,8 +26,10 @@
 //! assert_eq!(report.actions.len(), 4);
 //! ```
 
+mod interrupt;
 mod library;
 
+pub use interrupt::Interrupt;
 pub use library::{default_diagnosis, failed_nodes, BtSkills, ScriptedSkills, ACTION_TREES};
 
 use crate::planner::ast::{Atom, Domain, Ident, InitEntry, Problem, Term};
@@ -157,7 +159,7 @@ impl KnowledgeStore for Problem {
 }
 
 /// Why an action failed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FailureKind {
     /// The knowledge says the action cannot run (its preconditions do not hold).
@@ -223,6 +225,17 @@ pub trait SkillSet {
     fn time(&mut self) -> f64 {
         0.0
     }
+    /// Whether the run must stop now (an operator's signal, see [`Interrupt`]); checked
+    /// before every action and between ticks. `Some(reason)`: the executor halts the tree,
+    /// calls [`SkillSet::stand_still`] and ends the execution as interrupted.
+    fn interrupted(&mut self) -> Option<String> {
+        None
+    }
+    /// Brings the robot to a standstill after an interruption (a bounded wait; the gripper
+    /// is left as it is, so a held item is not dropped).
+    fn stand_still(&mut self) -> Result<(), String> {
+        Ok(())
+    }
 }
 
 /// Executor settings.
@@ -247,7 +260,7 @@ impl Default for ExecConfig {
 }
 
 /// One executed (or refused) action.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ActionRecord {
     /// Which plan (0: the first, 1: after the first replan, ...).
     pub plan: usize,
@@ -266,7 +279,7 @@ pub struct ActionRecord {
 }
 
 /// One failure.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct FailureRecord {
     /// Which plan.
     pub plan: usize,
@@ -283,7 +296,7 @@ pub struct FailureRecord {
 }
 
 /// One new plan.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ReplanRecord {
     /// The plan's number (1 for the first replan).
     pub plan: usize,
@@ -314,6 +327,8 @@ pub struct ExecutionReport {
     pub observations: Vec<String>,
     /// The facts at the end, sorted.
     pub final_facts: Vec<String>,
+    /// Why the execution was stopped before its end (`SIGINT`, ...), if it was.
+    pub interrupted: Option<String>,
 }
 
 fn show_fact((p, a): &GroundFact) -> String {
@@ -327,6 +342,8 @@ fn show_fact((p, a): &GroundFact) -> String {
 enum ActionEnd {
     Done(u64),
     Failed(Diagnosis, u64),
+    /// Stopped on an [`Interrupt`]: the tree is halted, the robot stands still.
+    Interrupted(String, u64),
 }
 
 fn run_action(
@@ -352,6 +369,13 @@ fn run_action(
                 return Ok(ActionEnd::Failed(d, ticks));
             }
             Ok(Status::Running) => {
+                if let Some(why) = skills.interrupted() {
+                    tree.halt();
+                    if let Err(e) = skills.stand_still() {
+                        tracing::error!(cause = %e, "interrupted: the robot did not stand still");
+                    }
+                    return Ok(ActionEnd::Interrupted(why, ticks));
+                }
                 if ticks >= cfg.max_ticks_per_action {
                     tree.halt();
                     let d = skills.diagnose(step, Outcome::Timeout(&tree));
@@ -410,6 +434,7 @@ pub fn execute_with(
         replans: Vec::new(),
         observations: Vec::new(),
         final_facts: Vec::new(),
+        interrupted: None,
     };
     let mut plan = plan.clone();
     let mut plan_no = 0usize;
@@ -420,6 +445,10 @@ pub fn execute_with(
             // The live knowledge, re-read before every action (observations change it).
             let sim = Simulator::new(domain, &kb.problem())?;
             let state = sim.initial_state();
+            if let Some(why) = skills.interrupted() {
+                interrupted(&mut report, why, &sim.true_atoms(&state));
+                return Ok(report);
+            }
             on_event(ExecEvent::Started(step, plan_no));
             let t0 = skills.time();
             let end = match sim.check(&state, step) {
@@ -436,6 +465,7 @@ pub fn execute_with(
             let (status, ticks) = match &end {
                 ActionEnd::Done(t) => ("success", *t),
                 ActionEnd::Failed(_, t) => ("failure", *t),
+                ActionEnd::Interrupted(_, t) => ("interrupted", *t),
             };
             report.actions.push(ActionRecord {
                 plan: plan_no,
@@ -447,6 +477,7 @@ pub fn execute_with(
                 detail: match &end {
                     ActionEnd::Done(_) => String::new(),
                     ActionEnd::Failed(d, _) => d.detail.clone(),
+                    ActionEnd::Interrupted(why, _) => format!("interrupted by {why}"),
                 },
             });
             if let Some(a) = report.actions.last() {
@@ -484,6 +515,11 @@ pub fn execute_with(
                     tracing::warn!(kind = ?d.kind, detail = %d.detail, "action failed");
                     failed = Some((index, d));
                     break;
+                }
+                ActionEnd::Interrupted(why, _) => {
+                    // the action's effects are not applied: what it did is uncertain
+                    interrupted(&mut report, why, &sim.true_atoms(&state));
+                    return Ok(report);
                 }
             }
         }
@@ -582,6 +618,14 @@ pub fn execute_with(
             }
         }
     }
+}
+
+/// Ends the report as interrupted by `why`, with the facts as they stood (`atoms`).
+fn interrupted(report: &mut ExecutionReport, why: String, atoms: &[GroundFact]) {
+    tracing::warn!(reason = %why, "execution interrupted");
+    report.final_facts = sorted_facts(atoms);
+    report.reason = Some(format!("interrupted by {why}"));
+    report.interrupted = Some(why);
 }
 
 fn sorted_facts(atoms: &[GroundFact]) -> Vec<String> {

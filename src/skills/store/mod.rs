@@ -18,13 +18,15 @@
 
 pub mod geometry;
 mod nodes;
+mod snapshot;
 
 pub use nodes::register_store_nodes;
+pub use snapshot::{stand_still, ItemSnapshot, StoreSnapshot, STILL_QD, STOP_DECEL};
 
 use super::bt::{Blackboard, Factory, ManualClock};
 use super::exec::{
-    default_diagnosis, Diagnosis, ExecError, FailureKind, Observation, Outcome, SkillSet,
-    ACTION_TREES,
+    default_diagnosis, Diagnosis, ExecError, FailureKind, Interrupt, Observation, Outcome,
+    SkillSet, ACTION_TREES,
 };
 use crate::drivers::mock::{Fault, MockRobot};
 use crate::drivers::{BasePose, Error as DriverError, Joints, Robot, RobotState, SafetyMode};
@@ -489,6 +491,7 @@ pub struct StoreSkills {
     params: BTreeMap<String, Vec<String>>,
     clock: Rc<ManualClock>,
     dt: Duration,
+    interrupt: Option<Interrupt>,
 }
 
 impl StoreSkills {
@@ -517,7 +520,16 @@ impl StoreSkills {
             params,
             clock: Rc::new(ManualClock::default()),
             dt,
+            interrupt: None,
         })
+    }
+
+    /// Stops the execution when `interrupt` is raised (checked before every action and
+    /// between ticks, at the robot's time): the running skill is halted and the robot brought
+    /// to a standstill ([`stand_still`]); the gripper stays as it is.
+    pub fn with_interrupt(mut self, interrupt: Interrupt) -> Self {
+        self.interrupt = Some(interrupt);
+        self
     }
 
     /// The shared context.
@@ -686,6 +698,16 @@ impl SkillSet for StoreSkills {
             c.observations.extend(obs);
         }
         Ok(ok)
+    }
+
+    fn interrupted(&mut self) -> Option<String> {
+        let i = self.interrupt.clone()?;
+        let t = self.time();
+        i.check(t)
+    }
+
+    fn stand_still(&mut self) -> Result<(), String> {
+        stand_still(self.ctx.borrow_mut().robot())
     }
 
     fn time(&mut self) -> f64 {

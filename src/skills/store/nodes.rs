@@ -732,7 +732,7 @@ impl Skill for Realign {
 /// upright) as an observation for the knowledge base. With a scanner (perception on an image
 /// of the row as it is now), what the camera sees decides; without one, the robot's item
 /// tracking does.
-fn scan_row(ctx: &Shared, row: &str) -> Result<Status, BtError> {
+pub(super) fn scan_row(ctx: &Shared, row: &str) -> Result<Status, BtError> {
     let mut c = ctx.borrow_mut();
     if c.world.row(row).is_none() {
         return Ok(Status::Success);
