@@ -79,7 +79,8 @@ impl MockUrArgs {
     }
 }
 
-/// Runs the mock UR5e until ctrl-c; returns the process exit code.
+/// Runs the mock UR5e until SIGINT (ctrl-c) or SIGTERM; returns the process exit code (130 or
+/// 143: stopped by that signal).
 pub fn mock_ur(args: &MockUrArgs) -> anyhow::Result<u8> {
     let config = args.config()?;
     let prio = config.rt_priority;
@@ -96,7 +97,7 @@ pub fn mock_ur(args: &MockUrArgs) -> anyhow::Result<u8> {
             }
         })
         .build()?;
-    rt.block_on(async {
+    let code = rt.block_on(async {
         let m = MockUr::bind(&config).await?;
         let a = m.addrs().clone();
         let shared = m.shared();
@@ -132,13 +133,23 @@ pub fn mock_ur(args: &MockUrArgs) -> anyhow::Result<u8> {
             args.fault_data_gap_after,
             ServerFault::DataGap(Duration::from_millis(500)),
         );
-        m.run(async {
-            let _ = tokio::signal::ctrl_c().await;
+        let (tx, rx) = tokio::sync::oneshot::channel();
+        m.run(async move {
+            let s = crate::signals::first().await;
+            let _ = tx.send(s);
         })
         .await?;
-        Ok::<(), anyhow::Error>(())
+        let code = match rx.await {
+            Ok(Ok(s)) => {
+                eprintln!("mock-ur: {}: stopped", s.name());
+                s.exit_code()
+            }
+            Ok(Err(e)) => anyhow::bail!("mock-ur: no signal handlers: {e}"),
+            Err(_) => 0,
+        };
+        Ok::<u8, anyhow::Error>(code)
     })?;
-    Ok(0)
+    Ok(code)
 }
 
 #[cfg(test)]

@@ -182,6 +182,7 @@ pub fn parse(bytes: &[u8]) -> Journal {
         let body = raw.strip_suffix(b"\n").unwrap_or(raw);
         let body = body.strip_suffix(b"\r").unwrap_or(body);
         let problem = match std::str::from_utf8(body) {
+            Err(e) if !complete => Some(format!("truncated: {e}")),
             Err(e) => Some(format!("not UTF-8 ({e})")),
             Ok(s) if s.trim().is_empty() => None,
             Ok(s) => match serde_json::from_str::<Entry>(s) {
