@@ -80,10 +80,7 @@ pub async fn first() -> std::io::Result<Signal> {
 /// `interrupt` with the signal's name; a second one runs `stop` (a stop command to the robot,
 /// bounded by the caller) and exits the process at once with the signal's exit code.
 /// Returns when the handlers are installed.
-pub fn watch(
-    interrupt: Interrupt,
-    stop: impl FnOnce() + Send + 'static,
-) -> std::io::Result<()> {
+pub fn watch(interrupt: Interrupt, stop: impl FnOnce() + Send + 'static) -> std::io::Result<()> {
     let (ready_tx, ready_rx) = std::sync::mpsc::channel::<std::io::Result<()>>();
     std::thread::Builder::new()
         .name("signals".into())
@@ -100,14 +97,16 @@ pub fn watch(
             };
             rt.block_on(async move {
                 use tokio::signal::unix::{signal, SignalKind};
-                let (mut int, mut term) =
-                    match (signal(SignalKind::interrupt()), signal(SignalKind::terminate())) {
-                        (Ok(i), Ok(t)) => (i, t),
-                        (Err(e), _) | (_, Err(e)) => {
-                            let _ = ready_tx.send(Err(e));
-                            return;
-                        }
-                    };
+                let (mut int, mut term) = match (
+                    signal(SignalKind::interrupt()),
+                    signal(SignalKind::terminate()),
+                ) {
+                    (Ok(i), Ok(t)) => (i, t),
+                    (Err(e), _) | (_, Err(e)) => {
+                        let _ = ready_tx.send(Err(e));
+                        return;
+                    }
+                };
                 let _ = ready_tx.send(Ok(()));
                 let s = next(&mut int, &mut term).await;
                 eprintln!(

@@ -35,7 +35,10 @@ fn mock_ur(rtde: u16) -> Kill {
         .unwrap();
     let t0 = Instant::now();
     while TcpStream::connect(("127.0.0.1", rtde)).is_err() {
-        assert!(t0.elapsed() < Duration::from_secs(20), "mock-ur did not start");
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "mock-ur did not start"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
     Kill(mock)
@@ -58,7 +61,10 @@ fn start_run(rtde: u16, out: &std::path::Path, resume: bool) -> (Kill, Arc<Mutex
     let stdout = child.stdout.take().unwrap();
     let sink = lines.clone();
     std::thread::spawn(move || {
-        for l in std::io::BufReader::new(stdout).lines().map_while(Result::ok) {
+        for l in std::io::BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+        {
             sink.lock().unwrap().push(l);
         }
     });
@@ -159,7 +165,11 @@ fn sigint_stops_the_arm_within_1_5_s_and_the_report_has_what_was_done() {
     // the arm moves (the pick-up's approach, after the first drive)
     let t0 = Instant::now();
     while printed_successes(&lines).is_empty() {
-        assert!(t0.elapsed() < Duration::from_secs(60), "{:?}", lines.lock().unwrap());
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "{:?}",
+            lines.lock().unwrap()
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     watch
@@ -170,15 +180,20 @@ fn sigint_stops_the_arm_within_1_5_s_and_the_report_has_what_was_done() {
         .until(Duration::from_secs(5), |qd| qd < 0.01)
         .expect("the arm did not stop");
     eprintln!("SIGINT to standstill: {stop:?}");
-    assert!(stop <= Duration::from_millis(1500), "stopped after {stop:?}");
+    assert!(
+        stop <= Duration::from_millis(1500),
+        "stopped after {stop:?}"
+    );
     // it stays still
-    assert_eq!(watch.until(Duration::from_millis(500), |qd| qd >= 0.01), None);
+    assert_eq!(
+        watch.until(Duration::from_millis(500), |qd| qd >= 0.01),
+        None
+    );
     let status = wait_exit(&mut run.0, Duration::from_secs(15)).expect("exit within 15 s");
     assert_eq!(status.code(), Some(130), "{:?}", lines.lock().unwrap());
-    let report: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("report.json")).unwrap(),
-    )
-    .unwrap();
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .unwrap();
     assert_eq!(report["success"], false);
     assert_eq!(report["interrupted"], "SIGINT");
     let executed = report["executed"].as_array().unwrap();
@@ -203,7 +218,11 @@ fn after_sigkill_the_watchdog_stops_the_arm_and_resume_completes_the_scenario() 
     let t0 = Instant::now();
     // kill while the arm moves, after the first two actions (drive, pick-up) finished
     while printed_successes(&lines).len() < 2 {
-        assert!(t0.elapsed() < Duration::from_secs(60), "{:?}", lines.lock().unwrap());
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "{:?}",
+            lines.lock().unwrap()
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     watch
@@ -215,7 +234,10 @@ fn after_sigkill_the_watchdog_stops_the_arm_and_resume_completes_the_scenario() 
         .until(Duration::from_secs(5), |qd| qd < 0.01)
         .expect("the arm did not stop");
     eprintln!("SIGKILL to standstill (watchdog): {stop:?}");
-    assert!(stop <= Duration::from_millis(1500), "stopped after {stop:?}");
+    assert!(
+        stop <= Duration::from_millis(1500),
+        "stopped after {stop:?}"
+    );
     let status = wait_exit(&mut run.0, Duration::from_secs(5)).unwrap();
     assert_eq!(status.code(), None, "killed by the signal");
     let ends = journal_action_ends(dir.path());
@@ -229,10 +251,9 @@ fn after_sigkill_the_watchdog_stops_the_arm_and_resume_completes_the_scenario() 
     let (mut resumed, lines) = start_run(rtde, dir.path(), true);
     let status = wait_exit(&mut resumed.0, Duration::from_secs(120)).expect("resume ends");
     assert_eq!(status.code(), Some(0), "{:?}", lines.lock().unwrap());
-    let report: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("report.json")).unwrap(),
-    )
-    .unwrap();
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .unwrap();
     assert_eq!(report["success"], true);
     assert!(report["expect"]
         .as_array()

@@ -51,12 +51,20 @@ fn assert_store_complete(s: &Scenario, r: &Report, dir: &Path, what: &str) {
             .filter(|(q, b)| q == p && b.len() >= a.len() && b.iter().zip(a).all(|(x, y)| x == y))
             .count()
     };
-    assert_eq!(has("hand-empty", &["robot"]), 1, "{what}: the hand is not empty");
+    assert_eq!(
+        has("hand-empty", &["robot"]),
+        1,
+        "{what}: the hand is not empty"
+    );
     for it in s.world.items.iter().filter(|i| i.present) {
         let places = has("item-at", &[&it.id]) + has("holding", &["robot", &it.id]);
         assert_eq!(places, 1, "{what}: `{}` is in {places} places", it.id);
         let w = c.world.as_ref().expect("the skills' state");
-        assert!(w.items[&it.id].bottom.is_some(), "{what}: `{}` was lost", it.id);
+        assert!(
+            w.items[&it.id].bottom.is_some(),
+            "{what}: `{}` was lost",
+            it.id
+        );
     }
     for row in &s.world.rows {
         let items = c
@@ -150,12 +158,20 @@ fn kills_then_resumes(seed: u64, n: usize) {
         std::fs::write(&path, killed_at(&full, at, torn)).unwrap();
         let what = format!("kill {k} at {at:.2} s of {total:.1} s (torn {torn:?})");
         let before = ResumePoint::load(&path, &s).unwrap_or_else(|e| panic!("{what}: {e}"));
-        assert_eq!(before.info.journal_problem.is_some(), torn.is_some(), "{what}");
+        assert_eq!(
+            before.info.journal_problem.is_some(),
+            torn.is_some(),
+            "{what}"
+        );
         let r = run_in(dir.path(), &s, Interrupt::default(), true);
         assert_store_complete(&s, &r, dir.path(), &what);
         let resumed = r.resumed.as_ref().expect("says where it resumed");
         assert_eq!(resumed.after_actions, before.executed.len(), "{what}");
-        assert_eq!(&r.executed[..before.executed.len()], &before.executed[..], "{what}");
+        assert_eq!(
+            &r.executed[..before.executed.len()],
+            &before.executed[..],
+            "{what}"
+        );
     }
 }
 
@@ -175,10 +191,19 @@ fn an_interrupt_halts_mid_action_and_the_run_resumes_twice_to_success() {
     let s = Scenario::load(SCENARIO).unwrap();
     let dir = tempfile::tempdir().unwrap();
     // robot time 7 s: the pick-up is under way (the first move takes about 4 s)
-    let r = run_in(dir.path(), &s, Interrupt::at_robot_time(7.0, "SIGINT"), false);
+    let r = run_in(
+        dir.path(),
+        &s,
+        Interrupt::at_robot_time(7.0, "SIGINT"),
+        false,
+    );
     assert_eq!(r.interrupted.as_deref(), Some("SIGINT"));
     assert!(!r.success);
-    assert!(r.reason.as_deref().unwrap().contains("interrupted by SIGINT"));
+    assert!(r
+        .reason
+        .as_deref()
+        .unwrap()
+        .contains("interrupted by SIGINT"));
     let last = r.executed.last().unwrap();
     assert_eq!(last.status, "interrupted");
     assert!(last.action.starts_with("(pick-up"), "{last:?}");
@@ -190,10 +215,22 @@ fn an_interrupt_halts_mid_action_and_the_run_resumes_twice_to_success() {
         Entry::Interrupted { signal } if signal == "SIGINT"
     ));
     // resumed, and interrupted again 5 s into the resumed part (the put-down)
-    let r2 = run_in(dir.path(), &s, Interrupt::at_robot_time(9.0, "SIGTERM"), true);
+    let r2 = run_in(
+        dir.path(),
+        &s,
+        Interrupt::at_robot_time(9.0, "SIGTERM"),
+        true,
+    );
     assert_eq!(r2.interrupted.as_deref(), Some("SIGTERM"));
     assert!(r2.executed.len() > r.executed.len());
-    assert_eq!(r2.resumed.as_ref().unwrap().previous_interruption.as_deref(), Some("SIGINT"));
+    assert_eq!(
+        r2.resumed
+            .as_ref()
+            .unwrap()
+            .previous_interruption
+            .as_deref(),
+        Some("SIGINT")
+    );
     let r3 = run_in(dir.path(), &s, Interrupt::default(), true);
     assert_store_complete(&s, &r3, dir.path(), "after two interrupts");
     let info = r3.resumed.unwrap();
@@ -210,7 +247,12 @@ fn an_interrupt_while_holding_keeps_the_item_in_the_gripper() {
     let s = Scenario::load(SCENARIO).unwrap();
     let dir = tempfile::tempdir().unwrap();
     // robot time 12 s: the move to the other row, the milk in the gripper
-    let r = run_in(dir.path(), &s, Interrupt::at_robot_time(12.0, "SIGINT"), false);
+    let r = run_in(
+        dir.path(),
+        &s,
+        Interrupt::at_robot_time(12.0, "SIGINT"),
+        false,
+    );
     assert_eq!(r.interrupted.as_deref(), Some("SIGINT"));
     let c = last_checkpoint(dir.path());
     assert_eq!(c.world.unwrap().held.as_deref(), Some("m1"));
@@ -257,7 +299,11 @@ fn journals_of_other_scenarios_versions_and_finished_runs_are_refused() {
     let other = Scenario::load("scenarios/two_misplaced.yaml").unwrap();
     let e = ResumePoint::load(&path, &other).unwrap_err();
     assert!(matches!(e, ResumeError::Mismatch { .. }), "{e}");
-    assert!(e.to_string().contains("scenario `misplaced_item`, not `two_misplaced`"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("scenario `misplaced_item`, not `two_misplaced`"),
+        "{e}"
+    );
     // the same scenario, one slot changed
     let text = std::fs::read_to_string(SCENARIO).unwrap();
     let edited = text.replacen("[j1, j2, j3, m1", "[j1, j3, j2, m1", 1);

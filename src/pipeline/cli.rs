@@ -252,10 +252,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
 }
 
 /// The interrupted run in `path`, checked against `scenario`; says where it resumes.
-fn resume_point(
-    path: &std::path::Path,
-    scenario: &Scenario,
-) -> anyhow::Result<super::ResumePoint> {
+fn resume_point(path: &std::path::Path, scenario: &Scenario) -> anyhow::Result<super::ResumePoint> {
     let r = super::ResumePoint::load(path, scenario)?;
     if let Some(bad) = &r.info.journal_problem {
         println!(

@@ -292,7 +292,8 @@ pub fn execute(
     };
     let (plan, resumed) = match session.resume {
         Some(r) => {
-            let (p, learnt) = reobserve_and_plan(r, &mut skills, &mut knowledge, domain, plan, planner)?;
+            let (p, learnt) =
+                reobserve_and_plan(r, &mut skills, &mut knowledge, domain, plan, planner)?;
             if let Some(j) = session.journal {
                 j.append(&Entry::Resumed {
                     after_actions: r.executed.len(),
@@ -328,9 +329,21 @@ pub fn execute(
             }
         },
     )?;
-    report.actions = report.actions.iter().map(|a| shifted_action(session, a)).collect();
-    report.failures = report.failures.iter().map(|f| shifted_failure(session, f)).collect();
-    report.replans = report.replans.iter().map(|r| shifted_replan(session, r)).collect();
+    report.actions = report
+        .actions
+        .iter()
+        .map(|a| shifted_action(session, a))
+        .collect();
+    report.failures = report
+        .failures
+        .iter()
+        .map(|f| shifted_failure(session, f))
+        .collect();
+    report.replans = report
+        .replans
+        .iter()
+        .map(|r| shifted_replan(session, r))
+        .collect();
     let c = ctx.borrow();
     Ok(Execution {
         executed: report.actions,
@@ -403,7 +416,8 @@ fn reobserve_and_plan(
         return Ok((plan.clone(), learnt));
     }
     tracing::info!(learnt = ?learnt, "resume: re-observation changed the knowledge; planning again");
-    let result = crate::planner::Planner::new(planner.clone()).plan(domain, &knowledge.problem())?;
+    let result =
+        crate::planner::Planner::new(planner.clone()).plan(domain, &knowledge.problem())?;
     let plan = match result.outcome {
         crate::planner::PlanOutcome::Found(p) => p,
         crate::planner::PlanOutcome::Unsolvable | crate::planner::PlanOutcome::LimitReached => {

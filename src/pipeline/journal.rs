@@ -192,7 +192,10 @@ pub fn parse(bytes: &[u8]) -> Journal {
                 }
                 // a last line without its newline was cut in the middle of the write, even
                 // when what is there happens to parse
-                Ok(_) => Some(format!("truncated: {} bytes without an end of line", s.len())),
+                Ok(_) => Some(format!(
+                    "truncated: {} bytes without an end of line",
+                    s.len()
+                )),
                 Err(e) if !complete => Some(format!("truncated: {e}")),
                 Err(e) => Some(format!("corrupt: {e}")),
             },

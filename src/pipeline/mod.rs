@@ -16,9 +16,9 @@ pub mod perceive;
 pub mod resume;
 
 pub use execute::{DriverSpec, ExecutedAction, Execution, Session};
-pub use resume::{ResumeError, ResumePoint, Resumed};
 pub use knowledge::Correction;
 pub use perceive::{Anomaly, AnomalyKind, Perception};
+pub use resume::{ResumeError, ResumePoint, Resumed};
 
 use crate::skills::exec::{FailureRecord, ReplanRecord};
 use crate::skills::store::TraceSample;

@@ -128,12 +128,16 @@ fn entry() -> impl Strategy<Value = Entry> {
         }),
         // serde_json (without `float_roundtrip`) may read a float back one ulp off; plan
         // costs are whole centimetres, quarters are exact
-        (proptest::collection::vec(name, 0..4), -4_000_000i64..4_000_000).prop_map(
-            |(steps, c)| Entry::Plan { steps, cost: c as f64 / 4.0 }
-        ),
-        (0usize..9, name, proptest::collection::vec(name, 0..4)).prop_map(
-            |(plan, action, args)| Entry::ActionStart { plan, action, args }
-        ),
+        (
+            proptest::collection::vec(name, 0..4),
+            -4_000_000i64..4_000_000
+        )
+            .prop_map(|(steps, c)| Entry::Plan {
+                steps,
+                cost: c as f64 / 4.0
+            }),
+        (0usize..9, name, proptest::collection::vec(name, 0..4))
+            .prop_map(|(plan, action, args)| Entry::ActionStart { plan, action, args }),
         name.prop_map(|signal| Entry::Interrupted { signal }),
         (any::<bool>(), proptest::option::of(name))
             .prop_map(|(success, reason)| Entry::Finished { success, reason }),
