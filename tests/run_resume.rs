@@ -25,6 +25,14 @@ fn run_in(dir: &Path, s: &Scenario, interrupt: Interrupt, resume: bool) -> Repor
     pipeline::run(s, &options, &mut |_| {}).unwrap()
 }
 
+/// A fresh run stopped by `signal` at robot time `at`.
+fn interrupted_at(dir: &Path, s: &Scenario, at: f64, signal: &str, resume: bool) -> Report {
+    let r = run_in(dir, s, Interrupt::at_robot_time(at, signal), resume);
+    assert_eq!(r.interrupted.as_deref(), Some(signal));
+    assert!(!r.success);
+    r
+}
+
 fn last_checkpoint(dir: &Path) -> Checkpoint {
     let j = journal::read(&dir.join(journal::FILE_NAME)).unwrap();
     j.entries
@@ -191,14 +199,7 @@ fn an_interrupt_halts_mid_action_and_the_run_resumes_twice_to_success() {
     let s = Scenario::load(SCENARIO).unwrap();
     let dir = tempfile::tempdir().unwrap();
     // robot time 7 s: the pick-up is under way (the first move takes about 4 s)
-    let r = run_in(
-        dir.path(),
-        &s,
-        Interrupt::at_robot_time(7.0, "SIGINT"),
-        false,
-    );
-    assert_eq!(r.interrupted.as_deref(), Some("SIGINT"));
-    assert!(!r.success);
+    let r = interrupted_at(dir.path(), &s, 7.0, "SIGINT", false);
     assert!(r
         .reason
         .as_deref()
@@ -214,14 +215,8 @@ fn an_interrupt_halts_mid_action_and_the_run_resumes_twice_to_success() {
         &j.entries.last().unwrap().1,
         Entry::Interrupted { signal } if signal == "SIGINT"
     ));
-    // resumed, and interrupted again 5 s into the resumed part (the put-down)
-    let r2 = run_in(
-        dir.path(),
-        &s,
-        Interrupt::at_robot_time(9.0, "SIGTERM"),
-        true,
-    );
-    assert_eq!(r2.interrupted.as_deref(), Some("SIGTERM"));
+    // resumed, and interrupted again 9 s into the resumed part
+    let r2 = interrupted_at(dir.path(), &s, 9.0, "SIGTERM", true);
     assert!(r2.executed.len() > r.executed.len());
     assert_eq!(
         r2.resumed
@@ -247,13 +242,7 @@ fn an_interrupt_while_holding_keeps_the_item_in_the_gripper() {
     let s = Scenario::load(SCENARIO).unwrap();
     let dir = tempfile::tempdir().unwrap();
     // robot time 12 s: the move to the other row, the milk in the gripper
-    let r = run_in(
-        dir.path(),
-        &s,
-        Interrupt::at_robot_time(12.0, "SIGINT"),
-        false,
-    );
-    assert_eq!(r.interrupted.as_deref(), Some("SIGINT"));
+    interrupted_at(dir.path(), &s, 12.0, "SIGINT", false);
     let c = last_checkpoint(dir.path());
     assert_eq!(c.world.unwrap().held.as_deref(), Some("m1"));
     let r = run_in(dir.path(), &s, Interrupt::default(), true);
