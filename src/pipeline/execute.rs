@@ -263,25 +263,13 @@ pub fn execute(
                 .collect(),
         })
     });
-    let checkpoint = session.resume.and_then(|r| r.checkpoint.as_ref());
-    let snapshot = checkpoint.and_then(|c| c.world.as_ref());
-    let robot = backend(scenario, driver, snapshot.map(|w| w.base))?;
-    let ctx = Rc::new(RefCell::new(
-        StoreCtx::new(scenario, robot).with_scanner(scanner),
-    ));
-    if let Some(w) = snapshot {
-        ctx.borrow_mut().restore(w);
-    }
-    let mut skills = StoreSkills::new(ctx.clone(), domain, TICK)?;
-    if let Some(i) = session.interrupt {
-        skills = skills.with_interrupt(i.clone());
-    }
+    let (ctx, mut skills) = skills_on_robot(scenario, domain, driver, scanner, session)?;
     let mut knowledge = Journaled {
         knowledge: StoreKnowledge::new(kb, domain, scenario, problem_name),
         ctx: ctx.clone(),
         journal: session.journal,
     };
-    if let Some(c) = checkpoint {
+    if let Some(c) = session.resume.and_then(|r| r.checkpoint.as_ref()) {
         knowledge.knowledge.notes = c.notes.clone();
     }
     knowledge.checkpoint();
@@ -294,14 +282,6 @@ pub fn execute(
         Some(r) => {
             let (p, learnt) =
                 reobserve_and_plan(r, &mut skills, &mut knowledge, domain, plan, planner)?;
-            if let Some(j) = session.journal {
-                j.append(&Entry::Resumed {
-                    after_actions: r.executed.len(),
-                    uncertain: r.info.uncertain.clone(),
-                    learnt: learnt.clone(),
-                    steps: p.steps.iter().map(|s| s.to_string()).collect(),
-                });
-            }
             let steps = p.steps.iter().map(|s| s.to_string()).collect();
             (p, Some((learnt, steps)))
         }
@@ -329,28 +309,25 @@ pub fn execute(
             }
         },
     )?;
-    report.actions = report
-        .actions
-        .iter()
-        .map(|a| shifted_action(session, a))
-        .collect();
-    report.failures = report
-        .failures
-        .iter()
-        .map(|f| shifted_failure(session, f))
-        .collect();
-    report.replans = report
-        .replans
-        .iter()
-        .map(|r| shifted_replan(session, r))
-        .collect();
-    let c = ctx.borrow();
-    Ok(Execution {
+    shift_report(session, &mut report);
+    let notes = knowledge.knowledge.notes;
+    let done = outcome(&ctx.borrow(), report, notes, resumed);
+    Ok(done)
+}
+
+/// The execution's outcome: the executor's report and the store as the skills left it.
+fn outcome(
+    c: &StoreCtx,
+    report: crate::skills::exec::ExecutionReport,
+    notes: Vec<String>,
+    resumed: Option<(Vec<String>, Vec<String>)>,
+) -> Execution {
+    Execution {
         executed: report.actions,
         failures: report.failures,
         replans: report.replans,
         observations: report.observations,
-        notes: knowledge.knowledge.notes,
+        notes,
         failure: report.reason,
         final_locations: c.final_locations(),
         final_orientation: c
@@ -362,7 +339,47 @@ pub fn execute(
         trace: c.trace().to_vec(),
         interrupted: report.interrupted,
         resumed,
-    })
+    }
+}
+
+/// The skills on the robot of `driver`; on a resumed run the robot, the store and the skills
+/// are put into the state of the last checkpoint.
+fn skills_on_robot(
+    scenario: &Scenario,
+    domain: &Domain,
+    driver: &DriverSpec,
+    scanner: Scanner,
+    session: Session<'_>,
+) -> Result<(Rc<RefCell<StoreCtx>>, StoreSkills), PipelineError> {
+    let snapshot = session
+        .resume
+        .and_then(|r| r.checkpoint.as_ref())
+        .and_then(|c| c.world.as_ref());
+    let robot = backend(scenario, driver, snapshot.map(|w| w.base))?;
+    let ctx = Rc::new(RefCell::new(
+        StoreCtx::new(scenario, robot).with_scanner(scanner),
+    ));
+    if let Some(w) = snapshot {
+        ctx.borrow_mut().restore(w);
+    }
+    let mut skills = StoreSkills::new(ctx.clone(), domain, TICK)?;
+    if let Some(i) = session.interrupt {
+        skills = skills.with_interrupt(i.clone());
+    }
+    Ok((ctx, skills))
+}
+
+/// Renumbers the records of a resumed part to follow the earlier parts.
+fn shift_report(session: Session<'_>, report: &mut crate::skills::exec::ExecutionReport) {
+    for a in &mut report.actions {
+        *a = shifted_action(session, a);
+    }
+    for f in &mut report.failures {
+        *f = shifted_failure(session, f);
+    }
+    for r in &mut report.replans {
+        *r = shifted_replan(session, r);
+    }
 }
 
 fn shifted_action(session: Session<'_>, a: &ActionRecord) -> ActionRecord {

@@ -105,43 +105,7 @@ impl ResumePoint {
 
     /// [`ResumePoint::load`] on a journal already read (`path` for messages).
     pub fn from_journal(j: &Journal, scenario: &Scenario, path: &str) -> Result<Self, ResumeError> {
-        let mismatch = |why: String| ResumeError::Mismatch {
-            path: path.to_string(),
-            why,
-        };
-        let Some((
-            _,
-            Entry::Start {
-                format,
-                scenario: name,
-                digest,
-                ..
-            },
-        )) = j.entries.first()
-        else {
-            return Err(ResumeError::NoStart {
-                path: path.to_string(),
-                bad: j.bad.clone(),
-            });
-        };
-        if *format != journal::FORMAT {
-            return Err(mismatch(format!(
-                "journal format {format}, this shelfbot writes format {}",
-                journal::FORMAT
-            )));
-        }
-        if *name != scenario.spec.name {
-            return Err(mismatch(format!(
-                "the journal is of scenario `{name}`, not `{}`",
-                scenario.spec.name
-            )));
-        }
-        let want = journal::digest(scenario);
-        if *digest != want {
-            return Err(mismatch(format!(
-                "the journal is of another version of scenario `{name}` (digest {digest}, the file now has {want})"
-            )));
-        }
+        check_start(j, scenario, path)?;
         let mut r = ResumePoint {
             good_len: j.good_len,
             ..Default::default()
@@ -236,6 +200,49 @@ impl ResumePoint {
         r.plan += self.plan_offset();
         r.after_failure += self.failures.len();
     }
+}
+
+/// The journal's first line must start a run of this scenario, in this journal format.
+fn check_start(j: &Journal, scenario: &Scenario, path: &str) -> Result<(), ResumeError> {
+    let mismatch = |why: String| ResumeError::Mismatch {
+        path: path.to_string(),
+        why,
+    };
+    let Some((
+        _,
+        Entry::Start {
+            format,
+            scenario: name,
+            digest,
+            ..
+        },
+    )) = j.entries.first()
+    else {
+        return Err(ResumeError::NoStart {
+            path: path.to_string(),
+            bad: j.bad.clone(),
+        });
+    };
+    if *format != journal::FORMAT {
+        return Err(mismatch(format!(
+            "journal format {format}, this shelfbot writes format {}",
+            journal::FORMAT
+        )));
+    }
+    if *name != scenario.spec.name {
+        return Err(mismatch(format!(
+            "the journal is of scenario `{name}`, not `{}`",
+            scenario.spec.name
+        )));
+    }
+    let want = journal::digest(scenario);
+    if *digest != want {
+        return Err(mismatch(format!(
+            "the journal is of another version of scenario `{name}` (digest {digest}, the \
+             file now has {want})"
+        )));
+    }
+    Ok(())
 }
 
 impl ResumePoint {
