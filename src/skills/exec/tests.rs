@@ -224,3 +224,90 @@ fn same_run_twice_gives_the_same_report() {
     };
     assert_eq!(run(), run());
 }
+
+/// Scripted skills with an interrupt raised at the `after`-th action's first tick (`mid:
+/// true`) or once the `after`-th action has had its time (`mid: false`: before the next one).
+struct Stopping {
+    inner: ScriptedSkills,
+    after: usize,
+    mid: bool,
+    trees: usize,
+    advances: usize,
+    stood_still: usize,
+}
+
+impl SkillSet for Stopping {
+    fn tree(&mut self, step: &PlanStep) -> Result<Tree, ExecError> {
+        self.trees += 1;
+        self.advances = 0;
+        self.inner.tree(step)
+    }
+    fn advance(&mut self) -> Result<(), String> {
+        self.advances += 1;
+        self.inner.advance()
+    }
+    fn diagnose(&mut self, step: &PlanStep, outcome: Outcome<'_>) -> Diagnosis {
+        self.inner.diagnose(step, outcome)
+    }
+    fn recover(&mut self, kind: FailureKind) -> Result<bool, ExecError> {
+        self.inner.recover(kind)
+    }
+    fn interrupted(&mut self) -> Option<String> {
+        let now = if self.mid {
+            self.trees >= self.after
+        } else {
+            self.trees >= self.after && self.advances >= 1
+        };
+        now.then(|| "SIGINT".to_string())
+    }
+    fn stand_still(&mut self) -> Result<(), String> {
+        self.stood_still += 1;
+        Ok(())
+    }
+}
+
+#[test]
+fn an_interrupt_mid_action_halts_it_without_its_effects_and_ends_the_run() {
+    let (d, mut kb, plan) = setup();
+    let mut skills = Stopping {
+        inner: ScriptedSkills::default(),
+        after: 3,
+        mid: true,
+        trees: 0,
+        advances: 0,
+        stood_still: 0,
+    };
+    let r = execute(&d, &mut kb, &plan, &mut skills, &ExecConfig::default()).unwrap();
+    assert!(!r.success);
+    assert_eq!(r.interrupted.as_deref(), Some("SIGINT"));
+    assert_eq!(r.reason.as_deref(), Some("interrupted by SIGINT"));
+    let status: Vec<&str> = r.actions.iter().map(|a| a.status.as_str()).collect();
+    assert_eq!(status, ["success", "success", "interrupted"]);
+    assert_eq!(r.actions[2].detail, "interrupted by SIGINT");
+    assert_eq!(
+        skills.stood_still, 1,
+        "the robot is brought to a standstill once"
+    );
+    // the interrupted move's effects are not applied: the robot is still at row-b, holding
+    assert!(r.final_facts.contains(&"(robot-at r row-b)".to_string()));
+    assert!(r.final_facts.contains(&"(holding r m1)".to_string()));
+    assert!(r.failures.is_empty() && r.replans.is_empty());
+}
+
+#[test]
+fn an_interrupt_between_actions_starts_no_further_action() {
+    let (d, mut kb, plan) = setup();
+    let mut skills = Stopping {
+        inner: ScriptedSkills::default(),
+        after: 1,
+        mid: false,
+        trees: 0,
+        advances: 0,
+        stood_still: 0,
+    };
+    let r = execute(&d, &mut kb, &plan, &mut skills, &ExecConfig::default()).unwrap();
+    assert_eq!(r.interrupted.as_deref(), Some("SIGINT"));
+    assert_eq!(r.actions.len(), 1, "{:?}", r.actions);
+    assert_eq!(r.actions[0].status, "success");
+    assert_eq!(skills.stood_still, 0);
+}
