@@ -116,8 +116,9 @@ pub fn watch(interrupt: Interrupt, stop: impl FnOnce() + Send + 'static) -> std:
                 tracing::warn!(signal = s.name(), "interrupted");
                 interrupt.raise(s.name());
                 let s = next(&mut int, &mut term).await;
-                eprintln!("{}: stop command sent, exiting now", s.name());
-                stop();
+                eprintln!("{} again: a stop command to the robot, then exit", s.name());
+                // the stop command may run its own runtime: not on this one's thread
+                let _ = std::thread::spawn(stop).join();
                 std::process::exit(i32::from(s.exit_code()));
             });
         })?;

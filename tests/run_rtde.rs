@@ -112,7 +112,8 @@ fn a_protective_stop_on_the_controller_is_unlocked_and_replanned() {
     assert_eq!(report["replans"].as_array().unwrap().len(), 1);
 }
 
-/// `shelfbot run` against it; its stdout lines are collected as they come.
+/// `shelfbot run` against it; its stdout lines are collected as they come, and its stderr
+/// lines, marked `stderr: `.
 fn start_run(rtde: u16, out: &std::path::Path, resume: bool) -> (Kill, Arc<Mutex<Vec<String>>>) {
     let mut cmd = Command::cargo_bin("shelfbot").unwrap();
     cmd.args(["run", SCENARIO, "--driver"])
@@ -120,22 +121,22 @@ fn start_run(rtde: u16, out: &std::path::Path, resume: bool) -> (Kill, Arc<Mutex
         .arg("--out")
         .arg(out)
         .stdout(Stdio::piped())
-        .stderr(Stdio::null());
+        .stderr(Stdio::piped());
     if resume {
         cmd.arg("--resume");
     }
     let mut child = cmd.spawn().unwrap();
     let lines = Arc::new(Mutex::new(Vec::new()));
-    let stdout = child.stdout.take().unwrap();
-    let sink = lines.clone();
-    std::thread::spawn(move || {
-        for l in std::io::BufReader::new(stdout)
-            .lines()
-            .map_while(Result::ok)
-        {
-            sink.lock().unwrap().push(l);
-        }
-    });
+    let collect = |pipe: Box<dyn std::io::Read + Send>, mark: &'static str| {
+        let sink = lines.clone();
+        std::thread::spawn(move || {
+            for l in std::io::BufReader::new(pipe).lines().map_while(Result::ok) {
+                sink.lock().unwrap().push(format!("{mark}{l}"));
+            }
+        });
+    };
+    collect(Box::new(child.stdout.take().unwrap()), "");
+    collect(Box::new(child.stderr.take().unwrap()), "stderr: ");
     (Kill(child), lines)
 }
 
@@ -335,4 +336,51 @@ fn after_sigkill_the_watchdog_stops_the_arm_and_resume_completes_the_scenario() 
     for (k, (a, _)) in ends.iter().enumerate() {
         assert_eq!(executed[k]["action"], a.as_str());
     }
+}
+
+#[test]
+fn a_second_sigint_sends_a_stop_and_exits_at_once() {
+    let rtde = 51004;
+    let _mock = start_mock_ur(rtde, &[]);
+    let dir = tempfile::tempdir().unwrap();
+    let (mut run, lines) = start_run(rtde, dir.path(), false);
+    let watch = Watch::new(rtde);
+    wait_successes(&lines, 1);
+    watch
+        .until(Duration::from_secs(30), |qd| qd > 0.2)
+        .expect("the arm never moved");
+    signal(&run.0, "-INT");
+    // the first is taken (the run is stopping the robot), then the second
+    let t0 = Instant::now();
+    while !lines
+        .lock()
+        .unwrap()
+        .iter()
+        .any(|l| l.starts_with("stderr: SIGINT: stopping"))
+    {
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "{:?}",
+            lines.lock().unwrap()
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    signal(&run.0, "-INT");
+    let t1 = Instant::now();
+    let status = wait_exit(&mut run.0, Duration::from_secs(2)).expect("exits at once");
+    eprintln!("second SIGINT to exit: {:?}", t1.elapsed());
+    assert_eq!(status.code(), Some(130));
+    let stop = watch
+        .until(Duration::from_secs(5), |qd| qd < 0.01)
+        .expect("the arm did not stop");
+    assert!(
+        t0.elapsed() <= Duration::from_millis(1500),
+        "stopped after {stop:?}"
+    );
+    let all = lines.lock().unwrap().join("\n");
+    // either the stop command went out, or the first signal's report was already written
+    assert!(
+        all.contains("stop sent to the controller") || all.contains("INTERRUPTED by SIGINT"),
+        "{all}"
+    );
 }

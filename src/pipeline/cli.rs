@@ -297,10 +297,18 @@ fn stop_command(driver: &super::DriverSpec) -> impl FnOnce() + Send + 'static {
             return;
         };
         let limit = std::time::Duration::from_millis(500);
-        let _ = rt.block_on(tokio::time::timeout(limit, async {
-            let mut d = crate::drivers::dashboard::Dashboard::connect(&addr, limit).await?;
-            d.stop().await
-        }));
+        let stopped = rt.block_on(async {
+            tokio::time::timeout(limit, async {
+                let mut d = crate::drivers::dashboard::Dashboard::connect(&addr, limit).await?;
+                d.stop().await
+            })
+            .await
+        });
+        match stopped {
+            Ok(Ok(())) => eprintln!("stop sent to the controller's dashboard at {addr}"),
+            Ok(Err(e)) => eprintln!("the stop to the dashboard at {addr} failed: {e}"),
+            Err(_) => eprintln!("the dashboard at {addr} did not answer the stop in time"),
+        }
     }
 }
 
