@@ -559,6 +559,12 @@ pub fn execute_with(
             }
             report.reason = Some(why);
         };
+        if let Some(why) = skills.interrupted() {
+            // no recovery, no new plan: stop where the failure left the robot
+            let sim = Simulator::new(domain, &kb.problem())?;
+            interrupted(&mut report, why, &sim.true_atoms(&sim.initial_state()));
+            return Ok(report);
+        }
         if report.replans.len() >= cfg.max_replans {
             give_up(
                 &mut report,
