@@ -311,3 +311,92 @@ fn journals_of_other_scenarios_versions_and_finished_runs_are_refused() {
     let e = ResumePoint::load(&dir.path().join("none.jsonl"), &s).unwrap_err();
     assert!(matches!(e, ResumeError::Io { .. }), "{e}");
 }
+
+/// `shelfbot run` as a process: SIGTERM during execution (in-process mock) exits 143 with an
+/// interrupted report; `--resume` finishes it; a resume with another scenario's journal, or
+/// with none, is refused with a message that names the file.
+#[test]
+fn cli_sigterm_exits_143_and_resume_completes_or_refuses() {
+    use assert_cmd::cargo::CommandCargoExt;
+    use std::io::BufRead;
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = Command::cargo_bin("shelfbot")
+        .unwrap()
+        .args(["run", "scenarios/two_misplaced.yaml", "--out"])
+        .arg(dir.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
+    let mut seen = String::new();
+    // the first action has ended: the run is executing
+    while !seen.contains("] (move ") {
+        let mut l = String::new();
+        assert!(out.read_line(&mut l).unwrap() > 0, "{seen}");
+        seen.push_str(&l);
+    }
+    let ok = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut out, &mut rest).unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(143), "{seen}{rest}");
+    assert!(
+        rest.contains("INTERRUPTED: interrupted by SIGTERM"),
+        "{rest}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["interrupted"], "SIGTERM");
+    assert_eq!(report["success"], false);
+    let done = report["executed"].as_array().unwrap().len();
+    assert!(done >= 1);
+
+    // another scenario's journal: refused before anything runs
+    let refused = Command::cargo_bin("shelfbot")
+        .unwrap()
+        .args(["run", SCENARIO, "--resume", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(1), "{err}");
+    assert!(err.contains("journal.jsonl: refused"), "{err}");
+    assert!(
+        err.contains("`two_misplaced`, not `misplaced_item`"),
+        "{err}"
+    );
+    let none = tempfile::tempdir().unwrap();
+    let missing = Command::cargo_bin("shelfbot")
+        .unwrap()
+        .args(["run", SCENARIO, "--resume", "--out"])
+        .arg(none.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert_eq!(missing.status.code(), Some(1), "{err}");
+    assert!(err.contains("journal.jsonl"), "{err}");
+
+    // the same scenario carries on to success
+    let resumed = Command::cargo_bin("shelfbot")
+        .unwrap()
+        .args(["run", "scenarios/two_misplaced.yaml", "--resume", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&resumed.stdout);
+    assert_eq!(resumed.status.code(), Some(0), "{text}");
+    assert!(text.contains("resuming after"), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["success"], true);
+    assert_eq!(report["resumed"]["previous_interruption"], "SIGTERM");
+    assert_eq!(report["resumed"]["after_actions"], done);
+}

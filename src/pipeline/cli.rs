@@ -232,8 +232,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
     println!("report: {} and {}", path.display(), html.display());
     if let Some(why) = &report.interrupted {
         println!(
-            "INTERRUPTED by {why} after {} actions; carry on with: shelfbot run {} --out {} --resume",
-            report.executed.len(),
+            "INTERRUPTED: {}; carry on with: shelfbot run {} --out {} --resume",
+            report.reason.as_deref().unwrap_or(why),
             args.scenario.display(),
             out.display()
         );

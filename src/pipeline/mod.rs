@@ -384,10 +384,7 @@ fn run_stages(
         })
         .collect();
     let reason = if let Some(why) = &execution.interrupted {
-        Some(format!(
-            "interrupted by {why} after {} actions",
-            execution.executed.len()
-        ))
+        Some(resume::interrupted_reason(why, &execution.executed))
     } else if let Some(f) = &execution.failure {
         Some(format!("execution failed: {f}"))
     } else if !failed.is_empty() {

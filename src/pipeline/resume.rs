@@ -271,11 +271,17 @@ impl ResumePoint {
             ..self.info.clone()
         });
         if let Some(why) = &report.interrupted {
-            report.reason = Some(format!(
-                "interrupted by {why} after {} actions",
-                report.executed.len()
-            ));
+            report.reason = Some(interrupted_reason(why, &report.executed));
         }
         report
     }
+}
+
+/// `interrupted by SIGINT after N finished actions` (the stopped one not counted).
+pub fn interrupted_reason(why: &str, executed: &[ActionRecord]) -> String {
+    let done = executed
+        .iter()
+        .filter(|a| a.status != "interrupted")
+        .count();
+    format!("interrupted by {why} after {done} finished actions")
 }
