@@ -399,4 +399,14 @@ fn cli_sigterm_exits_143_and_resume_completes_or_refuses() {
     assert_eq!(report["success"], true);
     assert_eq!(report["resumed"]["previous_interruption"], "SIGTERM");
     assert_eq!(report["resumed"]["after_actions"], done);
+    let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
+    assert!(
+        html.contains(&format!(
+            "<p id=\"resumed\">resumed (1 time) after {done} actions, stopped by SIGTERM"
+        )),
+        "{}",
+        html.lines()
+            .find(|l| l.contains("resumed"))
+            .unwrap_or("no resumed line")
+    );
 }

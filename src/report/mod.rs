@@ -72,6 +72,25 @@ pub fn html(report: &Report, scenario: &Scenario, shelf_png: Option<&[u8]>) -> S
             )
         }
     );
+    if let Some(r) = &report.resumed {
+        let _ = write!(
+            h,
+            "<p id=\"resumed\">resumed ({} time{}) after {} actions{}{}; plan from there: {} actions</p>",
+            r.times,
+            if r.times == 1 { "" } else { "s" },
+            r.after_actions,
+            r.previous_interruption
+                .as_ref()
+                .map(|s| format!(", stopped by {}", escape(s)))
+                .unwrap_or_default(),
+            if r.uncertain.is_empty() {
+                String::new()
+            } else {
+                format!("; re-observed after {}", escape(&r.uncertain.join(", ")))
+            },
+            r.plan.len()
+        );
+    }
     let _ = write!(
         h,
         "<p>driver <code>{}</code>; plan cost {}; ",
