@@ -258,6 +258,7 @@ fn sigint_stops_the_arm_within_1_5_s_and_the_report_has_what_was_done() {
         .until(Duration::from_secs(60), |qd| qd > 0.2)
         .expect("the arm never moved");
     signal(&run.0, "-INT");
+    let t_sig = Instant::now();
     let stop = watch
         .until(Duration::from_secs(5), |qd| qd < 0.01)
         .expect("the arm did not stop");
@@ -272,6 +273,7 @@ fn sigint_stops_the_arm_within_1_5_s_and_the_report_has_what_was_done() {
         None
     );
     let status = wait_exit(&mut run.0, Duration::from_secs(15)).expect("exit within 15 s");
+    eprintln!("SIGINT to exit (report written): {:?}", t_sig.elapsed());
     assert_eq!(status.code(), Some(130), "{:?}", lines.lock().unwrap());
     let report = read_report(dir.path());
     assert_eq!(report["success"], false);

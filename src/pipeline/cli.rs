@@ -180,7 +180,15 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let journal_path = out.join(super::journal::FILE_NAME);
     let resume = if args.resume {
-        Some(resume_point(&journal_path, &scenario)?)
+        let r = resume_point(&journal_path, &scenario)?;
+        let now = super::driver_name(&driver);
+        if r.driver != now {
+            println!(
+                "   note: the interrupted run drove {}, this one drives {now}",
+                r.driver
+            );
+        }
+        Some(r)
     } else {
         None
     };

@@ -90,6 +90,8 @@ pub struct ResumePoint {
     pub info: Resumed,
     /// Bytes of the journal to keep.
     pub good_len: u64,
+    /// The robot the last part ran on (`mock`, `rtde://HOST:PORT`).
+    pub driver: String,
 }
 
 impl ResumePoint {
@@ -113,11 +115,14 @@ impl ResumePoint {
         let mut checkpoint_line = 0;
         for (line, e) in &j.entries {
             match e {
-                Entry::Start { resumed, .. } => {
+                Entry::Start {
+                    resumed, driver, ..
+                } => {
                     if *resumed {
                         r.info.times += 1;
                     }
                     r.info.previous_interruption = None;
+                    r.driver = driver.clone();
                 }
                 Entry::Plan { steps, cost } if r.plan.is_none() => {
                     r.plan = Some((steps.clone(), *cost));
