@@ -15,7 +15,7 @@ pub mod knowledge;
 pub mod perceive;
 pub mod resume;
 
-pub use execute::{DriverSpec, ExecutedAction, Execution, Session};
+pub use execute::{DriverSpec, ExecutedAction, Execution};
 pub use knowledge::Correction;
 pub use perceive::{Anomaly, AnomalyKind, Perception};
 pub use resume::{ResumeError, ResumePoint, Resumed};
@@ -329,7 +329,7 @@ fn run_stages(
         &options.driver,
         &options.planner,
         &options.detector,
-        Session {
+        execute::Session {
             interrupt: Some(&options.interrupt),
             journal: writer,
             resume: options.resume.as_ref(),

@@ -106,6 +106,30 @@ impl ResumePoint {
     }
 
     /// [`ResumePoint::load`] on a journal already read (`path` for messages).
+    ///
+    /// ```
+    /// use shelfbot::pipeline::{journal, ResumePoint};
+    /// use shelfbot::scenario::Scenario;
+    /// let s = Scenario::load("scenarios/misplaced_item.yaml").unwrap();
+    /// let start = journal::Entry::Start {
+    ///     format: journal::FORMAT,
+    ///     shelfbot: "0.1.0".into(),
+    ///     scenario: s.spec.name.clone(),
+    ///     digest: journal::digest(&s),
+    ///     driver: "mock".into(),
+    ///     resumed: false,
+    /// };
+    /// let text = serde_json::to_string(&start).unwrap() + "\n";
+    /// let j = journal::parse(text.as_bytes());
+    /// // killed before execution began: nothing done, nothing uncertain
+    /// let r = ResumePoint::from_journal(&j, &s, "journal.jsonl").unwrap();
+    /// assert!(r.checkpoint.is_none() && r.executed.is_empty() && r.uncertain.is_empty());
+    /// assert_eq!(r.info.times, 1);
+    /// // another scenario's journal is refused
+    /// let other = Scenario::load("scenarios/two_misplaced.yaml").unwrap();
+    /// let e = ResumePoint::from_journal(&j, &other, "journal.jsonl").unwrap_err();
+    /// assert!(e.to_string().contains("refused"), "{e}");
+    /// ```
     pub fn from_journal(j: &Journal, scenario: &Scenario, path: &str) -> Result<Self, ResumeError> {
         check_start(j, scenario, path)?;
         let mut r = ResumePoint {
