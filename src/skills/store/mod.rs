@@ -21,7 +21,7 @@ mod nodes;
 mod snapshot;
 
 pub use nodes::register_store_nodes;
-pub use snapshot::{stand_still, ItemSnapshot, StoreSnapshot, STILL_QD, STOP_DECEL};
+pub use snapshot::{stand_still, ItemSnapshot, StoreSnapshot, STILL_QD, STILL_TIMEOUT, STOP_DECEL};
 
 use super::bt::{Blackboard, Factory, ManualClock};
 use super::exec::{
