@@ -237,7 +237,7 @@ pub struct Writer {
     file: RefCell<File>,
     /// Action ends written so far over the whole run (resumed parts included).
     actions: Cell<usize>,
-    failed: Cell<bool>,
+    failed: RefCell<Option<String>>,
 }
 
 impl std::fmt::Debug for Writer {
@@ -268,7 +268,7 @@ impl Writer {
             path: path.to_path_buf(),
             file: RefCell::new(file),
             actions: Cell::new(actions),
-            failed: Cell::new(false),
+            failed: RefCell::new(None),
         })
     }
 
@@ -297,10 +297,17 @@ impl Writer {
                 f.sync_data()
             });
         if let Err(e) = r {
-            if !self.failed.replace(true) {
+            let mut failed = self.failed.borrow_mut();
+            if failed.is_none() {
                 tracing::error!(path = %self.path.display(), cause = %e, "journal write failed");
+                *failed = Some(e.to_string());
             }
         }
+    }
+
+    /// The first write that failed, if one did.
+    pub fn error(&self) -> Option<String> {
+        self.failed.borrow().clone()
     }
 
     /// Journals a pipeline event (stage boundaries are not journaled).

@@ -216,12 +216,18 @@ pub fn run(
         on_event(e)
     };
     let report = run_stages(scenario, options, writer.as_ref(), &mut tee)?;
-    let report = match &options.resume {
+    let mut report = match &options.resume {
         Some(r) => r.merge(report),
         None => report,
     };
     if let Some(w) = &writer {
         w.finish(&report);
+        if let Some(e) = w.error() {
+            report.notes.push(format!(
+                "the journal {} is incomplete: a write failed ({e})",
+                w.path().display()
+            ));
+        }
     }
     Ok(report)
 }

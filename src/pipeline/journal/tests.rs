@@ -203,3 +203,16 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn a_failed_write_is_kept_for_the_report_and_does_not_stop_the_writer() {
+    // /dev/full takes the open and refuses every write (ENOSPC)
+    let Ok(w) = Writer::create(Path::new("/dev/full")) else {
+        return;
+    };
+    assert_eq!(w.error(), None);
+    w.append(&entries()[0]);
+    w.append(&entries()[1]);
+    let e = w.error().expect("the write failed");
+    assert!(e.to_lowercase().contains("space"), "{e}");
+}
