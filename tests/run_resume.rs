@@ -231,6 +231,17 @@ fn an_interrupt_halts_mid_action_and_the_run_resumes_twice_to_success() {
     let info = r3.resumed.unwrap();
     assert_eq!(info.times, 2);
     assert_eq!(info.previous_interruption.as_deref(), Some("SIGTERM"));
+    // each part says in the journal where it resumed
+    let j = journal::read(&dir.path().join(journal::FILE_NAME)).unwrap();
+    let resumed: Vec<usize> = j
+        .entries
+        .iter()
+        .filter_map(|(_, e)| match e {
+            Entry::Resumed { after_actions, .. } => Some(*after_actions),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(resumed, [r.executed.len(), r2.executed.len()]);
     // plans are numbered across the parts
     let plans: Vec<usize> = r3.executed.iter().map(|a| a.plan).collect();
     assert!(plans.windows(2).all(|w| w[0] <= w[1]), "{plans:?}");
@@ -408,5 +419,41 @@ fn cli_sigterm_exits_143_and_resume_completes_or_refuses() {
         html.lines()
             .find(|l| l.contains("resumed"))
             .unwrap_or("no resumed line")
+    );
+}
+
+#[test]
+fn what_the_knowledge_learnt_before_a_kill_is_kept() {
+    // the milk is gone: the pick-up fails, the knowledge learns it; killed before the replan
+    let s = Scenario::load("scenarios/fault_missing_item.yaml").unwrap();
+    let (full, _) = reference(&s);
+    let lines: Vec<&[u8]> = full.split_inclusive(|b| *b == b'\n').collect();
+    let failure = lines
+        .iter()
+        .position(|l| l.starts_with(b"{\"event\":\"failure\""))
+        .expect("the run has a failure");
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join(journal::FILE_NAME),
+        lines[..=failure].concat(),
+    )
+    .unwrap();
+    let before = ResumePoint::load(&dir.path().join(journal::FILE_NAME), &s).unwrap();
+    assert!(before
+        .observations
+        .contains(&"-(item-at m1 a-top)".to_string()));
+    assert_eq!(before.failures.len(), 1);
+    let r = run_in(dir.path(), &s, Interrupt::default(), true);
+    assert!(r.success, "{:?}", r.reason);
+    assert_eq!(
+        r.observations[..before.observations.len()],
+        before.observations[..]
+    );
+    assert_eq!(r.failures[0].kind, before.failures[0].kind);
+    // the goal on the gone item stays dropped (the note is carried over)
+    assert!(
+        r.notes.iter().any(|n| n.contains("`m1` is gone")),
+        "{:?}",
+        r.notes
     );
 }

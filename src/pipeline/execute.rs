@@ -23,7 +23,7 @@ use crate::skills::store::geometry::{ARM_MOUNT, TOOL_LENGTH};
 use crate::skills::store::{Backend, RowScan, Scanner, StoreCtx, StoreSkills, TraceSample};
 use nalgebra::Isometry3;
 use std::cell::RefCell;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::rc::Rc;
 use std::time::Duration;
 
@@ -160,9 +160,29 @@ impl KnowledgeStore for Journaled<'_, '_> {
         r
     }
     fn observe(&mut self, obs: &Observation) -> Result<(), ExecError> {
+        self.learn(obs).map(drop)
+    }
+}
+
+impl Journaled<'_, '_> {
+    /// Applies `obs` and journals what changed (`-(fact)`, `+(fact)`) and the new state;
+    /// returns the change.
+    fn learn(&mut self, obs: &Observation) -> Result<Vec<String>, ExecError> {
+        let before: BTreeSet<crate::kb::Fact> = self.knowledge.kb.facts().cloned().collect();
         let r = self.knowledge.observe(obs);
+        let after: BTreeSet<crate::kb::Fact> = self.knowledge.kb.facts().cloned().collect();
+        let changes: Vec<String> = before
+            .difference(&after)
+            .map(|f| format!("-{f}"))
+            .chain(after.difference(&before).map(|f| format!("+{f}")))
+            .collect();
+        if let (Some(j), false) = (self.journal, changes.is_empty()) {
+            j.append(&Entry::Learnt {
+                changes: changes.clone(),
+            });
+        }
         self.checkpoint();
-        r
+        r.map(|()| changes)
     }
 }
 
@@ -418,32 +438,32 @@ fn reobserve_and_plan(
     planner: &PlannerConfig,
 ) -> Result<(Plan, Vec<String>), PipelineError> {
     let uncertain: Vec<Vec<String>> = r.uncertain.iter().map(|(_, a)| a.clone()).collect();
-    let before: std::collections::BTreeSet<crate::kb::Fact> =
-        knowledge.knowledge.kb.facts().cloned().collect();
     let obs = skills.reobserve(&uncertain);
-    knowledge.observe(&obs)?;
-    let after: std::collections::BTreeSet<crate::kb::Fact> =
-        knowledge.knowledge.kb.facts().cloned().collect();
-    let learnt: Vec<String> = before
-        .difference(&after)
-        .map(|f| format!("-{f}"))
-        .chain(after.difference(&before).map(|f| format!("+{f}")))
-        .collect();
-    if learnt.is_empty() {
-        return Ok((plan.clone(), learnt));
-    }
-    tracing::info!(learnt = ?learnt, "resume: re-observation changed the knowledge; planning again");
-    let result =
-        crate::planner::Planner::new(planner.clone()).plan(domain, &knowledge.problem())?;
-    let plan = match result.outcome {
-        crate::planner::PlanOutcome::Found(p) => p,
-        crate::planner::PlanOutcome::Unsolvable | crate::planner::PlanOutcome::LimitReached => {
-            Plan {
-                steps: Vec::new(),
-                cost: 0.0,
-                unit_cost: true,
+    let learnt = knowledge.learn(&obs)?;
+    let plan = if learnt.is_empty() {
+        plan.clone()
+    } else {
+        tracing::info!(learnt = ?learnt, "resume: re-observation changed the knowledge; planning again");
+        let result =
+            crate::planner::Planner::new(planner.clone()).plan(domain, &knowledge.problem())?;
+        match result.outcome {
+            crate::planner::PlanOutcome::Found(p) => p,
+            crate::planner::PlanOutcome::Unsolvable | crate::planner::PlanOutcome::LimitReached => {
+                Plan {
+                    steps: Vec::new(),
+                    cost: 0.0,
+                    unit_cost: true,
+                }
             }
         }
     };
+    if let Some(j) = knowledge.journal {
+        j.append(&Entry::Resumed {
+            after_actions: r.executed.len(),
+            uncertain: r.info.uncertain.clone(),
+            learnt: learnt.clone(),
+            steps: plan.steps.iter().map(|s| s.to_string()).collect(),
+        });
+    }
     Ok((plan, learnt))
 }

@@ -84,6 +84,12 @@ pub enum Entry {
         /// The executor's record.
         record: ReplanRecord,
     },
+    /// What the knowledge base learnt from what the robot saw (a row scan, the gripper, a
+    /// failure's diagnosis).
+    Learnt {
+        /// `-(fact)` / `+(fact)`.
+        changes: Vec<String>,
+    },
     /// The state the run reached: written after every change of the knowledge base.
     Checkpoint(Box<Checkpoint>),
     /// A resumed part planned from the rebuilt state.

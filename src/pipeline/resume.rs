@@ -86,6 +86,8 @@ pub struct ResumePoint {
     pub uncertain: Vec<(String, Vec<String>)>,
     /// What earlier parts' re-observations learnt.
     pub learnt: Vec<String>,
+    /// What the knowledge base learnt in earlier parts ([`Entry::Learnt`]), in order.
+    pub observations: Vec<String>,
     /// What this part reports.
     pub info: Resumed,
     /// Bytes of the journal to keep.
@@ -159,6 +161,7 @@ impl ResumePoint {
                     checkpoint_line = *line;
                 }
                 Entry::Resumed { learnt, .. } => r.learnt.extend(learnt.iter().cloned()),
+                Entry::Learnt { changes } => r.observations.extend(changes.iter().cloned()),
                 Entry::Interrupted { signal } => {
                     r.info.previous_interruption = Some(signal.clone())
                 }
@@ -287,6 +290,9 @@ impl ResumePoint {
         let mut replans = self.replans.clone();
         replans.append(&mut report.replans);
         report.replans = replans;
+        let mut observations = self.observations.clone();
+        observations.append(&mut report.observations);
+        report.observations = observations;
         if let Some((steps, cost)) = &self.plan {
             report.plan = steps.clone();
             report.plan_cost = *cost;
