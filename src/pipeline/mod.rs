@@ -10,12 +10,15 @@
 
 pub mod cli;
 mod execute;
+pub mod journal;
 pub mod knowledge;
 pub mod perceive;
+pub mod resume;
 
 pub use execute::{DriverSpec, ExecutedAction, Execution};
 pub use knowledge::Correction;
 pub use perceive::{Anomaly, AnomalyKind, Perception};
+pub use resume::{ResumeError, ResumePoint, Resumed};
 
 use crate::skills::exec::{FailureRecord, ReplanRecord};
 use crate::skills::store::TraceSample;
@@ -57,6 +60,14 @@ pub enum PipelineError {
     /// Execution could not go on (no skill for an action, the knowledge refused an update).
     #[error("execution: {0}")]
     Exec(#[from] crate::skills::exec::ExecError),
+    /// The journal could not be written.
+    #[error("journal {path}: {source}")]
+    Journal {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
 }
 
 /// Something that happened during a run, in order (for live progress output).
@@ -141,6 +152,12 @@ pub struct Report {
     pub expect: Vec<ExpectResult>,
     /// Wall time of each stage in milliseconds.
     pub stages_ms: BTreeMap<String, f64>,
+    /// The signal that stopped the run (`SIGINT`, `SIGTERM`), if one did; `executed` then
+    /// ends with the action it stopped (status `interrupted`).
+    pub interrupted: Option<String>,
+    /// Where a resumed run carried on (`--resume`); `executed`, `failures` and `replans` then
+    /// cover every part of the run.
+    pub resumed: Option<Resumed>,
 }
 
 /// Options of a run.
@@ -153,6 +170,13 @@ pub struct RunOptions {
     pub driver: DriverSpec,
     /// The product detector of the perception stage and of every row scan during execution.
     pub detector: crate::perception::Detector,
+    /// A stop request (a signal): the running skill is halted, the robot stopped, and the run
+    /// ends with `interrupted` set.
+    pub interrupt: crate::skills::exec::Interrupt,
+    /// Write the run journal here (`DIR/journal.jsonl`; `None`: no journal).
+    pub journal: Option<std::path::PathBuf>,
+    /// Carry on this interrupted run (from its journal) instead of starting afresh.
+    pub resume: Option<ResumePoint>,
 }
 
 /// The planner configuration for a scenario's `planning:`: the anytime search within the
@@ -239,6 +263,37 @@ pub fn run(
     options: &RunOptions,
     on_event: &mut dyn FnMut(&Event),
 ) -> Result<Report, PipelineError> {
+    let writer = journal::open(scenario, options)?;
+    let mut tee = |e: &Event| {
+        if let Some(w) = &writer {
+            w.event(e);
+        }
+        on_event(e)
+    };
+    let report = run_stages(scenario, options, writer.as_ref(), &mut tee)?;
+    let mut report = match &options.resume {
+        Some(r) => r.merge(report),
+        None => report,
+    };
+    if let Some(w) = &writer {
+        w.finish(&report);
+        if let Some(e) = w.error() {
+            report.notes.push(format!(
+                "the journal {} is incomplete: a write failed ({e})",
+                w.path().display()
+            ));
+        }
+    }
+    Ok(report)
+}
+
+/// The stages of [`run`], journaled to `writer`.
+fn run_stages(
+    scenario: &Scenario,
+    options: &RunOptions,
+    writer: Option<&journal::Writer>,
+    on_event: &mut dyn FnMut(&Event),
+) -> Result<Report, PipelineError> {
     let mut stages = Stages::default();
     let planner = options
         .planner
@@ -259,9 +314,13 @@ pub fn run(
     stages.finish(s, on_event);
 
     let s = stages.start("knowledge", on_event);
-    let (domain, kb, corrections, problem_name) = knowledge_stage(scenario, &perception)?;
+    let (domain, mut kb, corrections, problem_name) = knowledge_stage(scenario, &perception)?;
     for c in &corrections {
         on_event(&Event::Correction(c.clone()));
+    }
+    if let Some(r) = &options.resume {
+        // the facts and goal the interrupted run had reached
+        r.restore_kb(&mut kb)?;
     }
     stages.finish(s, on_event);
 
@@ -303,6 +362,8 @@ pub fn run(
         trace: vec![],
         expect: vec![],
         stages_ms: BTreeMap::new(),
+        interrupted: None,
+        resumed: None,
     };
     let Some(plan) = planned.plan else {
         report.reason = Some(no_plan_reason(&planned.outcome, &planner));
@@ -320,6 +381,11 @@ pub fn run(
         &options.driver,
         &planner,
         &options.detector,
+        execute::Session {
+            interrupt: Some(&options.interrupt),
+            journal: writer,
+            resume: options.resume.as_ref(),
+        },
         on_event,
     )?;
     stages.finish(s, on_event);
@@ -332,7 +398,9 @@ pub fn run(
     );
     let expect = expect_results(scenario, &execution);
     let failed = unmet_expectations(&expect);
-    report.reason = if let Some(f) = &execution.failure {
+    report.reason = if let Some(why) = &execution.interrupted {
+        Some(resume::interrupted_reason(why, &execution.executed))
+    } else if let Some(f) = &execution.failure {
         Some(format!("execution failed: {f}"))
     } else if !failed.is_empty() {
         Some(failed.join("; "))
@@ -351,6 +419,12 @@ pub fn run(
     report.trace = execution.trace;
     report.expect = expect;
     report.stages_ms = stages.ms;
+    report.interrupted = execution.interrupted;
+    report.resumed = execution.resumed.map(|(learnt, plan)| Resumed {
+        learnt,
+        plan,
+        ..Default::default()
+    });
     Ok(report)
 }
 

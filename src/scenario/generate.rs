@@ -343,8 +343,8 @@ impl Store {
         }
         for s in 0..self.shelves {
             let (x0, y_cell) = self.place_of(s);
-            for x in x0..x0 + cells {
-                grid[height - 1 - y_cell][x] = 'S';
+            for c in &mut grid[height - 1 - y_cell][x0..x0 + cells] {
+                *c = 'S';
             }
         }
         grid[height - 2][width - 2] = 'S';
