@@ -60,7 +60,16 @@ fn every_improvement_is_cheaper_and_the_last_plan_is_valid_on_the_whole_store() 
         panic!("{:?}", r.outcome)
     };
     assert!(!seen.is_empty());
-    assert!(seen.windows(2).all(|w| w[1] < w[0]), "{seen:?}");
+    // each plan is cheaper than the one before (the last phase may add one as cheap and
+    // shorter)
+    assert!(seen.windows(2).all(|w| w[1] <= w[0]), "{seen:?}");
+    let lengths: Vec<usize> = r.stats.improvements.iter().map(|i| i.length).collect();
+    for (k, w) in seen.windows(2).enumerate() {
+        assert!(
+            w[1] < w[0] || lengths[k + 1] < lengths[k],
+            "{seen:?} {lengths:?}"
+        );
+    }
     assert_eq!(r.stats.improvements.len(), seen.len());
     assert_eq!(*seen.last().unwrap(), plan.cost);
     assert_eq!(r.stats.first_cost(), seen[0]);

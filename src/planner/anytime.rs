@@ -117,7 +117,8 @@ pub fn plan_cost(task: &GroundTask, ops: &[u32]) -> f64 {
 
 /// The anytime search: [`FIRST`], then every configuration of [`IMPROVE`] bounded by the best
 /// cost so far, until the schedule ends, optimality is proven or `limits` stop it. Calls
-/// `on_plan` with each plan found (each cheaper than the one before) and records it in
+/// `on_plan` with each plan found (each cheaper than the one before, or, from the last
+/// phase, as cheap and shorter) and records it in
 /// `stats.improvements` (`started` is when the planning call began, for their times).
 /// Returns the best plan, or what stopped the first phase.
 pub fn anytime(
@@ -150,26 +151,45 @@ pub fn anytime(
     };
     record(&best, &first, stats);
     for (k, &(search, heuristic, weight)) in IMPROVE.iter().enumerate() {
+        let last = search == SearchKind::Astar;
+        if stats.proven_optimal && !last {
+            continue;
+        }
         let config = SearchConfig {
             search,
             heuristic,
             weight,
             lifo_ties: false,
         };
-        let bound = plan_cost(task, &best);
+        let cost = plan_cost(task, &best);
+        // the last phase, A* with LM-cut, also takes a plan as cheap as the best (its bound
+        // admits the best cost): an optimal plan without the detours a greedy plan may have
+        // at no cost (zero-cost moves), and a proof of optimality either way
+        let bound = if last {
+            cost + 2e-6 * cost.abs().max(1.0)
+        } else {
+            cost
+        };
         let phase = phase_limits(limits, IMPROVE.len() - k);
         match run_config(task, &config, bound, &phase, stats)? {
             SearchOutcome::Plan(ops) => {
-                record(&ops, &config, stats);
-                best = ops;
-                if stats.proven_optimal {
+                let c = plan_cost(task, &ops);
+                if c < cost - 1e-9 || ops.len() < best.len() {
+                    record(&ops, &config, stats);
+                    best = ops;
+                }
+                if last {
+                    stats.proven_optimal = true;
                     break;
                 }
             }
             SearchOutcome::Unsolvable => {
-                // the whole space below the bound was searched: nothing cheaper exists
+                // the whole space below the bound was searched: nothing cheaper exists (the
+                // last phase then looks for a shorter plan of the same cost)
                 stats.proven_optimal = true;
-                break;
+                if last {
+                    break;
+                }
             }
             SearchOutcome::LimitReached => {
                 // the phase's slice ran out: the next (harder) phase gets the rest, unless

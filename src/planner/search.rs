@@ -34,7 +34,8 @@ pub struct SearchStats {
     pub search_ms: f64,
     /// Peak resident memory of the process in KiB (0 where unknown).
     pub peak_memory_kb: u64,
-    /// Every plan the search found, in order, each cheaper than the one before (one entry
+    /// Every plan the search found, in order, each cheaper than the one before or as cheap
+    /// and shorter (one entry
     /// for a search that stops at its first plan; several for the anytime search).
     #[serde(default)]
     pub improvements: Vec<Improvement>,
