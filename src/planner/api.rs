@@ -440,6 +440,20 @@ struct Evaluator {
 type AtomSet = HashSet<(String, Vec<String>)>;
 
 impl Evaluator {
+    /// Unknown objects and arguments of the wrong type of a step, as text into `out`.
+    fn check_args(&self, params: &[ast::Typed], args: &[String], out: &mut Vec<String>) {
+        for (prm, obj) in params.iter().zip(args) {
+            match self.objects.iter().find(|(o, _)| o == obj) {
+                None => out.push(format!("unknown object `{obj}`")),
+                Some((_, ty)) if !self.types.fits(ty, &prm.ty) => out.push(format!(
+                    "`{obj}` is not of type `{}`",
+                    prm.ty.names().join(" ")
+                )),
+                _ => {}
+            }
+        }
+    }
+
     fn term(&self, t: &Term, env: &[(String, String)]) -> String {
         match t {
             Term::Var(v) => env
@@ -692,16 +706,7 @@ impl Simulator {
             .collect();
         let facts = self.facts(s);
         let mut unmet = Vec::new();
-        for (prm, obj) in a.params.iter().zip(&key.1) {
-            match self.eval.objects.iter().find(|(o, _)| o == obj) {
-                None => unmet.push(format!("unknown object `{obj}`")),
-                Some((_, ty)) if !self.eval.types.fits(ty, &prm.ty) => unmet.push(format!(
-                    "`{obj}` is not of type `{}`",
-                    prm.ty.names().join(" ")
-                )),
-                _ => {}
-            }
-        }
+        self.eval.check_args(&a.params, &key.1, &mut unmet);
         if let Some(pre) = &a.precondition {
             self.eval.unmet(pre, &mut env, &facts, &mut unmet);
         }
@@ -894,17 +899,8 @@ impl<'a> LiftedRun<'a> {
             .zip(step.args.iter().map(|s| s.to_ascii_lowercase()))
             .collect();
         let mut unmet = Vec::new();
-        for (prm, obj) in a.params.iter().zip(&step.args) {
-            let obj = obj.to_ascii_lowercase();
-            match self.eval.objects.iter().find(|(o, _)| *o == obj) {
-                None => unmet.push(format!("unknown object `{obj}`")),
-                Some((_, ty)) if !self.eval.types.fits(ty, &prm.ty) => unmet.push(format!(
-                    "`{obj}` is not of type `{}`",
-                    prm.ty.names().join(" ")
-                )),
-                _ => {}
-            }
-        }
+        let args: Vec<String> = env.iter().map(|(_, o)| o.clone()).collect();
+        self.eval.check_args(&a.params, &args, &mut unmet);
         if let Some(pre) = &a.precondition {
             self.eval.unmet(pre, &mut env, &self.facts, &mut unmet);
         }

@@ -19,26 +19,7 @@ pub enum ScenarioCommand {
     /// Print a solvable generated store (scenario YAML with `expect:`): shelves of rows of
     /// slots, with anomalies of the four kinds mixed (misplaced, out-of-stock with backroom
     /// stock, fallen, shuffled).
-    Generate {
-        /// Shelves (one shelf unit each).
-        #[arg(long, default_value_t = 2)]
-        shelves: usize,
-        /// Rows per shelf (1-4).
-        #[arg(long, default_value_t = 2)]
-        rows: usize,
-        /// Slots per row (4-14).
-        #[arg(long, default_value_t = 10)]
-        slots: usize,
-        /// Empty slots in every row (room for items that go home).
-        #[arg(long, default_value_t = 2)]
-        free: usize,
-        /// Anomalies (one row each).
-        #[arg(long, default_value_t = 4)]
-        anomalies: usize,
-        /// Seed of every random choice (the same seed gives the same file).
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-    },
+    Generate(super::generate::Store),
 }
 
 /// The JSON Schema of a scenario file, pretty-printed.
@@ -60,22 +41,7 @@ pub fn run(cmd: &ScenarioCommand) -> anyhow::Result<u8> {
             print!("{}", schema_json());
             Ok(0)
         }
-        &ScenarioCommand::Generate {
-            shelves,
-            rows,
-            slots,
-            free,
-            anomalies,
-            seed,
-        } => {
-            let store = super::generate::Store {
-                shelves,
-                rows,
-                slots,
-                free,
-                anomalies,
-                seed,
-            };
+        ScenarioCommand::Generate(store) => {
             print!("{}", store.generate()?);
             Ok(0)
         }

@@ -18,20 +18,27 @@ use rand::seq::{IndexedRandom, SliceRandom};
 use rand::{Rng, SeedableRng};
 use std::fmt::Write;
 
-/// The size and contents of a generated store.
-#[derive(Debug, Clone, PartialEq)]
+/// The size and contents of a generated store (also the flags of `shelfbot scenario
+/// generate`).
+#[derive(Debug, Clone, PartialEq, clap::Args)]
 pub struct Store {
     /// Shelves (each one shelf unit of `rows` rows).
+    #[arg(long, default_value_t = 2)]
     pub shelves: usize,
     /// Rows per shelf (1 to 4).
+    #[arg(long, default_value_t = 2)]
     pub rows: usize,
-    /// Slots per row (4 to [`MAX_SLOTS`]).
+    /// Slots per row (4 to 14: the arm reaches 0.65 m to each side of the shelf's middle).
+    #[arg(long, default_value_t = 10)]
     pub slots: usize,
-    /// Empty slots left in every row (0 to `slots` - 3).
+    /// Empty slots left in every row (0 to `slots` - 3): room for items that go home.
+    #[arg(long, default_value_t = 2)]
     pub free: usize,
-    /// Anomalies, mixed over the four kinds in turn.
+    /// Anomalies, mixed over the four kinds in turn (one row each).
+    #[arg(long, default_value_t = 4)]
     pub anomalies: usize,
-    /// Seed of every random choice.
+    /// Seed of every random choice (the same seed gives the same file).
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
 }
 
