@@ -430,7 +430,7 @@ impl Store {
         let table = [(width - 2) as f64 * 0.5 + 0.25, 0.75];
         let _ = writeln!(
             out,
-            "robot:\n  id: robot\n  start: [0.75, 0.75]\nbuffer:\n  id: backroom\n  position: [{:.2}, {:.2}]\n  table: [{:.2}, {:.2}]\n  height: 0.7\n  stock: [{}]",
+            "robot:\n  id: bot\n  start: [0.75, 0.75]\nbuffer:\n  id: backroom\n  position: [{:.2}, {:.2}]\n  table: [{:.2}, {:.2}]\n  height: 0.7\n  stock: [{}]",
             table[0] - 0.55,
             table[1],
             table[0],
