@@ -1,6 +1,9 @@
 //! Crops per second for each concept encoder on this machine.
 //!
-//! `cargo run --release --bin bench_perception -- [--crops N] [--models DIR]`
+//! `cargo run --release --bin bench_perception -- [--crops N] [--models DIR] [--sizes 64,96,128,160,224]`
+//!
+//! `efficientnet-lite0` is timed at every input side of `--sizes` (the crops of one shelf row,
+//! 8 at a time, are one batch, as the pipeline's scan passes them).
 //! (threads: burn's flex backend uses rayon's global pool, `RAYON_NUM_THREADS=2` pins it.)
 //!
 //! The crops are 64x96 procedural packages (resized to the encoders' 64x64 input inside
@@ -13,18 +16,25 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use shelfbot::perception::{
-    load_encoder, render_shelf, Appearance, Concept, RowSpec, ShelfSpec, SlotSpec, ENCODERS,
+    load_encoder_sized, render_shelf, Appearance, Concept, RowSpec, ShelfSpec, SlotSpec, ENCODERS,
 };
 
 fn main() -> anyhow::Result<()> {
     let mut crops_n = 240usize;
     let mut models = PathBuf::from("models");
+    let mut sizes: Vec<u32> = vec![64, 96, 128, 160, 224];
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--crops" => crops_n = args.next().and_then(|v| v.parse().ok()).unwrap_or(crops_n),
             "--models" => models = args.next().map(PathBuf::from).unwrap_or(models),
-            other => anyhow::bail!("unknown argument `{other}` (--crops N, --models DIR)"),
+            "--sizes" => {
+                sizes = args
+                    .next()
+                    .map(|v| v.split(',').filter_map(|x| x.trim().parse().ok()).collect())
+                    .unwrap_or(sizes)
+            }
+            other => anyhow::bail!("unknown argument `{other}` (--crops N, --models DIR, --sizes LIST)"),
         }
     }
     // One shelf with 8 items per row; crop every box.
@@ -59,13 +69,27 @@ fn main() -> anyhow::Result<()> {
     );
     println!("| encoder | crops | all concepts: best of 3 (s) | crops/s | colour only: best of 3 (s) | crops/s |");
     println!("|---|---|---|---|---|---|");
-    for name in ENCODERS {
-        let enc = match load_encoder(name, &models) {
+    let configs: Vec<(String, Option<u32>)> = ENCODERS
+        .iter()
+        .flat_map(|name| {
+            if *name == "efficientnet-lite0" {
+                sizes.iter().map(|&s| (name.to_string(), Some(s))).collect()
+            } else {
+                vec![(name.to_string(), None)]
+            }
+        })
+        .collect();
+    for (name, size) in configs {
+        let enc = match load_encoder_sized(&name, &models, size) {
             Ok(e) => e,
             Err(e) => {
                 eprintln!("skipping {name}: {e}");
                 continue;
             }
+        };
+        let name = match size {
+            Some(s) => format!("{name} @ {s} px"),
+            None => name,
         };
         let time = |colour_only: bool| -> anyhow::Result<f64> {
             let run = |c: &[image::RgbImage]| {
@@ -79,7 +103,10 @@ fn main() -> anyhow::Result<()> {
             let mut best = f64::MAX;
             for _ in 0..3 {
                 let t = Instant::now();
-                let e = run(&crops)?;
+                let mut e = Vec::with_capacity(crops.len());
+                for row in crops.chunks(8) {
+                    e.extend(run(row)?);
+                }
                 best = best.min(t.elapsed().as_secs_f64());
                 anyhow::ensure!(
                     e.len() == crops.len(),

@@ -16,16 +16,18 @@ use super::detect::{detect_row_anomalies, ItemBox, Localisation, RowResult, Rule
 use super::detector::Detector;
 use super::encoder::{Concept, ConceptEmbedding, ConceptEncoder};
 use super::error::PerceptionError;
+use super::config::{PerceptionConfig, CALIBRATION_FILE};
 use super::eval::{
-    calibrate_knn_ratio, calibrate_ratio, calibrate_whisker, embed_bar, format_table, make_sets,
-    score_sets, table_rules, ConfigResult, Variant,
+    calibrate_global, calibrate_knn_ratio, calibrate_ratio, calibrate_whisker, embed_bar,
+    format_global_table, format_table, global_rules, make_sets, score_sets, table_rules,
+    ConfigResult, Variant,
 };
-use super::outlier::{Linkage, Metric};
+use super::outlier::{GlobalStat, Linkage, Metric};
 use super::scene::{default_models_dir, pipeline_rule, PIPELINE_RATIO};
 use super::shelf::{load_rgb, render_shelf, BBox, ShelfSpec};
 use super::train::{train_command, TrainOptions};
 use super::vit::{ModelKind, VitConfig, VitEncoder};
-use super::{load_encoder, ENCODERS};
+use super::{load_encoder, load_encoder_sized, ENCODERS};
 
 /// Perception subcommands.
 #[derive(Debug, Subcommand)]
@@ -190,9 +192,18 @@ pub struct EvalArgs {
     /// Tune the calibrated rule on this split for this false-alarm rate (e.g. 0.05).
     #[arg(long)]
     pub calibrate_fa: Option<f64>,
-    /// Apply calibrated whiskers from an earlier `--json` of a tuning run.
+    /// Frozen thresholds: the `--json` of a tuning run (default:
+    /// `<models>/perception-calibration.json` when it exists; `none`: no frozen file). The
+    /// evaluated split is never used to re-calibrate them; `--calibrate-fa` on top prints
+    /// in-split thresholds as a second, labelled table.
     #[arg(long)]
     pub calibration: Option<PathBuf>,
+    /// Only these encoders (comma-separated names; default: all whose weights load).
+    #[arg(long)]
+    pub encoders: Option<String>,
+    /// Input side of `efficientnet-lite0` in pixels (default: the pipeline's).
+    #[arg(long)]
+    pub size: Option<u32>,
     /// Write the results as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -331,8 +342,280 @@ pub struct EvalJson {
     /// Noise floor of the k-NN ratio rule (`--floor`).
     #[serde(default)]
     pub floor: f64,
-    /// All results.
+    /// All results (frozen thresholds where a calibration file was read).
     pub results: Vec<ConfigResult>,
+    /// With `--calibrate-fa` and a frozen file: the same rules calibrated on this split (for
+    /// comparison only).
+    #[serde(default)]
+    pub results_in_split: Vec<ConfigResult>,
+    /// The configuration `shelfbot run` uses, with its frozen threshold.
+    #[serde(default)]
+    pub pipeline: Option<PipelineJson>,
+}
+
+/// The configuration `shelfbot run` uses, scored on the evaluated split with its frozen
+/// threshold (fractions 0-1; `same` is `null` where the split has no same-coarse sets).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PipelineJson {
+    /// Encoder name.
+    pub encoder: String,
+    /// Rule, e.g. `global-knn (mixed, threshold 0.5432, frozen from train-holdout)`.
+    pub rule: String,
+    /// Other-coarse sets.
+    pub other: RateJson,
+    /// Same-coarse sets.
+    pub same: Option<RateJson>,
+    /// Clean rows.
+    pub clean: CleanJson,
+}
+
+/// Success and top-1 as fractions.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct RateJson {
+    /// Exactly the anomaly flagged.
+    pub success: f64,
+    /// The anomaly scored highest.
+    pub top1: f64,
+}
+
+/// False alarms as a fraction of clean rows.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct CleanJson {
+    /// Clean rows with any flag.
+    pub false_alarms: f64,
+}
+
+impl RateJson {
+    fn of(c: &super::eval::Counts) -> Self {
+        RateJson {
+            success: c.success_pct() / 100.0,
+            top1: c.top1_pct() / 100.0,
+        }
+    }
+}
+
+/// The sets of one evaluation.
+struct EvalSets {
+    other: Vec<super::eval::EvalSet>,
+    same: Vec<super::eval::EvalSet>,
+    clean: Vec<super::eval::EvalSet>,
+}
+
+/// Thresholds of one run: frozen ones (from a calibration file) and, with `--calibrate-fa`,
+/// ones tuned on the evaluated split.
+struct Thresholds {
+    frozen: BTreeMap<String, f64>,
+    frozen_on: Option<String>,
+    in_split: BTreeMap<String, f64>,
+}
+
+/// Reads the calibration file of `--calibration` (default: `<models>/perception-calibration.json`
+/// when it exists; `none` reads nothing).
+fn frozen_thresholds(a: &EvalArgs) -> anyhow::Result<(BTreeMap<String, f64>, Option<String>)> {
+    let path = match &a.calibration {
+        Some(p) if p.as_os_str() == "none" => return Ok((BTreeMap::new(), None)),
+        Some(p) => p.clone(),
+        None => {
+            let p = a.models.join(CALIBRATION_FILE);
+            if !p.is_file() {
+                return Ok((BTreeMap::new(), None));
+            }
+            p
+        }
+    };
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let j: EvalJson =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    anyhow::ensure!(
+        j.floor == a.floor,
+        "{} was calibrated with --floor {}; pass the same --floor (got {})",
+        path.display(),
+        j.floor,
+        a.floor
+    );
+    eprintln!(
+        "frozen thresholds from {} (tuned on `{}`)",
+        path.display(),
+        j.calibrated_on.as_deref().unwrap_or("?")
+    );
+    Ok((j.calibration, j.calibrated_on))
+}
+
+/// Every threshold of one (model, concept): tuned on `clean` into `tuned` when `target` is
+/// given, and the values the table uses (`use_tuned`: the tuned ones, else `frozen`).
+struct Tuning<'a> {
+    target: Option<f64>,
+    frozen: &'a BTreeMap<String, f64>,
+    tuned: &'a mut BTreeMap<String, f64>,
+    use_tuned: bool,
+}
+
+impl Tuning<'_> {
+    fn get(
+        &mut self,
+        key: String,
+        tune: impl FnOnce(f64) -> Result<f64, PerceptionError>,
+    ) -> Result<Option<f64>, PerceptionError> {
+        if let Some(t) = self.target {
+            let v = tune(t)?;
+            self.tuned.insert(key.clone(), v);
+            if self.use_tuned {
+                return Ok(Some(v));
+            }
+        }
+        Ok(self.frozen.get(&key).copied())
+    }
+}
+
+/// The rules of one (model, concept) with their thresholds.
+fn concept_rules(
+    name: &str,
+    concept: Concept,
+    emb: &[ConceptEmbedding],
+    sets: &EvalSets,
+    a: &EvalArgs,
+    metric: Metric,
+    mut t: Tuning<'_>,
+) -> Result<Vec<(String, Rule)>, PerceptionError> {
+    let key = format!("{name}/{}", concept.name());
+    let clean = &sets.clean;
+    let whisker = t.get(key.clone(), |x| {
+        calibrate_whisker(emb, clean, concept, metric, x)
+    })?;
+    let ratio = t.get(format!("{key}/ratio"), |x| {
+        calibrate_ratio(emb, clean, concept, metric, x)
+    })?;
+    let knn = t.get(format!("{key}/knn-ratio"), |x| {
+        calibrate_knn_ratio(emb, clean, concept, metric, x, a.floor)
+    })?;
+    let mut global = Vec::new();
+    for stat in GlobalStat::ALL {
+        let g = t.get(format!("{key}/global-{}", stat.name()), |x| {
+            calibrate_global(emb, clean, concept, metric, stat, x)
+        })?;
+        if let Some(g) = g {
+            global.push((stat, g));
+        }
+    }
+    let mut rules = table_rules(concept, metric, whisker, ratio, knn, a.floor);
+    rules.extend(global_rules(concept, metric, &global));
+    Ok(rules)
+}
+
+/// Scores rules on the three variants.
+fn score_rules(
+    name: &str,
+    concept: Concept,
+    emb: &[ConceptEmbedding],
+    sets: &EvalSets,
+    rules: Vec<(String, Rule)>,
+) -> Result<Vec<ConfigResult>, PerceptionError> {
+    rules
+        .into_iter()
+        .map(|(rule_name, rule)| {
+            Ok(ConfigResult {
+                model: name.to_string(),
+                concept,
+                rule: rule_name,
+                whisker: rule.whisker,
+                other_coarse: score_sets(emb, &sets.other, &rule)?,
+                same_coarse: score_sets(emb, &sets.same, &rule)?,
+                clean: score_sets(emb, &sets.clean, &rule)?,
+            })
+        })
+        .collect()
+}
+
+/// Embeds crops with a progress bar.
+fn embed_all(
+    enc: &dyn ConceptEncoder,
+    crops: &[RgbImage],
+) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
+    let pb = embed_bar(crops.len(), enc.name());
+    let mut emb = Vec::with_capacity(crops.len());
+    for chunk in crops.chunks(64) {
+        emb.extend(enc.encode(chunk)?);
+        pb.inc(chunk.len() as u64);
+    }
+    pb.finish_and_clear();
+    Ok(emb)
+}
+
+/// Writes one encoder's embeddings for `--dump`.
+fn dump_embeddings(
+    d: &std::path::Path,
+    name: &str,
+    emb: &[ConceptEmbedding],
+    dims: &mut BTreeMap<String, usize>,
+) -> anyhow::Result<()> {
+    for (part, get) in [
+        (
+            "colour",
+            (|e: &ConceptEmbedding| &e.colour) as fn(&ConceptEmbedding) -> &Vec<f32>,
+        ),
+        ("content", |e: &ConceptEmbedding| &e.content),
+    ] {
+        let bytes: Vec<u8> = emb
+            .iter()
+            .flat_map(|e| get(e).iter().flat_map(|x| x.to_le_bytes()))
+            .collect();
+        let f = d.join(format!("{name}.{part}.f32"));
+        std::fs::write(&f, bytes).with_context(|| format!("writing {}", f.display()))?;
+        dims.insert(
+            format!("{name}.{part}"),
+            emb.first().map_or(0, |e| get(e).len()),
+        );
+    }
+    Ok(())
+}
+
+/// The concept slices the table shows for an encoder.
+fn table_concepts(name: &str) -> Vec<Concept> {
+    match name {
+        "vit-ae" => vec![Concept::Both],
+        "efficientnet-lite0" => vec![Concept::Content, Concept::Both, Concept::Mixed],
+        _ => Concept::ALL.to_vec(),
+    }
+}
+
+/// Draws the three variants' sets; same-coarse sets only where two classes share a coarse
+/// class (never in the class-per-folder layout).
+fn draw_sets(entries: &[super::dataset::Entry], a: &EvalArgs, majority: (usize, usize)) -> anyhow::Result<EvalSets> {
+    let mut rng = Pcg64::seed_from_u64(a.seed);
+    let other = make_sets(entries, Variant::OtherCoarse, a.sets, majority, &mut rng)?;
+    let mut coarse_classes: BTreeMap<u32, std::collections::BTreeSet<u32>> = BTreeMap::new();
+    for e in entries {
+        coarse_classes.entry(e.coarse).or_default().insert(e.fine);
+    }
+    let same = if coarse_classes.values().any(|f| f.len() >= 2) {
+        make_sets(entries, Variant::SameCoarse, a.sets, majority, &mut rng)?
+    } else {
+        eprintln!("no two classes share a coarse class: no same-coarse sets");
+        Vec::new()
+    };
+    let clean = make_sets(entries, Variant::Clean, a.sets, majority, &mut rng)?;
+    Ok(EvalSets { other, same, clean })
+}
+
+/// The pipeline object: the configuration of `shelfbot run` with its frozen threshold.
+fn pipeline_json(
+    emb: &[ConceptEmbedding],
+    sets: &EvalSets,
+) -> Result<PipelineJson, PerceptionError> {
+    let cfg = PerceptionConfig::pipeline();
+    let rule = cfg.rule;
+    let other = score_sets(emb, &sets.other, &rule)?;
+    let same = score_sets(emb, &sets.same, &rule)?;
+    let clean = score_sets(emb, &sets.clean, &rule)?;
+    Ok(PipelineJson {
+        encoder: cfg.encoder.clone(),
+        rule: cfg.describe_rule(),
+        other: RateJson::of(&other),
+        same: (same.sets > 0).then(|| RateJson::of(&same)),
+        clean: CleanJson {
+            false_alarms: clean.flagged_pct() / 100.0,
+        },
+    })
 }
 
 fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
@@ -341,115 +624,115 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
     let ds = Dataset::open(&a.data)?;
     let entries = ds.split(&a.split)?;
     anyhow::ensure!(!entries.is_empty(), "split `{}` is empty", a.split);
-    eprintln!("split {}: {} photos", a.split, entries.len());
-    let mut rng = Pcg64::seed_from_u64(a.seed);
-    let other = make_sets(&entries, Variant::OtherCoarse, a.sets, majority, &mut rng)?;
-    let same = make_sets(&entries, Variant::SameCoarse, a.sets, majority, &mut rng)?;
-    let clean = make_sets(&entries, Variant::Clean, a.sets, majority, &mut rng)?;
-    let crops = load_crops_centre(&entries, 64, a.centre)?;
-    let mut dims = BTreeMap::new();
+    eprintln!(
+        "split {}: {} photos in {} classes{}",
+        a.split,
+        entries.len(),
+        entries.iter().map(|e| e.fine).collect::<std::collections::BTreeSet<_>>().len(),
+        if ds.folders.is_some() { " (class-per-folder layout)" } else { "" }
+    );
+    let sets = draw_sets(&entries, a, majority)?;
     if let Some(d) = &a.dump {
         std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
     }
-    let (mut calibration, mut calibrated_on) = (BTreeMap::new(), None);
-    if let Some(p) = &a.calibration {
-        let text =
-            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-        let j: EvalJson =
-            serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
-        calibration = j.calibration;
-        calibrated_on = j.calibrated_on;
-        anyhow::ensure!(
-            j.floor == a.floor,
-            "{} was calibrated with --floor {}; pass the same --floor (got {})",
-            p.display(),
-            j.floor,
-            a.floor
-        );
-    }
-    let mut results = Vec::new();
+    let (frozen, frozen_on) = frozen_thresholds(a)?;
+    let mut th = Thresholds {
+        frozen,
+        frozen_on,
+        in_split: BTreeMap::new(),
+    };
+    // Without a frozen file, a tuning run (`--calibrate-fa`) scores its own thresholds.
+    let primary_in_split = th.frozen.is_empty();
+    let wanted: Option<Vec<&str>> = a.encoders.as_deref().map(|s| s.split(',').map(str::trim).collect());
+    let pipeline_encoder = PerceptionConfig::pipeline().encoder;
+    let mut crops_by_size: BTreeMap<u32, Vec<RgbImage>> = BTreeMap::new();
+    let (mut results, mut in_split, mut dims, mut pipeline) = (Vec::new(), Vec::new(), BTreeMap::new(), None);
     for name in ENCODERS {
-        let enc: Box<dyn ConceptEncoder> = match load_encoder(name, &a.models) {
+        if wanted.as_ref().is_some_and(|w| !w.contains(name)) {
+            continue;
+        }
+        let enc: Box<dyn ConceptEncoder> = match load_encoder_sized(name, &a.models, a.size) {
             Ok(e) => e,
             Err(e) => {
                 eprintln!("skipping {name}: {e}");
                 continue;
             }
         };
-        let pb = embed_bar(crops.len(), name);
-        let mut emb = Vec::with_capacity(crops.len());
-        for chunk in crops.chunks(64) {
-            emb.extend(enc.encode(chunk)?);
-            pb.inc(chunk.len() as u64);
+        let size = enc.input_size();
+        if !crops_by_size.contains_key(&size) {
+            let c = load_crops_centre(&entries, size, a.centre)?;
+            crops_by_size.insert(size, c);
         }
-        pb.finish_and_clear();
+        let emb = embed_all(enc.as_ref(), &crops_by_size[&size])?;
         if let Some(d) = &a.dump {
-            for (part, get) in [
-                (
-                    "colour",
-                    (|e: &ConceptEmbedding| &e.colour) as fn(&ConceptEmbedding) -> &Vec<f32>,
-                ),
-                ("content", |e: &ConceptEmbedding| &e.content),
-            ] {
-                let bytes: Vec<u8> = emb
-                    .iter()
-                    .flat_map(|e| get(e).iter().flat_map(|x| x.to_le_bytes()))
-                    .collect();
-                let f = d.join(format!("{name}.{part}.f32"));
-                std::fs::write(&f, bytes).with_context(|| format!("writing {}", f.display()))?;
-                dims.insert(
-                    format!("{name}.{part}"),
-                    emb.first().map_or(0, |e| get(e).len()),
-                );
-            }
+            dump_embeddings(d, name, &emb, &mut dims)?;
         }
-        let concepts: &[Concept] = if *name == "vit-ae" {
-            &[Concept::Both]
-        } else {
-            &Concept::ALL
-        };
-        for &concept in concepts {
-            let key = format!("{name}/{}", concept.name());
-            let whisker = match a.calibrate_fa {
-                Some(t) => {
-                    let w = calibrate_whisker(&emb, &clean, concept, metric, t)?;
-                    calibration.insert(key.clone(), w);
-                    calibrated_on = Some(a.split.clone());
-                    Some(w)
-                }
-                None => calibration.get(&key).copied(),
+        if *name == pipeline_encoder {
+            pipeline = Some(pipeline_json(&emb, &sets)?);
+        }
+        for concept in table_concepts(name) {
+            let t = Tuning {
+                target: a.calibrate_fa,
+                frozen: &th.frozen,
+                tuned: &mut th.in_split,
+                use_tuned: primary_in_split,
             };
-            let rkey = format!("{key}/ratio");
-            let ratio = match a.calibrate_fa {
-                Some(t) => {
-                    let r = calibrate_ratio(&emb, &clean, concept, metric, t)?;
-                    calibration.insert(rkey, r);
-                    Some(r)
-                }
-                None => calibration.get(&rkey).copied(),
-            };
-            let kkey = format!("{key}/knn-ratio");
-            let knn = match a.calibrate_fa {
-                Some(t) => {
-                    let r = calibrate_knn_ratio(&emb, &clean, concept, metric, t, a.floor)?;
-                    calibration.insert(kkey, r);
-                    Some(r)
-                }
-                None => calibration.get(&kkey).copied(),
-            };
-            for (rule_name, rule) in table_rules(concept, metric, whisker, ratio, knn, a.floor) {
-                results.push(ConfigResult {
-                    model: name.to_string(),
-                    concept,
-                    rule: rule_name,
-                    whisker: rule.whisker,
-                    other_coarse: score_sets(&emb, &other, &rule)?,
-                    same_coarse: score_sets(&emb, &same, &rule)?,
-                    clean: score_sets(&emb, &clean, &rule)?,
-                });
+            let rules = concept_rules(name, concept, &emb, &sets, a, metric, t)?;
+            results.extend(score_rules(name, concept, &emb, &sets, rules)?);
+            if !primary_in_split && a.calibrate_fa.is_some() {
+                let mut scratch = BTreeMap::new();
+                let t = Tuning {
+                    target: a.calibrate_fa,
+                    frozen: &th.frozen,
+                    tuned: &mut scratch,
+                    use_tuned: true,
+                };
+                let rules = concept_rules(name, concept, &emb, &sets, a, metric, t)?;
+                in_split.extend(score_rules(name, concept, &emb, &sets, rules)?);
             }
         }
     }
+    print_eval(a, &entries, majority, metric, &th, primary_in_split, &results, &in_split, pipeline.as_ref());
+    if let Some(d) = &a.dump {
+        write_dump(d, &entries, &sets, &dims)?;
+    }
+    if let Some(p) = &a.json {
+        let (calibration, calibrated_on) = if a.calibrate_fa.is_some() {
+            (th.in_split.clone(), Some(a.split.clone()))
+        } else {
+            (th.frozen.clone(), th.frozen_on.clone())
+        };
+        let j = EvalJson {
+            split: a.split.clone(),
+            sets: a.sets,
+            seed: a.seed,
+            majority,
+            metric,
+            calibration,
+            calibrated_on,
+            floor: a.floor,
+            results,
+            results_in_split: in_split,
+            pipeline,
+        };
+        std::fs::write(p, serde_json::to_string_pretty(&j)?)
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    Ok(0)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn print_eval(
+    a: &EvalArgs,
+    entries: &[super::dataset::Entry],
+    majority: (usize, usize),
+    metric: Metric,
+    th: &Thresholds,
+    primary_in_split: bool,
+    results: &[ConfigResult],
+    in_split: &[ConfigResult],
+    pipeline: Option<&PipelineJson>,
+) {
     println!(
         "Co-AD evaluation: split {} ({} photos), {} sets per variant, seed {}, rows of {}..={} + 1, {:?} distance",
         a.split,
@@ -461,8 +744,10 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
         metric
     );
     println!("success = exactly the anomaly flagged; other/same = anomaly from another/the same coarse class; false alarms = clean rows with any flag");
-    if let Some(on) = &calibrated_on {
-        println!("calibrated rules (top-1 boxplot, median-ratio, k-NN ratio): tuned on `{on}` for <= 5 % false alarms");
+    match (&th.frozen_on, primary_in_split) {
+        (Some(on), false) => println!("calibrated rules (top-1 boxplot, ratios, global thresholds): frozen, tuned on `{on}` for <= 5 % false alarms"),
+        _ if a.calibrate_fa.is_some() => println!("calibrated rules: tuned on this split (`{}`)", a.split),
+        _ => println!("no calibration file: calibrated rules left out"),
     }
     if a.floor > 0.0 {
         println!(
@@ -470,40 +755,51 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
             a.floor, a.floor
         );
     }
-    print!("{}", format_table(&results));
-    if let Some(d) = &a.dump {
-        let sets = |v: &[super::eval::EvalSet]| -> Vec<serde_json::Value> {
-            v.iter()
-                .map(|s| serde_json::json!({"members": s.members, "anomaly": s.anomaly}))
-                .collect()
-        };
-        let meta = serde_json::json!({
-            "fine": entries.iter().map(|e| e.fine).collect::<Vec<_>>(),
-            "coarse": entries.iter().map(|e| e.coarse).collect::<Vec<_>>(),
-            "dims": dims,
-            "other": sets(&other),
-            "same": sets(&same),
-            "clean": sets(&clean),
-        });
-        let f = d.join("sets.json");
-        std::fs::write(&f, meta.to_string()).with_context(|| format!("writing {}", f.display()))?;
+    print!("{}", format_table(results));
+    println!();
+    println!("global-threshold rules (at most one flag; threshold = one distance for every row):");
+    print!("{}", format_global_table(results));
+    if !in_split.is_empty() {
+        println!();
+        println!("for comparison only: global-threshold rules calibrated IN-SPLIT on `{}` (optimistic):", a.split);
+        print!("{}", format_global_table(in_split));
     }
-    if let Some(p) = &a.json {
-        let j = EvalJson {
-            split: a.split.clone(),
-            sets: a.sets,
-            seed: a.seed,
-            majority,
-            metric,
-            calibration,
-            calibrated_on,
-            floor: a.floor,
-            results,
-        };
-        std::fs::write(p, serde_json::to_string_pretty(&j)?)
-            .with_context(|| format!("writing {}", p.display()))?;
+    if let Some(p) = pipeline {
+        println!();
+        println!(
+            "pipeline ({}, {}): other-coarse success {:.1} % (top-1 {:.1} %), same-coarse {}, false alarms {:.1} %",
+            p.encoder,
+            p.rule,
+            100.0 * p.other.success,
+            100.0 * p.other.top1,
+            p.same.map_or("-".to_string(), |s| format!("{:.1} % (top-1 {:.1} %)", 100.0 * s.success, 100.0 * s.top1)),
+            100.0 * p.clean.false_alarms
+        );
     }
-    Ok(0)
+}
+
+fn write_dump(
+    d: &std::path::Path,
+    entries: &[super::dataset::Entry],
+    sets: &EvalSets,
+    dims: &BTreeMap<String, usize>,
+) -> anyhow::Result<()> {
+    let js = |v: &[super::eval::EvalSet]| -> Vec<serde_json::Value> {
+        v.iter()
+            .map(|s| serde_json::json!({"members": s.members, "anomaly": s.anomaly}))
+            .collect()
+    };
+    let meta = serde_json::json!({
+        "fine": entries.iter().map(|e| e.fine).collect::<Vec<_>>(),
+        "coarse": entries.iter().map(|e| e.coarse).collect::<Vec<_>>(),
+        "dims": dims,
+        "other": js(&sets.other),
+        "same": js(&sets.same),
+        "clean": js(&sets.clean),
+    });
+    let f = d.join("sets.json");
+    std::fs::write(&f, meta.to_string()).with_context(|| format!("writing {}", f.display()))?;
+    Ok(())
 }
 
 fn train(a: &TrainArgs) -> anyhow::Result<u8> {

@@ -1,4 +1,9 @@
-//! Grocery-Store-style datasets: `classes.csv` and list files of `path, fine_id, coarse_id`.
+//! Datasets in two layouts:
+//! - the Grocery Store layout: `classes.csv` and list files of `path, fine_id, coarse_id`;
+//! - the class-per-folder layout (the ImageFolder convention, e.g. the GroZi crops):
+//!   `DIR/<class>/*.png|jpg`, classes in sorted folder order, each folder its own coarse class.
+//!   Without list files every split is all images, except `train-fit` / `train-holdout`, which
+//!   apply the held-out rule below to each class's files in sorted order.
 //!
 //! Splits: `train`, `val`, `test` (the list file `<split>.txt` in the dataset folder), any other
 //! list file by path, and two derived from `train.txt` by a fixed rule:
@@ -48,8 +53,66 @@ pub struct ClassInfo {
 pub struct Dataset {
     /// The folder.
     pub root: PathBuf,
-    /// Classes by fine id order of `classes.csv`.
+    /// Classes by fine id order of `classes.csv` (class-per-folder: sorted folder order).
     pub classes: Vec<ClassInfo>,
+    /// Class-per-folder layout: every image, by class then file name (`None`: the Grocery
+    /// Store layout).
+    pub folders: Option<Vec<Entry>>,
+}
+
+fn is_image(p: &Path) -> bool {
+    p.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg"))
+}
+
+/// Sorted entries of a folder (none when it cannot be read).
+fn sorted_dir(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).collect())
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+/// The class-per-folder layout of `root`: classes and images, or `None` when no sub-folder
+/// holds an image.
+fn class_folders(root: &Path) -> Option<(Vec<ClassInfo>, Vec<Entry>)> {
+    let mut classes = Vec::new();
+    let mut entries = Vec::new();
+    for dir in sorted_dir(root).into_iter().filter(|p| p.is_dir()) {
+        let images: Vec<PathBuf> = sorted_dir(&dir).into_iter().filter(|p| is_image(p)).collect();
+        if images.is_empty() {
+            continue;
+        }
+        let id = classes.len() as u32;
+        let name = dir.file_name()?.to_string_lossy().to_string();
+        classes.push(ClassInfo {
+            name: name.clone(),
+            fine: id,
+            coarse_name: name,
+            coarse: id,
+        });
+        entries.extend(images.into_iter().map(|path| Entry {
+            path,
+            fine: id,
+            coarse: id,
+        }));
+    }
+    (!classes.is_empty()).then_some((classes, entries))
+}
+
+/// Keeps the held-out (or the other) images of each class, numbered in list order.
+fn held_out_part(all: Vec<Entry>, want_held: bool) -> Vec<Entry> {
+    let mut seen: HashMap<u32, usize> = HashMap::new();
+    all.into_iter()
+        .filter(|e| {
+            let c = seen.entry(e.fine).or_insert(0);
+            let i = *c;
+            *c += 1;
+            held_out(i) == want_held
+        })
+        .collect()
 }
 
 /// Holds out image `i` (0-based, per fine class, in list order) of `train.txt` when true.
@@ -58,13 +121,32 @@ pub fn held_out(i: usize) -> bool {
 }
 
 impl Dataset {
-    /// Reads `root/classes.csv` (a dataset without one is accepted: classes are then unnamed).
+    /// Reads `root/classes.csv` (a dataset without one is accepted: classes are then unnamed),
+    /// or, when the folder has neither `classes.csv` nor `train.txt` but sub-folders with
+    /// images, the class-per-folder layout.
+    ///
+    /// ```no_run
+    /// use shelfbot::perception::dataset::Dataset;
+    /// let grozi = Dataset::open(std::path::Path::new("../shared/data/grozi/products"))?;
+    /// assert!(grozi.folders.is_some());
+    /// let all = grozi.split("all")?; // no list files: every crop
+    /// # Ok::<(), shelfbot::perception::PerceptionError>(())
+    /// ```
     pub fn open(root: &Path) -> Result<Self, PerceptionError> {
         if !root.is_dir() {
             return Err(PerceptionError::Dataset(format!(
                 "{} is not a folder",
                 root.display()
             )));
+        }
+        if !root.join("classes.csv").exists() && !root.join("train.txt").exists() {
+            if let Some((classes, entries)) = class_folders(root) {
+                return Ok(Dataset {
+                    root: root.to_path_buf(),
+                    classes,
+                    folders: Some(entries),
+                });
+            }
         }
         let mut classes = Vec::new();
         let csv = root.join("classes.csv");
@@ -95,6 +177,7 @@ impl Dataset {
         Ok(Dataset {
             root: root.to_path_buf(),
             classes,
+            folders: None,
         })
     }
 
@@ -129,21 +212,23 @@ impl Dataset {
 
     /// The entries of a split: `train`, `val`, `test`, `train-fit`, `train-holdout`, or a path
     /// to a list file.
+    ///
+    /// Class-per-folder layout: `train-fit` / `train-holdout` by the held-out rule, a list
+    /// file `<name>.txt` when the folder has one, otherwise every image.
     pub fn split(&self, name: &str) -> Result<Vec<Entry>, PerceptionError> {
+        if let Some(all) = &self.folders {
+            return Ok(match name {
+                "train-fit" | "train-holdout" => held_out_part(all.clone(), name == "train-holdout"),
+                _ if self.root.join(format!("{name}.txt")).is_file() => {
+                    self.read_list(&self.root.join(format!("{name}.txt")))?
+                }
+                _ => all.clone(),
+            });
+        }
         match name {
             "train-fit" | "train-holdout" => {
                 let all = self.read_list(&self.root.join("train.txt"))?;
-                let want_held = name == "train-holdout";
-                let mut seen: HashMap<u32, usize> = HashMap::new();
-                Ok(all
-                    .into_iter()
-                    .filter(|e| {
-                        let c = seen.entry(e.fine).or_insert(0);
-                        let i = *c;
-                        *c += 1;
-                        held_out(i) == want_held
-                    })
-                    .collect())
+                Ok(held_out_part(all, name == "train-holdout"))
             }
             "train" | "val" | "test" => self.read_list(&self.root.join(format!("{name}.txt"))),
             other => {
@@ -165,8 +250,15 @@ impl Dataset {
             .find(|c| c.name.eq_ignore_ascii_case(class))
             .map(|c| c.fine)
             .ok_or_else(|| {
+                let source = if self.folders.is_some() {
+                    "(no such class folder)"
+                } else if self.classes.is_empty() {
+                    "(the folder has no classes.csv)"
+                } else {
+                    "(not in classes.csv)"
+                };
                 PerceptionError::Dataset(format!(
-                    "no class `{class}` in {}/classes.csv",
+                    "no class `{class}` in {} {source}",
                     self.root.display()
                 ))
             })
@@ -182,7 +274,8 @@ impl Dataset {
             .collect();
         if photos.is_empty() {
             return Err(PerceptionError::Dataset(format!(
-                "class `{class}` has no photos in train.txt"
+                "class `{class}` has no photos in {} (train split)",
+                self.root.display()
             )));
         }
         Ok(photos[(variant % photos.len() as u64) as usize]

@@ -9,8 +9,8 @@ use super::localise::{classical_detect, ClassicalParams};
 #[cfg(feature = "onnx")]
 use super::onnx_detect::OnnxDetector;
 use super::outlier::{
-    agglomerative, boxplot_whisker, knn_ratio_floor, median_ratio, row_sums, Linkage, Metric,
-    OutlierError, OutlierReport,
+    agglomerative, boxplot_whisker, global_threshold, knn_ratio_floor, median_ratio, row_sums, Linkage, Metric,
+    GlobalStat, OutlierError, OutlierReport,
 };
 use super::shelf::{BBox, RowGt};
 
@@ -26,6 +26,12 @@ pub enum RuleKind {
     /// Mean distance to the nearest half of the others, top item flagged above `whisker` x
     /// the row median (shelfbot's k-NN rule; `whisker` is the ratio).
     KnnRatio,
+    /// One global distance threshold (`whisker` is the threshold, in distance units): the
+    /// top item is flagged when its score ([`super::outlier::global_scores`]) exceeds it.
+    Global {
+        /// Nearest-neighbour, k-NN or mean distance to the row.
+        stat: GlobalStat,
+    },
     /// Agglomerative clustering, minority cluster.
     Agglomerative {
         /// Linkage.
@@ -75,6 +81,7 @@ impl Rule {
             RuleKind::Boxplot => boxplot_whisker(&row_sums(&v, self.metric)?, self.whisker)?,
             RuleKind::MedianRatio => median_ratio(&v, self.metric, self.whisker)?,
             RuleKind::KnnRatio => knn_ratio_floor(&v, self.metric, self.whisker, self.floor)?,
+            RuleKind::Global { stat } => global_threshold(&v, self.metric, stat, self.whisker)?,
             RuleKind::Agglomerative { linkage } => {
                 agglomerative(&v, self.metric, linkage, self.whisker)?
             }

@@ -16,7 +16,13 @@ pub enum Concept {
     Content,
     /// Both, each part scaled to unit L2 norm and concatenated.
     Both,
+    /// Content at unit L2 norm concatenated with colour at [`MIXED_COLOUR_WEIGHT`] times unit
+    /// norm (a pretrained content concept with a lighter colour concept).
+    Mixed,
 }
+
+/// The weight of the colour part in [`Concept::Mixed`].
+pub const MIXED_COLOUR_WEIGHT: f32 = 0.5;
 
 impl Concept {
     /// All three, in table order.
@@ -28,6 +34,7 @@ impl Concept {
             Concept::Colour => "colour",
             Concept::Content => "content",
             Concept::Both => "both",
+            Concept::Mixed => "mixed",
         }
     }
 }
@@ -39,7 +46,8 @@ impl std::str::FromStr for Concept {
             "colour" | "color" => Ok(Concept::Colour),
             "content" | "shape" => Ok(Concept::Content),
             "both" => Ok(Concept::Both),
-            _ => Err(format!("unknown concept `{s}` (colour, content, both)")),
+            "mixed" => Ok(Concept::Mixed),
+            _ => Err(format!("unknown concept `{s}` (colour, content, both, mixed)")),
         }
     }
 }
@@ -74,6 +82,9 @@ impl ConceptEmbedding {
                 }
                 unit(&self.colour).chain(unit(&self.content)).collect()
             }
+            Concept::Mixed => unit(&self.content)
+                .chain(unit(&self.colour).map(|x| x * MIXED_COLOUR_WEIGHT))
+                .collect(),
         }
     }
 }
@@ -82,6 +93,11 @@ impl ConceptEmbedding {
 pub trait ConceptEncoder: Send + Sync {
     /// Short name for tables and logs, e.g. `colour-histogram`, `vit-cm-dwt`.
     fn name(&self) -> &str;
+    /// The crop side the encoder works at (crops of another size are resized); callers that
+    /// decode photos can decode straight to it.
+    fn input_size(&self) -> u32 {
+        64
+    }
     /// Encodes a batch of crops. Empty crops are an error, never a panic.
     fn encode(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError>;
 

@@ -30,7 +30,7 @@ use super::detect::{Rule, RuleKind};
 use super::encoder::{Concept, ConceptEmbedding};
 use super::error::PerceptionError;
 use super::outlier::{
-    knn_ratio_statistic_floor, median_ratio_statistic, quantile_sorted, row_sums, Linkage, Metric,
+    global_statistic, knn_ratio_statistic_floor, GlobalStat, median_ratio_statistic, quantile_sorted, row_sums, Linkage, Metric,
 };
 
 /// Set variant.
@@ -299,6 +299,115 @@ fn calibrate_statistic(
         }
     }
     Ok(grid[grid.len() - 1])
+}
+
+/// The threshold of the global rule with statistic `stat` for which at most a `target`
+/// fraction of the `clean` rows flag anything: the `floor(target * n) + 1`-th largest top
+/// score of the clean rows (rows score above it strictly), nudged up by one part in 10^9 so
+/// that the value survives a JSON round trip.
+pub fn calibrate_global(
+    embeddings: &[ConceptEmbedding],
+    clean: &[EvalSet],
+    concept: Concept,
+    metric: Metric,
+    stat: GlobalStat,
+    target: f64,
+) -> Result<f64, PerceptionError> {
+    let mut stats = Vec::with_capacity(clean.len());
+    for s in clean {
+        let v: Vec<Vec<f32>> = s
+            .members
+            .iter()
+            .map(|&i| embeddings[i].slice(concept))
+            .collect();
+        stats.push(global_statistic(&v, metric, stat)?);
+    }
+    stats.sort_by(|a, b| b.total_cmp(a));
+    let allowed = ((target.clamp(0.0, 1.0) * stats.len() as f64) + 1e-9).floor() as usize;
+    Ok(stats.get(allowed).copied().unwrap_or(0.0) * (1.0 + 1e-9))
+}
+
+/// The global-threshold rules (one per statistic with a threshold), at most one flag.
+pub fn global_rules(
+    concept: Concept,
+    metric: Metric,
+    thresholds: &[(GlobalStat, f64)],
+) -> Vec<(String, Rule)> {
+    thresholds
+        .iter()
+        .map(|&(stat, t)| {
+            (
+                format!("global-{}", stat.name()),
+                Rule {
+                    kind: RuleKind::Global { stat },
+                    metric,
+                    concept,
+                    whisker: t,
+                    max_flags: Some(1),
+                    floor: 0.0,
+                },
+            )
+        })
+        .collect()
+}
+
+/// The global-threshold rules as a table: per (model, concept) the top-1 rate and, for each
+/// statistic, the frozen threshold and its success / false-alarm rates.
+pub fn format_global_table(results: &[ConfigResult]) -> String {
+    let mut keys: Vec<(String, Concept)> = Vec::new();
+    for r in results.iter().filter(|r| r.rule.starts_with("global-")) {
+        if !keys.contains(&(r.model.clone(), r.concept)) {
+            keys.push((r.model.clone(), r.concept));
+        }
+    }
+    let mut s = String::from("| model (features) | top-1 other | top-1 same |");
+    for st in GlobalStat::ALL {
+        let n = st.name();
+        s.push_str(&format!(
+            " global {n}: threshold | other | same | false alarms |"
+        ));
+    }
+    s.push('\n');
+    s.push_str(&format!("|---|---|---|{}\n", "---|".repeat(4 * GlobalStat::ALL.len())));
+    let pct = |x: f64| format!("{x:.1} %");
+    for (m, c) in keys {
+        let find = |rule: &str| {
+            results
+                .iter()
+                .find(|r| r.model == m && r.concept == c && r.rule == rule)
+        };
+        let any = GlobalStat::ALL
+            .iter()
+            .find_map(|st| find(&format!("global-{}", st.name())));
+        s.push_str(&format!(
+            "| {m} ({}) | {} | {} |",
+            c.name(),
+            any.map_or("-".into(), |r| pct(r.other_coarse.top1_pct())),
+            any.map_or("-".into(), |r| if r.same_coarse.sets == 0 {
+                "-".into()
+            } else {
+                pct(r.same_coarse.top1_pct())
+            }),
+        ));
+        for st in GlobalStat::ALL {
+            match find(&format!("global-{}", st.name())) {
+                Some(r) => s.push_str(&format!(
+                    " {:.4} | {} | {} | {} |",
+                    r.whisker,
+                    pct(r.other_coarse.success_pct()),
+                    if r.same_coarse.sets == 0 {
+                        "-".into()
+                    } else {
+                        pct(r.same_coarse.success_pct())
+                    },
+                    pct(r.clean.flagged_pct())
+                )),
+                None => s.push_str(" - | - | - | - |"),
+            }
+        }
+        s.push('\n');
+    }
+    s
 }
 
 /// The ratio grid of the calibration: 1.00, 1.05, ..., 5.00, then 5.25, 5.50, ..., 50.00

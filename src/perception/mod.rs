@@ -21,10 +21,12 @@
 pub mod anomaly_types;
 pub mod bow;
 pub mod cli;
+pub mod config;
 pub mod dataset;
 pub mod detect;
 pub mod detector;
 pub mod dwt;
+pub mod efficientnet;
 pub mod encoder;
 pub mod error;
 pub mod eval;
@@ -55,9 +57,24 @@ pub const ENCODERS: &[&str] = &[
     "vit-cm-dwt",
     "vit-cm-bow",
     "vit-cm-dwt-bow",
+    "efficientnet-lite0",
 ];
 
+/// [`load_encoder`] with the input side of `efficientnet-lite0` (`None`: its default,
+/// [`efficientnet::DEFAULT_SIZE`]); other encoders ignore `size`.
+pub fn load_encoder_sized(
+    name: &str,
+    models: &std::path::Path,
+    size: Option<u32>,
+) -> Result<Box<dyn ConceptEncoder>, PerceptionError> {
+    match (name, size) {
+        ("efficientnet-lite0", Some(s)) => Ok(Box::new(efficientnet::LiteEncoder::load(models, s)?)),
+        _ => load_encoder(name, models),
+    }
+}
+
 /// An encoder by name: `colour-histogram` or `joint-histogram` (no weights);
+/// `efficientnet-lite0` (`models/efficientnet-lite0.safetensors`, see [`efficientnet`]);
 /// `vit-cm-bow` / `vit-cm-dwt-bow` (the ViT's weights and `models/<vit>.codebook.json`, see
 /// [`bow`]); or `vit-ae` / `vit-cm` / `vit-cm-dwt`
 /// loaded from `models/<name>.safetensors`.
@@ -70,6 +87,10 @@ pub fn load_encoder(
         "joint-histogram" => Ok(Box::new(JointHistogram::default())),
         "vit-ae" | "vit-cm" | "vit-cm-dwt" => Ok(Box::new(vit::VitEncoder::load(
             &models.join(format!("{name}.safetensors")),
+        )?)),
+        "efficientnet-lite0" => Ok(Box::new(efficientnet::LiteEncoder::load(
+            models,
+            efficientnet::DEFAULT_SIZE,
         )?)),
         "vit-cm-bow" | "vit-cm-dwt-bow" => Ok(Box::new(bow::BowEncoder::load(
             models,

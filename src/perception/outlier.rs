@@ -374,6 +374,92 @@ fn ratio_report(scores: Vec<f64>, ratio: f64, floor: f64) -> Result<OutlierRepor
     Ok(OutlierReport { flagged, ..report })
 }
 
+/// The distance statistic of a global-threshold rule: what an item's score is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GlobalStat {
+    /// Distance to the nearest other item.
+    Nn,
+    /// Mean distance to the [`knn_k`] nearest other items.
+    Knn,
+    /// Mean distance to all other items.
+    Mean,
+}
+
+impl GlobalStat {
+    /// All three, in table order.
+    pub const ALL: [GlobalStat; 3] = [GlobalStat::Nn, GlobalStat::Knn, GlobalStat::Mean];
+
+    /// Short name (`nn`, `knn`, `mean`).
+    pub fn name(self) -> &'static str {
+        match self {
+            GlobalStat::Nn => "nn",
+            GlobalStat::Knn => "knn",
+            GlobalStat::Mean => "mean",
+        }
+    }
+}
+
+/// Per-item scores of a global-threshold rule (distances in `metric` units).
+pub fn global_scores(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+    stat: GlobalStat,
+) -> Result<Vec<f64>, OutlierError> {
+    let n = embeddings.len();
+    let k = match stat {
+        GlobalStat::Nn => 1,
+        GlobalStat::Knn => knn_k(n),
+        GlobalStat::Mean => n.saturating_sub(1).max(1),
+    };
+    knn_distances(embeddings, metric, k)
+}
+
+/// The global-threshold rule (shelfbot's): the top-scoring item ([`global_scores`]) is
+/// flagged when its score exceeds `threshold`, one absolute distance calibrated on clean rows
+/// of a tuning split (not a multiple of the row's own typical distance). At most one flag.
+///
+/// ```
+/// use shelfbot::perception::outlier::{global_threshold, GlobalStat, Metric};
+/// let row = vec![vec![0.0, 0.0], vec![0.1, 0.0], vec![0.0, 0.1], vec![3.0, 3.0]];
+/// assert_eq!(global_threshold(&row, Metric::Euclidean, GlobalStat::Nn, 1.0).unwrap().flagged, vec![3]);
+/// assert!(global_threshold(&row, Metric::Euclidean, GlobalStat::Nn, 10.0).unwrap().flagged.is_empty());
+/// ```
+pub fn global_threshold(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+    stat: GlobalStat,
+    threshold: f64,
+) -> Result<OutlierReport, OutlierError> {
+    need_three(embeddings.len())?;
+    let scores = global_scores(embeddings, metric, stat)?;
+    let mut sorted = scores.clone();
+    sorted.sort_by(f64::total_cmp);
+    let report = OutlierReport {
+        q1: quantile_sorted(&sorted, 0.25),
+        q3: quantile_sorted(&sorted, 0.75),
+        threshold,
+        flagged: Vec::new(),
+        scores,
+    };
+    let flagged = match report.top1() {
+        Some(t) if report.scores[t] > threshold => vec![t],
+        _ => Vec::new(),
+    };
+    Ok(OutlierReport { flagged, ..report })
+}
+
+/// The statistic [`global_threshold`] compares with its threshold: the row's top score.
+pub fn global_statistic(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+    stat: GlobalStat,
+) -> Result<f64, OutlierError> {
+    Ok(global_scores(embeddings, metric, stat)?
+        .into_iter()
+        .fold(0.0, f64::max))
+}
+
 /// Linkage for agglomerative clustering.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]

@@ -4,10 +4,8 @@ use std::path::PathBuf;
 
 use image::RgbImage;
 
-use super::detect::{detect_row_anomalies, ItemBox, Localisation, RowResult, Rule, RuleKind};
-use super::encoder::Concept;
+use super::detect::{detect_row_anomalies, ItemBox, Localisation, RowResult, Rule};
 use super::error::PerceptionError;
-use super::outlier::Metric;
 use super::shelf::{render_shelf, Appearance, RowGt, RowSpec, ShelfSpec, SlotSpec};
 use super::{load_encoder, ConceptEncoder};
 
@@ -70,33 +68,18 @@ pub fn default_models_dir() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"))
 }
 
-/// The rule the pipeline uses: the calibrated k-NN ratio rule of `perception eval` for the
-/// colour words of ViT-CM-DWT (`vit-cm-dwt-bow`, tuned on `train-holdout` for <= 5 % false
-/// alarms on clean rows of real photos): Euclidean, the top item is flagged when its mean
-/// distance to its nearest half of the others exceeds 2.30 times the row's median of that
-/// score (the median taken as at least [`PIPELINE_FLOOR`]), at most one flag per row. On the
-/// tuning split it succeeds on 40.4 % of other-coarse sets at 4.8 % false alarms (`val`: 51.0 %
-/// at 5.2 %), against 29.4 % (34.4 %) for the mean-pooled ViT-CM-DWT colour slice with its own
-/// calibrated ratio 3.10. The ratio rules compare distances with the row's own typical
-/// distance; the boxplot rule, scale-free on the row sums, flags a clean rendered row after a
-/// 2-pixel box shift.
+/// The rule the pipeline uses: [`super::config::PerceptionConfig::pipeline`]'s (the pretrained
+/// EfficientNet-Lite0 content with half-weighted joint colour histogram, one global k-NN
+/// distance threshold frozen in `models/perception-calibration.json`, at most one flag).
 ///
 /// ```
 /// use shelfbot::perception::{scene::pipeline_rule, RuleKind};
 /// let r = pipeline_rule();
-/// assert_eq!(r.kind, RuleKind::KnnRatio);
-/// assert_eq!((r.whisker, r.floor), (2.30, 0.1));
+/// assert!(matches!(r.kind, RuleKind::Global { .. }));
 /// assert_eq!(r.max_flags, Some(1));
 /// ```
 pub fn pipeline_rule() -> Rule {
-    Rule {
-        kind: RuleKind::KnnRatio,
-        metric: Metric::Euclidean,
-        concept: Concept::Colour,
-        whisker: PIPELINE_RATIO,
-        max_flags: Some(1),
-        floor: PIPELINE_FLOOR,
-    }
+    super::config::PerceptionConfig::pipeline().rule
 }
 
 impl Default for SceneOptions {
@@ -113,7 +96,7 @@ impl Default for SceneOptions {
         SceneOptions {
             seed: 1,
             data,
-            encoder: "vit-cm-dwt-bow".into(),
+            encoder: super::config::PIPELINE_ENCODER.into(),
             models: default_models_dir(),
             rule: pipeline_rule(),
             localisation: SceneLocalisation::GroundTruth,

@@ -1,0 +1,127 @@
+//! The perception configuration `shelfbot run` uses: encoder, concept slice and decision rule,
+//! with the rule's threshold frozen in the committed calibration file
+//! `models/perception-calibration.json` (the `--json` of the tuning run
+//! `shelfbot perception eval --split train-holdout --calibrate-fa 0.05 --calibration none`,
+//! see `docs/perception.md`). The file is compiled in: the pipeline reads no threshold at run
+//! time, and no evaluation re-calibrates it.
+
+use std::path::PathBuf;
+
+use super::detect::{Rule, RuleKind};
+use super::encoder::{Concept, ConceptEncoder};
+use super::error::PerceptionError;
+use super::outlier::{GlobalStat, Metric};
+
+/// The calibration file's name in the models folder.
+pub const CALIBRATION_FILE: &str = "perception-calibration.json";
+
+/// The committed calibration file (frozen thresholds of every configuration of the table).
+pub const FROZEN_CALIBRATION: &str = include_str!("../../models/perception-calibration.json");
+
+/// The pipeline's encoder.
+pub const PIPELINE_ENCODER: &str = "efficientnet-lite0";
+/// The pipeline's concept slice.
+pub const PIPELINE_CONCEPT: Concept = Concept::Mixed;
+/// The pipeline's decision rule statistic (one global threshold).
+pub const PIPELINE_STAT: GlobalStat = GlobalStat::Knn;
+
+/// What perception runs with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PerceptionConfig {
+    /// Encoder name (see [`super::ENCODERS`]).
+    pub encoder: String,
+    /// Folder with the weights.
+    pub models: PathBuf,
+    /// The concept outlier rule (misplaced), with its frozen threshold.
+    pub rule: Rule,
+    /// The split the threshold was tuned on.
+    pub calibrated_on: String,
+}
+
+/// The frozen threshold of `key` (`model/concept/rule`) in [`FROZEN_CALIBRATION`].
+pub fn frozen_threshold(key: &str) -> Result<f64, PerceptionError> {
+    let j: serde_json::Value = serde_json::from_str(FROZEN_CALIBRATION)
+        .map_err(|e| PerceptionError::Model(format!("{CALIBRATION_FILE}: {e}")))?;
+    j["calibration"][key].as_f64().ok_or_else(|| {
+        PerceptionError::Model(format!("{CALIBRATION_FILE}: no threshold `{key}`"))
+    })
+}
+
+fn frozen_split() -> String {
+    serde_json::from_str::<serde_json::Value>(FROZEN_CALIBRATION)
+        .ok()
+        .and_then(|j| j["calibrated_on"].as_str().map(str::to_string))
+        .unwrap_or_else(|| "?".into())
+}
+
+impl PerceptionConfig {
+    /// The configuration of `shelfbot run`: [`PIPELINE_ENCODER`], [`PIPELINE_CONCEPT`], the
+    /// global [`PIPELINE_STAT`] rule at its frozen threshold, Euclidean, at most one flag.
+    ///
+    /// ```
+    /// use shelfbot::perception::config::PerceptionConfig;
+    /// let c = PerceptionConfig::pipeline();
+    /// assert_eq!(c.encoder, "efficientnet-lite0");
+    /// assert_eq!(c.rule.max_flags, Some(1));
+    /// assert!(c.rule.whisker > 0.0);
+    /// ```
+    pub fn pipeline() -> Self {
+        let key = format!(
+            "{PIPELINE_ENCODER}/{}/global-{}",
+            PIPELINE_CONCEPT.name(),
+            PIPELINE_STAT.name()
+        );
+        // The file is compiled in and checked by a test; a missing key cannot reach a release.
+        let threshold = frozen_threshold(&key).unwrap_or(f64::INFINITY);
+        PerceptionConfig {
+            encoder: PIPELINE_ENCODER.into(),
+            models: super::scene::default_models_dir(),
+            rule: Rule {
+                kind: RuleKind::Global {
+                    stat: PIPELINE_STAT,
+                },
+                metric: Metric::Euclidean,
+                concept: PIPELINE_CONCEPT,
+                whisker: threshold,
+                max_flags: Some(1),
+                floor: 0.0,
+            },
+            calibrated_on: frozen_split(),
+        }
+    }
+
+    /// The rule in words, e.g. `global-knn (mixed, threshold 0.5432, frozen from train-holdout)`.
+    pub fn describe_rule(&self) -> String {
+        let kind = match self.rule.kind {
+            RuleKind::Global { stat } => format!("global-{}", stat.name()),
+            RuleKind::Boxplot => "boxplot".into(),
+            RuleKind::MedianRatio => "median-ratio".into(),
+            RuleKind::KnnRatio => "knn-ratio".into(),
+            RuleKind::Agglomerative { .. } => "agglomerative".into(),
+        };
+        format!(
+            "{kind} ({}, threshold {:.4}, frozen from {})",
+            self.rule.concept.name(),
+            self.rule.whisker,
+            self.calibrated_on
+        )
+    }
+
+    /// Loads the encoder.
+    pub fn load_encoder(&self) -> Result<Box<dyn ConceptEncoder>, PerceptionError> {
+        super::load_encoder(&self.encoder, &self.models)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_frozen_file_holds_the_pipeline_threshold() {
+        let c = PerceptionConfig::pipeline();
+        assert!(c.rule.whisker.is_finite() && c.rule.whisker > 0.0);
+        assert_eq!(c.calibrated_on, "train-holdout");
+        assert!(frozen_threshold("no/such/key").is_err());
+    }
+}
