@@ -6,8 +6,8 @@
 //! perception stage on each, and measures each rule's statistic on clean rows and on
 //! anomalous rows:
 //!
-//! - misplaced: the k-NN ratio statistic (top score / row median) against
-//!   `scene::PIPELINE_RATIO`;
+//! - misplaced: the global rule's statistic (the row's top nearest-neighbour distance) against
+//!   the pipeline's frozen threshold (`PerceptionConfig::pipeline()`, tuned on real photos);
 //! - misaligned: the largest aspect factor (box w/h over the row's median, or its inverse)
 //!   against `anomaly_types::MISALIGNED_FACTOR`;
 //! - rearranged: the two-cluster between/within ratio (splits with a minority of at least 2)
@@ -20,7 +20,8 @@
 use std::path::Path;
 
 use shelfbot::perception::anomaly_types::{MISALIGNED_FACTOR, REARRANGED_RATIO};
-use shelfbot::perception::scene::{pipeline_rule, PIPELINE_RATIO};
+use shelfbot::perception::config::PIPELINE_ENCODER;
+use shelfbot::perception::scene::pipeline_rule;
 use shelfbot::pipeline::perceive::{perceive_with, PerceiveOptions, Perception, RowPerception};
 use shelfbot::scenario::Scenario;
 
@@ -72,7 +73,7 @@ fn perceive(text: &str, seed: u64) -> Perception {
         ..PerceiveOptions::default()
     };
     let p = perceive_with(&s, &opts).expect("perception runs");
-    assert_eq!(p.encoder, "vit-cm-dwt-bow", "the pipeline's encoder");
+    assert_eq!(p.encoder, PIPELINE_ENCODER, "the pipeline's encoder");
     p
 }
 
@@ -80,12 +81,10 @@ fn row<'a>(p: &'a Perception, id: &str) -> &'a RowPerception {
     p.rows.iter().find(|r| r.row == id).expect("row")
 }
 
-/// The k-NN ratio statistic of a judged row: top score over the row's median score.
+/// The global rule's statistic of a judged row: its top score (nearest-neighbour distance).
 fn knn_stat(r: &RowPerception) -> Option<f64> {
     let rep = r.report.as_ref()?;
-    let median = rep.threshold / pipeline_rule().whisker;
-    let top = rep.scores.iter().copied().fold(0.0, f64::max);
-    (median > 0.0).then(|| top / median)
+    Some(rep.scores.iter().copied().fold(0.0, f64::max))
 }
 
 /// Each box's aspect factor against the row's median aspect (rows of 3 or more boxes).
@@ -206,13 +205,13 @@ fn every_threshold_separates_clean_rows_from_anomalous_ones() {
     let table = [
         "| rule | threshold | clean rows: range (n) | anomalous: range (n) | threshold / clean max | anomalous min / threshold |".to_string(),
         "|---|---|---|---|---|---|".to_string(),
-        margin("misplaced: k-NN ratio", PIPELINE_RATIO, &knn_clean, &knn_anom),
+        margin("misplaced: global NN distance", pipeline_rule().whisker, &knn_clean, &knn_anom),
         margin("misaligned: aspect factor", MISALIGNED_FACTOR, &asp_clean, &asp_anom),
         margin("rearranged: cluster ratio", REARRANGED_RATIO, &split_clean, &split_anom),
     ];
     eprintln!("{}", table.join("\n"));
     for (name, c, an) in [
-        ("k-NN ratio", &knn_clean, &knn_anom),
+        ("global NN distance", &knn_clean, &knn_anom),
         ("aspect factor", &asp_clean, &asp_anom),
         ("cluster ratio", &split_clean, &split_anom),
     ] {
@@ -222,7 +221,7 @@ fn every_threshold_separates_clean_rows_from_anomalous_ones() {
         );
     }
     for (name, t, c, an) in [
-        ("k-NN ratio", PIPELINE_RATIO, &knn_clean, &knn_anom),
+        ("global NN distance", pipeline_rule().whisker, &knn_clean, &knn_anom),
         ("aspect factor", MISALIGNED_FACTOR, &asp_clean, &asp_anom),
         ("cluster ratio", REARRANGED_RATIO, &split_clean, &split_anom),
     ] {

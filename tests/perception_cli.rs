@@ -35,8 +35,16 @@ fn render_then_detect_writes_json_and_png_with_the_flag() {
     let cases = [
         ("colour-histogram", "boxplot", "boxplot", 1.5),
         ("vit-cm-dwt", "boxplot", "boxplot", 1.5),
-        ("vit-cm-dwt-bow", "pipeline", "knn_ratio", 2.30),
+        ("vit-cm-dwt-bow", "knn-ratio", "knn_ratio", 2.30),
         ("joint-histogram", "knn-ratio", "knn_ratio", 2.30),
+        (
+            "efficientnet-lite0",
+            "pipeline",
+            "global",
+            shelfbot::perception::config::PerceptionConfig::pipeline()
+                .rule
+                .whisker,
+        ),
     ];
     for (k, (enc, rule, kind, threshold)) in cases.into_iter().enumerate() {
         let out = dir.path().join(format!("{k}-{enc}.json"));
@@ -398,4 +406,79 @@ fn codebook_fits_writes_and_refuses_too_many_words() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("192 tokens for 500 words"));
     assert!(!out.exists());
+}
+
+#[test]
+fn eval_takes_the_class_per_folder_layout_and_writes_the_pipeline_object() {
+    // `DIR/<class>/*.png`, no list files: every image, each folder its own (coarse) class.
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("products");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+    for (k, col) in [[200u8, 40, 40], [40, 60, 200], [40, 170, 60], [230, 220, 60]]
+        .iter()
+        .enumerate()
+    {
+        let class = data.join(format!("product-{k:03}"));
+        std::fs::create_dir_all(&class).unwrap();
+        for n in 0..10 {
+            let img = RgbImage::from_fn(40, 56, |x, y| {
+                let stripe = if (y / 8) % 2 == 0 { 1.0 } else { 0.7 };
+                Rgb(col.map(|c| {
+                    ((f64::from(c) * stripe) as i32 + rng.random_range(-12..=12) + (x as i32 % 3))
+                        .clamp(0, 255) as u8
+                }))
+            });
+            img.save(class.join(format!("video{n}.png"))).unwrap();
+        }
+    }
+    std::fs::write(data.join("notes.txt"), "not an image folder").unwrap();
+    let json = dir.path().join("eval.json");
+    let o = shelfbot()
+        .env("SHELFBOT_CACHE", dir.path().join("cache"))
+        .args(["perception", "eval", "--sets", "20", "--seed", "3"])
+        .args(["--encoders", "joint-histogram,efficientnet-lite0", "--size", "64"])
+        .arg("--data")
+        .arg(&data)
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(stderr.contains("40 photos in 4 classes"), "{stderr}");
+    assert!(stderr.contains("no same-coarse sets"), "{stderr}");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("global-threshold rules"), "{stdout}");
+    assert!(stdout.contains("frozen, tuned on `train-holdout`"), "{stdout}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let p = &j["pipeline"];
+    assert_eq!(p["encoder"], "efficientnet-lite0", "{p}");
+    assert!(p["rule"].as_str().unwrap().contains("global-"), "{p}");
+    for v in [&p["other"]["success"], &p["other"]["top1"], &p["clean"]["false_alarms"]] {
+        let v = v.as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&v), "{p}");
+    }
+    assert!(p["same"].is_null(), "{p}");
+    // The frozen thresholds were applied, not re-tuned on this split.
+    assert_eq!(j["calibrated_on"], "train-holdout");
+    let frozen = shelfbot::perception::config::PerceptionConfig::pipeline().rule.whisker;
+    let row = j["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["model"] == "efficientnet-lite0" && r["concept"] == "both" && r["rule"] == "global-nn")
+        .unwrap();
+    assert_eq!(row["whisker"].as_f64().unwrap(), frozen);
+    assert_eq!(row["same_coarse"]["sets"], 0);
+    // A folder with neither list files nor image folders is an error, not a panic.
+    let empty = dir.path().join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let o = shelfbot()
+        .args(["perception", "eval", "--sets", "5"])
+        .arg("--data")
+        .arg(&empty)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
 }

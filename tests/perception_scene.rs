@@ -18,7 +18,7 @@ fn misplaced_item_is_flagged_and_clean_rows_are_not() {
     let milk = [40, 90, 200];
     // The pipeline's encoder. (The 16-bin colour histogram fallback is brittle on flat
     // rendered packages: bin edges under lighting noise can raise a false alarm.)
-    for encoder in ["vit-cm-dwt-bow"] {
+    for encoder in [shelfbot::perception::config::PIPELINE_ENCODER] {
         for seed in 0..8u64 {
             for loc in [SceneLocalisation::GroundTruth, SceneLocalisation::Classical] {
                 let top: Vec<SceneItem> = (0..8)

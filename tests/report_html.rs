@@ -62,7 +62,7 @@ fn report_html_is_self_contained_and_renders_in_chromium() {
     assert!(page.matches("<svg").count() >= 3);
     assert!(page.contains("grasp-slip"));
     assert!(
-        page.contains("id=\"perception-config\">products found by the <code>classical</code> detector, embedded by <code>vit-cm-dwt-bow</code></p>"),
+        page.contains("id=\"perception-config\">products found by the <code>classical</code> detector, embedded by <code>efficientnet-lite0</code></p>"),
         "perception line"
     );
     let has_shelf = dir.path().join("shelf.png").exists();

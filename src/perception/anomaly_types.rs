@@ -83,7 +83,7 @@ pub fn dist_to(e: &[f32], c: &[f64]) -> f64 {
 }
 
 /// The two-cluster split of one row.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct TwoClusters {
     /// Indices of the smaller cluster (on a tie: see [`two_clusters`]).
     pub minority: Vec<usize>,

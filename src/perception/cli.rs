@@ -12,7 +12,8 @@ use serde::{Deserialize, Serialize};
 
 use super::bow::{codebook_path, ColourCodebook};
 use super::dataset::{load_crops_centre, Dataset};
-use super::detect::{detect_row_anomalies, ItemBox, Localisation, RowResult, Rule, RuleKind};
+use super::detect::{localised_rows, row_result, ItemBox, Localisation, RowResult, Rule, RuleKind};
+use super::scan::{scan, Anomaly, Boxes, ShelfRow};
 use super::detector::Detector;
 use super::encoder::{Concept, ConceptEmbedding, ConceptEncoder};
 use super::error::PerceptionError;
@@ -23,7 +24,7 @@ use super::eval::{
     ConfigResult, Variant,
 };
 use super::outlier::{GlobalStat, Linkage, Metric};
-use super::scene::{default_models_dir, pipeline_rule, PIPELINE_RATIO};
+use super::scene::{default_models_dir, PIPELINE_RATIO};
 use super::shelf::{load_rgb, render_shelf, BBox, ShelfSpec};
 use super::train::{train_command, TrainOptions};
 use super::vit::{ModelKind, VitConfig, VitEncoder};
@@ -233,25 +234,31 @@ pub struct DetectArgs {
     #[arg(long)]
     pub png: Option<PathBuf>,
     /// Encoder: colour-histogram, joint-histogram, vit-ae, vit-cm, vit-cm-dwt, vit-cm-bow,
-    /// vit-cm-dwt-bow (the pipeline's).
-    #[arg(long, default_value = "vit-cm-dwt-bow")]
+    /// vit-cm-dwt-bow, efficientnet-lite0 (the pipeline's).
+    #[arg(long, default_value = super::config::PIPELINE_ENCODER)]
     pub encoder: String,
     /// Folder with the weights.
     #[arg(long, default_value = "models")]
     pub models: PathBuf,
-    /// Concept slice: colour, content, both.
-    #[arg(long, default_value = "colour")]
-    pub concept: Concept,
+    /// Concept slice: colour, content, both, mixed (default: the rule's; the pipeline's is
+    /// `mixed`, every other rule's `colour`).
+    #[arg(long)]
+    pub concept: Option<Concept>,
     /// Boxplot whisker, or the ratio of the ratio rules. Default: 1.5 for boxplot and
     /// agglomerative, the pipeline's calibrated 2.30 for knn-ratio, median-ratio and pipeline.
     #[arg(long)]
     pub whisker: Option<f64>,
     /// Rule: boxplot (the paper's), median-ratio or knn-ratio (then `--whisker` is the
-    /// ratio), agglomerative, or pipeline (what `shelfbot run` applies: k-NN ratio 2.30 with
-    /// noise floor 0.1, calibrated for <= 5 % false alarms on real photos with vit-cm-dwt-bow,
+    /// ratio), agglomerative, global-nn / global-knn / global-mean (one distance threshold;
+    /// `--whisker` is the distance), or pipeline (what `shelfbot run` applies: global k-NN
+    /// distance on efficientnet-lite0 `mixed`, frozen in `models/perception-calibration.json`,
     /// at most one flag per row).
-    #[arg(long, default_value = "boxplot")]
+    #[arg(long, default_value = "pipeline")]
     pub rule: String,
+    /// The rows' geometry and records (JSON list of `ShelfRow`, as `shelfbot run` scans them):
+    /// boxes found by `--detector` are assigned to these rows and slots, exactly as in a run.
+    #[arg(long, conflicts_with = "boxes")]
+    pub rows: Option<PathBuf>,
     /// Ground-truth boxes (JSON from `perception render --gt`) instead of a detector.
     #[arg(long, conflicts_with_all = ["detector", "detector_model"])]
     pub boxes: Option<PathBuf>,
@@ -852,6 +859,10 @@ pub struct DetectJson {
     pub rule: Rule,
     /// Rows.
     pub rows: Vec<RowResult>,
+    /// The anomalies of the one perception path ([`scan`]): type, row, slot, item, score,
+    /// `belongs_to`, reason.
+    #[serde(default)]
+    pub anomalies: Vec<Anomaly>,
 }
 
 /// Draws boxes: green, flagged red (3 px).
@@ -891,9 +902,9 @@ pub fn annotate(img: &RgbImage, rows: &[RowResult]) -> RgbImage {
     out
 }
 
-fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
-    let img = load_rgb(&a.image)?;
-    let enc = load_encoder(&a.encoder, &a.models)?;
+/// The rule of `perception detect`: `--rule`, then `--concept` and `--whisker` on top.
+fn detect_rule(a: &DetectArgs) -> anyhow::Result<Rule> {
+    let pipeline = PerceptionConfig::pipeline().rule;
     let base = |kind| Rule {
         kind,
         whisker: 1.5,
@@ -904,6 +915,11 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
         whisker: PIPELINE_RATIO,
         ..Rule::default()
     };
+    let global = |stat| Rule {
+        kind: RuleKind::Global { stat },
+        max_flags: Some(1),
+        ..pipeline
+    };
     let mut rule = match a.rule.as_str() {
         "boxplot" => base(RuleKind::Boxplot),
         "median-ratio" => ratio(RuleKind::MedianRatio),
@@ -911,12 +927,17 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
         "agglomerative" => base(RuleKind::Agglomerative {
             linkage: Linkage::Average,
         }),
-        "pipeline" => pipeline_rule(),
+        "global-nn" => global(GlobalStat::Nn),
+        "global-knn" => global(GlobalStat::Knn),
+        "global-mean" => global(GlobalStat::Mean),
+        "pipeline" => pipeline,
         other => anyhow::bail!(
-            "unknown rule `{other}` (boxplot, median-ratio, knn-ratio, agglomerative, pipeline)"
+            "unknown rule `{other}` (boxplot, median-ratio, knn-ratio, agglomerative, global-nn, global-knn, global-mean, pipeline)"
         ),
     };
-    rule.concept = a.concept;
+    if let Some(c) = a.concept {
+        rule.concept = c;
+    }
     if let Some(w) = a.whisker {
         anyhow::ensure!(
             w.is_finite() && w > 0.0,
@@ -924,20 +945,44 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
         );
         rule.whisker = w;
     }
-    let (loc, detector) = match &a.boxes {
-        Some(p) => {
+    Ok(rule)
+}
+
+fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
+    let rule = detect_rule(a)?;
+    let img = load_rgb(&a.image)?;
+    let enc = load_encoder(&a.encoder, &a.models)?;
+    let (seen, detector) = match (&a.rows, &a.boxes) {
+        (Some(p), _) => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            let rows: Vec<Vec<ItemBox>> =
+            let rows: Vec<ShelfRow> =
                 serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
-            (Localisation::GroundTruth(rows), "ground-truth")
-        }
-        None => {
             let d = a.localise.detector()?;
-            (Localisation::from_detector(&d)?, d.name())
+            let seen = scan(&img, &rows, Boxes::Detect(&d), enc.as_ref(), &rule)?;
+            (seen, d.name())
+        }
+        (None, Some(p)) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let boxes: Vec<Vec<ItemBox>> =
+                serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
+            let (rows, given) = localised_rows(&img, &Localisation::GroundTruth(boxes))?;
+            (scan(&img, &rows, Boxes::Given(&given), enc.as_ref(), &rule)?, "ground-truth")
+        }
+        (None, None) => {
+            let d = a.localise.detector()?;
+            let (rows, given) = localised_rows(&img, &Localisation::from_detector(&d)?)?;
+            (scan(&img, &rows, Boxes::Given(&given), enc.as_ref(), &rule)?, d.name())
         }
     };
-    let rows = detect_row_anomalies(&img, &loc, enc.as_ref(), &rule)?;
+    let anomalies = seen.anomalies.clone();
+    let rows: Vec<RowResult> = seen
+        .rows
+        .into_iter()
+        .enumerate()
+        .map(|(r, row)| row_result(r, row))
+        .collect();
     for r in &rows {
         println!(
             "row {}: {} items, flagged {:?}{}",
@@ -951,6 +996,9 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
             }
         );
     }
+    for an in &anomalies {
+        println!("{:?} in row {} slot {}: {}", an.kind, an.row, an.slot, an.reason);
+    }
     let png = a.png.clone().unwrap_or_else(|| a.out.with_extension("png"));
     annotate(&img, &rows)
         .save(&png)
@@ -961,6 +1009,7 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
         detector: detector.to_string(),
         rule,
         rows,
+        anomalies,
     };
     std::fs::write(&a.out, serde_json::to_string_pretty(&j)?)
         .with_context(|| format!("writing {}", a.out.display()))?;

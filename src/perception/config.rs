@@ -21,9 +21,9 @@ pub const FROZEN_CALIBRATION: &str = include_str!("../../models/perception-calib
 /// The pipeline's encoder.
 pub const PIPELINE_ENCODER: &str = "efficientnet-lite0";
 /// The pipeline's concept slice.
-pub const PIPELINE_CONCEPT: Concept = Concept::Mixed;
+pub const PIPELINE_CONCEPT: Concept = Concept::Both;
 /// The pipeline's decision rule statistic (one global threshold).
-pub const PIPELINE_STAT: GlobalStat = GlobalStat::Knn;
+pub const PIPELINE_STAT: GlobalStat = GlobalStat::Nn;
 
 /// What perception runs with.
 #[derive(Debug, Clone, PartialEq)]

@@ -4,6 +4,7 @@ use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
 use super::encoder::{check_nonempty, Concept, ConceptEmbedding, ConceptEncoder};
+use super::scan::{scan, Boxes, RowPerception, ShelfRow};
 use super::error::PerceptionError;
 use super::localise::{classical_detect, ClassicalParams};
 #[cfg(feature = "onnx")]
@@ -274,16 +275,12 @@ fn detected_items(rows: Vec<Vec<BBox>>) -> Vec<Vec<ItemBox>> {
         .collect()
 }
 
-/// Localises products, encodes each row's crops and applies the rule row by row.
-///
-/// Errors: an empty image, a box outside the image, an encoder failure. A row with fewer
-/// items than the rule needs is an explicit [`RowStatus::NotEnoughItems`] result.
-pub fn detect_row_anomalies(
+/// The rows of a [`Localisation`] for [`scan`]: one row per localised row (ids `row0`,
+/// `row1`, ...), slot `k` = the row's `k`-th box, the records = the boxes' ids.
+pub fn localised_rows(
     image: &RgbImage,
     localisation: &Localisation,
-    encoder: &dyn ConceptEncoder,
-    rule: &Rule,
-) -> Result<Vec<RowResult>, PerceptionError> {
+) -> Result<(Vec<ShelfRow>, Vec<Vec<(usize, BBox)>>), PerceptionError> {
     check_nonempty(image)?;
     let rows: Vec<Vec<ItemBox>> = match localisation {
         Localisation::GroundTruth(rows) => rows.clone(),
@@ -293,55 +290,73 @@ pub fn detect_row_anomalies(
         #[cfg(feature = "onnx")]
         Localisation::Onnx { model } => detected_items(OnnxDetector::shared(model)?.detect(image)?),
     };
-    let mut out = Vec::with_capacity(rows.len());
-    for (r, boxes) in rows.iter().enumerate() {
-        let crops = boxes
-            .iter()
-            .enumerate()
-            .map(|(i, b)| crop(image, &b.bbox, i))
-            .collect::<Result<Vec<_>, _>>()?;
-        let mut items: Vec<ItemResult> = boxes
-            .iter()
-            .map(|b| ItemResult {
-                id: b.id.clone(),
-                bbox: b.bbox,
-                score: 0.0,
-                embedding: Vec::new(),
-            })
-            .collect();
-        let embeddings = if crops.len() >= 3 {
-            encoder.encode_concept(&crops, rule.concept)?
-        } else {
-            Vec::new()
-        };
-        let result = match rule.apply(&embeddings) {
-            Ok(report) => {
-                for ((it, s), e) in items.iter_mut().zip(&report.scores).zip(&embeddings) {
-                    it.score = *s;
-                    it.embedding = e.slice(rule.concept);
-                }
-                tracing::debug!(row = r, flagged = ?report.flagged, "row judged");
-                RowResult {
-                    row: r,
-                    items,
-                    flagged: report.flagged.clone(),
-                    status: RowStatus::Judged,
-                    report: Some(report),
-                }
-            }
-            Err(OutlierError::NotEnoughItems { needed, .. }) => RowResult {
-                row: r,
-                items,
-                flagged: Vec::new(),
-                status: RowStatus::NotEnoughItems {
-                    found: boxes.len(),
-                    needed,
-                },
-                report: None,
-            },
-            Err(e) => return Err(e.into()),
-        };
-        out.push(result);
+    let shelf_rows = rows
+        .iter()
+        .enumerate()
+        .map(|(r, boxes)| ShelfRow {
+            id: format!("row{r}"),
+            geometry: None,
+            records: boxes.iter().map(|b| Some(b.id.clone())).collect(),
+        })
+        .collect();
+    let given = rows
+        .iter()
+        .map(|boxes| boxes.iter().enumerate().map(|(s, b)| (s, b.bbox)).collect())
+        .collect();
+    Ok((shelf_rows, given))
+}
+
+/// One row of [`scan`]'s observation as a [`RowResult`]: every flagged box (any anomaly
+/// type), highest score first.
+pub fn row_result(r: usize, row: RowPerception) -> RowResult {
+    let items: Vec<ItemResult> = row
+        .boxes
+        .iter()
+        .map(|b| ItemResult {
+            id: b.item.clone().unwrap_or_else(|| format!("r{r}s{}", b.slot)),
+            bbox: b.bbox,
+            score: b.score,
+            embedding: b.embedding.clone(),
+        })
+        .collect();
+    let mut flagged: Vec<usize> = (0..row.boxes.len())
+        .filter(|&k| row.boxes[k].flagged.is_some())
+        .collect();
+    flagged.sort_by(|&a, &b| row.boxes[b].score.total_cmp(&row.boxes[a].score));
+    let status = match (&row.report, row.boxes.len()) {
+        (None, n) if n < 3 => RowStatus::NotEnoughItems {
+            found: n,
+            needed: 3,
+        },
+        _ => RowStatus::Judged,
+    };
+    RowResult {
+        row: r,
+        items,
+        flagged,
+        status,
+        report: row.report,
     }
-    Ok(out)
+}
+
+/// Localises products and [`scan`]s the image (the one perception path), one result per
+/// localised row.
+///
+/// Errors: an empty image, a box outside the image, an encoder failure. A row with fewer
+/// items than the rule needs is an explicit [`RowStatus::NotEnoughItems`] result.
+pub fn detect_row_anomalies(
+    image: &RgbImage,
+    localisation: &Localisation,
+    encoder: &dyn ConceptEncoder,
+    rule: &Rule,
+) -> Result<Vec<RowResult>, PerceptionError> {
+    let (rows, given) = localised_rows(image, localisation)?;
+    let seen = scan(image, &rows, Boxes::Given(&given), encoder, rule)?;
+    tracing::debug!(anomalies = seen.anomalies.len(), "image scanned");
+    Ok(seen
+        .rows
+        .into_iter()
+        .enumerate()
+        .map(|(r, row)| row_result(r, row))
+        .collect())
 }

@@ -319,7 +319,7 @@ fn rows(t: Tensor<2>, n: usize) -> Result<Vec<Vec<f32>>, PerceptionError> {
 
 /// Default input side of [`LiteEncoder`] in pixels (see `docs/perception.md` for accuracy
 /// and speed against size).
-pub const DEFAULT_SIZE: u32 = 128;
+pub const DEFAULT_SIZE: u32 = 160;
 
 /// The pretrained concept encoder `efficientnet-lite0`: content = the 1280 EfficientNet-Lite0
 /// features of the crop resized to `size` px; colour = the joint RGB histogram

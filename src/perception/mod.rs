@@ -35,6 +35,7 @@ pub mod localise;
 #[cfg(feature = "onnx")]
 pub mod onnx_detect;
 pub mod outlier;
+pub mod scan;
 pub mod scene;
 pub mod shelf;
 pub mod train;
@@ -59,6 +60,29 @@ pub const ENCODERS: &[&str] = &[
     "vit-cm-dwt-bow",
     "efficientnet-lite0",
 ];
+
+/// A loaded encoder shared by every caller in this process (the pipeline's row scans load the
+/// weights once): [`load_encoder`] on the first call for `(name, models)`, a clone of the
+/// `Arc` afterwards.
+pub fn shared_encoder(
+    name: &str,
+    models: &std::path::Path,
+) -> Result<std::sync::Arc<dyn ConceptEncoder>, PerceptionError> {
+    use std::collections::HashMap;
+    use std::sync::{Arc, Mutex, OnceLock};
+    type Cache = Mutex<HashMap<(String, std::path::PathBuf), Arc<dyn ConceptEncoder>>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let key = (name.to_string(), models.to_path_buf());
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(e) = cache.lock().ok().and_then(|c| c.get(&key).cloned()) {
+        return Ok(e);
+    }
+    let e: Arc<dyn ConceptEncoder> = Arc::from(load_encoder(name, models)?);
+    if let Ok(mut c) = cache.lock() {
+        c.insert(key, e.clone());
+    }
+    Ok(e)
+}
 
 /// [`load_encoder`] with the input side of `efficientnet-lite0` (`None`: its default,
 /// [`efficientnet::DEFAULT_SIZE`]); other encoders ignore `size`.

@@ -407,7 +407,7 @@ pub struct ShelfLayout {
 }
 
 /// Where a rendered layout row lies in the image.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RowGeometry {
     /// Top of the row's space (below the board above).
     pub top: u32,

@@ -169,19 +169,13 @@ pub fn execute(
     let scanner: Scanner = Box::new(move |world: &World, row: &str| {
         let mut now = seen_from.clone();
         now.world = world.clone();
-        // presence and aspect come from the boxes alone: the cheap colour histogram stands in
-        // for the ViT (no weights to load per scan)
+        // the one perception path on that row alone (the pipeline's encoder and rule; the
+        // weights are loaded once per process)
         let opts = super::perceive::PerceiveOptions {
-            encoder: "colour-histogram".into(),
             detector: detector.clone(),
             ..Default::default()
         };
-        let p = super::perceive::perceive_with(&now, &opts).map_err(|e| e.to_string())?;
-        let r = p
-            .rows
-            .iter()
-            .find(|r| r.row == row)
-            .ok_or_else(|| format!("row `{row}` is not in the image"))?;
+        let r = super::perceive::perceive_row(&now, row, &opts).map_err(|e| e.to_string())?;
         Ok(RowScan {
             seen: r
                 .boxes

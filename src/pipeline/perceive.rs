@@ -8,110 +8,25 @@
 //! sizes, orientation, presence) to draw the picture, and nothing else leaves it but the image
 //! and the row geometry a calibrated camera would know.
 //!
-//! The rules (constants in [`crate::perception::anomaly_types`]):
-//! - **out-of-stock**: a row on which no product is detected (slot 0, no item);
-//! - **misaligned**: a box whose width/height is more than 1.5 times above or below the row's
-//!   median (the shelf's median for rows of fewer than 3 boxes); its crop is turned upright
-//!   before embedding, and it is never also reported as misplaced or rearranged;
-//! - **rearranged**: a row whose embeddings split into two average-linkage clusters, each of 2 or
-//!   more items, more than 4 times further apart than items within a cluster; every item of the
-//!   minority is flagged (on a tie, the cluster that is nearer another row's centroid);
-//! - **misplaced**: the concept outlier rule ([`crate::perception::scene::pipeline_rule`]) in a
-//!   row that is not rearranged.
-//!
-//! `belongs_to` is the other row whose unflagged items' centroid is nearest the flagged item's
-//! embedding, when that distance is within 4 times that row's spread and below the distance to
-//! its own row's centroid (for a misaligned item: any row, its own included).
+//! The image and the rows' geometry go to the one perception path,
+//! [`crate::perception::scan::scan`] (the four anomaly rules, `belongs_to`, per-item scores);
+//! this module only turns a scenario into that image and geometry.
 
 use std::path::PathBuf;
 
 use image::{Rgb, RgbImage};
 use serde::Serialize;
 
-use crate::perception::anomaly_types::{
-    aspect, centroid, dist_to, is_misaligned, median, two_clusters, TwoClusters, BELONGS_RATIO,
-};
-use crate::perception::detect::crop;
-use crate::perception::encoder::ConceptEmbedding;
-use crate::perception::outlier::OutlierReport;
+use crate::perception::scan::{scan, Boxes, ShelfRow};
 use crate::perception::scene::{pipeline_rule, SceneOptions};
-use crate::perception::shelf::{render_layout, LayoutRow, PlacedItem, RowGeometry, ShelfLayout};
-use crate::perception::{
-    load_encoder, Appearance, BBox, ConceptEncoder, Detector, PerceptionError, Rule,
+use crate::perception::shelf::{
+    render_layout, LayoutRow, PlacedItem, RenderedLayout, RowGeometry, ShelfLayout,
 };
+use crate::perception::{shared_encoder, Appearance, BBox, Detector, PerceptionError, Rule};
 use crate::scenario::schema::Orientation;
 use crate::scenario::Scenario;
 
-/// The four anomaly types of the paper.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum AnomalyKind {
-    /// A product among another product's facings (the out-of-context product).
-    Misplaced,
-    /// A row with no product left on it.
-    OutOfStock,
-    /// A product that does not stand like the row's majority (fallen over, turned).
-    Misaligned,
-    /// A row holding two or more products in comparable numbers (shuffled rows): every item
-    /// not of the row's majority (by count) is flagged.
-    Rearranged,
-}
-
-/// One anomaly perception found.
-#[derive(Debug, Clone, Serialize)]
-pub struct Anomaly {
-    /// Which type.
-    pub kind: AnomalyKind,
-    /// The row it was found in.
-    pub row: String,
-    /// Slot index in that row (out-of-stock: 0).
-    pub slot: usize,
-    /// The flagged item (`None` for out-of-stock: a vacant row has none).
-    pub item: Option<String>,
-    /// Its outlier score (the decision rule's statistic; 0 where none applies).
-    pub score: f64,
-    /// The row whose majority it resembles (where it belongs), if any row is close enough.
-    pub belongs_to: Option<String>,
-    /// Why it was flagged, in words (for the report).
-    pub reason: String,
-}
-
-/// One product box perception found, mapped to a slot.
-#[derive(Debug, Clone, Serialize)]
-pub struct DetectedItem {
-    /// The slot its centre lies in.
-    pub slot: usize,
-    /// The item the store's records list in that slot (`None`: the records say empty).
-    pub item: Option<String>,
-    /// The detected box (pixels of the rendered shelf image).
-    pub bbox: BBox,
-    /// Width over height of the box.
-    pub aspect: f64,
-    /// The concept outlier rule's score (0 when the row was not judged).
-    pub score: f64,
-    /// The anomaly it was flagged as, if any.
-    pub flagged: Option<AnomalyKind>,
-}
-
-/// What perception reported for one row.
-#[derive(Debug, Clone, Serialize)]
-pub struct RowPerception {
-    /// Row id.
-    pub row: String,
-    /// Item ids of the detected products in slot order (as the records name them).
-    pub items: Vec<String>,
-    /// The outlier rule's report (`None` when the row had too few items to judge).
-    pub report: Option<OutlierReport>,
-    /// Why the row was not judged, if it was not.
-    pub note: Option<String>,
-    /// Every detected box of the row, left to right.
-    pub boxes: Vec<DetectedItem>,
-    /// The two-cluster split of the row's embeddings (the rearranged rule), when it has 4 or
-    /// more items.
-    pub clusters: Option<TwoClusters>,
-    /// Where the row is in the image.
-    pub geometry: Option<RowGeometry>,
-}
+pub use crate::perception::scan::{Anomaly, AnomalyKind, DetectedItem, RowPerception};
 
 /// The perception stage's output.
 #[derive(Clone, Serialize)]
@@ -129,6 +44,10 @@ pub struct Perception {
     /// The rendered shelf image perception worked on.
     #[serde(skip)]
     pub image: Option<RgbImage>,
+    /// The rows as [`scan`] got them (image order: geometry and records), so that the same
+    /// image can be scanned again (`perception detect --rows`).
+    #[serde(skip)]
+    pub scanned: Vec<ShelfRow>,
 }
 
 impl std::fmt::Debug for Perception {
@@ -251,6 +170,7 @@ pub fn perceive_or_report(scenario: &Scenario, opts: &PerceiveOptions) -> Percep
                 detector: opts.detector.name().to_string(),
                 error: Some(e.to_string()),
                 image: None,
+                scanned: Vec::new(),
             }
         }
     }
@@ -333,389 +253,108 @@ fn layout(scenario: &Scenario, order: &[usize], opts: &PerceiveOptions, data: bo
     }
 }
 
-/// One detected product while the rules run.
-struct Det {
-    slot: usize,
-    item: Option<String>,
-    bbox: BBox,
-    aspect: f64,
-    misaligned: bool,
-    emb: Vec<f32>,
-    score: f64,
-    flagged: Option<AnomalyKind>,
+/// The rows of the image for [`scan`]: geometry from the renderer, slot records from the
+/// store's records (image order).
+fn shelf_rows(scenario: &Scenario, order: &[usize], geometry: &[RowGeometry]) -> Vec<ShelfRow> {
+    order
+        .iter()
+        .enumerate()
+        .map(|(ri, &wi)| {
+            let row = &scenario.world.rows[wi];
+            ShelfRow {
+                id: row.id.clone(),
+                geometry: geometry.get(ri).copied(),
+                records: row.contents.clone(),
+            }
+        })
+        .collect()
 }
 
-/// Runs perception with explicit options.
+/// Renders the scenario's rows `order` (indices into `world.rows`, top first): dataset photos
+/// where items name a `class:`, drawn packages otherwise. A `class:` the dataset cannot
+/// provide is an error naming the class and the folder (no silent fallback).
+fn render(
+    scenario: &Scenario,
+    order: &[usize],
+    opts: &PerceiveOptions,
+) -> Result<RenderedLayout, PerceptionError> {
+    let wants_data = order.iter().any(|&i| {
+        scenario.world.rows[i]
+            .contents
+            .iter()
+            .flatten()
+            .any(|id| scenario.world.item(id).is_some_and(|it| it.class.is_some()))
+    });
+    if wants_data && opts.data.is_none() {
+        return Err(PerceptionError::Dataset(
+            "the scenario names dataset classes (`class:`), but no dataset folder was found \
+             (set SHELFBOT_DATA or put the Grocery Store dataset at ../shared/data/grocery)"
+                .into(),
+        ));
+    }
+    render_layout(&layout(scenario, order, opts, true))
+}
+
+/// Runs perception with explicit options: renders the scenario and [`scan`]s the image.
 ///
-/// Errors: a render failure (e.g. a dataset class that does not exist falls back to drawn
-/// packages first; a failure after that is returned), an encoder failure, a bad box.
+/// Errors: a render failure (e.g. a `class:` the dataset does not have), an encoder failure, a
+/// bad box.
 pub fn perceive_with(
     scenario: &Scenario,
     opts: &PerceiveOptions,
 ) -> Result<Perception, PerceptionError> {
-    let world = &scenario.world;
     let order = image_order(scenario);
-    let rendered = match render_layout(&layout(scenario, &order, opts, true)) {
-        Ok(r) => r,
-        Err(e) if opts.data.is_some() => {
-            tracing::warn!("rendering dataset photos: {e}; drawing packages instead");
-            render_layout(&layout(scenario, &order, opts, false))?
-        }
-        Err(e) => return Err(e),
-    };
-    let image = rendered.image;
-    let encoder: Box<dyn ConceptEncoder> = match load_encoder(&opts.encoder, &opts.models) {
-        Ok(e) => e,
-        Err(e) => {
-            tracing::warn!("encoder {}: {e}; using the colour histogram", opts.encoder);
-            load_encoder("colour-histogram", &opts.models)?
-        }
-    };
+    perceive_rows(scenario, &order, opts)
+}
 
-    // Localise, then map every box to an image row (by its vertical centre) and a slot (by its
-    // horizontal centre); boxes of one slot are merged (an over-split product).
-    let detected = opts.detector.detect(&image)?;
-    let mut per_row: Vec<Vec<(usize, BBox)>> = vec![Vec::new(); order.len()];
-    for b in detected.into_iter().flatten() {
-        let cy = f64::from(b.y) + f64::from(b.h) / 2.0;
-        let Some(r) = rendered.rows.iter().position(|g| g.contains_y(cy)) else {
-            tracing::debug!(?b, "box outside every row");
-            continue;
-        };
-        let Some(s) = rendered.rows[r].slot_at(b.cx()) else {
-            continue;
-        };
-        match per_row[r].iter_mut().find(|(slot, _)| *slot == s) {
-            Some((_, m)) => *m = union(m, &b),
-            None => per_row[r].push((s, b)),
-        }
-    }
-    let mut dets: Vec<Vec<Det>> = per_row
-        .into_iter()
-        .zip(&order)
-        .map(|(mut boxes, &wi)| {
-            boxes.sort_by_key(|(s, _)| *s);
-            boxes
-                .into_iter()
-                .map(|(slot, bbox)| Det {
-                    slot,
-                    item: world.rows[wi].contents.get(slot).cloned().flatten(),
-                    bbox,
-                    aspect: aspect(&bbox),
-                    misaligned: false,
-                    emb: Vec::new(),
-                    score: 0.0,
-                    flagged: None,
-                })
-                .collect()
-        })
-        .collect();
-
-    // Misaligned: aspect ratio against the row's median (the shelf's for short rows).
-    let all: Vec<f64> = dets.iter().flatten().map(|d| d.aspect).collect();
-    let shelf_median = median(&all);
-    let mut refs = Vec::with_capacity(dets.len());
-    for row in &mut dets {
-        let a: Vec<f64> = row.iter().map(|d| d.aspect).collect();
-        let reference = if a.len() >= 3 {
-            median(&a)
-        } else {
-            shelf_median
-        };
-        if let Some(m) = reference {
-            for d in row.iter_mut() {
-                d.misaligned = is_misaligned(d.aspect, m);
-            }
-        }
-        refs.push(reference.unwrap_or(0.0));
-    }
-
-    // Embed every crop in one batch; misaligned crops are turned upright first.
-    let mut crops = Vec::new();
-    for d in dets.iter().flatten() {
-        let c = crop(&image, &d.bbox, crops.len())?;
-        crops.push(if d.misaligned && d.bbox.w > d.bbox.h {
-            image::imageops::rotate270(&c)
-        } else if d.misaligned {
-            image::imageops::rotate90(&c)
-        } else {
-            c
-        });
-    }
-    let embeddings: Vec<ConceptEmbedding> = if crops.is_empty() {
-        Vec::new()
-    } else {
-        encoder.encode_concept(&crops, opts.rule.concept)?
-    };
-    let mut it = embeddings.iter();
-    for d in dets.iter_mut().flatten() {
-        if let Some(e) = it.next() {
-            d.emb = e.slice(opts.rule.concept);
-        }
-    }
-
-    // Per row: the concept rule and the two-cluster split, on the items that stand like their
-    // row (a misaligned item is reported as that, never also as misplaced or rearranged).
-    let rule = &opts.rule;
-    let mut reports: Vec<(Option<OutlierReport>, Option<String>)> = Vec::new();
-    let mut splits: Vec<Option<TwoClusters>> = Vec::new();
-    let mut k0 = 0;
-    for row in &mut dets {
-        let row_embs = &embeddings[k0..k0 + row.len()];
-        k0 += row.len();
-        let judged: Vec<usize> = (0..row.len()).filter(|&k| !row[k].misaligned).collect();
-        let embs: Vec<ConceptEmbedding> = judged.iter().map(|&k| row_embs[k].clone()).collect();
-        let (report, note) = match rule.apply(&embs) {
-            Ok(mut r) => {
-                // Back to indices into the row.
-                r.flagged = r
-                    .flagged
-                    .iter()
-                    .filter_map(|&k| judged.get(k).copied())
-                    .collect();
-                let mut scores = vec![0.0; row.len()];
-                for (&k, s) in judged.iter().zip(&r.scores) {
-                    scores[k] = *s;
-                }
-                r.scores = scores;
-                (Some(r), None)
-            }
-            Err(e) => (None, Some(e.to_string())),
-        };
-        if let Some(r) = &report {
-            for (d, s) in row.iter_mut().zip(&r.scores) {
-                d.score = *s;
-            }
-        }
-        let v: Vec<Vec<f32>> = judged.iter().map(|&k| row[k].emb.clone()).collect();
-        splits.push(if v.len() >= 4 {
-            two_clusters(&v, rule.metric).map(|s| {
-                let mut s = s.floored(rule.floor);
-                s.minority = s.minority.iter().map(|&k| judged[k]).collect();
-                s.majority = s.majority.iter().map(|&k| judged[k]).collect();
-                s
-            })
-        } else {
-            None
-        });
-        reports.push((report, note));
-    }
-
-    // Misplaced first (it needs no other row), so that rearranged ties can look at the other
-    // rows' centroids without the misplaced items.
-    for (row, (report, _)) in dets.iter_mut().zip(&reports) {
-        for d in row.iter_mut().filter(|d| d.misaligned) {
-            d.flagged = Some(AnomalyKind::Misaligned);
-        }
-        if let Some(r) = report {
-            for &k in &r.flagged {
-                if let Some(d) = row.get_mut(k) {
-                    if d.flagged.is_none() {
-                        d.flagged = Some(AnomalyKind::Misplaced);
-                    }
-                }
-            }
-        }
-    }
-    for ri in 0..dets.len() {
-        let Some(mut split) = splits[ri].clone() else {
-            continue;
-        };
-        if !split.is_rearranged() {
-            continue;
-        }
-        if split.minority.len() == split.majority.len() {
-            // A tie: the intruders are the cluster nearer another row's centroid.
-            let near = |c: &[usize]| -> f64 {
-                let members: Vec<&[f32]> = c.iter().map(|&k| dets[ri][k].emb.as_slice()).collect();
-                let Some(cc) = centroid(&members) else {
-                    return f64::INFINITY;
-                };
-                (0..dets.len())
-                    .filter(|&o| o != ri)
-                    .filter_map(|o| row_centroid(&dets[o]).map(|(c, _)| c))
-                    .map(|oc| {
-                        cc.iter()
-                            .zip(&oc)
-                            .map(|(a, b)| (a - b).powi(2))
-                            .sum::<f64>()
-                    })
-                    .fold(f64::INFINITY, f64::min)
-            };
-            if near(&split.majority) < near(&split.minority) {
-                std::mem::swap(&mut split.majority, &mut split.minority);
-            }
-            splits[ri] = Some(split.clone());
-        }
-        for d in dets[ri].iter_mut() {
-            if d.flagged == Some(AnomalyKind::Misplaced) {
-                d.flagged = None;
-            }
-        }
-        for &k in &split.minority {
-            if let Some(d) = dets[ri].get_mut(k) {
-                if d.flagged.is_none() {
-                    d.flagged = Some(AnomalyKind::Rearranged);
-                }
-            }
-        }
-    }
-
-    // Where flagged items belong: the centroids of each row's unflagged items.
-    let cents: Vec<Option<(Vec<f64>, f64)>> = dets.iter().map(|r| row_centroid(r)).collect();
-    let spreads: Vec<f64> = cents
+/// Perception of one row only: that row rendered alone and scanned (what the `ScanRow` skill
+/// does during execution).
+pub fn perceive_row(
+    scenario: &Scenario,
+    row: &str,
+    opts: &PerceiveOptions,
+) -> Result<RowPerception, PerceptionError> {
+    let wi = scenario
+        .world
+        .rows
         .iter()
-        .flatten()
-        .map(|(_, s)| *s)
-        .filter(|s| *s > 0.0)
-        .collect();
-    let floor = median(&spreads).unwrap_or(0.0);
-    let mut anomalies = Vec::new();
-    let mut rows_out = Vec::with_capacity(world.rows.len());
-    for (wi, row) in world.rows.iter().enumerate() {
-        let Some(ri) = order.iter().position(|&o| o == wi) else {
-            continue;
-        };
-        let row_dets = &dets[ri];
-        if row_dets.is_empty() {
-            let listed = row.contents.iter().flatten().count();
-            anomalies.push(Anomaly {
-                kind: AnomalyKind::OutOfStock,
-                row: row.id.clone(),
-                slot: 0,
-                item: None,
-                score: 0.0,
-                belongs_to: None,
-                reason: format!(
-                    "no product detected on row {} ({} slots; the records list {listed} items)",
-                    row.id,
-                    row.contents.len()
-                ),
-            });
-        }
-        for d in row_dets.iter() {
-            let Some(kind) = d.flagged else { continue };
-            let own = cents[ri].as_ref().map(|(c, _)| dist_to(&d.emb, c));
-            let belongs = (0..dets.len())
-                .filter(|&o| o != ri || kind == AnomalyKind::Misaligned)
-                .filter_map(|o| {
-                    let (c, spread) = cents[o].as_ref()?;
-                    let dd = dist_to(&d.emb, c);
-                    let limit = BELONGS_RATIO * spread.max(floor);
-                    let closer = o == ri || own.is_none_or(|own| dd < own);
-                    (dd <= limit && closer).then_some((o, dd, limit))
-                })
-                .min_by(|a, b| a.1.total_cmp(&b.1));
-            let belongs_to = belongs.map(|(o, _, _)| world.rows[order[o]].id.clone());
-            let name = d
-                .item
-                .clone()
-                .unwrap_or_else(|| "an unlisted product".into());
-            let place = match &belongs {
-                Some((o, dd, limit)) => format!(
-                    "; nearest row {} (distance {dd:.3} <= {limit:.3})",
-                    world.rows[order[*o]].id
-                ),
-                None => "; no row's items are close enough".into(),
-            };
-            let report = reports[ri].0.as_ref();
-            let reason = match kind {
-                AnomalyKind::Misaligned => format!(
-                    "{name} in slot {} is {}x{} px (w/h {:.2}), the row's median w/h is {:.2} \
-                     (limit x{:.1}): not standing like its row{place}",
-                    d.slot,
-                    d.bbox.w,
-                    d.bbox.h,
-                    d.aspect,
-                    refs[ri],
-                    crate::perception::anomaly_types::MISALIGNED_FACTOR
-                ),
-                AnomalyKind::Misplaced => format!(
-                    "{name}'s appearance is an outlier in row {} (score {:.3} > threshold {:.3}){place}",
-                    row.id,
-                    d.score,
-                    report.map_or(0.0, |r| r.threshold)
-                ),
-                AnomalyKind::Rearranged => {
-                    let s = splits[ri].as_ref();
-                    format!(
-                        "row {} splits into two appearance clusters ({} + {} items, between/within \
-                         distance {:.1} > {:.1}); {name} is in the minority{place}",
-                        row.id,
-                        s.map_or(0, |s| s.majority.len()),
-                        s.map_or(0, |s| s.minority.len()),
-                        s.map_or(0.0, |s| s.ratio),
-                        crate::perception::anomaly_types::REARRANGED_RATIO
-                    )
-                }
-                AnomalyKind::OutOfStock => String::new(),
-            };
-            anomalies.push(Anomaly {
-                kind,
-                row: row.id.clone(),
-                slot: d.slot,
-                item: d.item.clone(),
-                score: match kind {
-                    AnomalyKind::Misaligned => d.aspect / refs[ri].max(1e-9),
-                    AnomalyKind::Rearranged => splits[ri].as_ref().map_or(0.0, |s| s.ratio),
-                    _ => d.score,
-                },
-                belongs_to,
-                reason,
-            });
-        }
-        let (report, note) = reports[ri].clone();
-        rows_out.push(RowPerception {
-            row: row.id.clone(),
-            items: row_dets.iter().filter_map(|d| d.item.clone()).collect(),
-            report,
-            note,
-            boxes: row_dets
-                .iter()
-                .map(|d| DetectedItem {
-                    slot: d.slot,
-                    item: d.item.clone(),
-                    bbox: d.bbox,
-                    aspect: d.aspect,
-                    score: d.score,
-                    flagged: d.flagged,
-                })
-                .collect(),
-            clusters: splits[ri].clone(),
-            geometry: rendered.rows.get(ri).copied(),
-        });
-    }
+        .position(|r| r.id == row)
+        .ok_or_else(|| PerceptionError::Spec(format!("row `{row}` is not in the scenario")))?;
+    let p = perceive_rows(scenario, &[wi], opts)?;
+    p.rows
+        .into_iter()
+        .next()
+        .ok_or_else(|| PerceptionError::Spec(format!("row `{row}` was not scanned")))
+}
+
+fn perceive_rows(
+    scenario: &Scenario,
+    order: &[usize],
+    opts: &PerceiveOptions,
+) -> Result<Perception, PerceptionError> {
+    let rendered = render(scenario, order, opts)?;
+    let encoder = shared_encoder(&opts.encoder, &opts.models)?;
+    let rows = shelf_rows(scenario, order, &rendered.rows);
+    let seen = scan(
+        &rendered.image,
+        &rows,
+        Boxes::Detect(&opts.detector),
+        encoder.as_ref(),
+        &opts.rule,
+    )?;
+    // Back to the scenario's row order.
+    let world_pos = |id: &str| scenario.world.rows.iter().position(|r| r.id == id);
+    let mut out_rows = seen.rows;
+    out_rows.sort_by_key(|r| world_pos(&r.row));
+    let mut anomalies = seen.anomalies;
+    anomalies.sort_by_key(|a| world_pos(&a.row));
     Ok(Perception {
-        rows: rows_out,
+        rows: out_rows,
         anomalies,
-        encoder: encoder.name().to_string(),
+        encoder: seen.encoder,
         detector: opts.detector.name().to_string(),
         error: None,
-        image: Some(image),
+        image: Some(rendered.image),
+        scanned: rows,
     })
-}
-
-/// The centroid and spread (mean distance to the centroid) of a row's unflagged items.
-fn row_centroid(row: &[Det]) -> Option<(Vec<f64>, f64)> {
-    let keep: Vec<&[f32]> = row
-        .iter()
-        .filter(|d| d.flagged.is_none() && !d.emb.is_empty())
-        .map(|d| d.emb.as_slice())
-        .collect();
-    let c = centroid(&keep)?;
-    let spread = keep.iter().map(|e| dist_to(e, &c)).sum::<f64>() / keep.len() as f64;
-    Some((c, spread))
-}
-
-fn union(a: &BBox, b: &BBox) -> BBox {
-    let x0 = a.x.min(b.x);
-    let y0 = a.y.min(b.y);
-    let x1 = (a.x + a.w).max(b.x + b.w);
-    let y1 = (a.y + a.h).max(b.y + b.h);
-    BBox {
-        x: x0,
-        y: y0,
-        w: x1 - x0,
-        h: y1 - y0,
-    }
 }

@@ -1,0 +1,593 @@
+//! The one perception path: a shelf image and its rows in, anomalies out.
+//!
+//! [`scan`] is what `shelfbot run`, the `ScanRow` skill during execution, `perception detect`
+//! and the tests call: boxes (found by a [`Detector`] inside the rows' geometry, or given),
+//! mapped to slots, crops embedded in one batch, then one rule per anomaly type (constants in
+//! [`super::anomaly_types`]):
+//! - **out-of-stock**: a row on which no product is detected (slot 0, no item);
+//! - **misaligned**: a box whose width/height is more than 1.5 times above or below the row's
+//!   median (the shelf's median for rows of fewer than 3 boxes); its crop is turned upright
+//!   before embedding, and it is never also reported as misplaced or rearranged;
+//! - **rearranged**: a row whose embeddings split into two average-linkage clusters, each of 2
+//!   or more items, more than 4 times further apart than items within a cluster; every item
+//!   of the minority is flagged (on a tie, the cluster that is nearer another row's centroid);
+//! - **misplaced**: the concept outlier [`Rule`] (the pipeline's:
+//!   [`super::config::PerceptionConfig::pipeline`]) in a row that is not rearranged.
+//!
+//! `belongs_to` is the other row whose unflagged items' centroid is nearest the flagged item's
+//! embedding, when that distance is within 4 times that row's spread and below the distance to
+//! its own row's centroid (for a misaligned item: any row, its own included).
+
+use image::RgbImage;
+use serde::{Deserialize, Serialize};
+
+use super::anomaly_types::{
+    aspect, centroid, dist_to, is_misaligned, median, two_clusters, TwoClusters, BELONGS_RATIO,
+    MISALIGNED_FACTOR, REARRANGED_RATIO,
+};
+use super::detect::{crop, Rule};
+use super::detector::Detector;
+use super::encoder::{check_nonempty, ConceptEmbedding, ConceptEncoder};
+use super::error::PerceptionError;
+use super::outlier::OutlierReport;
+use super::shelf::{BBox, RowGeometry};
+
+/// The four anomaly types of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AnomalyKind {
+    /// A product among another product's facings (the out-of-context product).
+    Misplaced,
+    /// A row with no product left on it.
+    OutOfStock,
+    /// A product that does not stand like the row's majority (fallen over, turned).
+    Misaligned,
+    /// A row holding two or more products in comparable numbers (shuffled rows): every item
+    /// not of the row's majority (by count) is flagged.
+    Rearranged,
+}
+
+/// One anomaly perception found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Anomaly {
+    /// Which type.
+    pub kind: AnomalyKind,
+    /// The row it was found in.
+    pub row: String,
+    /// Slot index in that row (out-of-stock: 0).
+    pub slot: usize,
+    /// The flagged item (`None` for out-of-stock: a vacant row has none).
+    pub item: Option<String>,
+    /// Its outlier score (the decision rule's statistic; 0 where none applies).
+    pub score: f64,
+    /// The row whose majority it resembles (where it belongs), if any row is close enough.
+    pub belongs_to: Option<String>,
+    /// Why it was flagged, in words (for the report).
+    pub reason: String,
+}
+
+/// One product box perception found, mapped to a slot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DetectedItem {
+    /// The slot its centre lies in.
+    pub slot: usize,
+    /// The item the store's records list in that slot (`None`: the records say empty).
+    pub item: Option<String>,
+    /// The detected box (pixels of the image).
+    pub bbox: BBox,
+    /// Width over height of the box.
+    pub aspect: f64,
+    /// The concept outlier rule's score (0 when the row was not judged).
+    pub score: f64,
+    /// The anomaly it was flagged as, if any.
+    pub flagged: Option<AnomalyKind>,
+    /// The rule's concept slice of its embedding (not serialised).
+    #[serde(skip)]
+    pub embedding: Vec<f32>,
+}
+
+/// What perception reported for one row.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RowPerception {
+    /// Row id.
+    pub row: String,
+    /// Item ids of the detected products in slot order (as the records name them).
+    pub items: Vec<String>,
+    /// The outlier rule's report (`None` when the row had too few items to judge).
+    pub report: Option<OutlierReport>,
+    /// Why the row was not judged, if it was not.
+    pub note: Option<String>,
+    /// Every detected box of the row, left to right.
+    pub boxes: Vec<DetectedItem>,
+    /// The two-cluster split of the row's embeddings (the rearranged rule), when it has 4 or
+    /// more items.
+    pub clusters: Option<TwoClusters>,
+    /// Where the row is in the image.
+    pub geometry: Option<RowGeometry>,
+}
+
+/// One shelf row as a calibrated camera and the store's records know it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShelfRow {
+    /// Row id.
+    pub id: String,
+    /// Where the row lies in the image (needed to assign detected boxes to it).
+    pub geometry: Option<RowGeometry>,
+    /// The item the records list in each slot (`None`: empty).
+    pub records: Vec<Option<String>>,
+}
+
+/// Where the boxes come from.
+#[derive(Debug, Clone, Copy)]
+pub enum Boxes<'a> {
+    /// Run this detector on the image; each box goes to the row whose geometry contains its
+    /// vertical centre and the slot of its horizontal centre (boxes of one slot are merged).
+    Detect(&'a Detector),
+    /// Boxes already assigned: `(slot, box)` per row, in row order.
+    Given(&'a [Vec<(usize, BBox)>]),
+}
+
+/// What [`scan`] saw.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShelfObservation {
+    /// One result per input row, in input order.
+    pub rows: Vec<RowPerception>,
+    /// Every anomaly, by row (input order), then left to right.
+    pub anomalies: Vec<Anomaly>,
+    /// The encoder that embedded the crops.
+    pub encoder: String,
+}
+
+/// One detected product while the rules run.
+struct Det {
+    slot: usize,
+    item: Option<String>,
+    bbox: BBox,
+    aspect: f64,
+    misaligned: bool,
+    emb: Vec<f32>,
+    score: f64,
+    flagged: Option<AnomalyKind>,
+}
+
+/// Per row: the concept rule's report (or why not), the two-cluster split, the aspect
+/// reference.
+struct Judged {
+    report: Option<OutlierReport>,
+    note: Option<String>,
+    split: Option<TwoClusters>,
+    reference: f64,
+}
+
+/// Scans a shelf image: the four anomaly rules, `belongs_to` and per-item scores for every
+/// row.
+///
+/// Errors: an empty image, a box outside the image, a detector or encoder failure.
+///
+/// ```
+/// use shelfbot::perception::scan::{scan, Boxes, ShelfRow};
+/// use shelfbot::perception::{BBox, JointHistogram, Rule};
+/// // Three grey packages and a red one on a white shelf, boxes given.
+/// let mut img = image::RgbImage::from_pixel(200, 60, image::Rgb([255, 255, 255]));
+/// let boxes: Vec<(usize, BBox)> = (0..4)
+///     .map(|s| (s, BBox { x: 10 + 45 * s as u32, y: 10, w: 30, h: 40 }))
+///     .collect();
+/// for (s, b) in &boxes {
+///     let c = if *s == 2 { [200, 20, 20] } else { [90, 90, 90] };
+///     for y in b.y..b.y + b.h { for x in b.x..b.x + b.w { img.put_pixel(x, y, image::Rgb(c)); } }
+/// }
+/// let rows = [ShelfRow { id: "r".into(), geometry: None, records: vec![Some("a".into()); 4] }];
+/// let rule = Rule { max_flags: Some(1), ..Rule::default() };
+/// let seen = scan(&img, &rows, Boxes::Given(&[boxes]), &JointHistogram::default(), &rule)?;
+/// assert_eq!(seen.anomalies.len(), 1);
+/// assert_eq!(seen.anomalies[0].slot, 2);
+/// # Ok::<(), shelfbot::perception::PerceptionError>(())
+/// ```
+pub fn scan(
+    image: &RgbImage,
+    rows: &[ShelfRow],
+    boxes: Boxes<'_>,
+    encoder: &dyn ConceptEncoder,
+    rule: &Rule,
+) -> Result<ShelfObservation, PerceptionError> {
+    check_nonempty(image)?;
+    let assigned = match boxes {
+        Boxes::Detect(d) => assign_boxes(rows, d.detect(image)?.into_iter().flatten()),
+        Boxes::Given(b) => b.to_vec(),
+    };
+    let mut dets = detections(rows, assigned);
+    let refs = mark_misaligned(&mut dets);
+    let embeddings = embed(image, &mut dets, encoder, rule)?;
+    let mut judged = judge_rows(&mut dets, &embeddings, rule, refs);
+    flag_rows(&mut dets, &mut judged);
+    let (rows_out, anomalies) = report(rows, &dets, &judged);
+    Ok(ShelfObservation {
+        rows: rows_out,
+        anomalies,
+        encoder: encoder.name().to_string(),
+    })
+}
+
+/// Maps boxes to rows (by vertical centre, through each row's geometry) and slots (by
+/// horizontal centre); boxes of one slot are merged (an over-split product).
+pub fn assign_boxes(
+    rows: &[ShelfRow],
+    boxes: impl IntoIterator<Item = BBox>,
+) -> Vec<Vec<(usize, BBox)>> {
+    let mut per_row: Vec<Vec<(usize, BBox)>> = vec![Vec::new(); rows.len()];
+    for b in boxes {
+        let cy = f64::from(b.y) + f64::from(b.h) / 2.0;
+        let Some(r) = rows
+            .iter()
+            .position(|g| g.geometry.is_some_and(|g| g.contains_y(cy)))
+        else {
+            tracing::debug!(?b, "box outside every row");
+            continue;
+        };
+        let Some(s) = rows[r].geometry.and_then(|g| g.slot_at(b.cx())) else {
+            continue;
+        };
+        match per_row[r].iter_mut().find(|(slot, _)| *slot == s) {
+            Some((_, m)) => *m = union(m, &b),
+            None => per_row[r].push((s, b)),
+        }
+    }
+    per_row
+}
+
+fn detections(rows: &[ShelfRow], assigned: Vec<Vec<(usize, BBox)>>) -> Vec<Vec<Det>> {
+    rows.iter()
+        .zip(assigned.into_iter().chain(std::iter::repeat_with(Vec::new)))
+        .map(|(row, mut boxes)| {
+            boxes.sort_by_key(|(s, _)| *s);
+            boxes
+                .into_iter()
+                .map(|(slot, bbox)| Det {
+                    slot,
+                    item: row.records.get(slot).cloned().flatten(),
+                    bbox,
+                    aspect: aspect(&bbox),
+                    misaligned: false,
+                    emb: Vec::new(),
+                    score: 0.0,
+                    flagged: None,
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Misaligned: aspect ratio against the row's median (the shelf's for short rows). Returns
+/// each row's reference aspect.
+fn mark_misaligned(dets: &mut [Vec<Det>]) -> Vec<f64> {
+    let all: Vec<f64> = dets.iter().flatten().map(|d| d.aspect).collect();
+    let shelf_median = median(&all);
+    let mut refs = Vec::with_capacity(dets.len());
+    for row in dets.iter_mut() {
+        let a: Vec<f64> = row.iter().map(|d| d.aspect).collect();
+        let reference = if a.len() >= 3 {
+            median(&a)
+        } else {
+            shelf_median
+        };
+        if let Some(m) = reference {
+            for d in row.iter_mut() {
+                d.misaligned = is_misaligned(d.aspect, m);
+            }
+        }
+        refs.push(reference.unwrap_or(0.0));
+    }
+    refs
+}
+
+/// Embeds every crop in one batch; misaligned crops are turned upright first.
+fn embed(
+    image: &RgbImage,
+    dets: &mut [Vec<Det>],
+    encoder: &dyn ConceptEncoder,
+    rule: &Rule,
+) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
+    let mut crops = Vec::new();
+    for d in dets.iter().flatten() {
+        let c = crop(image, &d.bbox, crops.len())?;
+        crops.push(if d.misaligned && d.bbox.w > d.bbox.h {
+            image::imageops::rotate270(&c)
+        } else if d.misaligned {
+            image::imageops::rotate90(&c)
+        } else {
+            c
+        });
+    }
+    let embeddings = if crops.is_empty() {
+        Vec::new()
+    } else {
+        encoder.encode_concept(&crops, rule.concept)?
+    };
+    let mut it = embeddings.iter();
+    for d in dets.iter_mut().flatten() {
+        if let Some(e) = it.next() {
+            d.emb = e.slice(rule.concept);
+        }
+    }
+    Ok(embeddings)
+}
+
+/// Per row: the concept rule and the two-cluster split, on the items that stand like their
+/// row (a misaligned item is reported as that, never also as misplaced or rearranged).
+fn judge_rows(
+    dets: &mut [Vec<Det>],
+    embeddings: &[ConceptEmbedding],
+    rule: &Rule,
+    refs: Vec<f64>,
+) -> Vec<Judged> {
+    let mut out = Vec::with_capacity(dets.len());
+    let mut k0 = 0;
+    for (row, reference) in dets.iter_mut().zip(refs) {
+        let row_embs = &embeddings[k0..k0 + row.len()];
+        k0 += row.len();
+        let judged: Vec<usize> = (0..row.len()).filter(|&k| !row[k].misaligned).collect();
+        let embs: Vec<ConceptEmbedding> = judged.iter().map(|&k| row_embs[k].clone()).collect();
+        let (report, note) = match rule.apply(&embs) {
+            Ok(mut r) => {
+                // Back to indices into the row.
+                r.flagged = r
+                    .flagged
+                    .iter()
+                    .filter_map(|&k| judged.get(k).copied())
+                    .collect();
+                let mut scores = vec![0.0; row.len()];
+                for (&k, s) in judged.iter().zip(&r.scores) {
+                    scores[k] = *s;
+                }
+                r.scores = scores;
+                (Some(r), None)
+            }
+            Err(e) => (None, Some(e.to_string())),
+        };
+        if let Some(r) = &report {
+            for (d, s) in row.iter_mut().zip(&r.scores) {
+                d.score = *s;
+            }
+        }
+        let v: Vec<Vec<f32>> = judged.iter().map(|&k| row[k].emb.clone()).collect();
+        let split = if v.len() >= 4 {
+            two_clusters(&v, rule.metric).map(|s| {
+                let mut s = s.floored(rule.floor);
+                s.minority = s.minority.iter().map(|&k| judged[k]).collect();
+                s.majority = s.majority.iter().map(|&k| judged[k]).collect();
+                s
+            })
+        } else {
+            None
+        };
+        out.push(Judged {
+            report,
+            note,
+            split,
+            reference,
+        });
+    }
+    out
+}
+
+/// Flags: misaligned, then misplaced (it needs no other row), then rearranged (its ties look
+/// at the other rows' centroids without the misplaced items).
+fn flag_rows(dets: &mut [Vec<Det>], judged: &mut [Judged]) {
+    for (row, j) in dets.iter_mut().zip(judged.iter()) {
+        for d in row.iter_mut().filter(|d| d.misaligned) {
+            d.flagged = Some(AnomalyKind::Misaligned);
+        }
+        if let Some(r) = &j.report {
+            for &k in &r.flagged {
+                if let Some(d) = row.get_mut(k) {
+                    if d.flagged.is_none() {
+                        d.flagged = Some(AnomalyKind::Misplaced);
+                    }
+                }
+            }
+        }
+    }
+    for ri in 0..dets.len() {
+        let Some(mut split) = judged[ri].split.clone() else {
+            continue;
+        };
+        if !split.is_rearranged() {
+            continue;
+        }
+        if split.minority.len() == split.majority.len() {
+            // A tie: the intruders are the cluster nearer another row's centroid.
+            let near = |c: &[usize]| -> f64 {
+                let members: Vec<&[f32]> = c.iter().map(|&k| dets[ri][k].emb.as_slice()).collect();
+                let Some(cc) = centroid(&members) else {
+                    return f64::INFINITY;
+                };
+                (0..dets.len())
+                    .filter(|&o| o != ri)
+                    .filter_map(|o| row_centroid(&dets[o]).map(|(c, _)| c))
+                    .map(|oc| {
+                        cc.iter()
+                            .zip(&oc)
+                            .map(|(a, b)| (a - b).powi(2))
+                            .sum::<f64>()
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            };
+            if near(&split.majority) < near(&split.minority) {
+                std::mem::swap(&mut split.majority, &mut split.minority);
+            }
+            judged[ri].split = Some(split.clone());
+        }
+        for d in dets[ri].iter_mut() {
+            if d.flagged == Some(AnomalyKind::Misplaced) {
+                d.flagged = None;
+            }
+        }
+        for &k in &split.minority {
+            if let Some(d) = dets[ri].get_mut(k) {
+                if d.flagged.is_none() {
+                    d.flagged = Some(AnomalyKind::Rearranged);
+                }
+            }
+        }
+    }
+}
+
+/// Where a flagged item belongs: `(row index, distance, limit)` of the nearest row centroid
+/// within reach.
+fn belongs(
+    d: &Det,
+    ri: usize,
+    kind: AnomalyKind,
+    cents: &[Option<(Vec<f64>, f64)>],
+    floor: f64,
+) -> Option<(usize, f64, f64)> {
+    let own = cents[ri].as_ref().map(|(c, _)| dist_to(&d.emb, c));
+    (0..cents.len())
+        .filter(|&o| o != ri || kind == AnomalyKind::Misaligned)
+        .filter_map(|o| {
+            let (c, spread) = cents[o].as_ref()?;
+            let dd = dist_to(&d.emb, c);
+            let limit = BELONGS_RATIO * spread.max(floor);
+            let closer = o == ri || own.is_none_or(|own| dd < own);
+            (dd <= limit && closer).then_some((o, dd, limit))
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+}
+
+/// Why an item was flagged, in words.
+fn reason(d: &Det, kind: AnomalyKind, row: &str, j: &Judged, place: &str) -> String {
+    let name = d
+        .item
+        .clone()
+        .unwrap_or_else(|| "an unlisted product".into());
+    match kind {
+        AnomalyKind::Misaligned => format!(
+            "{name} in slot {} is {}x{} px (w/h {:.2}), the row's median w/h is {:.2} \
+             (limit x{MISALIGNED_FACTOR:.1}): not standing like its row{place}",
+            d.slot, d.bbox.w, d.bbox.h, d.aspect, j.reference,
+        ),
+        AnomalyKind::Misplaced => format!(
+            "{name}'s appearance is an outlier in row {row} (score {:.3} > threshold {:.3}){place}",
+            d.score,
+            j.report.as_ref().map_or(0.0, |r| r.threshold)
+        ),
+        AnomalyKind::Rearranged => {
+            let s = j.split.as_ref();
+            format!(
+                "row {row} splits into two appearance clusters ({} + {} items, between/within \
+                 distance {:.1} > {REARRANGED_RATIO:.1}); {name} is in the minority{place}",
+                s.map_or(0, |s| s.majority.len()),
+                s.map_or(0, |s| s.minority.len()),
+                s.map_or(0.0, |s| s.ratio),
+            )
+        }
+        AnomalyKind::OutOfStock => String::new(),
+    }
+}
+
+/// The anomalies (with `belongs_to` and reasons) and the per-row results.
+fn report(
+    rows: &[ShelfRow],
+    dets: &[Vec<Det>],
+    judged: &[Judged],
+) -> (Vec<RowPerception>, Vec<Anomaly>) {
+    let cents: Vec<Option<(Vec<f64>, f64)>> = dets.iter().map(|r| row_centroid(r)).collect();
+    let spreads: Vec<f64> = cents
+        .iter()
+        .flatten()
+        .map(|(_, s)| *s)
+        .filter(|s| *s > 0.0)
+        .collect();
+    let floor = median(&spreads).unwrap_or(0.0);
+    let mut anomalies = Vec::new();
+    let mut rows_out = Vec::with_capacity(rows.len());
+    for (ri, (row, row_dets)) in rows.iter().zip(dets).enumerate() {
+        let j = &judged[ri];
+        if row_dets.is_empty() {
+            let listed = row.records.iter().flatten().count();
+            anomalies.push(Anomaly {
+                kind: AnomalyKind::OutOfStock,
+                row: row.id.clone(),
+                slot: 0,
+                item: None,
+                score: 0.0,
+                belongs_to: None,
+                reason: format!(
+                    "no product detected on row {} ({} slots; the records list {listed} items)",
+                    row.id,
+                    row.records.len()
+                ),
+            });
+        }
+        for d in row_dets {
+            let Some(kind) = d.flagged else { continue };
+            let b = belongs(d, ri, kind, &cents, floor);
+            let place = match &b {
+                Some((o, dd, limit)) => format!(
+                    "; nearest row {} (distance {dd:.3} <= {limit:.3})",
+                    rows[*o].id
+                ),
+                None => "; no row's items are close enough".into(),
+            };
+            anomalies.push(Anomaly {
+                kind,
+                row: row.id.clone(),
+                slot: d.slot,
+                item: d.item.clone(),
+                score: match kind {
+                    AnomalyKind::Misaligned => d.aspect / j.reference.max(1e-9),
+                    AnomalyKind::Rearranged => j.split.as_ref().map_or(0.0, |s| s.ratio),
+                    _ => d.score,
+                },
+                belongs_to: b.map(|(o, _, _)| rows[o].id.clone()),
+                reason: reason(d, kind, &row.id, j, &place),
+            });
+        }
+        rows_out.push(RowPerception {
+            row: row.id.clone(),
+            items: row_dets.iter().filter_map(|d| d.item.clone()).collect(),
+            report: j.report.clone(),
+            note: j.note.clone(),
+            boxes: row_dets
+                .iter()
+                .map(|d| DetectedItem {
+                    slot: d.slot,
+                    item: d.item.clone(),
+                    bbox: d.bbox,
+                    aspect: d.aspect,
+                    score: d.score,
+                    flagged: d.flagged,
+                    embedding: d.emb.clone(),
+                })
+                .collect(),
+            clusters: j.split.clone(),
+            geometry: row.geometry,
+        });
+    }
+    (rows_out, anomalies)
+}
+
+/// The centroid and spread (mean distance to the centroid) of a row's unflagged items.
+fn row_centroid(row: &[Det]) -> Option<(Vec<f64>, f64)> {
+    let keep: Vec<&[f32]> = row
+        .iter()
+        .filter(|d| d.flagged.is_none() && !d.emb.is_empty())
+        .map(|d| d.emb.as_slice())
+        .collect();
+    let c = centroid(&keep)?;
+    let spread = keep.iter().map(|e| dist_to(e, &c)).sum::<f64>() / keep.len() as f64;
+    Some((c, spread))
+}
+
+fn union(a: &BBox, b: &BBox) -> BBox {
+    let x0 = a.x.min(b.x);
+    let y0 = a.y.min(b.y);
+    let x1 = (a.x + a.w).max(b.x + b.w);
+    let y1 = (a.y + a.h).max(b.y + b.h);
+    BBox {
+        x: x0,
+        y: y0,
+        w: x1 - x0,
+        h: y1 - y0,
+    }
+}
