@@ -119,9 +119,13 @@ fn class_scenarios_find_the_misplaced_photo_or_say_why_they_cannot() {
         data: Some(data.to_path_buf()),
         ..PerceiveOptions::default()
     };
-    let s = with_classes("Tropicana-Apple-Juice", "Arla-Medium-Fat-Milk");
+    let s = with_classes("Tropicana-Mandarin-Morning", "Arla-Medium-Fat-Milk");
     let p = perceive_with(&s, &opts).unwrap();
     let found = from_run(&p);
+    for r in &p.rows {
+        eprintln!("{}: {:?}", r.row, r.report.as_ref().map(|r| (&r.scores, r.threshold)));
+    }
+    p.annotated_image().unwrap().save("/tmp/ev/class-shelf.png").ok();
     assert_eq!(
         found,
         vec![(

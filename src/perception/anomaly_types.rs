@@ -15,10 +15,11 @@ pub const MISALIGNED_FACTOR: f64 = 1.5;
 /// A row is rearranged when its two average-linkage clusters (each of at least
 /// [`REARRANGED_MIN_ITEMS`] items) are this many times further apart (mean distance between
 /// clusters) than items within a cluster (mean distance inside the clusters). Measured on a
-/// rendered tuning set (`tests/perception_calibration.rs`, the pipeline's `vit-cm-dwt-bow`
-/// colour slice, within spread floored at 0.1 by [`TwoClusters::floored`]): 0-1.58 on clean
-/// rows, 10.4-14.1 on rows with a minority of two.
-pub const REARRANGED_RATIO: f64 = 4.0;
+/// rendered tuning set (`tests/perception_calibration.rs`, the pipeline's `efficientnet-lite0`
+/// `both` slice at 160 px, no floor): 1.23-2.17 on clean rows, 3.32-5.30 on rows with a
+/// minority of two; 2.7 is about their geometric middle. (With the earlier `vit-cm-dwt-bow`
+/// colour slice and a 0.1 floor the ranges were 0-1.58 and 10.4-14.1, and the ratio was 4.)
+pub const REARRANGED_RATIO: f64 = 2.7;
 
 /// The smaller cluster must hold at least this many items (one item is the misplaced case).
 pub const REARRANGED_MIN_ITEMS: usize = 2;

@@ -166,14 +166,16 @@ pub struct TrainArgs {
 }
 
 /// `perception eval`.
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct EvalArgs {
     /// Dataset folder.
     #[arg(long)]
     pub data: PathBuf,
-    /// train-holdout (tuning), val, test, train-fit, train, or a list file.
-    #[arg(long, default_value = "train-holdout")]
-    pub split: String,
+    /// train-holdout (tuning), val, test, train-fit, train, or a list file (default:
+    /// `train-holdout` for the Grocery Store layout, `all` images for the class-per-folder
+    /// layout).
+    #[arg(long)]
+    pub split: Option<String>,
     /// Sets per variant.
     #[arg(long, default_value_t = 500)]
     pub sets: usize,
@@ -629,11 +631,18 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
     let majority = parse_majority(&a.majority)?;
     let metric = parse_metric(&a.metric)?;
     let ds = Dataset::open(&a.data)?;
-    let entries = ds.split(&a.split)?;
-    anyhow::ensure!(!entries.is_empty(), "split `{}` is empty", a.split);
+    let split = a.split.clone().unwrap_or_else(|| {
+        if ds.folders.is_some() { "all" } else { "train-holdout" }.to_string()
+    });
+    let a = &EvalArgs {
+        split: Some(split.clone()),
+        ..a.clone()
+    };
+    let entries = ds.split(&split)?;
+    anyhow::ensure!(!entries.is_empty(), "split `{}` is empty", split);
     eprintln!(
         "split {}: {} photos in {} classes{}",
-        a.split,
+        split,
         entries.len(),
         entries.iter().map(|e| e.fine).collect::<std::collections::BTreeSet<_>>().len(),
         if ds.folders.is_some() { " (class-per-folder layout)" } else { "" }
@@ -705,12 +714,12 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
     }
     if let Some(p) = &a.json {
         let (calibration, calibrated_on) = if a.calibrate_fa.is_some() {
-            (th.in_split.clone(), Some(a.split.clone()))
+            (th.in_split.clone(), Some(split.clone()))
         } else {
             (th.frozen.clone(), th.frozen_on.clone())
         };
         let j = EvalJson {
-            split: a.split.clone(),
+            split: split.clone(),
             sets: a.sets,
             seed: a.seed,
             majority,
@@ -740,9 +749,10 @@ fn print_eval(
     in_split: &[ConfigResult],
     pipeline: Option<&PipelineJson>,
 ) {
+    let split = a.split.as_deref().unwrap_or("?");
     println!(
         "Co-AD evaluation: split {} ({} photos), {} sets per variant, seed {}, rows of {}..={} + 1, {:?} distance",
-        a.split,
+        split,
         entries.len(),
         a.sets,
         a.seed,
@@ -753,7 +763,7 @@ fn print_eval(
     println!("success = exactly the anomaly flagged; other/same = anomaly from another/the same coarse class; false alarms = clean rows with any flag");
     match (&th.frozen_on, primary_in_split) {
         (Some(on), false) => println!("calibrated rules (top-1 boxplot, ratios, global thresholds): frozen, tuned on `{on}` for <= 5 % false alarms"),
-        _ if a.calibrate_fa.is_some() => println!("calibrated rules: tuned on this split (`{}`)", a.split),
+        _ if a.calibrate_fa.is_some() => println!("calibrated rules: tuned on this split (`{}`)", split),
         _ => println!("no calibration file: calibrated rules left out"),
     }
     if a.floor > 0.0 {
@@ -768,7 +778,7 @@ fn print_eval(
     print!("{}", format_global_table(results));
     if !in_split.is_empty() {
         println!();
-        println!("for comparison only: global-threshold rules calibrated IN-SPLIT on `{}` (optimistic):", a.split);
+        println!("for comparison only: global-threshold rules calibrated IN-SPLIT on `{}` (optimistic):", split);
         print!("{}", format_global_table(in_split));
     }
     if let Some(p) = pipeline {
