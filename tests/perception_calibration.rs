@@ -221,7 +221,12 @@ fn every_threshold_separates_clean_rows_from_anomalous_ones() {
         );
     }
     for (name, t, c, an) in [
-        ("global NN distance", pipeline_rule().whisker, &knn_clean, &knn_anom),
+        (
+            "global NN distance",
+            pipeline_rule().whisker,
+            &knn_clean,
+            &knn_anom,
+        ),
         ("aspect factor", MISALIGNED_FACTOR, &asp_clean, &asp_anom),
         ("cluster ratio", REARRANGED_RATIO, &split_clean, &split_anom),
     ] {

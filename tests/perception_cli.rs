@@ -414,9 +414,14 @@ fn eval_takes_the_class_per_folder_layout_and_writes_the_pipeline_object() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("products");
     let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
-    for (k, col) in [[200u8, 40, 40], [40, 60, 200], [40, 170, 60], [230, 220, 60]]
-        .iter()
-        .enumerate()
+    for (k, col) in [
+        [200u8, 40, 40],
+        [40, 60, 200],
+        [40, 170, 60],
+        [230, 220, 60],
+    ]
+    .iter()
+    .enumerate()
     {
         let class = data.join(format!("product-{k:03}"));
         std::fs::create_dir_all(&class).unwrap();
@@ -436,7 +441,12 @@ fn eval_takes_the_class_per_folder_layout_and_writes_the_pipeline_object() {
     let o = shelfbot()
         .env("SHELFBOT_CACHE", dir.path().join("cache"))
         .args(["perception", "eval", "--sets", "20", "--seed", "3"])
-        .args(["--encoders", "joint-histogram,efficientnet-lite0", "--size", "64"])
+        .args([
+            "--encoders",
+            "joint-histogram,efficientnet-lite0",
+            "--size",
+            "64",
+        ])
         .arg("--data")
         .arg(&data)
         .arg("--json")
@@ -449,25 +459,40 @@ fn eval_takes_the_class_per_folder_layout_and_writes_the_pipeline_object() {
     assert!(stderr.contains("no same-coarse sets"), "{stderr}");
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("global-threshold rules"), "{stdout}");
-    assert!(stdout.contains("frozen, tuned on `train-holdout`"), "{stdout}");
+    assert!(
+        stdout.contains("frozen, tuned on `train-holdout`"),
+        "{stdout}"
+    );
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let p = &j["pipeline"];
     assert_eq!(p["encoder"], "efficientnet-lite0", "{p}");
     assert!(p["rule"].as_str().unwrap().contains("global-"), "{p}");
-    for v in [&p["other"]["success"], &p["other"]["top1"], &p["clean"]["false_alarms"]] {
+    for v in [
+        &p["other"]["success"],
+        &p["other"]["top1"],
+        &p["clean"]["false_alarms"],
+    ] {
         let v = v.as_f64().unwrap();
         assert!((0.0..=1.0).contains(&v), "{p}");
     }
     assert!(p["same"].is_null(), "{p}");
     // The frozen thresholds were applied, not re-tuned on this split.
     assert_eq!(j["calibrated_on"], "train-holdout");
-    let frozen = shelfbot::perception::config::PerceptionConfig::pipeline().rule.whisker;
+    let file: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string("models/perception-calibration.json").unwrap(),
+    )
+    .unwrap();
+    let frozen = file["calibration"]["efficientnet-lite0/both/global-nn"]
+        .as_f64()
+        .unwrap();
     let row = j["results"]
         .as_array()
         .unwrap()
         .iter()
-        .find(|r| r["model"] == "efficientnet-lite0" && r["concept"] == "both" && r["rule"] == "global-nn")
+        .find(|r| {
+            r["model"] == "efficientnet-lite0" && r["concept"] == "both" && r["rule"] == "global-nn"
+        })
         .unwrap();
     assert_eq!(row["whisker"].as_f64().unwrap(), frozen);
     assert_eq!(row["same_coarse"]["sets"], 0);

@@ -32,7 +32,11 @@ fn features_match_the_numpy_reference_and_top5_is_sensible() {
     assert!(crops.len() >= 3);
     let feats = net.features(&crops).unwrap();
     let logits = net.logits(&crops).unwrap();
-    for ((f, l), r) in feats.iter().zip(&logits).zip(reference["crops"].as_array().unwrap()) {
+    for ((f, l), r) in feats
+        .iter()
+        .zip(&logits)
+        .zip(reference["crops"].as_array().unwrap())
+    {
         let want: Vec<f64> = r["features"]
             .as_array()
             .unwrap()
@@ -63,7 +67,10 @@ fn features_match_the_numpy_reference_and_top5_is_sensible() {
             .iter()
             .map(|v| v.as_u64().unwrap() as usize)
             .collect();
-        assert_eq!(order[0], ref_top5[0], "{name}: top-1 differs from the reference");
+        assert_eq!(
+            order[0], ref_top5[0],
+            "{name}: top-1 differs from the reference"
+        );
     }
 }
 
@@ -72,7 +79,9 @@ fn the_encoder_batches_any_crop_size_and_rejects_empty_crops() {
     let enc = LiteEncoder::load(Path::new("models"), 96).unwrap();
     let (crops, _) = fixtures();
     let small = image::imageops::resize(&crops[0], 40, 70, image::imageops::FilterType::Triangle);
-    let emb = enc.encode(&[crops[0].clone(), small, crops[1].clone()]).unwrap();
+    let emb = enc
+        .encode(&[crops[0].clone(), small, crops[1].clone()])
+        .unwrap();
     assert_eq!(emb.len(), 3);
     assert_eq!(emb[0].content.len(), FEATURES);
     assert_eq!(emb[0].colour.len(), 512);

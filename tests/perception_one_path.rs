@@ -14,7 +14,14 @@ fn from_run(p: &Perception) -> Found {
     let mut v: Found = p
         .anomalies
         .iter()
-        .map(|a| (format!("{:?}", a.kind), a.row.clone(), a.slot, a.item.clone()))
+        .map(|a| {
+            (
+                format!("{:?}", a.kind),
+                a.row.clone(),
+                a.slot,
+                a.item.clone(),
+            )
+        })
         .collect();
     v.sort();
     v
@@ -48,9 +55,12 @@ fn from_detect_json(j: &serde_json::Value) -> Found {
 #[test]
 fn run_detect_and_scan_row_agree_on_the_same_image() {
     let dir = tempfile::tempdir().unwrap();
-    for (k, scenario) in ["scenarios/misplaced_item.yaml", "scenarios/misalignment.yaml"]
-        .into_iter()
-        .enumerate()
+    for (k, scenario) in [
+        "scenarios/misplaced_item.yaml",
+        "scenarios/misalignment.yaml",
+    ]
+    .into_iter()
+    .enumerate()
     {
         let s = Scenario::load(scenario).unwrap();
         let opts = PerceiveOptions::default();
@@ -80,13 +90,19 @@ fn run_detect_and_scan_row_agree_on_the_same_image() {
         // ScanRow: each row alone, through the same scan (row-local anomalies agree).
         for row in &run.rows {
             let alone = perceive_row(&s, &row.row, &opts).unwrap();
-            let flags = |r: &shelfbot::pipeline::perceive::RowPerception| -> Vec<(usize, Option<String>)> {
-                r.boxes
-                    .iter()
-                    .map(|b| (b.slot, b.flagged.map(|k| format!("{k:?}"))))
-                    .collect()
-            };
-            assert_eq!(flags(&alone), flags(row), "{scenario}: ScanRow on {} = run", row.row);
+            let flags =
+                |r: &shelfbot::pipeline::perceive::RowPerception| -> Vec<(usize, Option<String>)> {
+                    r.boxes
+                        .iter()
+                        .map(|b| (b.slot, b.flagged.map(|k| format!("{k:?}"))))
+                        .collect()
+                };
+            assert_eq!(
+                flags(&alone),
+                flags(row),
+                "{scenario}: ScanRow on {} = run",
+                row.row
+            );
         }
     }
     assert!(Path::new("models/perception-calibration.json").is_file());
@@ -123,9 +139,16 @@ fn class_scenarios_find_the_misplaced_photo_or_say_why_they_cannot() {
     let p = perceive_with(&s, &opts).unwrap();
     let found = from_run(&p);
     for r in &p.rows {
-        eprintln!("{}: {:?}", r.row, r.report.as_ref().map(|r| (&r.scores, r.threshold)));
+        eprintln!(
+            "{}: {:?}",
+            r.row,
+            r.report.as_ref().map(|r| (&r.scores, r.threshold))
+        );
     }
-    p.annotated_image().unwrap().save("/tmp/ev/class-shelf.png").ok();
+    p.annotated_image()
+        .unwrap()
+        .save("/tmp/ev/class-shelf.png")
+        .ok();
     assert_eq!(
         found,
         vec![(
@@ -142,7 +165,10 @@ fn class_scenarios_find_the_misplaced_photo_or_say_why_they_cannot() {
     let e = perceive_with(&s, &opts).unwrap_err().to_string();
     assert!(e.contains("No-Such-Juice"), "{e}");
     let p = shelfbot::pipeline::perceive::perceive_or_report(&s, &opts);
-    assert!(p.error.as_deref().is_some_and(|e| e.contains("No-Such-Juice")));
+    assert!(p
+        .error
+        .as_deref()
+        .is_some_and(|e| e.contains("No-Such-Juice")));
     // No dataset at all.
     let none = PerceiveOptions {
         data: None,

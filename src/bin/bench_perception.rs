@@ -34,7 +34,9 @@ fn main() -> anyhow::Result<()> {
                     .map(|v| v.split(',').filter_map(|x| x.trim().parse().ok()).collect())
                     .unwrap_or(sizes)
             }
-            other => anyhow::bail!("unknown argument `{other}` (--crops N, --models DIR, --sizes LIST)"),
+            other => {
+                anyhow::bail!("unknown argument `{other}` (--crops N, --models DIR, --sizes LIST)")
+            }
         }
     }
     // One shelf with 8 items per row; crop every box.

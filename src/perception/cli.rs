@@ -11,19 +11,19 @@ use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
 use super::bow::{codebook_path, ColourCodebook};
+use super::config::{PerceptionConfig, CALIBRATION_FILE};
 use super::dataset::{load_crops_centre, Dataset};
 use super::detect::{localised_rows, row_result, ItemBox, Localisation, RowResult, Rule, RuleKind};
-use super::scan::{scan, Anomaly, Boxes, ShelfRow};
 use super::detector::Detector;
 use super::encoder::{Concept, ConceptEmbedding, ConceptEncoder};
 use super::error::PerceptionError;
-use super::config::{PerceptionConfig, CALIBRATION_FILE};
 use super::eval::{
     calibrate_global, calibrate_knn_ratio, calibrate_ratio, calibrate_whisker, embed_bar,
     format_global_table, format_table, global_rules, make_sets, score_sets, table_rules,
     ConfigResult, Variant,
 };
 use super::outlier::{GlobalStat, Linkage, Metric};
+use super::scan::{scan, Anomaly, Boxes, ShelfRow};
 use super::scene::{default_models_dir, PIPELINE_RATIO};
 use super::shelf::{load_rgb, render_shelf, BBox, ShelfSpec};
 use super::train::{train_command, TrainOptions};
@@ -334,6 +334,9 @@ fn parse_metric(s: &str) -> anyhow::Result<Metric> {
 /// The JSON written by `eval --json`.
 #[derive(Debug, Serialize, Deserialize)]
 pub struct EvalJson {
+    /// The dataset folder's name (e.g. `grocery`, `products`).
+    #[serde(default)]
+    pub data: String,
     /// Split evaluated.
     pub split: String,
     /// Sets per variant.
@@ -432,7 +435,8 @@ fn frozen_thresholds(a: &EvalArgs) -> anyhow::Result<(BTreeMap<String, f64>, Opt
             p
         }
     };
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
     let j: EvalJson =
         serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
     anyhow::ensure!(
@@ -589,7 +593,11 @@ fn table_concepts(name: &str) -> Vec<Concept> {
 
 /// Draws the three variants' sets; same-coarse sets only where two classes share a coarse
 /// class (never in the class-per-folder layout).
-fn draw_sets(entries: &[super::dataset::Entry], a: &EvalArgs, majority: (usize, usize)) -> anyhow::Result<EvalSets> {
+fn draw_sets(
+    entries: &[super::dataset::Entry],
+    a: &EvalArgs,
+    majority: (usize, usize),
+) -> anyhow::Result<EvalSets> {
     let mut rng = Pcg64::seed_from_u64(a.seed);
     let other = make_sets(entries, Variant::OtherCoarse, a.sets, majority, &mut rng)?;
     let mut coarse_classes: BTreeMap<u32, std::collections::BTreeSet<u32>> = BTreeMap::new();
@@ -632,7 +640,12 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
     let metric = parse_metric(&a.metric)?;
     let ds = Dataset::open(&a.data)?;
     let split = a.split.clone().unwrap_or_else(|| {
-        if ds.folders.is_some() { "all" } else { "train-holdout" }.to_string()
+        if ds.folders.is_some() {
+            "all"
+        } else {
+            "train-holdout"
+        }
+        .to_string()
     });
     let a = &EvalArgs {
         split: Some(split.clone()),
@@ -644,8 +657,16 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
         "split {}: {} photos in {} classes{}",
         split,
         entries.len(),
-        entries.iter().map(|e| e.fine).collect::<std::collections::BTreeSet<_>>().len(),
-        if ds.folders.is_some() { " (class-per-folder layout)" } else { "" }
+        entries
+            .iter()
+            .map(|e| e.fine)
+            .collect::<std::collections::BTreeSet<_>>()
+            .len(),
+        if ds.folders.is_some() {
+            " (class-per-folder layout)"
+        } else {
+            ""
+        }
     );
     let sets = draw_sets(&entries, a, majority)?;
     if let Some(d) = &a.dump {
@@ -659,10 +680,14 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
     };
     // Without a frozen file, a tuning run (`--calibrate-fa`) scores its own thresholds.
     let primary_in_split = th.frozen.is_empty();
-    let wanted: Option<Vec<&str>> = a.encoders.as_deref().map(|s| s.split(',').map(str::trim).collect());
+    let wanted: Option<Vec<&str>> = a
+        .encoders
+        .as_deref()
+        .map(|s| s.split(',').map(str::trim).collect());
     let pipeline_encoder = PerceptionConfig::pipeline().encoder;
     let mut crops_by_size: BTreeMap<u32, Vec<RgbImage>> = BTreeMap::new();
-    let (mut results, mut in_split, mut dims, mut pipeline) = (Vec::new(), Vec::new(), BTreeMap::new(), None);
+    let (mut results, mut in_split, mut dims, mut pipeline) =
+        (Vec::new(), Vec::new(), BTreeMap::new(), None);
     for name in ENCODERS {
         if wanted.as_ref().is_some_and(|w| !w.contains(name)) {
             continue;
@@ -675,9 +700,8 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
             }
         };
         let size = enc.input_size();
-        if !crops_by_size.contains_key(&size) {
-            let c = load_crops_centre(&entries, size, a.centre)?;
-            crops_by_size.insert(size, c);
+        if let std::collections::btree_map::Entry::Vacant(v) = crops_by_size.entry(size) {
+            v.insert(load_crops_centre(&entries, size, a.centre)?);
         }
         let emb = embed_all(enc.as_ref(), &crops_by_size[&size])?;
         if let Some(d) = &a.dump {
@@ -708,7 +732,17 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
             }
         }
     }
-    print_eval(a, &entries, majority, metric, &th, primary_in_split, &results, &in_split, pipeline.as_ref());
+    print_eval(
+        a,
+        &entries,
+        majority,
+        metric,
+        &th,
+        primary_in_split,
+        &results,
+        &in_split,
+        pipeline.as_ref(),
+    );
     if let Some(d) = &a.dump {
         write_dump(d, &entries, &sets, &dims)?;
     }
@@ -719,6 +753,11 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
             (th.frozen.clone(), th.frozen_on.clone())
         };
         let j = EvalJson {
+            data: a
+                .data
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default(),
             split: split.clone(),
             sets: a.sets,
             seed: a.seed,
@@ -778,7 +817,10 @@ fn print_eval(
     print!("{}", format_global_table(results));
     if !in_split.is_empty() {
         println!();
-        println!("for comparison only: global-threshold rules calibrated IN-SPLIT on `{}` (optimistic):", split);
+        println!(
+            "for comparison only: global-threshold rules calibrated IN-SPLIT on `{}` (optimistic):",
+            split
+        );
         print!("{}", format_global_table(in_split));
     }
     if let Some(p) = pipeline {
@@ -978,12 +1020,18 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
             let boxes: Vec<Vec<ItemBox>> =
                 serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
             let (rows, given) = localised_rows(&img, &Localisation::GroundTruth(boxes))?;
-            (scan(&img, &rows, Boxes::Given(&given), enc.as_ref(), &rule)?, "ground-truth")
+            (
+                scan(&img, &rows, Boxes::Given(&given), enc.as_ref(), &rule)?,
+                "ground-truth",
+            )
         }
         (None, None) => {
             let d = a.localise.detector()?;
             let (rows, given) = localised_rows(&img, &Localisation::from_detector(&d)?)?;
-            (scan(&img, &rows, Boxes::Given(&given), enc.as_ref(), &rule)?, d.name())
+            (
+                scan(&img, &rows, Boxes::Given(&given), enc.as_ref(), &rule)?,
+                d.name(),
+            )
         }
     };
     let anomalies = seen.anomalies.clone();
@@ -1007,7 +1055,10 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
         );
     }
     for an in &anomalies {
-        println!("{:?} in row {} slot {}: {}", an.kind, an.row, an.slot, an.reason);
+        println!(
+            "{:?} in row {} slot {}: {}",
+            an.kind, an.row, an.slot, an.reason
+        );
     }
     let png = a.png.clone().unwrap_or_else(|| a.out.with_extension("png"));
     annotate(&img, &rows)

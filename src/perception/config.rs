@@ -1,9 +1,15 @@
 //! The perception configuration `shelfbot run` uses: encoder, concept slice and decision rule,
-//! with the rule's threshold frozen in the committed calibration file
-//! `models/perception-calibration.json` (the `--json` of the tuning run
-//! `shelfbot perception eval --split train-holdout --calibrate-fa 0.05 --calibration none`,
-//! see `docs/perception.md`). The file is compiled in: the pipeline reads no threshold at run
-//! time, and no evaluation re-calibrates it.
+//! with the rule's threshold frozen in a committed calibration file, the `--json` of a tuning
+//! run `shelfbot perception eval --split train-holdout --calibrate-fa 0.05 --calibration none`
+//! (see `docs/perception.md` and `models/README.md`):
+//! - `models/perception-calibration.json`: tuned on the Grocery Store photos' `train-holdout`
+//!   (every encoder and rule of the table; `perception eval`'s default frozen file);
+//! - `models/perception-calibration-grozi.json`: tuned on the GroZi shelf crops' `train-holdout`
+//!   (a third of each shared product's crops): **the pipeline's threshold**, since the robot
+//!   looks at shelves, whose facings vary much less than hand-held photos.
+//!
+//! The pipeline's file is compiled in: the pipeline reads no threshold at run time, and no
+//! evaluation re-calibrates it.
 
 use std::path::PathBuf;
 
@@ -15,8 +21,11 @@ use super::outlier::{GlobalStat, Metric};
 /// The calibration file's name in the models folder.
 pub const CALIBRATION_FILE: &str = "perception-calibration.json";
 
-/// The committed calibration file (frozen thresholds of every configuration of the table).
-pub const FROZEN_CALIBRATION: &str = include_str!("../../models/perception-calibration.json");
+/// The pipeline's calibration file's name in the models folder.
+pub const PIPELINE_CALIBRATION_FILE: &str = "perception-calibration-grozi.json";
+
+/// The pipeline's committed calibration file (frozen thresholds, tuned on shelf crops).
+pub const FROZEN_CALIBRATION: &str = include_str!("../../models/perception-calibration-grozi.json");
 
 /// The pipeline's encoder.
 pub const PIPELINE_ENCODER: &str = "efficientnet-lite0";
@@ -34,24 +43,29 @@ pub struct PerceptionConfig {
     pub models: PathBuf,
     /// The concept outlier rule (misplaced), with its frozen threshold.
     pub rule: Rule,
-    /// The split the threshold was tuned on.
+    /// The dataset folder and split the threshold was tuned on.
     pub calibrated_on: String,
 }
 
-/// The frozen threshold of `key` (`model/concept/rule`) in [`FROZEN_CALIBRATION`].
+/// The frozen threshold of `key` (`model/concept/rule`) in the pipeline's
+/// [`FROZEN_CALIBRATION`].
 pub fn frozen_threshold(key: &str) -> Result<f64, PerceptionError> {
     let j: serde_json::Value = serde_json::from_str(FROZEN_CALIBRATION)
-        .map_err(|e| PerceptionError::Model(format!("{CALIBRATION_FILE}: {e}")))?;
+        .map_err(|e| PerceptionError::Model(format!("{PIPELINE_CALIBRATION_FILE}: {e}")))?;
     j["calibration"][key].as_f64().ok_or_else(|| {
-        PerceptionError::Model(format!("{CALIBRATION_FILE}: no threshold `{key}`"))
+        PerceptionError::Model(format!("{PIPELINE_CALIBRATION_FILE}: no threshold `{key}`"))
     })
 }
 
+/// `<dataset folder name> <split>` of the pipeline's calibration, e.g.
+/// `products train-holdout` (the GroZi crops).
 fn frozen_split() -> String {
-    serde_json::from_str::<serde_json::Value>(FROZEN_CALIBRATION)
-        .ok()
-        .and_then(|j| j["calibrated_on"].as_str().map(str::to_string))
-        .unwrap_or_else(|| "?".into())
+    let j = serde_json::from_str::<serde_json::Value>(FROZEN_CALIBRATION).unwrap_or_default();
+    let split = j["calibrated_on"].as_str().unwrap_or("?");
+    match j["data"].as_str().filter(|d| !d.is_empty()) {
+        Some(d) => format!("{d} {split}"),
+        None => split.to_string(),
+    }
 }
 
 impl PerceptionConfig {
@@ -121,7 +135,11 @@ mod tests {
     fn the_frozen_file_holds_the_pipeline_threshold() {
         let c = PerceptionConfig::pipeline();
         assert!(c.rule.whisker.is_finite() && c.rule.whisker > 0.0);
-        assert_eq!(c.calibrated_on, "train-holdout");
+        assert!(
+            c.calibrated_on.ends_with("train-holdout"),
+            "{}",
+            c.calibrated_on
+        );
         assert!(frozen_threshold("no/such/key").is_err());
     }
 }

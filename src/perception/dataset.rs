@@ -81,7 +81,10 @@ fn class_folders(root: &Path) -> Option<(Vec<ClassInfo>, Vec<Entry>)> {
     let mut classes = Vec::new();
     let mut entries = Vec::new();
     for dir in sorted_dir(root).into_iter().filter(|p| p.is_dir()) {
-        let images: Vec<PathBuf> = sorted_dir(&dir).into_iter().filter(|p| is_image(p)).collect();
+        let images: Vec<PathBuf> = sorted_dir(&dir)
+            .into_iter()
+            .filter(|p| is_image(p))
+            .collect();
         if images.is_empty() {
             continue;
         }
@@ -218,7 +221,9 @@ impl Dataset {
     pub fn split(&self, name: &str) -> Result<Vec<Entry>, PerceptionError> {
         if let Some(all) = &self.folders {
             return Ok(match name {
-                "train-fit" | "train-holdout" => held_out_part(all.clone(), name == "train-holdout"),
+                "train-fit" | "train-holdout" => {
+                    held_out_part(all.clone(), name == "train-holdout")
+                }
                 _ if self.root.join(format!("{name}.txt")).is_file() => {
                     self.read_list(&self.root.join(format!("{name}.txt")))?
                 }

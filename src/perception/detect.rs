@@ -4,15 +4,15 @@ use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
 use super::encoder::{check_nonempty, Concept, ConceptEmbedding, ConceptEncoder};
-use super::scan::{scan, Boxes, RowPerception, ShelfRow};
 use super::error::PerceptionError;
 use super::localise::{classical_detect, ClassicalParams};
 #[cfg(feature = "onnx")]
 use super::onnx_detect::OnnxDetector;
 use super::outlier::{
-    agglomerative, boxplot_whisker, global_threshold, knn_ratio_floor, median_ratio, row_sums, Linkage, Metric,
-    GlobalStat, OutlierError, OutlierReport,
+    agglomerative, boxplot_whisker, global_threshold, knn_ratio_floor, median_ratio, row_sums,
+    GlobalStat, Linkage, Metric, OutlierError, OutlierReport,
 };
+use super::scan::{scan, AssignedBoxes, Boxes, RowPerception, ShelfRow};
 use super::shelf::{BBox, RowGt};
 
 /// Which outlier algorithm.
@@ -280,7 +280,7 @@ fn detected_items(rows: Vec<Vec<BBox>>) -> Vec<Vec<ItemBox>> {
 pub fn localised_rows(
     image: &RgbImage,
     localisation: &Localisation,
-) -> Result<(Vec<ShelfRow>, Vec<Vec<(usize, BBox)>>), PerceptionError> {
+) -> Result<(Vec<ShelfRow>, AssignedBoxes), PerceptionError> {
     check_nonempty(image)?;
     let rows: Vec<Vec<ItemBox>> = match localisation {
         Localisation::GroundTruth(rows) => rows.clone(),

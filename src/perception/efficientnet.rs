@@ -128,7 +128,11 @@ fn read_safetensors(path: &Path) -> Result<RawTensors, PerceptionError> {
             .ok_or_else(|| bad(&format!("{name}: bad shape")))?;
         let offsets: Vec<usize> = info["data_offsets"]
             .as_array()
-            .map(|a| a.iter().filter_map(|v| v.as_u64().map(|x| x as usize)).collect())
+            .map(|a| {
+                a.iter()
+                    .filter_map(|v| v.as_u64().map(|x| x as usize))
+                    .collect()
+            })
             .unwrap_or_default();
         let [start, end] = offsets[..] else {
             return Err(bad(&format!("{name}: bad data_offsets")));
@@ -148,7 +152,10 @@ fn read_safetensors(path: &Path) -> Result<RawTensors, PerceptionError> {
             other => return Err(bad(&format!("{name}: unsupported dtype {other:?}"))),
         };
         if values.len() != shape.iter().product::<usize>() {
-            return Err(bad(&format!("{name}: {} values for shape {shape:?}", values.len())));
+            return Err(bad(&format!(
+                "{name}: {} values for shape {shape:?}",
+                values.len()
+            )));
         }
         out.insert(name, (shape, values));
     }
@@ -162,9 +169,9 @@ fn take<const D: usize>(
     shape: [usize; D],
     device: &Device,
 ) -> Result<Tensor<D>, PerceptionError> {
-    let (s, v) = raw
-        .remove(name)
-        .ok_or_else(|| PerceptionError::Model(format!("EfficientNet-Lite0 weights: no `{name}`")))?;
+    let (s, v) = raw.remove(name).ok_or_else(|| {
+        PerceptionError::Model(format!("EfficientNet-Lite0 weights: no `{name}`"))
+    })?;
     if s != shape {
         return Err(PerceptionError::Model(format!(
             "EfficientNet-Lite0 weights: `{name}` has shape {s:?}, expected {shape:?}"
@@ -182,7 +189,12 @@ fn take_conv(
     device: &Device,
 ) -> Result<Conv, PerceptionError> {
     Ok(Conv {
-        weight: take(raw, &format!("{name}.weight"), [out, inp / groups, k, k], device)?,
+        weight: take(
+            raw,
+            &format!("{name}.weight"),
+            [out, inp / groups, k, k],
+            device,
+        )?,
         bias: take(raw, &format!("{name}.bias"), [out], device)?,
         kernel: k,
         stride,

@@ -47,7 +47,9 @@ impl std::str::FromStr for Concept {
             "content" | "shape" => Ok(Concept::Content),
             "both" => Ok(Concept::Both),
             "mixed" => Ok(Concept::Mixed),
-            _ => Err(format!("unknown concept `{s}` (colour, content, both, mixed)")),
+            _ => Err(format!(
+                "unknown concept `{s}` (colour, content, both, mixed)"
+            )),
         }
     }
 }

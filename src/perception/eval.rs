@@ -30,7 +30,8 @@ use super::detect::{Rule, RuleKind};
 use super::encoder::{Concept, ConceptEmbedding};
 use super::error::PerceptionError;
 use super::outlier::{
-    global_statistic, knn_ratio_statistic_floor, GlobalStat, median_ratio_statistic, quantile_sorted, row_sums, Linkage, Metric,
+    global_statistic, knn_ratio_statistic_floor, median_ratio_statistic, quantile_sorted, row_sums,
+    GlobalStat, Linkage, Metric,
 };
 
 /// Set variant.
@@ -368,7 +369,10 @@ pub fn format_global_table(results: &[ConfigResult]) -> String {
         ));
     }
     s.push('\n');
-    s.push_str(&format!("|---|---|---|{}\n", "---|".repeat(4 * GlobalStat::ALL.len())));
+    s.push_str(&format!(
+        "|---|---|---|{}\n",
+        "---|".repeat(4 * GlobalStat::ALL.len())
+    ));
     let pct = |x: f64| format!("{x:.1} %");
     for (m, c) in keys {
         let find = |rule: &str| {

@@ -92,7 +92,9 @@ pub fn load_encoder_sized(
     size: Option<u32>,
 ) -> Result<Box<dyn ConceptEncoder>, PerceptionError> {
     match (name, size) {
-        ("efficientnet-lite0", Some(s)) => Ok(Box::new(efficientnet::LiteEncoder::load(models, s)?)),
+        ("efficientnet-lite0", Some(s)) => {
+            Ok(Box::new(efficientnet::LiteEncoder::load(models, s)?))
+        }
         _ => load_encoder(name, models),
     }
 }

@@ -117,6 +117,9 @@ pub struct ShelfRow {
     pub records: Vec<Option<String>>,
 }
 
+/// Boxes assigned to rows: `(slot, box)` per row, in row order.
+pub type AssignedBoxes = Vec<Vec<(usize, BBox)>>;
+
 /// Where the boxes come from.
 #[derive(Debug, Clone, Copy)]
 pub enum Boxes<'a> {
