@@ -33,6 +33,12 @@ pub const PIPELINE_ENCODER: &str = "efficientnet-lite0";
 pub const PIPELINE_CONCEPT: Concept = Concept::Both;
 /// The pipeline's decision rule statistic (one global threshold).
 pub const PIPELINE_STAT: GlobalStat = GlobalStat::Nn;
+/// The pipeline's noise floor, used by the rearranged rule ([`super::anomaly_types::TwoClusters::floored`]):
+/// the within-cluster spread counts as at least 0.3, about the nearest-neighbour distance
+/// between facings of one rendered product in the `both` slice (0.12-0.45), so that two
+/// clusters of pixel noise and size jitter in a clean row are not "4 times apart". The global
+/// rule ignores it.
+pub const PIPELINE_FLOOR: f64 = 0.3;
 
 /// What perception runs with.
 #[derive(Debug, Clone, PartialEq)]
@@ -98,7 +104,7 @@ impl PerceptionConfig {
                 concept: PIPELINE_CONCEPT,
                 whisker: threshold,
                 max_flags: Some(1),
-                floor: 0.0,
+                floor: PIPELINE_FLOOR,
             },
             calibrated_on: frozen_split(),
         }
