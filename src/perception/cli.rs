@@ -254,9 +254,10 @@ pub struct DetectArgs {
     /// ratio), agglomerative, global-nn / global-knn / global-mean (one distance threshold;
     /// `--whisker` is the distance), or pipeline (what `shelfbot run` applies: global k-NN
     /// distance on efficientnet-lite0 `mixed`, frozen in `models/perception-calibration.json`,
-    /// at most one flag per row).
-    #[arg(long, default_value = "pipeline")]
-    pub rule: String,
+    /// at most one flag per row). Default: `pipeline` with the pipeline's encoder, else
+    /// `boxplot` (the pipeline's threshold is a distance in its own encoder's units).
+    #[arg(long)]
+    pub rule: Option<String>,
     /// The rows' geometry and records (JSON list of `ShelfRow`, as `shelfbot run` scans them):
     /// boxes found by `--detector` are assigned to these rows and slots, exactly as in a run.
     #[arg(long, conflicts_with = "boxes")]
@@ -972,7 +973,14 @@ fn detect_rule(a: &DetectArgs) -> anyhow::Result<Rule> {
         max_flags: Some(1),
         ..pipeline
     };
-    let mut rule = match a.rule.as_str() {
+    let name = a.rule.clone().unwrap_or_else(|| {
+        if a.encoder == super::config::PIPELINE_ENCODER {
+            "pipeline".into()
+        } else {
+            "boxplot".into()
+        }
+    });
+    let mut rule = match name.as_str() {
         "boxplot" => base(RuleKind::Boxplot),
         "median-ratio" => ratio(RuleKind::MedianRatio),
         "knn-ratio" => ratio(RuleKind::KnnRatio),
