@@ -636,9 +636,18 @@ fn pipeline_json(
     })
 }
 
-fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
-    let majority = parse_majority(&a.majority)?;
-    let metric = parse_metric(&a.metric)?;
+/// What the encoders' loop of `eval` produced.
+#[derive(Default)]
+struct Scored {
+    results: Vec<ConfigResult>,
+    in_split: Vec<ConfigResult>,
+    dims: BTreeMap<String, usize>,
+    pipeline: Option<PipelineJson>,
+}
+
+/// The split's entries (default split: `all` for class-per-folder data, else
+/// `train-holdout`), with a summary line on stderr.
+fn eval_entries(a: &EvalArgs) -> anyhow::Result<(String, Vec<super::dataset::Entry>)> {
     let ds = Dataset::open(&a.data)?;
     let split = a.split.clone().unwrap_or_else(|| {
         if ds.folders.is_some() {
@@ -648,47 +657,41 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
         }
         .to_string()
     });
-    let a = &EvalArgs {
-        split: Some(split.clone()),
-        ..a.clone()
-    };
     let entries = ds.split(&split)?;
     anyhow::ensure!(!entries.is_empty(), "split `{}` is empty", split);
-    eprintln!(
-        "split {}: {} photos in {} classes{}",
-        split,
-        entries.len(),
-        entries
-            .iter()
-            .map(|e| e.fine)
-            .collect::<std::collections::BTreeSet<_>>()
-            .len(),
-        if ds.folders.is_some() {
-            " (class-per-folder layout)"
-        } else {
-            ""
-        }
-    );
-    let sets = draw_sets(&entries, a, majority)?;
-    if let Some(d) = &a.dump {
-        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
-    }
-    let (frozen, frozen_on) = frozen_thresholds(a)?;
-    let mut th = Thresholds {
-        frozen,
-        frozen_on,
-        in_split: BTreeMap::new(),
+    let classes = entries
+        .iter()
+        .map(|e| e.fine)
+        .collect::<std::collections::BTreeSet<_>>()
+        .len();
+    let layout = if ds.folders.is_some() {
+        " (class-per-folder layout)"
+    } else {
+        ""
     };
-    // Without a frozen file, a tuning run (`--calibrate-fa`) scores its own thresholds.
-    let primary_in_split = th.frozen.is_empty();
+    eprintln!(
+        "split {split}: {} photos in {classes} classes{layout}",
+        entries.len()
+    );
+    Ok((split, entries))
+}
+
+/// Embeds the photos with every wanted encoder and scores every rule of the table.
+fn score_encoders(
+    a: &EvalArgs,
+    entries: &[super::dataset::Entry],
+    sets: &EvalSets,
+    metric: Metric,
+    th: &mut Thresholds,
+    primary_in_split: bool,
+) -> anyhow::Result<Scored> {
     let wanted: Option<Vec<&str>> = a
         .encoders
         .as_deref()
         .map(|s| s.split(',').map(str::trim).collect());
     let pipeline_encoder = PerceptionConfig::pipeline().encoder;
     let mut crops_by_size: BTreeMap<u32, Vec<RgbImage>> = BTreeMap::new();
-    let (mut results, mut in_split, mut dims, mut pipeline) =
-        (Vec::new(), Vec::new(), BTreeMap::new(), None);
+    let mut out = Scored::default();
     for name in ENCODERS {
         if wanted.as_ref().is_some_and(|w| !w.contains(name)) {
             continue;
@@ -702,14 +705,14 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
         };
         let size = enc.input_size();
         if let std::collections::btree_map::Entry::Vacant(v) = crops_by_size.entry(size) {
-            v.insert(load_crops_centre(&entries, size, a.centre)?);
+            v.insert(load_crops_centre(entries, size, a.centre)?);
         }
         let emb = embed_all(enc.as_ref(), &crops_by_size[&size])?;
         if let Some(d) = &a.dump {
-            dump_embeddings(d, name, &emb, &mut dims)?;
+            dump_embeddings(d, name, &emb, &mut out.dims)?;
         }
         if *name == pipeline_encoder {
-            pipeline = Some(pipeline_json(&emb, &sets)?);
+            out.pipeline = Some(pipeline_json(&emb, sets)?);
         }
         for concept in table_concepts(name) {
             let t = Tuning {
@@ -718,8 +721,9 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
                 tuned: &mut th.in_split,
                 use_tuned: primary_in_split,
             };
-            let rules = concept_rules(name, concept, &emb, &sets, a, metric, t)?;
-            results.extend(score_rules(name, concept, &emb, &sets, rules)?);
+            let rules = concept_rules(name, concept, &emb, sets, a, metric, t)?;
+            out.results
+                .extend(score_rules(name, concept, &emb, sets, rules)?);
             if !primary_in_split && a.calibrate_fa.is_some() {
                 let mut scratch = BTreeMap::new();
                 let t = Tuning {
@@ -728,11 +732,36 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
                     tuned: &mut scratch,
                     use_tuned: true,
                 };
-                let rules = concept_rules(name, concept, &emb, &sets, a, metric, t)?;
-                in_split.extend(score_rules(name, concept, &emb, &sets, rules)?);
+                let rules = concept_rules(name, concept, &emb, sets, a, metric, t)?;
+                out.in_split
+                    .extend(score_rules(name, concept, &emb, sets, rules)?);
             }
         }
     }
+    Ok(out)
+}
+
+fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
+    let majority = parse_majority(&a.majority)?;
+    let metric = parse_metric(&a.metric)?;
+    let (split, entries) = eval_entries(a)?;
+    let a = &EvalArgs {
+        split: Some(split.clone()),
+        ..a.clone()
+    };
+    let sets = draw_sets(&entries, a, majority)?;
+    if let Some(d) = &a.dump {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
+    let (frozen, frozen_on) = frozen_thresholds(a)?;
+    let mut th = Thresholds {
+        frozen,
+        frozen_on,
+        in_split: BTreeMap::new(),
+    };
+    // Without a frozen file, a tuning run (`--calibrate-fa`) scores its own thresholds.
+    let primary_in_split = th.frozen.is_empty();
+    let scored = score_encoders(a, &entries, &sets, metric, &mut th, primary_in_split)?;
     print_eval(
         a,
         &entries,
@@ -740,12 +769,12 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
         metric,
         &th,
         primary_in_split,
-        &results,
-        &in_split,
-        pipeline.as_ref(),
+        &scored.results,
+        &scored.in_split,
+        scored.pipeline.as_ref(),
     );
     if let Some(d) = &a.dump {
-        write_dump(d, &entries, &sets, &dims)?;
+        write_dump(d, &entries, &sets, &scored.dims)?;
     }
     if let Some(p) = &a.json {
         let (calibration, calibrated_on) = if a.calibrate_fa.is_some() {
@@ -759,7 +788,7 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
                 .file_name()
                 .map(|n| n.to_string_lossy().to_string())
                 .unwrap_or_default(),
-            split: split.clone(),
+            split,
             sets: a.sets,
             seed: a.seed,
             majority,
@@ -767,9 +796,9 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
             calibration,
             calibrated_on,
             floor: a.floor,
-            results,
-            results_in_split: in_split,
-            pipeline,
+            results: scored.results,
+            results_in_split: scored.in_split,
+            pipeline: scored.pipeline,
         };
         std::fs::write(p, serde_json::to_string_pretty(&j)?)
             .with_context(|| format!("writing {}", p.display()))?;
