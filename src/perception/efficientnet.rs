@@ -346,6 +346,16 @@ pub struct LiteEncoder {
 
 impl LiteEncoder {
     /// Loads `models/efficientnet-lite0.safetensors` from `models`; `size` is the input side.
+    ///
+    /// ```
+    /// use shelfbot::perception::efficientnet::LiteEncoder;
+    /// use shelfbot::perception::ConceptEncoder;
+    /// let enc = LiteEncoder::load(std::path::Path::new("models"), 64)?;
+    /// let crop = image::RgbImage::from_pixel(40, 60, image::Rgb([200, 30, 30]));
+    /// let e = enc.encode(&[crop])?;
+    /// assert_eq!((e[0].content.len(), e[0].colour.len()), (1280, 512));
+    /// # Ok::<(), shelfbot::perception::PerceptionError>(())
+    /// ```
     pub fn load(models: &Path, size: u32) -> Result<Self, PerceptionError> {
         if size < 32 {
             return Err(PerceptionError::Model(format!(
