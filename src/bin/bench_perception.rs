@@ -2,8 +2,8 @@
 //!
 //! `cargo run --release --bin bench_perception -- [--crops N] [--models DIR] [--sizes 64,96,128,160,224]`
 //!
-//! `efficientnet-lite0` is timed at every input side of `--sizes` (the crops of one shelf row,
-//! 8 at a time, are one batch, as the pipeline's scan passes them).
+//! `efficientnet-lite0` is timed at every input side of `--sizes`; every encoder gets the crops
+//! `--batch` at a time (default 8, one shelf row; the pipeline's scan passes a whole shelf).
 //! (threads: burn's flex backend uses rayon's global pool, `RAYON_NUM_THREADS=2` pins it.)
 //!
 //! The crops are 64x96 procedural packages (resized to the encoders' 64x64 input inside
@@ -23,11 +23,13 @@ fn main() -> anyhow::Result<()> {
     let mut crops_n = 240usize;
     let mut models = PathBuf::from("models");
     let mut sizes: Vec<u32> = vec![64, 96, 128, 160, 224];
+    let mut batch = 8usize;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--crops" => crops_n = args.next().and_then(|v| v.parse().ok()).unwrap_or(crops_n),
             "--models" => models = args.next().map(PathBuf::from).unwrap_or(models),
+            "--batch" => batch = args.next().and_then(|v| v.parse().ok()).unwrap_or(batch).max(1),
             "--sizes" => {
                 sizes = args
                     .next()
@@ -35,7 +37,7 @@ fn main() -> anyhow::Result<()> {
                     .unwrap_or(sizes)
             }
             other => {
-                anyhow::bail!("unknown argument `{other}` (--crops N, --models DIR, --sizes LIST)")
+                anyhow::bail!("unknown argument `{other}` (--crops N, --models DIR, --sizes LIST, --batch N)")
             }
         }
     }
@@ -64,6 +66,7 @@ fn main() -> anyhow::Result<()> {
                 .to_image()
         })
         .collect();
+    println!("batch: {batch} crops per encode call");
     println!(
         "threads: {} (RAYON_NUM_THREADS={})",
         std::thread::available_parallelism().map_or(0, |n| n.get()),
@@ -106,7 +109,7 @@ fn main() -> anyhow::Result<()> {
             for _ in 0..3 {
                 let t = Instant::now();
                 let mut e = Vec::with_capacity(crops.len());
-                for row in crops.chunks(8) {
+                for row in crops.chunks(batch) {
                     e.extend(run(row)?);
                 }
                 best = best.min(t.elapsed().as_secs_f64());
