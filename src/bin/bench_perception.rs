@@ -29,7 +29,13 @@ fn main() -> anyhow::Result<()> {
         match a.as_str() {
             "--crops" => crops_n = args.next().and_then(|v| v.parse().ok()).unwrap_or(crops_n),
             "--models" => models = args.next().map(PathBuf::from).unwrap_or(models),
-            "--batch" => batch = args.next().and_then(|v| v.parse().ok()).unwrap_or(batch).max(1),
+            "--batch" => {
+                batch = args
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(batch)
+                    .max(1)
+            }
             "--sizes" => {
                 sizes = args
                     .next()
@@ -37,7 +43,9 @@ fn main() -> anyhow::Result<()> {
                     .unwrap_or(sizes)
             }
             other => {
-                anyhow::bail!("unknown argument `{other}` (--crops N, --models DIR, --sizes LIST, --batch N)")
+                anyhow::bail!(
+                    "unknown argument `{other}` (--crops N, --models DIR, --sizes LIST, --batch N)"
+                )
             }
         }
     }
