@@ -21,10 +21,12 @@
 pub mod anomaly_types;
 pub mod bow;
 pub mod cli;
+pub mod config;
 pub mod dataset;
 pub mod detect;
 pub mod detector;
 pub mod dwt;
+pub mod efficientnet;
 pub mod encoder;
 pub mod error;
 pub mod eval;
@@ -33,6 +35,7 @@ pub mod localise;
 #[cfg(feature = "onnx")]
 pub mod onnx_detect;
 pub mod outlier;
+pub mod scan;
 pub mod scene;
 pub mod shelf;
 pub mod train;
@@ -55,9 +58,49 @@ pub const ENCODERS: &[&str] = &[
     "vit-cm-dwt",
     "vit-cm-bow",
     "vit-cm-dwt-bow",
+    "efficientnet-lite0",
 ];
 
+/// A loaded encoder shared by every caller in this process (the pipeline's row scans load the
+/// weights once): [`load_encoder`] on the first call for `(name, models)`, a clone of the
+/// `Arc` afterwards.
+pub fn shared_encoder(
+    name: &str,
+    models: &std::path::Path,
+) -> Result<std::sync::Arc<dyn ConceptEncoder>, PerceptionError> {
+    use std::collections::HashMap;
+    use std::sync::{Arc, Mutex, OnceLock};
+    type Cache = Mutex<HashMap<(String, std::path::PathBuf), Arc<dyn ConceptEncoder>>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let key = (name.to_string(), models.to_path_buf());
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(e) = cache.lock().ok().and_then(|c| c.get(&key).cloned()) {
+        return Ok(e);
+    }
+    let e: Arc<dyn ConceptEncoder> = Arc::from(load_encoder(name, models)?);
+    if let Ok(mut c) = cache.lock() {
+        c.insert(key, e.clone());
+    }
+    Ok(e)
+}
+
+/// [`load_encoder`] with the input side of `efficientnet-lite0` (`None`: its default,
+/// [`efficientnet::DEFAULT_SIZE`]); other encoders ignore `size`.
+pub fn load_encoder_sized(
+    name: &str,
+    models: &std::path::Path,
+    size: Option<u32>,
+) -> Result<Box<dyn ConceptEncoder>, PerceptionError> {
+    match (name, size) {
+        ("efficientnet-lite0", Some(s)) => {
+            Ok(Box::new(efficientnet::LiteEncoder::load(models, s)?))
+        }
+        _ => load_encoder(name, models),
+    }
+}
+
 /// An encoder by name: `colour-histogram` or `joint-histogram` (no weights);
+/// `efficientnet-lite0` (`models/efficientnet-lite0.safetensors`, see [`efficientnet`]);
 /// `vit-cm-bow` / `vit-cm-dwt-bow` (the ViT's weights and `models/<vit>.codebook.json`, see
 /// [`bow`]); or `vit-ae` / `vit-cm` / `vit-cm-dwt`
 /// loaded from `models/<name>.safetensors`.
@@ -70,6 +113,10 @@ pub fn load_encoder(
         "joint-histogram" => Ok(Box::new(JointHistogram::default())),
         "vit-ae" | "vit-cm" | "vit-cm-dwt" => Ok(Box::new(vit::VitEncoder::load(
             &models.join(format!("{name}.safetensors")),
+        )?)),
+        "efficientnet-lite0" => Ok(Box::new(efficientnet::LiteEncoder::load(
+            models,
+            efficientnet::DEFAULT_SIZE,
         )?)),
         "vit-cm-bow" | "vit-cm-dwt-bow" => Ok(Box::new(bow::BowEncoder::load(
             models,
