@@ -205,6 +205,14 @@ pub const WHISKER_GRID: [f64; 24] = [
     18.0, 20.0, 24.0, 28.0, 32.0, 40.0,
 ];
 
+/// The `concept` slices of the embeddings of a set's members.
+fn set_slices(embeddings: &[ConceptEmbedding], set: &EvalSet, concept: Concept) -> Vec<Vec<f32>> {
+    set.members
+        .iter()
+        .map(|&i| embeddings[i].slice(concept))
+        .collect()
+}
+
 /// The smallest grid whisker whose top-1-only boxplot rule keeps the false-alarm rate on
 /// `clean` at or below `target` (a fraction); the largest grid value if none does.
 pub fn calibrate_whisker(
@@ -217,11 +225,7 @@ pub fn calibrate_whisker(
     // max over rows of (top score - Q3) / IQR decides the flag at each whisker.
     let mut ratios = Vec::with_capacity(clean.len());
     for s in clean {
-        let v: Vec<Vec<f32>> = s
-            .members
-            .iter()
-            .map(|&i| embeddings[i].slice(concept))
-            .collect();
+        let v = set_slices(embeddings, s, concept);
         let mut sums = row_sums(&v, metric)?;
         sums.sort_by(f64::total_cmp);
         let q1 = quantile_sorted(&sums, 0.25);
@@ -284,11 +288,7 @@ fn calibrate_statistic(
 ) -> Result<f64, PerceptionError> {
     let mut stats = Vec::with_capacity(clean.len());
     for s in clean {
-        let v: Vec<Vec<f32>> = s
-            .members
-            .iter()
-            .map(|&i| embeddings[i].slice(concept))
-            .collect();
+        let v = set_slices(embeddings, s, concept);
         stats.push(statistic(&v)?);
     }
     let grid = ratio_grid();
@@ -316,11 +316,7 @@ pub fn calibrate_global(
 ) -> Result<f64, PerceptionError> {
     let mut stats = Vec::with_capacity(clean.len());
     for s in clean {
-        let v: Vec<Vec<f32>> = s
-            .members
-            .iter()
-            .map(|&i| embeddings[i].slice(concept))
-            .collect();
+        let v = set_slices(embeddings, s, concept);
         stats.push(global_statistic(&v, metric, stat)?);
     }
     stats.sort_by(|a, b| b.total_cmp(a));

@@ -360,18 +360,25 @@ fn ratio_report(scores: Vec<f64>, ratio: f64, floor: f64) -> Result<OutlierRepor
     sorted.sort_by(f64::total_cmp);
     let med = quantile_sorted(&sorted, 0.5).max(floor);
     let threshold = ratio * med;
+    let margin = 1e-6 * threshold.abs().max(1e-9);
+    Ok(top_report(scores, &sorted, threshold, margin))
+}
+
+/// The report that flags the top score when it exceeds `threshold` by more than `margin`
+/// (`sorted`: the scores in ascending order, for the quartiles).
+fn top_report(scores: Vec<f64>, sorted: &[f64], threshold: f64, margin: f64) -> OutlierReport {
     let report = OutlierReport {
-        q1: quantile_sorted(&sorted, 0.25),
-        q3: quantile_sorted(&sorted, 0.75),
+        q1: quantile_sorted(sorted, 0.25),
+        q3: quantile_sorted(sorted, 0.75),
         threshold,
         flagged: Vec::new(),
         scores,
     };
     let flagged = match report.top1() {
-        Some(t) if report.scores[t] > threshold + 1e-6 * threshold.abs().max(1e-9) => vec![t],
+        Some(t) if report.scores[t] > threshold + margin => vec![t],
         _ => Vec::new(),
     };
-    Ok(OutlierReport { flagged, ..report })
+    OutlierReport { flagged, ..report }
 }
 
 /// The distance statistic of a global-threshold rule: what an item's score is.
@@ -435,18 +442,7 @@ pub fn global_threshold(
     let scores = global_scores(embeddings, metric, stat)?;
     let mut sorted = scores.clone();
     sorted.sort_by(f64::total_cmp);
-    let report = OutlierReport {
-        q1: quantile_sorted(&sorted, 0.25),
-        q3: quantile_sorted(&sorted, 0.75),
-        threshold,
-        flagged: Vec::new(),
-        scores,
-    };
-    let flagged = match report.top1() {
-        Some(t) if report.scores[t] > threshold => vec![t],
-        _ => Vec::new(),
-    };
-    Ok(OutlierReport { flagged, ..report })
+    Ok(top_report(scores, &sorted, threshold, 0.0))
 }
 
 /// The statistic [`global_threshold`] compares with its threshold: the row's top score.
