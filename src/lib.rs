@@ -33,3 +33,4 @@ pub mod report;
 pub mod scenario;
 pub mod signals;
 pub mod skills;
+pub mod world;

@@ -12,14 +12,14 @@ use crate::drivers::BasePose;
 use crate::perception::Detector;
 use crate::planner::ast::Domain;
 use crate::planner::{Plan, PlannerConfig};
-use crate::scenario::World;
-use crate::scenario::{Orientation, Scenario};
+use crate::scenario::Scenario;
 use crate::skills::exec::{
     execute_with, ActionRecord, ExecConfig, ExecError, ExecEvent, FailureRecord, GroundFact,
     Interrupt, KnowledgeStore, Observation, ReplanRecord,
 };
 use crate::skills::store::geometry::{ARM_MOUNT, TOOL_LENGTH};
 use crate::skills::store::{Backend, RowScan, Scanner, StoreCtx, StoreSkills, TraceSample};
+use crate::world::{Orientation, World};
 use nalgebra::Isometry3;
 use std::cell::RefCell;
 use std::collections::{BTreeMap, BTreeSet};

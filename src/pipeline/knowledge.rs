@@ -7,8 +7,9 @@
 use super::perceive::{AnomalyKind, Perception};
 use crate::kb::{Fact, KbError, KnowledgeBase};
 use crate::planner::ast::{Domain, Problem};
-use crate::scenario::{LocationKind, Policy, Scenario};
+use crate::scenario::{Policy, Scenario};
 use crate::skills::exec::{ExecError, GroundFact, KnowledgeStore, Observation};
+use crate::world::LocationKind;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 

@@ -103,9 +103,9 @@ pub struct ExpectResult {
     /// Where it is (`None`: on no row and not at the buffer).
     pub found: Option<String>,
     /// How it had to stand, if the scenario says.
-    pub orientation: Option<crate::scenario::Orientation>,
+    pub orientation: Option<crate::world::Orientation>,
     /// How it stands.
-    pub found_orientation: crate::scenario::Orientation,
+    pub found_orientation: crate::world::Orientation,
     /// Whether they agree.
     pub ok: bool,
 }

@@ -23,8 +23,8 @@ use crate::perception::shelf::{
     render_layout, LayoutRow, PlacedItem, RenderedLayout, RowGeometry, ShelfLayout,
 };
 use crate::perception::{shared_encoder, Appearance, BBox, Detector, PerceptionError, Rule};
-use crate::scenario::schema::Orientation;
 use crate::scenario::Scenario;
+use crate::world::Orientation;
 
 pub use crate::perception::scan::{Anomaly, AnomalyKind, DetectedItem, RowPerception};
 

@@ -2,8 +2,8 @@
 //! plots, the store map with the base's path, joint positions and velocities over time.
 
 use crate::perception::outlier::OutlierReport;
-use crate::scenario::World;
 use crate::skills::store::TraceSample;
+use crate::world::World;
 use plotters::prelude::*;
 
 /// Plot failures are drawing errors of the SVG backend (they do not happen for in-memory

@@ -1,11 +1,12 @@
-//! # scenario: the scenario YAML and the world model
+//! # scenario: the scenario YAML, loaded into a world
 //!
 //! Owns the scenario schema ([`schema`]: store map, shelves, rows, slots, items, robot start,
-//! buffer, goal, `expect:`), loading with located errors (line and column; unknown keys and
-//! wrong types rejected by the YAML layer, dangling or duplicate ids by [`Scenario::load`]),
-//! and the [`World`] geometry the mock robot, the renderer and the KB are built from.
+//! buffer, goal, `faults:`, `expect:`), loading with located errors (line and column; unknown
+//! keys and wrong types rejected by the YAML layer, dangling or duplicate ids by
+//! [`Scenario::load`]), building the [`World`] (the types live in [`crate::world`]) and the
+//! store generator ([`generate`]).
 //!
-//! May depend on: kb (the pipeline turns a [`Scenario`] into KB facts).
+//! May depend on: world.
 //!
 //! YAML is read with `serde-saphyr`: `serde_yaml` is deprecated upstream, and serde-saphyr is
 //! maintained, panic-free on bad input and reports every error with line, column and a snippet.
@@ -15,8 +16,9 @@ pub mod generate;
 pub mod schema;
 mod world;
 
+use crate::world::World;
+
 pub use schema::*;
-pub use world::{Location, LocationKind, RowWorld, World, WorldItem};
 
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -141,7 +143,7 @@ impl Scenario {
         };
         check(&spec, path).map_err(with_key)?;
         check_planning(&spec, path, text)?;
-        let world = World::build(&spec)
+        let world = world::build(&spec)
             .map_err(|(loc, message)| ScenarioError::Invalid {
                 path: path.to_path_buf(),
                 line: loc.map_or(0, |l| l.line()),

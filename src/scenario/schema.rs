@@ -1,6 +1,7 @@
 //! The scenario YAML schema. Unknown keys are rejected; every id keeps its source location so
 //! that cross-reference errors (an unknown item in a slot, a duplicate id) name a line.
 
+use crate::world::Orientation;
 use schemars::JsonSchema;
 use serde::Deserialize;
 use serde_saphyr::Spanned;
@@ -179,17 +180,6 @@ pub struct ItemSpec {
     /// How it stands (ground truth: perception sees it only in the image).
     #[serde(default)]
     pub orientation: Orientation,
-}
-
-/// How a package stands on the board.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize, JsonSchema)]
-#[serde(rename_all = "kebab-case")]
-pub enum Orientation {
-    /// Upright, front to the aisle (as stocked).
-    #[default]
-    Upright,
-    /// Fallen over sideways: its height lies along the row (a misalignment).
-    Lying,
 }
 
 fn default_item_size() -> [f64; 3] {

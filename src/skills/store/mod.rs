@@ -31,8 +31,9 @@ use super::exec::{
 use crate::drivers::mock::{Fault, MockRobot};
 use crate::drivers::{BasePose, Error as DriverError, Joints, Robot, RobotState, SafetyMode};
 use crate::planner::PlanStep;
-use crate::scenario::{FaultSpec, Orientation, Scenario, World};
+use crate::scenario::{FaultSpec, Scenario};
 use crate::skills::motion::nav::{Cell, OccupancyGrid};
+use crate::world::{Orientation, World};
 use nalgebra::Isometry3;
 use serde::Serialize;
 use std::cell::RefCell;
@@ -433,7 +434,7 @@ impl StoreCtx {
     }
 
     fn location_of_base(&self, st: &RobotState) -> Option<String> {
-        let near = |l: &crate::scenario::Location| {
+        let near = |l: &crate::world::Location| {
             (l.stand[0] - st.base.x).hypot(l.stand[1] - st.base.y) < 0.15
         };
         if let Some(g) = self

@@ -7,10 +7,10 @@ use super::geometry::{
 };
 use super::{Backend, RowScan, Shared, StoreCtx};
 use crate::drivers::{BasePose, GripperCommand, Joints, SafetyMode};
-use crate::scenario::Orientation;
 use crate::skills::bt::{BtError, Factory, Ports, StatefulAction, Status};
 use crate::skills::exec::{FailureKind, Observation};
 use crate::skills::motion::nav::{plan_path, smooth_path};
+use crate::world::Orientation;
 use nalgebra::Vector3;
 use std::time::Duration;
 

@@ -4,9 +4,9 @@
 
 use super::{Backend, StoreCtx, StoreSkills};
 use crate::drivers::{BasePose, GripperCommand, Joints, Robot};
-use crate::scenario::Orientation;
 use crate::skills::exec::Observation;
 use crate::skills::motion::nav::Cell;
+use crate::world::Orientation;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::time::Duration;
