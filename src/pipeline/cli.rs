@@ -245,12 +245,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
             .with_context(|| format!("writing {}", png.display()))?;
         println!("shelf image: {}", png.display());
     }
-    let html = crate::report::write(&out, &report, &scenario)
+    let html = crate::report::write(&out, &report, &scenario.world, &scenario.spec.description)
         .with_context(|| format!("writing {}", out.join("report.html").display()))?;
     #[cfg(feature = "rerun")]
     if let Some(rrd) = &args.rerun {
         let png = std::fs::read(out.join("shelf.png")).ok();
-        crate::report::rerun_log::write_rrd(rrd, &report, &scenario, png.as_deref())
+        crate::report::rerun_log::write_rrd(rrd, &report, &scenario.world, png.as_deref())
             .map_err(|e| anyhow::anyhow!("writing {}: {e}", rrd.display()))?;
         println!("rerun recording: {}", rrd.display());
     }

@@ -12,6 +12,7 @@ use crate::drivers::BasePose;
 use crate::perception::Detector;
 use crate::planner::ast::Domain;
 use crate::planner::{Plan, PlannerConfig};
+use crate::report::ExecutedAction;
 use crate::scenario::Scenario;
 use crate::skills::exec::{
     execute_with, ActionRecord, ExecConfig, ExecError, ExecEvent, FailureRecord, GroundFact,
@@ -27,7 +28,6 @@ use std::rc::Rc;
 use std::time::Duration;
 
 /// One executed plan action (the executor's record).
-pub type ExecutedAction = ActionRecord;
 
 /// Which robot the skills drive.
 #[derive(Debug, Clone, PartialEq, Default)]

@@ -10,6 +10,7 @@
 //! is reported with its line number ([`BadLine`]), and the complete lines before it are used.
 
 use super::Event;
+pub use crate::report::BadLine;
 use crate::scenario::Scenario;
 use crate::skills::exec::{ActionRecord, FailureRecord, GroundFact, ReplanRecord};
 use crate::skills::store::StoreSnapshot;
@@ -130,27 +131,6 @@ pub struct Checkpoint {
     pub notes: Vec<String>,
     /// The skills' state (`None` when the robot could not be read).
     pub world: Option<StoreSnapshot>,
-}
-
-/// A line the reader could not use.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
-pub struct BadLine {
-    /// Its number (1-based).
-    pub line: usize,
-    /// What is wrong with it.
-    pub problem: String,
-    /// Lines after it that were not read (the journal is used up to the line before).
-    pub dropped_after: usize,
-}
-
-impl std::fmt::Display for BadLine {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "line {}: {}", self.line, self.problem)?;
-        if self.dropped_after > 0 {
-            write!(f, " ({} later lines dropped)", self.dropped_after)?;
-        }
-        Ok(())
-    }
 }
 
 /// A journal as read: the entries of its complete lines, in order, with their line numbers.

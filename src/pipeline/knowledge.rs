@@ -4,30 +4,17 @@
 //! buffer, its start), which product group each row is meant for, where every item stands.
 //! What perception adds: which items are out of context and where each one belongs.
 
-use super::perceive::{AnomalyKind, Perception};
+use super::perceive::AnomalyKind;
 use crate::kb::{Fact, KbError, KnowledgeBase};
 use crate::planner::ast::{Domain, Problem};
+use crate::report::{Correction, Perception};
 use crate::scenario::{Policy, Scenario};
 use crate::skills::exec::{ExecError, GroundFact, KnowledgeStore, Observation};
 use crate::world::LocationKind;
-use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 
 /// How many items the buffer table takes.
 pub const BUFFER_CAPACITY: usize = 8;
-
-/// Where a flagged item is to go, and why.
-#[derive(Debug, Clone, Serialize)]
-pub struct Correction {
-    /// The flagged item.
-    pub item: String,
-    /// Where it is.
-    pub from: String,
-    /// Where it goes.
-    pub to: String,
-    /// Why there.
-    pub reason: String,
-}
 
 /// The objects and facts of the store, without a goal.
 pub fn store_kb(domain: &Domain, scenario: &Scenario) -> Result<KnowledgeBase, KbError> {

@@ -15,17 +15,17 @@ pub mod knowledge;
 pub mod perceive;
 pub mod resume;
 
-pub use execute::{DriverSpec, ExecutedAction, Execution};
-pub use knowledge::Correction;
-pub use perceive::{Anomaly, AnomalyKind, Perception};
-pub use resume::{ResumeError, ResumePoint, Resumed};
+pub use crate::report::{
+    Correction, ExecutedAction, ExpectResult, Perception, PlanningRecord, Report, Resumed,
+};
+pub use execute::{DriverSpec, Execution};
+pub use perceive::{Anomaly, AnomalyKind};
+pub use resume::{ResumeError, ResumePoint};
 
 use crate::skills::exec::{FailureRecord, ReplanRecord};
-use crate::skills::store::TraceSample;
 
 use crate::planner::{self, PlanOutcome, SearchStats};
 use crate::scenario::Scenario;
-use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::Instant;
 use thiserror::Error;
@@ -93,73 +93,6 @@ pub enum Event {
     StageFinished(&'static str, f64),
 }
 
-/// One `expect:` entry checked against the final world.
-#[derive(Debug, Clone, Serialize)]
-pub struct ExpectResult {
-    /// The item.
-    pub item: String,
-    /// Where it had to be.
-    pub expected: String,
-    /// Where it is (`None`: on no row and not at the buffer).
-    pub found: Option<String>,
-    /// How it had to stand, if the scenario says.
-    pub orientation: Option<crate::world::Orientation>,
-    /// How it stands.
-    pub found_orientation: crate::world::Orientation,
-    /// Whether they agree.
-    pub ok: bool,
-}
-
-/// The outcome of `shelfbot run`, written as `report.json`.
-#[derive(Debug, Clone, Serialize)]
-pub struct Report {
-    /// Scenario name.
-    pub scenario: String,
-    /// Whether every `expect:` entry holds.
-    pub success: bool,
-    /// Why not, when not.
-    pub reason: Option<String>,
-    /// What perception saw, row by row.
-    pub perception: Perception,
-    /// The flagged items.
-    pub anomalies: Vec<Anomaly>,
-    /// Where each flagged item was to go.
-    pub corrections: Vec<Correction>,
-    /// The plan, one action per entry, as `(name arg ...)`.
-    pub plan: Vec<String>,
-    /// The plan's cost.
-    pub plan_cost: f64,
-    /// Search statistics of the first planning call.
-    pub search: SearchStats,
-    /// Every planning call: the first plan and each replan, with its first and final cost,
-    /// improvements, proven optimality, time and budget.
-    pub planning: Vec<PlanningRecord>,
-    /// Which robot ran the plan (`mock`, `rtde://HOST:PORT`).
-    pub driver: String,
-    /// Every executed action in order, over all plans.
-    pub executed: Vec<ExecutedAction>,
-    /// Every failure during execution.
-    pub failures: Vec<FailureRecord>,
-    /// Every new plan made after a failure.
-    pub replans: Vec<ReplanRecord>,
-    /// What the robot saw that the knowledge learnt (`+(fact)`, `-(fact)`).
-    pub observations: Vec<String>,
-    /// Goal changes made when items turned out to be gone.
-    pub notes: Vec<String>,
-    /// The robot's motion (base pose, joints), sampled every 0.1 s of robot time.
-    pub trace: Vec<TraceSample>,
-    /// The `expect:` checks.
-    pub expect: Vec<ExpectResult>,
-    /// Wall time of each stage in milliseconds.
-    pub stages_ms: BTreeMap<String, f64>,
-    /// The signal that stopped the run (`SIGINT`, `SIGTERM`), if one did; `executed` then
-    /// ends with the action it stopped (status `interrupted`).
-    pub interrupted: Option<String>,
-    /// Where a resumed run carried on (`--resume`); `executed`, `failures` and `replans` then
-    /// cover every part of the run.
-    pub resumed: Option<Resumed>,
-}
-
 /// Options of a run.
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
@@ -200,45 +133,6 @@ pub fn planner_config(spec: &crate::scenario::PlanningSpec) -> planner::PlannerC
         }
     } else {
         planner::PlannerConfig::anytime(budget)
-    }
-}
-
-/// One planning call of a run (the first plan, or a replan after a failure).
-#[derive(Debug, Clone, Serialize)]
-pub struct PlanningRecord {
-    /// Which plan (0: the first, 1: after the first replan, ...).
-    pub plan: usize,
-    /// Whether a plan was found.
-    pub found: bool,
-    /// Cost of the first plan the search found.
-    pub first_cost: f64,
-    /// Cost of the plan used (the best found).
-    pub final_cost: f64,
-    /// How many times the anytime search improved on its first plan.
-    pub improvements: usize,
-    /// Whether the plan used is proven optimal.
-    pub proven_optimal: bool,
-    /// Wall time of the call (grounding and search), milliseconds.
-    pub time_ms: f64,
-    /// The budget of the call, seconds.
-    pub budget_s: f64,
-    /// Ground operators of the task searched.
-    pub ground_ops: usize,
-}
-
-impl PlanningRecord {
-    fn new(plan: usize, found: bool, stats: &SearchStats, budget_s: f64) -> Self {
-        PlanningRecord {
-            plan,
-            found,
-            first_cost: if found { stats.first_cost() } else { 0.0 },
-            final_cost: if found { stats.cost } else { 0.0 },
-            improvements: stats.improvements.len().saturating_sub(1),
-            proven_optimal: found && stats.proven_optimal,
-            time_ms: stats.translate_ms + stats.search_ms,
-            budget_s,
-            ground_ops: stats.ground_ops,
-        }
     }
 }
 

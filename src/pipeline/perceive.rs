@@ -14,95 +14,17 @@
 
 use std::path::PathBuf;
 
-use image::{Rgb, RgbImage};
-use serde::Serialize;
-
 use crate::perception::scan::{scan, Boxes, ShelfRow};
 use crate::perception::scene::{pipeline_rule, SceneOptions};
 use crate::perception::shelf::{
     render_layout, LayoutRow, PlacedItem, RenderedLayout, RowGeometry, ShelfLayout,
 };
-use crate::perception::{shared_encoder, Appearance, BBox, Detector, PerceptionError, Rule};
+use crate::perception::{shared_encoder, Appearance, Detector, PerceptionError, Rule};
+use crate::report::Perception;
 use crate::scenario::Scenario;
 use crate::world::Orientation;
 
 pub use crate::perception::scan::{Anomaly, AnomalyKind, DetectedItem, RowPerception};
-
-/// The perception stage's output.
-#[derive(Clone, Serialize)]
-pub struct Perception {
-    /// Per-row results (scenario row order).
-    pub rows: Vec<RowPerception>,
-    /// Flagged items.
-    pub anomalies: Vec<Anomaly>,
-    /// The encoder that produced the embeddings (empty when perception failed).
-    pub encoder: String,
-    /// The product detector that found the boxes (`classical` or `onnx`).
-    pub detector: String,
-    /// Why perception could not run, if it could not (then `rows` and `anomalies` are empty).
-    pub error: Option<String>,
-    /// The rendered shelf image perception worked on.
-    #[serde(skip)]
-    pub image: Option<RgbImage>,
-    /// The rows as [`scan`] got them (image order: geometry and records), so that the same
-    /// image can be scanned again (`perception detect --rows`).
-    #[serde(skip)]
-    pub scanned: Vec<ShelfRow>,
-}
-
-impl std::fmt::Debug for Perception {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Perception")
-            .field("rows", &self.rows)
-            .field("anomalies", &self.anomalies)
-            .field("encoder", &self.encoder)
-            .field("detector", &self.detector)
-            .field("error", &self.error)
-            .field("image", &self.image.as_ref().map(|i| i.dimensions()))
-            .finish()
-    }
-}
-
-impl Perception {
-    /// The rendered shelf with every detected box drawn: flagged ones in red, the rest green.
-    /// `None` when perception did not render.
-    pub fn annotated_image(&self) -> Option<RgbImage> {
-        let mut img = self.image.clone()?;
-        for r in &self.rows {
-            for b in &r.boxes {
-                let colour = if b.flagged.is_some() {
-                    Rgb([230, 20, 20])
-                } else {
-                    Rgb([20, 170, 60])
-                };
-                let thick = if b.flagged.is_some() { 3 } else { 1 };
-                draw_box(&mut img, &b.bbox, colour, thick);
-            }
-        }
-        Some(img)
-    }
-}
-
-fn draw_box(img: &mut RgbImage, b: &BBox, colour: Rgb<u8>, thick: u32) {
-    let (w, h) = img.dimensions();
-    if w == 0 || h == 0 {
-        return;
-    }
-    for t in 0..thick {
-        let x0 = b.x.saturating_sub(t + 1).min(w - 1);
-        let y0 = b.y.saturating_sub(t + 1).min(h - 1);
-        let x1 = (b.x + b.w + t).min(w - 1);
-        let y1 = (b.y + b.h + t).min(h - 1);
-        for x in x0..=x1 {
-            img.put_pixel(x, y0, colour);
-            img.put_pixel(x, y1, colour);
-        }
-        for y in y0..=y1 {
-            img.put_pixel(x0, y, colour);
-            img.put_pixel(x1, y, colour);
-        }
-    }
-}
 
 /// Pixels per metre of the rendered shelf (a 0.07 m wide carton is 45 px wide).
 pub const PX_PER_M: f64 = 640.0;

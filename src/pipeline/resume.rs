@@ -8,9 +8,9 @@
 
 use super::journal::{self, BadLine, Checkpoint, Entry, Journal};
 use crate::kb::{Fact, KbError, KnowledgeBase};
+use crate::report::Resumed;
 use crate::scenario::Scenario;
 use crate::skills::exec::{ActionRecord, FailureRecord, ReplanRecord};
-use serde::Serialize;
 
 /// Why a journal cannot be resumed.
 #[derive(Debug, thiserror::Error)]
@@ -45,28 +45,6 @@ pub enum ResumeError {
         /// The file.
         path: String,
     },
-}
-
-/// What `report.json` says about a resumed run.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
-pub struct Resumed {
-    /// How many times the run was resumed (1: once).
-    pub times: usize,
-    /// Actions that had ended before this part (the first `after_actions` of `executed`).
-    pub after_actions: usize,
-    /// The signal that stopped the part before, if one did (nothing: killed).
-    pub previous_interruption: Option<String>,
-    /// Actions that had started but not finished, re-observed.
-    pub uncertain: Vec<String>,
-    /// What the re-observation taught the knowledge base.
-    pub learnt: Vec<String>,
-    /// The plan made from the rebuilt state.
-    pub plan: Vec<String>,
-    /// Journal lines read.
-    pub journal_lines: usize,
-    /// The line that could not be read, if one could not (it and the lines after it were
-    /// dropped).
-    pub journal_problem: Option<BadLine>,
 }
 
 /// An interrupted run as its journal records it.

@@ -1,24 +1,28 @@
-//! # report: a run's report as a self-contained HTML page
+//! # report: the run's record and its renderings
 //!
-//! Owns `report.html`, written by `shelfbot run` next to `report.json`: the shelf image with
+//! Owns the [`Report`] type that `report.json` serialises (and the records of each stage in
+//! it), and `report.html`, written by `shelfbot run` next to `report.json`: the shelf image with
 //! the detected boxes and the flagged item, the per-item outlier scores as box plots, the
 //! store map with the base's path, joint positions and velocities over time, and the plan
 //! with each action's status, the failures and the replans. Everything is inline (SVG plots,
 //! the PNG as a data URI): the page needs no network.
 //!
-//! May depend on: pipeline (the `Report`), scenario (the map), perception (score types),
-//! skills (the motion trace type).
+//! May depend on: world (the map), perception (anomaly and score types), planner (search
+//! statistics), skills (executed actions, failures, replans, the motion trace type).
 
 // HTML is written line by line; a trailing `\n` per element keeps the page readable.
 #![allow(clippy::write_with_newline)]
 
 pub mod plots;
+mod record;
 #[cfg(feature = "rerun")]
 pub mod rerun_log;
 
-use crate::pipeline::Report;
-use crate::scenario::Scenario;
+use crate::world::World;
 use base64::Engine;
+pub use record::{
+    BadLine, Correction, ExecutedAction, ExpectResult, Perception, PlanningRecord, Report, Resumed,
+};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -41,16 +45,28 @@ font-size:14px;text-align:left}th{background:#f0f0f0}.ok{color:#1a7f37;font-weig
 .bad{color:#c62828;font-weight:bold}.plot{overflow-x:auto}img.shelf{max-width:100%;\
 border:1px solid #ccc}code{font-size:13px}";
 
-/// The HTML page of a run. `shelf_png`: the rendered shelf with boxes (PNG bytes), if any.
+/// The HTML page of a run: `world` is the store the run was in (for the map), `description`
+/// the scenario's, `shelf_png` the rendered shelf with boxes (PNG bytes), if any.
 ///
 /// ```no_run
 /// let s = shelfbot::scenario::Scenario::load("scenarios/misplaced_item.yaml").unwrap();
 /// let r = shelfbot::pipeline::run(&s, &Default::default(), &mut |_| {}).unwrap();
-/// let page = shelfbot::report::html(&r, &s, None);
+/// let page = shelfbot::report::html(&r, &s.world, &s.spec.description, None);
 /// assert!(page.contains("<svg"));
 /// ```
-pub fn html(report: &Report, scenario: &Scenario, shelf_png: Option<&[u8]>) -> String {
+pub fn html(report: &Report, world: &World, description: &str, shelf_png: Option<&[u8]>) -> String {
     let mut h = String::new();
+    outcome_section(&mut h, report, description);
+    perception_section(&mut h, report, shelf_png);
+    decision_section(&mut h, report);
+    execution_section(&mut h, report, world);
+    expect_section(&mut h, report);
+    h.push_str("</body></html>\n");
+    h
+}
+
+/// The page head, the outcome, a resumption, the driver and the stage times.
+fn outcome_section(h: &mut String, report: &Report, description: &str) {
     let _ = write!(
         h,
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
@@ -61,7 +77,7 @@ pub fn html(report: &Report, scenario: &Scenario, shelf_png: Option<&[u8]>) -> S
         h,
         "<h1>{}</h1><p>{}</p><p id=\"outcome\" class=\"{}\">{}</p>",
         escape(&report.scenario),
-        escape(&scenario.spec.description),
+        escape(description),
         if report.success { "ok" } else { "bad" },
         if report.success {
             "success".to_string()
@@ -101,7 +117,11 @@ pub fn html(report: &Report, scenario: &Scenario, shelf_png: Option<&[u8]>) -> S
         let _ = write!(h, "{} {:.1} ms; ", escape(k), v);
     }
     h.push_str("</p>\n");
+}
 
+/// What the robot saw: the shelf image, the perception configuration, the anomalies and the
+/// outlier scores per row.
+fn perception_section(h: &mut String, report: &Report, shelf_png: Option<&[u8]>) {
     h.push_str("<h2>What the robot saw</h2>\n");
     match shelf_png {
         Some(png) => {
@@ -160,7 +180,10 @@ pub fn html(report: &Report, scenario: &Scenario, shelf_png: Option<&[u8]>) -> S
         "<h3>Outlier scores per row</h3><div class=\"plot\" id=\"scores\">{}</div>\n",
         plots::scores_svg(&rows)
     );
+}
 
+/// What it decided: the corrections and the plan.
+fn decision_section(h: &mut String, report: &Report) {
     h.push_str("<h2>What it decided</h2><table id=\"corrections\"><tr><th>item</th><th>from</th><th>to</th><th>why</th></tr>");
     for c in &report.corrections {
         let _ = write!(
@@ -177,7 +200,10 @@ pub fn html(report: &Report, scenario: &Scenario, shelf_png: Option<&[u8]>) -> S
         let _ = write!(h, "<li><code>{}</code></li>", escape(s));
     }
     h.push_str("</ol>\n");
+}
 
+/// What it did: the executed actions, the failures, the replans, the notes and the motion.
+fn execution_section(h: &mut String, report: &Report, world: &World) {
     h.push_str("<h2>What it did</h2><table id=\"executed\"><tr><th>plan</th><th>#</th><th>action</th><th>status</th><th>time (s)</th><th>detail</th></tr>");
     for a in &report.executed {
         let _ = write!(
@@ -231,9 +257,13 @@ pub fn html(report: &Report, scenario: &Scenario, shelf_png: Option<&[u8]>) -> S
     let _ = write!(
         h,
         "<h3>Base path</h3><div class=\"plot\" id=\"map\">{}</div>\n<h3>Arm motion</h3><div class=\"plot\" id=\"joints\">{}</div>\n",
-        plots::map_svg(&scenario.world, &report.trace),
+        plots::map_svg(world, &report.trace),
         plots::joints_svg(&report.trace)
     );
+}
+
+/// The `expect:` checks and what the knowledge base learnt.
+fn expect_section(h: &mut String, report: &Report) {
     h.push_str("<h2>Expectations</h2><table id=\"expect\"><tr><th>item</th><th>expected</th><th>found</th><th></th></tr>");
     for e in &report.expect {
         let _ = write!(
@@ -255,14 +285,17 @@ pub fn html(report: &Report, scenario: &Scenario, shelf_png: Option<&[u8]>) -> S
             escape(&report.observations.join(" "))
         );
     }
-    h.push_str("</body></html>\n");
-    h
 }
 
 /// Writes `dir/report.html` (the shelf image is read from `dir/shelf.png` when present).
-pub fn write(dir: &Path, report: &Report, scenario: &Scenario) -> std::io::Result<PathBuf> {
+pub fn write(
+    dir: &Path,
+    report: &Report,
+    world: &World,
+    description: &str,
+) -> std::io::Result<PathBuf> {
     let png = std::fs::read(dir.join("shelf.png")).ok();
     let path = dir.join("report.html");
-    std::fs::write(&path, html(report, scenario, png.as_deref()))?;
+    std::fs::write(&path, html(report, world, description, png.as_deref()))?;
     Ok(path)
 }

@@ -1,15 +1,15 @@
 //! The run as a rerun recording (`shelfbot run --rerun FILE.rrd`, feature `rerun`): the shelf
 //! image, the anomalies, the plan, the store map, and the base and arm over robot time.
 
-use crate::pipeline::Report;
-use crate::scenario::Scenario;
+use super::Report;
+use crate::world::World;
 use std::path::Path;
 
 /// Writes the run to `path` (an `.rrd` file for the rerun viewer, 0.36).
 pub fn write_rrd(
     path: &Path,
     report: &Report,
-    scenario: &Scenario,
+    world: &World,
     shelf_png: Option<&[u8]>,
 ) -> Result<(), Box<dyn std::error::Error>> {
     let rec = rerun::RecordingStreamBuilder::new("shelfbot").save(path)?;
@@ -38,7 +38,7 @@ pub fn write_rrd(
         plan.push_str(&format!("\n\nreplan {}:\n{}", r.plan, r.steps.join("\n")));
     }
     rec.log_static("plan", &rerun::TextDocument::new(plan))?;
-    let w = &scenario.world;
+    let w = world;
     let cells: Vec<[f32; 3]> = (0..w.height)
         .flat_map(|y| (0..w.width).map(move |x| (x, y)))
         .filter(|(x, y)| w.occupied[y * w.width + x])
