@@ -6,7 +6,7 @@ use crate::perception::Detector;
 use crate::scenario::Scenario;
 use anyhow::Context;
 use clap::Args;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// `shelfbot run SCENARIO [--out DIR] [--driver mock|rtde://HOST] [--detector classical|onnx]`.
 #[derive(Debug, Args)]
@@ -208,15 +208,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let journal_path = out.join(super::journal::FILE_NAME);
     let resume = if args.resume {
-        let r = resume_point(&journal_path, &scenario)?;
-        let now = super::driver_name(&driver);
-        if r.driver != now {
-            println!(
-                "   note: the interrupted run drove {}, this one drives {now}",
-                r.driver
-            );
-        }
-        Some(r)
+        Some(resume_from(&journal_path, &scenario, &driver)?)
     } else {
         None
     };
@@ -235,8 +227,38 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
     let report = super::run(&scenario, &options, &mut |e| progress.on(e));
     progress.bar.finish_and_clear();
     let report = report?;
+    let (path, html) = write_outputs(args, &out, &report, &scenario)?;
+    print_outcome(args, &out, &report, &path, &html)
+}
+
+/// The interrupted run whose journal is `journal_path`, with a note when it drove another
+/// robot.
+fn resume_from(
+    journal_path: &Path,
+    scenario: &Scenario,
+    driver: &super::DriverSpec,
+) -> anyhow::Result<super::ResumePoint> {
+    let r = resume_point(journal_path, scenario)?;
+    let now = super::driver_name(driver);
+    if r.driver != now {
+        println!(
+            "   note: the interrupted run drove {}, this one drives {now}",
+            r.driver
+        );
+    }
+    Ok(r)
+}
+
+/// Writes `report.json`, `shelf.png`, `report.html` (and the rerun recording when asked) into
+/// `out`; returns the paths of the JSON and the HTML.
+fn write_outputs(
+    args: &RunArgs,
+    out: &Path,
+    report: &super::Report,
+    scenario: &Scenario,
+) -> anyhow::Result<(PathBuf, PathBuf)> {
     let path = out.join("report.json");
-    super::journal::write_atomic(&path, serde_json::to_string_pretty(&report)?.as_bytes())
+    super::journal::write_atomic(&path, serde_json::to_string_pretty(report)?.as_bytes())
         .with_context(|| format!("writing {}", path.display()))?;
     // The rendered shelf with the detected boxes (flagged in red); report.html embeds it.
     if let Some(img) = report.perception.annotated_image() {
@@ -245,15 +267,28 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
             .with_context(|| format!("writing {}", png.display()))?;
         println!("shelf image: {}", png.display());
     }
-    let html = crate::report::write(&out, &report, &scenario.world, &scenario.spec.description)
+    let html = crate::report::write(out, report, &scenario.world, &scenario.spec.description)
         .with_context(|| format!("writing {}", out.join("report.html").display()))?;
     #[cfg(feature = "rerun")]
     if let Some(rrd) = &args.rerun {
         let png = std::fs::read(out.join("shelf.png")).ok();
-        crate::report::rerun_log::write_rrd(rrd, &report, &scenario.world, png.as_deref())
+        crate::report::rerun_log::write_rrd(rrd, report, &scenario.world, png.as_deref())
             .map_err(|e| anyhow::anyhow!("writing {}: {e}", rrd.display()))?;
         println!("rerun recording: {}", rrd.display());
     }
+    #[cfg(not(feature = "rerun"))]
+    let _ = args;
+    Ok((path, html))
+}
+
+/// Prints the notes, the `expect:` checks and the outcome; returns the exit code.
+fn print_outcome(
+    args: &RunArgs,
+    out: &Path,
+    report: &super::Report,
+    path: &Path,
+    html: &Path,
+) -> anyhow::Result<u8> {
     for n in &report.notes {
         println!("   note: {n}");
     }

@@ -4,7 +4,7 @@
 //! buffer, its start), which product group each row is meant for, where every item stands.
 //! What perception adds: which items are out of context and where each one belongs.
 
-use super::perceive::AnomalyKind;
+use super::perceive::{Anomaly, AnomalyKind};
 use crate::kb::{Fact, KbError, KnowledgeBase};
 use crate::planner::ast::{Domain, Problem};
 use crate::report::{Correction, Perception};
@@ -145,12 +145,28 @@ pub fn add_goal(
     scenario: &Scenario,
     perception: &Perception,
 ) -> Result<Vec<Correction>, KbError> {
-    let world = &scenario.world;
-    let buffer = world.buffer_id.clone();
-    let mut corrections = Vec::new();
-    // free slots per row, minus what earlier corrections already claimed
-    // (flagged items leave their rows, so they count as room there)
-    let mut free: std::collections::BTreeMap<String, usize> = world
+    let mut goals = Goals {
+        kb,
+        scenario,
+        buffer: scenario.world.buffer_id.clone(),
+        free: free_slots(scenario, perception),
+        restocking: Vec::new(),
+        corrections: Vec::new(),
+    };
+    for a in &perception.anomalies {
+        match a.kind {
+            AnomalyKind::OutOfStock => goals.restock(a)?,
+            AnomalyKind::Misaligned => goals.realign(a)?,
+            AnomalyKind::Misplaced | AnomalyKind::Rearranged => goals.relocate(a)?,
+        }
+    }
+    Ok(goals.corrections)
+}
+
+/// Free slots per row, counting the flagged items that leave a row as room there.
+fn free_slots(scenario: &Scenario, perception: &Perception) -> BTreeMap<String, usize> {
+    scenario
+        .world
         .rows
         .iter()
         .map(|r| {
@@ -167,112 +183,125 @@ pub fn add_goal(
                 r.contents.iter().filter(|c| c.is_none()).count() + leaving,
             )
         })
-        .collect();
-    let mut restocking: Vec<String> = Vec::new();
-    for a in &perception.anomalies {
-        match a.kind {
-            AnomalyKind::OutOfStock => {
-                let group = world.row(&a.row).and_then(|r| r.group.clone());
-                let Some(group) = group else {
-                    corrections.push(Correction {
-                        item: String::new(),
-                        from: buffer.clone(),
-                        to: a.row.clone(),
-                        reason: format!(
-                            "row {} is out of stock, and no group is known for it",
-                            a.row
-                        ),
-                    });
-                    continue;
-                };
-                let slots = world.row(&a.row).map_or(0, |r| r.slots.len());
-                // the backroom inventory: what the records say stands at the buffer
-                let stock: Vec<String> = scenario
-                    .spec
-                    .buffer
-                    .stock
-                    .iter()
-                    .map(|i| i.value.clone())
-                    .filter(|i| world.item(i).is_some_and(|w| w.group == group))
-                    .filter(|i| !restocking.contains(i))
-                    .take(slots)
-                    .collect();
-                if stock.is_empty() {
-                    corrections.push(Correction {
-                        item: String::new(),
-                        from: buffer.clone(),
-                        to: a.row.clone(),
-                        reason: format!(
-                            "row {} is out of stock and the backroom has no {group}",
-                            a.row
-                        ),
-                    });
-                }
-                for i in stock {
-                    kb.add_goal(Fact::new("item-at", [i.as_str(), a.row.as_str()]), true)?;
-                    corrections.push(Correction {
-                        item: i.clone(),
-                        from: buffer.clone(),
-                        to: a.row.clone(),
-                        reason: format!(
-                            "row {} is out of stock: restock {group} from the backroom",
-                            a.row
-                        ),
-                    });
-                    restocking.push(i);
-                }
-            }
-            AnomalyKind::Misaligned => {
-                let Some(item) = &a.item else { continue };
-                kb.remove_fact(&Fact::new("aligned", [item.as_str()]));
-                kb.add_goal(Fact::new("aligned", [item.as_str()]), true)?;
-                kb.add_goal(Fact::new("item-at", [item.as_str(), a.row.as_str()]), true)?;
-                corrections.push(Correction {
-                    item: item.clone(),
-                    from: a.row.clone(),
-                    to: a.row.clone(),
-                    reason: "it does not stand like the row's other items: stand it up".into(),
-                });
-            }
-            AnomalyKind::Misplaced | AnomalyKind::Rearranged => {
-                let Some(item) = &a.item else { continue };
-                let (to, reason) = match (scenario.spec.goal.policy, &a.belongs_to) {
-                    (Policy::GroupRow, Some(row)) if free.get(row).copied().unwrap_or(0) > 0 => {
-                        if let Some(n) = free.get_mut(row) {
-                            *n -= 1;
-                        }
-                        (row.clone(), format!("it looks like the items of row {row}"))
-                    }
-                    (Policy::GroupRow, Some(row))
-                        if a.kind == AnomalyKind::Rearranged
-                            && world.row(row).is_some_and(|r| !r.slots.is_empty()) =>
-                    {
-                        // shuffled rows: the items leaving that row make room
-                        (
-                            row.clone(),
-                            format!("it looks like the items of row {row} (regroup)"),
-                        )
-                    }
-                    (Policy::GroupRow, Some(row)) => (
-                        buffer.clone(),
-                        format!("it looks like the items of row {row}, which has no free slot"),
-                    ),
-                    (Policy::GroupRow, None) => {
-                        (buffer.clone(), "it looks like no row's items".to_string())
-                    }
-                    (Policy::Buffer, _) => (buffer.clone(), "policy: buffer".to_string()),
-                };
-                kb.add_goal(Fact::new("item-at", [item.as_str(), to.as_str()]), true)?;
-                corrections.push(Correction {
-                    item: item.clone(),
-                    from: a.row.clone(),
-                    to,
-                    reason,
-                });
-            }
-        }
+        .collect()
+}
+
+/// The goal being written: one method per kind of anomaly, each adding its goal facts and
+/// its corrections.
+struct Goals<'a> {
+    kb: &'a mut KnowledgeBase,
+    scenario: &'a Scenario,
+    buffer: String,
+    /// Free slots per row, minus what earlier corrections already claimed.
+    free: BTreeMap<String, usize>,
+    /// Backroom items already sent to a row.
+    restocking: Vec<String>,
+    corrections: Vec<Correction>,
+}
+
+impl Goals<'_> {
+    fn correction(&mut self, item: &str, from: &str, to: &str, reason: String) {
+        self.corrections.push(Correction {
+            item: item.to_string(),
+            from: from.to_string(),
+            to: to.to_string(),
+            reason,
+        });
     }
-    Ok(corrections)
+
+    /// An out-of-stock row: restock its group from the backroom inventory (what the records
+    /// say stands at the buffer), up to the row's slots.
+    fn restock(&mut self, a: &Anomaly) -> Result<(), KbError> {
+        let world = &self.scenario.world;
+        let buffer = self.buffer.clone();
+        let Some(group) = world.row(&a.row).and_then(|r| r.group.clone()) else {
+            let why = format!(
+                "row {} is out of stock, and no group is known for it",
+                a.row
+            );
+            self.correction("", &buffer, &a.row, why);
+            return Ok(());
+        };
+        let slots = world.row(&a.row).map_or(0, |r| r.slots.len());
+        let stock: Vec<String> = self
+            .scenario
+            .spec
+            .buffer
+            .stock
+            .iter()
+            .map(|i| i.value.clone())
+            .filter(|i| world.item(i).is_some_and(|w| w.group == group))
+            .filter(|i| !self.restocking.contains(i))
+            .take(slots)
+            .collect();
+        if stock.is_empty() {
+            let why = format!(
+                "row {} is out of stock and the backroom has no {group}",
+                a.row
+            );
+            self.correction("", &buffer, &a.row, why);
+        }
+        for i in stock {
+            self.kb
+                .add_goal(Fact::new("item-at", [i.as_str(), a.row.as_str()]), true)?;
+            let why = format!(
+                "row {} is out of stock: restock {group} from the backroom",
+                a.row
+            );
+            self.correction(&i, &buffer, &a.row, why);
+            self.restocking.push(i);
+        }
+        Ok(())
+    }
+
+    /// A fallen item: stand it up where it is.
+    fn realign(&mut self, a: &Anomaly) -> Result<(), KbError> {
+        let Some(item) = &a.item else { return Ok(()) };
+        self.kb.remove_fact(&Fact::new("aligned", [item.as_str()]));
+        self.kb
+            .add_goal(Fact::new("aligned", [item.as_str()]), true)?;
+        self.kb
+            .add_goal(Fact::new("item-at", [item.as_str(), a.row.as_str()]), true)?;
+        let why = "it does not stand like the row's other items: stand it up".to_string();
+        self.correction(item, &a.row, &a.row, why);
+        Ok(())
+    }
+
+    /// A misplaced (or shuffled) item: to the row it looks like when that row has room (or
+    /// is being regrouped), else to the buffer.
+    fn relocate(&mut self, a: &Anomaly) -> Result<(), KbError> {
+        let Some(item) = &a.item else { return Ok(()) };
+        let world = &self.scenario.world;
+        let buffer = self.buffer.clone();
+        let (to, reason) = match (self.scenario.spec.goal.policy, &a.belongs_to) {
+            (Policy::GroupRow, Some(row)) if self.free.get(row).copied().unwrap_or(0) > 0 => {
+                if let Some(n) = self.free.get_mut(row) {
+                    *n -= 1;
+                }
+                (row.clone(), format!("it looks like the items of row {row}"))
+            }
+            (Policy::GroupRow, Some(row))
+                if a.kind == AnomalyKind::Rearranged
+                    && world.row(row).is_some_and(|r| !r.slots.is_empty()) =>
+            {
+                // shuffled rows: the items leaving that row make room
+                (
+                    row.clone(),
+                    format!("it looks like the items of row {row} (regroup)"),
+                )
+            }
+            (Policy::GroupRow, Some(row)) => (
+                buffer,
+                format!("it looks like the items of row {row}, which has no free slot"),
+            ),
+            (Policy::GroupRow, None) => (buffer, "it looks like no row's items".to_string()),
+            (Policy::Buffer, _) => (buffer, "policy: buffer".to_string()),
+        };
+        self.kb
+            .add_goal(Fact::new("item-at", [item.as_str(), to.as_str()]), true)?;
+        self.correction(item, &a.row, &to, reason);
+        Ok(())
+    }
 }
 
 /// Whether a plan for a task with fewer objects is a plan for the full task: true when no

@@ -193,18 +193,10 @@ fn run_stages(
         .planner
         .clone()
         .unwrap_or_else(|| planner_config(&scenario.spec.planning));
+    let budget_s = planner.timeout.map_or(0.0, |t| t.as_secs_f64());
 
     let s = stages.start("perception", on_event);
-    let perception = perceive::perceive_or_report(
-        scenario,
-        &perceive::PerceiveOptions {
-            detector: options.detector.clone(),
-            ..Default::default()
-        },
-    );
-    for a in &perception.anomalies {
-        on_event(&Event::Anomaly(a.clone()));
-    }
+    let perception = perception_stage(scenario, options, on_event);
     stages.finish(s, on_event);
 
     let s = stages.start("knowledge", on_event);
@@ -220,48 +212,13 @@ fn run_stages(
 
     let s = stages.start("planning", on_event);
     let planned = plan_stage(&domain, scenario, kb, &problem_name, &planner)?;
-    if let Some(p) = &planned.plan {
-        on_event(&Event::Plan(
-            p.steps.iter().map(|s| s.to_string()).collect(),
-            p.cost,
-        ));
-    }
-    let budget_s = planner.timeout.map_or(0.0, |t| t.as_secs_f64());
-    let mut planning = vec![PlanningRecord::new(
-        0,
-        planned.plan.is_some(),
-        &planned.stats,
-        budget_s,
-    )];
-    on_event(&Event::Planned(planning[0].clone()));
+    let first = planned_events(&planned, budget_s, on_event);
     stages.finish(s, on_event);
 
-    let mut report = Report {
-        scenario: scenario.spec.name.clone(),
-        success: false,
-        reason: None,
-        anomalies: perception.anomalies.clone(),
-        perception,
-        corrections,
-        plan: vec![],
-        plan_cost: 0.0,
-        search: planned.stats.clone(),
-        planning: vec![],
-        driver: driver_name(&options.driver),
-        executed: vec![],
-        failures: vec![],
-        replans: vec![],
-        observations: vec![],
-        notes: vec![],
-        trace: vec![],
-        expect: vec![],
-        stages_ms: BTreeMap::new(),
-        interrupted: None,
-        resumed: None,
-    };
+    let mut report = started_report(scenario, options, perception, corrections, &planned);
     let Some(plan) = planned.plan else {
         report.reason = Some(no_plan_reason(&planned.outcome, &planner));
-        report.planning = planning;
+        report.planning = vec![first];
         report.stages_ms = stages.ms;
         return Ok(report);
     };
@@ -284,12 +241,97 @@ fn run_stages(
     )?;
     stages.finish(s, on_event);
 
+    let mut planning = vec![first];
     planning.extend(
         execution
             .replans
             .iter()
             .map(|r| PlanningRecord::new(r.plan, r.found, &r.search, budget_s)),
     );
+    report.planning = planning;
+    report.stages_ms = stages.ms;
+    Ok(executed_report(report, scenario, &plan, execution))
+}
+
+/// Perception of the scenario's shelves, each anomaly reported as an event.
+fn perception_stage(
+    scenario: &Scenario,
+    options: &RunOptions,
+    on_event: &mut dyn FnMut(&Event),
+) -> Perception {
+    let perception = perceive::perceive_or_report(
+        scenario,
+        &perceive::PerceiveOptions {
+            detector: options.detector.clone(),
+            ..Default::default()
+        },
+    );
+    for a in &perception.anomalies {
+        on_event(&Event::Anomaly(a.clone()));
+    }
+    perception
+}
+
+/// The events of the first planning call (the plan, if one, and the call's record); the
+/// record is returned for the report.
+fn planned_events(
+    planned: &Planned,
+    budget_s: f64,
+    on_event: &mut dyn FnMut(&Event),
+) -> PlanningRecord {
+    if let Some(p) = &planned.plan {
+        on_event(&Event::Plan(
+            p.steps.iter().map(|s| s.to_string()).collect(),
+            p.cost,
+        ));
+    }
+    let record = PlanningRecord::new(0, planned.plan.is_some(), &planned.stats, budget_s);
+    on_event(&Event::Planned(record.clone()));
+    record
+}
+
+/// The report as it stands before execution: what perception saw, the corrections, the first
+/// search's statistics.
+fn started_report(
+    scenario: &Scenario,
+    options: &RunOptions,
+    perception: Perception,
+    corrections: Vec<Correction>,
+    planned: &Planned,
+) -> Report {
+    Report {
+        scenario: scenario.spec.name.clone(),
+        success: false,
+        reason: None,
+        anomalies: perception.anomalies.clone(),
+        perception,
+        corrections,
+        plan: vec![],
+        plan_cost: 0.0,
+        search: planned.stats.clone(),
+        planning: vec![],
+        driver: driver_name(&options.driver),
+        executed: vec![],
+        failures: vec![],
+        replans: vec![],
+        observations: vec![],
+        notes: vec![],
+        trace: vec![],
+        expect: vec![],
+        stages_ms: BTreeMap::new(),
+        interrupted: None,
+        resumed: None,
+    }
+}
+
+/// The report completed with what execution did: the outcome, the executed actions, the
+/// failures and replans, the final store checked against `expect:`.
+fn executed_report(
+    mut report: Report,
+    scenario: &Scenario,
+    plan: &planner::Plan,
+    execution: Execution,
+) -> Report {
     let expect = expect_results(scenario, &execution);
     let failed = unmet_expectations(&expect);
     report.reason = if let Some(why) = &execution.interrupted {
@@ -304,7 +346,6 @@ fn run_stages(
     report.success = report.reason.is_none();
     report.plan = plan.steps.iter().map(|s| s.to_string()).collect();
     report.plan_cost = plan.cost;
-    report.planning = planning;
     report.executed = execution.executed;
     report.failures = execution.failures;
     report.replans = execution.replans;
@@ -312,14 +353,13 @@ fn run_stages(
     report.notes = execution.notes;
     report.trace = execution.trace;
     report.expect = expect;
-    report.stages_ms = stages.ms;
     report.interrupted = execution.interrupted;
     report.resumed = execution.resumed.map(|(learnt, plan)| Resumed {
         learnt,
         plan,
         ..Default::default()
     });
-    Ok(report)
+    report
 }
 
 /// Stage wall times, reported as they end.

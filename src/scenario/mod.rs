@@ -199,6 +199,37 @@ fn check_planning(spec: &ScenarioFile, path: &Path, text: &str) -> Result<(), Sc
 
 /// Cross-reference checks: every id unique, every reference resolves, every item in one slot.
 fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
+    check_ids(spec, path)?;
+    let known = Known::new(spec);
+    check_item_groups(spec, path, &known)?;
+    check_placement(spec, path, &known)?;
+    check_faults(spec, path, &known)?;
+    check_expect(spec, path, &known)
+}
+
+/// The ids a scenario declares, by kind.
+struct Known<'a> {
+    groups: HashSet<&'a str>,
+    items: HashSet<&'a str>,
+    rows: HashSet<&'a str>,
+}
+
+impl<'a> Known<'a> {
+    fn new(spec: &'a ScenarioFile) -> Self {
+        Known {
+            groups: spec.groups.iter().map(|g| g.id.value.as_str()).collect(),
+            items: spec.items.iter().map(|i| i.id.value.as_str()).collect(),
+            rows: spec
+                .shelves
+                .iter()
+                .flat_map(|s| s.rows.iter().map(|r| r.id.value.as_str()))
+                .collect(),
+        }
+    }
+}
+
+/// Every group, shelf, row and item id is a valid PDDL name, declared once.
+fn check_ids(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
     let mut ids: HashSet<String> = HashSet::new();
     let mut declare = |id: &Id, what: &str| -> Result<(), ScenarioError> {
         if !is_pddl_name(&id.value) {
@@ -232,15 +263,13 @@ fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
     for i in &spec.items {
         declare(&i.id, "item")?;
     }
-    let groups: HashSet<&str> = spec.groups.iter().map(|g| g.id.value.as_str()).collect();
-    let items: HashSet<&str> = spec.items.iter().map(|i| i.id.value.as_str()).collect();
-    let rows: HashSet<&str> = spec
-        .shelves
-        .iter()
-        .flat_map(|s| s.rows.iter().map(|r| r.id.value.as_str()))
-        .collect();
+    Ok(())
+}
+
+/// Every item's group exists.
+fn check_item_groups(spec: &ScenarioFile, path: &Path, known: &Known) -> Result<(), ScenarioError> {
     for i in &spec.items {
-        if !groups.contains(i.group.value.as_str()) {
+        if !known.groups.contains(i.group.value.as_str()) {
             return Err(invalid(
                 path,
                 &i.group,
@@ -248,38 +277,42 @@ fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
             ));
         }
     }
+    Ok(())
+}
+
+/// Every row's group exists, and every item stands in exactly one place: one slot or the
+/// buffer's stock.
+fn check_placement(spec: &ScenarioFile, path: &Path, known: &Known) -> Result<(), ScenarioError> {
     let mut placed: HashSet<&str> = HashSet::new();
-    for s in &spec.shelves {
-        for r in &s.rows {
-            if let Some(g) = &r.group {
-                if !groups.contains(g.value.as_str()) {
-                    return Err(invalid(
-                        path,
-                        g,
-                        format!("row `{}`: unknown group `{}`", r.id.value, g.value),
-                    ));
-                }
+    for r in spec.shelves.iter().flat_map(|s| &s.rows) {
+        if let Some(g) = &r.group {
+            if !known.groups.contains(g.value.as_str()) {
+                return Err(invalid(
+                    path,
+                    g,
+                    format!("row `{}`: unknown group `{}`", r.id.value, g.value),
+                ));
             }
-            for slot in r.slots.iter().flatten() {
-                if !items.contains(slot.value.as_str()) {
-                    return Err(invalid(
-                        path,
-                        slot,
-                        format!("row `{}`: unknown item `{}`", r.id.value, slot.value),
-                    ));
-                }
-                if !placed.insert(slot.value.as_str()) {
-                    return Err(invalid(
-                        path,
-                        slot,
-                        format!("item `{}` is in two slots", slot.value),
-                    ));
-                }
+        }
+        for slot in r.slots.iter().flatten() {
+            if !known.items.contains(slot.value.as_str()) {
+                return Err(invalid(
+                    path,
+                    slot,
+                    format!("row `{}`: unknown item `{}`", r.id.value, slot.value),
+                ));
+            }
+            if !placed.insert(slot.value.as_str()) {
+                return Err(invalid(
+                    path,
+                    slot,
+                    format!("item `{}` is in two slots", slot.value),
+                ));
             }
         }
     }
     for id in &spec.buffer.stock {
-        if !items.contains(id.value.as_str()) {
+        if !known.items.contains(id.value.as_str()) {
             return Err(invalid(
                 path,
                 id,
@@ -297,18 +330,25 @@ fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
             ));
         }
     }
-    for i in &spec.items {
-        if !placed.contains(i.id.value.as_str()) {
-            return Err(invalid(
-                path,
-                &i.id,
-                format!(
-                    "item `{}` is in no slot and not in the buffer's stock",
-                    i.id.value
-                ),
-            ));
-        }
+    match spec
+        .items
+        .iter()
+        .find(|i| !placed.contains(i.id.value.as_str()))
+    {
+        Some(i) => Err(invalid(
+            path,
+            &i.id,
+            format!(
+                "item `{}` is in no slot and not in the buffer's stock",
+                i.id.value
+            ),
+        )),
+        None => Ok(()),
     }
+}
+
+/// Every fault names a known item, a cell on the map, an action number from 1.
+fn check_faults(spec: &ScenarioFile, path: &Path, known: &Known) -> Result<(), ScenarioError> {
     let width = spec
         .map
         .grid
@@ -321,7 +361,7 @@ fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
     for f in &spec.faults {
         match f {
             FaultSpec::GraspSlip { item, .. } | FaultSpec::MissingItem { item, .. } => {
-                if !items.contains(item.value.as_str()) {
+                if !known.items.contains(item.value.as_str()) {
                     return Err(invalid(
                         path,
                         item,
@@ -351,18 +391,21 @@ fn check(spec: &ScenarioFile, path: &Path) -> Result<(), ScenarioError> {
             _ => {}
         }
     }
+    Ok(())
+}
+
+/// Every `expect:` entry names a known item and a row, a product group or the buffer.
+fn check_expect(spec: &ScenarioFile, path: &Path, known: &Known) -> Result<(), ScenarioError> {
     for e in &spec.expect {
-        if !items.contains(e.item.value.as_str()) {
+        if !known.items.contains(e.item.value.as_str()) {
             return Err(invalid(
                 path,
                 &e.item,
                 format!("expect: unknown item `{}`", e.item.value),
             ));
         }
-        if !rows.contains(e.at.value.as_str())
-            && !groups.contains(e.at.value.as_str())
-            && e.at.value != spec.buffer.id
-        {
+        let at = e.at.value.as_str();
+        if !known.rows.contains(at) && !known.groups.contains(at) && at != spec.buffer.id {
             return Err(invalid(
                 path,
                 &e.at,
