@@ -1,13 +1,13 @@
 //! Operator signals for the long-running commands (`shelfbot run`, `shelfbot mock-ur`):
 //! SIGINT (Ctrl-C) and SIGTERM, through `tokio::signal` (no hand-written handlers).
 //!
-//! `shelfbot run` ([`watch`]): the first signal raises an [`Interrupt`], so the executor halts
+//! `shelfbot run` ([`watch`]): the first signal raises the run's interrupt, so the executor halts
 //! the running skill, stops the arm and the base, waits until the robot stands still and the
 //! run writes its report (exit 130 for SIGINT, 143 for SIGTERM); a second signal sends a stop
 //! command and exits at once with the same code. `shelfbot mock-ur` ([`first`]) shuts down on
 //! the first.
-
-use crate::skills::exec::Interrupt;
+//!
+//! May depend on: nothing in the crate.
 
 /// A signal that stops a command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -76,11 +76,14 @@ pub async fn first() -> std::io::Result<Signal> {
     Ok(next(&mut int, &mut term).await)
 }
 
-/// Handles SIGINT and SIGTERM on a background thread from now on: the first raises
-/// `interrupt` with the signal's name; a second one runs `stop` (a stop command to the robot,
-/// bounded by the caller) and exits the process at once with the signal's exit code.
-/// Returns when the handlers are installed.
-pub fn watch(interrupt: Interrupt, stop: impl FnOnce() + Send + 'static) -> std::io::Result<()> {
+/// Handles SIGINT and SIGTERM on a background thread from now on: the first calls `first`
+/// with the signal (`shelfbot run` raises its interrupt there); a second one runs `stop` (a
+/// stop command to the robot, bounded by the caller) and exits the process at once with the
+/// signal's exit code. Returns when the handlers are installed.
+pub fn watch(
+    first: impl FnOnce(Signal) + Send + 'static,
+    stop: impl FnOnce() + Send + 'static,
+) -> std::io::Result<()> {
     let (ready_tx, ready_rx) = std::sync::mpsc::channel::<std::io::Result<()>>();
     std::thread::Builder::new()
         .name("signals".into())
@@ -114,7 +117,7 @@ pub fn watch(interrupt: Interrupt, stop: impl FnOnce() + Send + 'static) -> std:
                     s.name()
                 );
                 tracing::warn!(signal = s.name(), "interrupted");
-                interrupt.raise(s.name());
+                first(s);
                 let s = next(&mut int, &mut term).await;
                 eprintln!("{} again: a stop command to the robot, then exit", s.name());
                 // the stop command may run its own runtime: not on this one's thread

@@ -213,7 +213,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
         None
     };
     let interrupt = crate::skills::exec::Interrupt::default();
-    crate::signals::watch(interrupt.clone(), stop_command(&driver))
+    let raised = interrupt.clone();
+    crate::signals::watch(move |s| raised.raise(s.name()), stop_command(&driver))
         .context("installing the SIGINT/SIGTERM handlers")?;
     let options = RunOptions {
         driver,

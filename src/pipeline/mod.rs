@@ -4,7 +4,8 @@
 //! stage as it happens through a callback, checks the outcome against the scenario's
 //! `expect:` and produces the [`Report`] written to `report.json`.
 //!
-//! May depend on: every stage (it is the top of the crate).
+//! May depend on: world, scenario, perception, kb, planner, kinematics, drivers, skills,
+//! report, signals (it is the top of the crate).
 // Errors are rare and carry their full context (names, types, positions) for the user.
 #![allow(clippy::result_large_err)]
 
