@@ -1,10 +1,7 @@
 //! The `shelfbot run` and `shelfbot kb` commands: exit codes, report.json, emitted problem.
 
-use assert_cmd::Command;
-
-fn shelfbot() -> Command {
-    Command::cargo_bin("shelfbot").unwrap()
-}
+mod common;
+use common::shelfbot;
 
 #[test]
 fn run_writes_a_report_and_exits_zero() {

@@ -1,6 +1,8 @@
 //! `docs/new-anomaly-type.md` is followed: its PDDL action and behaviour tree are the ones in
 //! the code, its goal code is in `add_goal`, and its scenario runs and ends as it says.
 
+mod common;
+
 fn blocks(doc: &str, lang: &str) -> Vec<String> {
     let fence = format!("```{lang}\n");
     let mut out = Vec::new();
@@ -56,8 +58,7 @@ fn the_guide_shows_the_real_pddl_tree_and_goal_code() {
         "goal code is not in add_goal"
     );
     // and the domain with the action passes `check`
-    let out = assert_cmd::Command::cargo_bin("shelfbot")
-        .unwrap()
+    let out = common::shelfbot()
         .args(["check", "domains/store.pddl"])
         .output()
         .unwrap();

@@ -1,13 +1,12 @@
 //! `shelfbot run --out DIR` writes the rendered shelf with the detected boxes next to
 //! report.json: the flagged box in red.
 
-use assert_cmd::Command;
+mod common;
 
 #[test]
 fn run_writes_the_shelf_image_with_the_flagged_box_in_red() {
     let dir = tempfile::tempdir().unwrap();
-    let out = Command::cargo_bin("shelfbot")
-        .unwrap()
+    let out = common::shelfbot()
         .args(["run", "scenarios/misplaced_item.yaml", "--out"])
         .arg(dir.path())
         .output()

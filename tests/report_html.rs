@@ -1,7 +1,8 @@
 //! `shelfbot run` writes a self-contained `report.html`; headless Chromium opens it, the
 //! images and plots are there, and a screenshot is saved (`target/report-html/`).
 
-use assert_cmd::Command;
+mod common;
+
 use std::path::{Path, PathBuf};
 
 fn chromium() -> Option<PathBuf> {
@@ -32,8 +33,7 @@ fn headless(bin: &Path, profile: &Path) -> std::process::Command {
 #[test]
 fn report_html_is_self_contained_and_renders_in_chromium() {
     let dir = tempfile::tempdir().unwrap();
-    let out = Command::cargo_bin("shelfbot")
-        .unwrap()
+    let out = common::shelfbot()
         .args(["run", "scenarios/fault_grasp_slip.yaml", "--out"])
         .arg(dir.path())
         .output()

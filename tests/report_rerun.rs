@@ -2,14 +2,15 @@
 //! reads back.
 #![cfg(feature = "rerun")]
 
+mod common;
+
 use rerun::external::re_log_encoding::DecoderApp;
 
 #[test]
 fn the_run_is_recorded_and_reads_back() {
     let dir = tempfile::tempdir().unwrap();
     let rrd = dir.path().join("run.rrd");
-    let out = assert_cmd::Command::cargo_bin("shelfbot")
-        .unwrap()
+    let out = common::shelfbot()
         .args(["run", "scenarios/misplaced_item.yaml", "--out"])
         .arg(dir.path())
         .arg("--rerun")

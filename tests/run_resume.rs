@@ -4,6 +4,8 @@
 //! SIGINT-like interrupts halt mid-action; bad journals are reported and the good lines used;
 //! journals of other scenarios are refused.
 
+mod common;
+
 use rand::{Rng, SeedableRng};
 use shelfbot::pipeline::journal::{self, Checkpoint, Entry};
 use shelfbot::pipeline::{self, Report, ResumeError, ResumePoint, RunOptions};
@@ -328,12 +330,10 @@ fn journals_of_other_scenarios_versions_and_finished_runs_are_refused() {
 /// with none, is refused with a message that names the file.
 #[test]
 fn cli_sigterm_exits_143_and_resume_completes_or_refuses() {
-    use assert_cmd::cargo::CommandCargoExt;
     use std::io::BufRead;
     use std::process::{Command, Stdio};
     let dir = tempfile::tempdir().unwrap();
-    let mut child = Command::cargo_bin("shelfbot")
-        .unwrap()
+    let mut child = common::shelfbot_process()
         .args(["run", "scenarios/two_misplaced.yaml", "--out"])
         .arg(dir.path())
         .stdout(Stdio::piped())
@@ -370,8 +370,7 @@ fn cli_sigterm_exits_143_and_resume_completes_or_refuses() {
     assert!(done >= 1);
 
     // another scenario's journal: refused before anything runs
-    let refused = Command::cargo_bin("shelfbot")
-        .unwrap()
+    let refused = common::shelfbot_process()
         .args(["run", SCENARIO, "--resume", "--out"])
         .arg(dir.path())
         .output()
@@ -384,8 +383,7 @@ fn cli_sigterm_exits_143_and_resume_completes_or_refuses() {
         "{err}"
     );
     let none = tempfile::tempdir().unwrap();
-    let missing = Command::cargo_bin("shelfbot")
-        .unwrap()
+    let missing = common::shelfbot_process()
         .args(["run", SCENARIO, "--resume", "--out"])
         .arg(none.path())
         .output()
@@ -395,8 +393,7 @@ fn cli_sigterm_exits_143_and_resume_completes_or_refuses() {
     assert!(err.contains("journal.jsonl"), "{err}");
 
     // the same scenario carries on to success
-    let resumed = Command::cargo_bin("shelfbot")
-        .unwrap()
+    let resumed = common::shelfbot_process()
         .args(["run", "scenarios/two_misplaced.yaml", "--resume", "--out"])
         .arg(dir.path())
         .output()

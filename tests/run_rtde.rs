@@ -5,7 +5,8 @@
 //! controller's watchdog stops the arm, the journal holds every finished action, and
 //! `--resume` completes the scenario.
 
-use assert_cmd::cargo::CommandCargoExt;
+mod common;
+
 use shelfbot::drivers::native::{RtdeConfig, RtdeReceive};
 use std::io::BufRead;
 use std::net::TcpStream;
@@ -27,8 +28,7 @@ impl Drop for Kill {
 /// controller's defaults, which the drivers tests use) with `mock_args`, and waits until it
 /// listens.
 fn start_mock_ur(rtde: u16, mock_args: &[&str]) -> Kill {
-    let mock = Command::cargo_bin("shelfbot")
-        .unwrap()
+    let mock = common::shelfbot_process()
         .args(["mock-ur", "--rtde-port", &rtde.to_string()])
         .args(["--dashboard-port", &(rtde - 5).to_string()])
         .args(["--script-port", &(rtde - 3).to_string()])
@@ -54,8 +54,7 @@ fn start_mock_ur(rtde: u16, mock_args: &[&str]) -> Kill {
 fn run_against_mock_ur(rtde: u16, mock_args: &[&str]) -> serde_json::Value {
     let _mock = start_mock_ur(rtde, mock_args);
     let dir = tempfile::tempdir().unwrap();
-    let out = Command::cargo_bin("shelfbot")
-        .unwrap()
+    let out = common::shelfbot_process()
         .args(["run", SCENARIO, "--driver"])
         .arg(format!("rtde://127.0.0.1:{rtde}"))
         .arg("--out")
@@ -115,7 +114,7 @@ fn a_protective_stop_on_the_controller_is_unlocked_and_replanned() {
 /// `shelfbot run` against it; its stdout lines are collected as they come, and its stderr
 /// lines, marked `stderr: `.
 fn start_run(rtde: u16, out: &std::path::Path, resume: bool) -> (Kill, Arc<Mutex<Vec<String>>>) {
-    let mut cmd = Command::cargo_bin("shelfbot").unwrap();
+    let mut cmd = common::shelfbot_process();
     cmd.args(["run", SCENARIO, "--driver"])
         .arg(format!("rtde://127.0.0.1:{rtde}"))
         .arg("--out")

@@ -1,7 +1,7 @@
 //! `shelfbot scenario validate` rejects broken scenarios with the line and the key at fault;
 //! `shelfbot scenario schema` is the committed `docs/scenario.schema.json`.
 
-use assert_cmd::Command;
+mod common;
 
 /// (what is broken, text replaced, replacement, the key the error must name)
 const BROKEN: &[(&str, &str, &str, &str)] = &[
@@ -95,8 +95,7 @@ fn broken_scenarios_are_rejected_with_line_and_key() {
             + 1;
         let path = dir.path().join("broken.yaml");
         std::fs::write(&path, &text).unwrap();
-        let out = Command::cargo_bin("shelfbot")
-            .unwrap()
+        let out = common::shelfbot()
             .args(["scenario", "validate"])
             .arg(&path)
             .output()
@@ -120,8 +119,7 @@ fn every_shipped_scenario_validates() {
         .map(|e| e.path())
         .filter(|p| p.extension().is_some_and(|x| x == "yaml"))
         .collect();
-    let out = Command::cargo_bin("shelfbot")
-        .unwrap()
+    let out = common::shelfbot()
         .args(["scenario", "validate"])
         .args(&files)
         .output()

@@ -3,7 +3,8 @@
 //! budget on a task cut down to what the goals need; `optimal: true` on a store too large to
 //! solve optimally in its budget ends with a clear message, exit 1 and a report.
 
-use assert_cmd::Command;
+mod common;
+
 use proptest::prelude::*;
 use shelfbot::pipeline::{self, RunOptions};
 use shelfbot::scenario::generate::Store;
@@ -58,8 +59,7 @@ fn too_many_anomalies_for_the_store_is_a_clear_error() {
     .generate()
     .unwrap_err();
     assert!(e.to_string().contains("--anomalies 3"), "{e}");
-    let out = Command::cargo_bin("shelfbot")
-        .unwrap()
+    let out = common::shelfbot()
         .args(["scenario", "generate", "--shelves", "1", "--rows", "9"])
         .output()
         .unwrap();
@@ -127,8 +127,7 @@ fn optimal_planning_on_a_store_too_large_for_its_budget_ends_with_a_clear_messag
     let path = dir.path().join("store.yaml");
     std::fs::write(&path, &yaml).unwrap();
     let out_dir = dir.path().join("out");
-    let out = Command::cargo_bin("shelfbot")
-        .unwrap()
+    let out = common::shelfbot()
         .arg("run")
         .arg(&path)
         .arg("--out")

@@ -20,7 +20,7 @@ use crate::perception::shelf::{
     render_layout, LayoutRow, PlacedItem, RenderedLayout, RowGeometry, ShelfLayout,
 };
 use crate::perception::{shared_encoder, Appearance, Detector, PerceptionError, Rule};
-use crate::report::Perception;
+pub use crate::report::Perception;
 use crate::scenario::Scenario;
 use crate::world::Orientation;
 
