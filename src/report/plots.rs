@@ -39,71 +39,7 @@ pub fn scores_svg(rows: &[RowScores<'_>]) -> String {
         root.fill(&WHITE)?;
         let panels = root.split_evenly((1, rows.len().max(1)));
         for (panel, row) in panels.iter().zip(rows) {
-            let rep = row.report;
-            let top = rep
-                .scores
-                .iter()
-                .copied()
-                .fold(rep.threshold, f64::max)
-                .max(1e-9)
-                * 1.15;
-            let mut chart = ChartBuilder::on(panel)
-                .caption(format!("row {}", row.row), ("sans-serif", 16))
-                .margin(8)
-                .x_label_area_size(24)
-                .y_label_area_size(44)
-                .build_cartesian_2d(-1.0f64..1.0, 0.0f64..top)?;
-            chart
-                .configure_mesh()
-                .disable_x_mesh()
-                .disable_x_axis()
-                .y_desc("score")
-                .draw()?;
-            let mut sorted = rep.scores.clone();
-            sorted.sort_by(f64::total_cmp);
-            let median = crate::perception::outlier::quantile_sorted(&sorted, 0.5);
-            chart.draw_series(std::iter::once(Rectangle::new(
-                [(-0.35, rep.q1), (0.35, rep.q3)],
-                RGBColor(200, 220, 240).filled(),
-            )))?;
-            chart.draw_series(std::iter::once(Rectangle::new(
-                [(-0.35, rep.q1), (0.35, rep.q3)],
-                BLACK.stroke_width(1),
-            )))?;
-            chart.draw_series(std::iter::once(PathElement::new(
-                vec![(-0.35, median), (0.35, median)],
-                BLACK.stroke_width(2),
-            )))?;
-            chart.draw_series(
-                (0..20)
-                    .map(|k| {
-                        let a = -0.9 + k as f64 * 0.09;
-                        PathElement::new(
-                            vec![(a, rep.threshold), (a + 0.05, rep.threshold)],
-                            RED.stroke_width(2),
-                        )
-                    })
-                    .collect::<Vec<_>>(),
-            )?;
-            let n = rep.scores.len().max(1) as f64;
-            for (k, s) in rep.scores.iter().enumerate() {
-                let x = -0.6 + 1.2 * (k as f64 + 0.5) / n;
-                let flagged = rep.flagged.contains(&k);
-                let style = if flagged {
-                    RED.filled()
-                } else {
-                    BLACK.filled()
-                };
-                chart.draw_series(std::iter::once(Circle::new((x, *s), 4, style)))?;
-                if flagged {
-                    let name = row.items.get(k).map_or("?", String::as_str);
-                    chart.draw_series(std::iter::once(Text::new(
-                        name.to_string(),
-                        (x + 0.05, *s),
-                        ("sans-serif", 13).into_font().color(&RED),
-                    )))?;
-                }
-            }
+            score_panel(panel, row)?;
         }
         root.present()?;
         Ok(())
@@ -112,6 +48,79 @@ pub fn scores_svg(rows: &[RowScores<'_>]) -> String {
         tracing::warn!("score plot failed: {r:?}");
     }
     svg
+}
+
+/// One row's panel of [`scores_svg`]: the box, the median, the threshold, the items.
+fn score_panel(
+    panel: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    row: &RowScores<'_>,
+) -> PlotResult {
+    let rep = row.report;
+    let top = rep
+        .scores
+        .iter()
+        .copied()
+        .fold(rep.threshold, f64::max)
+        .max(1e-9)
+        * 1.15;
+    let mut chart = ChartBuilder::on(panel)
+        .caption(format!("row {}", row.row), ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(24)
+        .y_label_area_size(44)
+        .build_cartesian_2d(-1.0f64..1.0, 0.0f64..top)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .disable_x_axis()
+        .y_desc("score")
+        .draw()?;
+    let mut sorted = rep.scores.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = crate::perception::outlier::quantile_sorted(&sorted, 0.5);
+    chart.draw_series(std::iter::once(Rectangle::new(
+        [(-0.35, rep.q1), (0.35, rep.q3)],
+        RGBColor(200, 220, 240).filled(),
+    )))?;
+    chart.draw_series(std::iter::once(Rectangle::new(
+        [(-0.35, rep.q1), (0.35, rep.q3)],
+        BLACK.stroke_width(1),
+    )))?;
+    chart.draw_series(std::iter::once(PathElement::new(
+        vec![(-0.35, median), (0.35, median)],
+        BLACK.stroke_width(2),
+    )))?;
+    chart.draw_series(
+        (0..20)
+            .map(|k| {
+                let a = -0.9 + k as f64 * 0.09;
+                PathElement::new(
+                    vec![(a, rep.threshold), (a + 0.05, rep.threshold)],
+                    RED.stroke_width(2),
+                )
+            })
+            .collect::<Vec<_>>(),
+    )?;
+    let n = rep.scores.len().max(1) as f64;
+    for (k, s) in rep.scores.iter().enumerate() {
+        let x = -0.6 + 1.2 * (k as f64 + 0.5) / n;
+        let flagged = rep.flagged.contains(&k);
+        let style = if flagged {
+            RED.filled()
+        } else {
+            BLACK.filled()
+        };
+        chart.draw_series(std::iter::once(Circle::new((x, *s), 4, style)))?;
+        if flagged {
+            let name = row.items.get(k).map_or("?", String::as_str);
+            chart.draw_series(std::iter::once(Text::new(
+                name.to_string(),
+                (x + 0.05, *s),
+                ("sans-serif", 13).into_font().color(&RED),
+            )))?;
+        }
+    }
+    Ok(())
 }
 
 /// The store map (free floor white, shelves and walls grey), the locations where the base
