@@ -32,6 +32,8 @@
 //! | [`report`] | the run's [`report::Report`] (report.json), report.html, rerun (feature) | world, perception, planner, skills |
 //! | [`pipeline`] | `shelfbot run`: the stages joined into one run, the journal and resumption | world, scenario, perception, kb, planner, kinematics, drivers, skills, report, signals |
 
+#![warn(missing_docs)]
+
 pub mod drivers;
 pub mod kb;
 pub mod kinematics;
