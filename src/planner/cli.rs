@@ -173,14 +173,14 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<u8> {
     if let Some(bad) = heuristic
         .split('+')
         .map(str::trim)
-        .find(|h| !super::heuristic::REGISTRY.iter().any(|(n, _)| n == h))
+        .find(|h| !super::heuristic::REGISTRY.iter().any(|r| r.name == *h))
     {
         eprintln!(
             "error: unknown heuristic `{}`; known:\n{}",
             bad,
             super::heuristic::REGISTRY
                 .iter()
-                .map(|(n, doc)| format!("  {n:10} {doc}"))
+                .map(|r| format!("  {:10} {}", r.name, r.doc))
                 .collect::<Vec<_>>()
                 .join("\n")
         );

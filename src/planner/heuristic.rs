@@ -10,103 +10,70 @@
 //! | `lmcut` | yes | no |
 //! | `lmcount` | no | yes |
 //!
-//! All but `blind` and `goalcount` work on the delete relaxation, where conditional effects
-//! become extra relaxed operators and axioms zero-cost ones; negative conditions are ignored.
+//! All but `blind` and `goalcount` work on the delete relaxation ([`relax`](super::relax)),
+//! where conditional effects become extra relaxed operators and axioms zero-cost ones;
+//! negative conditions become positive ones on negated facts.
+//!
+//! May depend on: `planner::estimate` (the trait, re-exported here), `planner::relax`,
+//! `planner::landmarks` (`lmcount`), `planner::ground`, `planner::state`,
+//! `planner::error` (`PlannerError`).
 
+use super::error::PlannerError;
+pub use super::estimate::{Estimate, Heuristic, Properties};
 use super::ground::GroundTask;
+use super::landmarks::LmCount;
+use super::relax::{
+    explore, lower, pack, seed_costs, seed_facts, CostQueue, Packed, RelOp, Relaxation,
+};
 use super::state::{holds, Bits};
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
-/// A heuristic value.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Estimate {
-    /// An estimate of the cost to the goal.
-    Value(f64),
-    /// The goal is unreachable from this state (even in the relaxation).
-    DeadEnd,
+/// A registered heuristic: its `--heuristic` name, a one-line doc, and its constructor
+/// (given the task and whether to count every action as 1).
+pub struct Registered {
+    /// The name `--heuristic` takes.
+    pub name: &'static str,
+    /// One line for the help text.
+    pub doc: &'static str,
+    build: fn(&GroundTask, bool) -> Box<dyn Heuristic>,
 }
 
-/// Documented properties of a heuristic (as in Fast Downward's feature docs).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-pub struct Properties {
-    /// Never overestimates: A* with it is optimal.
-    pub admissible: bool,
-    /// Consistent (monotone).
-    pub consistent: bool,
-    /// Reports dead ends only for true dead ends.
-    pub safe: bool,
-    /// Computes preferred operators.
-    pub preferred_operators: bool,
-}
-
-/// A state evaluator.
-///
-/// ```
-/// use shelfbot::planner::{parse_domain, parse_problem, ground, heuristic::{make, Estimate}};
-/// use shelfbot::planner::state::StateSpace;
-/// let d = parse_domain("(define (domain t) (:predicates (a) (b) (c))
-///   (:action x :parameters () :precondition (a) :effect (b))
-///   (:action y :parameters () :precondition (b) :effect (c)))", "t.pddl").unwrap();
-/// let p = parse_problem("(define (problem q) (:domain t) (:init (a)) (:goal (and (b) (c))))", "q.pddl").unwrap();
-/// let task = ground(&d, &p, Default::default()).unwrap();
-/// let s = StateSpace::new(&task).initial(&task);
-/// let mut h = make("hadd", &task, false).unwrap();
-/// // h_add = cost(b) + cost(c) = 1 + 2
-/// assert_eq!(h.estimate(&s, None), Estimate::Value(3.0));
-/// let mut h = make("lmcut", &task, false).unwrap();
-/// assert_eq!(h.estimate(&s, None), Estimate::Value(2.0));
-/// ```
-pub trait Heuristic {
-    /// The registry name.
-    fn name(&self) -> &'static str;
-    /// Its properties.
-    fn properties(&self) -> Properties;
-    /// Estimates the cost from `state` to the goal; when `preferred` is given and the
-    /// heuristic supports it, pushes preferred operator indices there.
-    fn estimate(&mut self, state: &Bits, preferred: Option<&mut Vec<u32>>) -> Estimate;
-
-    /// Words of per-path data a path-dependent heuristic keeps for each search node (the
-    /// landmarks reached so far for `lmcount`); 0 (the default) for a state heuristic.
-    fn path_words(&self) -> usize {
-        0
-    }
-    /// Writes the path data of the initial state `state` into `out` (`path_words` long).
-    fn init_path(&mut self, _state: &Bits, _out: &mut [u64]) {}
-    /// Writes the path data of `state`, reached from a node with path data `parent`.
-    fn progress_path(&mut self, _parent: &[u64], _state: &Bits, _out: &mut [u64]) {}
-    /// [`estimate`](Self::estimate) given the path data of the node.
-    fn estimate_path(
-        &mut self,
-        state: &Bits,
-        _path: &[u64],
-        preferred: Option<&mut Vec<u32>>,
-    ) -> Estimate {
-        self.estimate(state, preferred)
-    }
-}
-
-/// Names and one-line docs of the registered heuristics.
-pub const REGISTRY: &[(&str, &str)] = &[
-    (
-        "blind",
-        "0 for goal states, else the cheapest action cost (admissible)",
-    ),
-    ("goalcount", "number of unsatisfied goal facts"),
-    (
-        "hmax",
-        "max-cost of the goal in the delete relaxation (admissible)",
-    ),
-    ("hadd", "additive cost of the goal in the delete relaxation"),
-    (
-        "ff",
-        "cost of a relaxed plan from h_add supporters; preferred operators",
-    ),
-    ("lmcut", "landmark-cut (admissible)"),
-    (
-        "lmcount",
-        "landmark count with reached/required-again landmarks; preferred operators",
-    ),
+/// The registered heuristics: the one table [`make`] and the help text read.
+pub const REGISTRY: &[Registered] = &[
+    Registered {
+        name: "blind",
+        doc: "0 for goal states, else the cheapest action cost (admissible)",
+        build: |task, _| Box::new(Blind::new(task)),
+    },
+    Registered {
+        name: "goalcount",
+        doc: "number of unsatisfied goal facts",
+        build: |task, _| Box::new(GoalCount::new(task)),
+    },
+    Registered {
+        name: "hmax",
+        doc: "max-cost of the goal in the delete relaxation (admissible)",
+        build: |task, unit| Box::new(Relaxed::new(task, Kind::Max, unit)),
+    },
+    Registered {
+        name: "hadd",
+        doc: "additive cost of the goal in the delete relaxation",
+        build: |task, unit| Box::new(Relaxed::new(task, Kind::Add, unit)),
+    },
+    Registered {
+        name: "ff",
+        doc: "cost of a relaxed plan from h_add supporters; preferred operators",
+        build: |task, unit| Box::new(Relaxed::new(task, Kind::Ff, unit)),
+    },
+    Registered {
+        name: "lmcut",
+        doc: "landmark-cut (admissible)",
+        build: |task, _| Box::new(LmCut::new(task)),
+    },
+    Registered {
+        name: "lmcount",
+        doc: "landmark count with reached/required-again landmarks; preferred operators",
+        build: |task, _| Box::new(LmCount::new(task)),
+    },
 ];
 
 /// Builds a heuristic by name. With `unit_costs` the relaxation heuristics count every action
@@ -115,22 +82,18 @@ pub fn make(
     name: &str,
     task: &GroundTask,
     unit_costs: bool,
-) -> Result<Box<dyn Heuristic>, super::PlannerError> {
-    Ok(match name {
-        "blind" => Box::new(Blind::new(task)),
-        "goalcount" => Box::new(GoalCount::new(task)),
-        "hmax" => Box::new(Relaxed::new(task, Kind::Max, unit_costs)),
-        "hadd" => Box::new(Relaxed::new(task, Kind::Add, unit_costs)),
-        "ff" => Box::new(Relaxed::new(task, Kind::Ff, unit_costs)),
-        "lmcut" => Box::new(LmCut::new(task)),
-        "lmcount" => Box::new(super::landmarks::LmCount::new(task)),
-        _ => {
-            return Err(super::PlannerError::Invalid(format!(
-                "unknown heuristic `{name}` (known: {})",
-                REGISTRY.iter().map(|r| r.0).collect::<Vec<_>>().join(", ")
-            )))
-        }
-    })
+) -> Result<Box<dyn Heuristic>, PlannerError> {
+    match REGISTRY.iter().find(|r| r.name == name) {
+        Some(r) => Ok((r.build)(task, unit_costs)),
+        None => Err(PlannerError::Invalid(format!(
+            "unknown heuristic `{name}` (known: {})",
+            REGISTRY
+                .iter()
+                .map(|r| r.name)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))),
+    }
 }
 
 fn goal_reached(task: &GroundTask, s: &Bits) -> bool {
@@ -221,241 +184,6 @@ impl Heuristic for GoalCount {
     }
 }
 
-/// A relaxed operator: preconditions, effects, cost, and the task operator (or `u32::MAX`
-/// for axioms and the artificial goal).
-#[derive(Debug, Clone)]
-pub(crate) struct RelOp {
-    pub(crate) pre: Vec<u32>,
-    pub(crate) eff: Vec<u32>,
-    pub(crate) cost: f64,
-    pub(crate) op: u32,
-}
-
-/// The delete relaxation of a task, with an artificial goal fact.
-pub(crate) struct Relaxation {
-    /// relaxed facts: the task's, the artificial goal, then the negated facts
-    pub(crate) nfacts: usize,
-    /// number of task facts
-    pub(crate) ntask: usize,
-    /// (task fact, its negated relaxed fact)
-    pub(crate) neg: Vec<(u32, u32)>,
-    pub(crate) ops: Vec<RelOp>,
-    /// relaxed ops per precondition fact
-    pub(crate) pre_of: Vec<Vec<u32>>,
-    /// relaxed ops per effect fact
-    pub(crate) achievers: Vec<Vec<u32>>,
-    pub(crate) goal_fact: u32,
-}
-
-impl Relaxation {
-    pub(crate) fn new(task: &GroundTask, unit_costs: bool) -> Self {
-        let n = task.facts.len();
-        let goal_fact = n as u32;
-        // negative conditions become positive conditions on a negated fact `not-f`: true where
-        // `f` is false. For a fluent `f` the operators deleting `f` add it (as in Fast
-        // Downward's SAS+ translation); for a derived `f` it gets the negated axioms (one per
-        // way of falsifying a literal of every axiom for `f`), or is free when there are more
-        // than `MAX_NEG_AXIOMS` ways.
-        const MAX_NEG_AXIOMS: usize = 256;
-        let mut neg_of = vec![u32::MAX; n];
-        let mut neg: Vec<(u32, u32)> = Vec::new();
-        let want = |f: u32, neg: &mut Vec<(u32, u32)>, neg_of: &mut Vec<u32>| -> u32 {
-            let fu = f as usize;
-            if fu < n && neg_of[fu] == u32::MAX {
-                neg_of[fu] = n as u32 + 1 + neg.len() as u32;
-                neg.push((f, neg_of[fu]));
-            }
-            neg_of.get(fu).copied().unwrap_or(u32::MAX)
-        };
-        for o in &task.ops {
-            for &f in &o.pre_neg {
-                want(f, &mut neg, &mut neg_of);
-            }
-            for c in &o.cond {
-                for &f in &c.cond_neg {
-                    want(f, &mut neg, &mut neg_of);
-                }
-            }
-        }
-        for a in &task.axioms {
-            for &f in &a.body_neg {
-                want(f, &mut neg, &mut neg_of);
-            }
-        }
-        for &f in &task.goal_neg {
-            want(f, &mut neg, &mut neg_of);
-        }
-        // negated axioms, for the derived facts needed negatively (a worklist: they may need
-        // more negated facts)
-        let mut by_head: Vec<Vec<u32>> = vec![Vec::new(); n];
-        for (i, a) in task.axioms.iter().enumerate() {
-            by_head[a.head as usize].push(i as u32);
-        }
-        let mut neg_axioms: Vec<(Vec<u32>, u32)> = Vec::new();
-        let mut k = 0;
-        while k < neg.len() {
-            let (f, nf) = neg[k];
-            k += 1;
-            if !task.is_derived[f as usize] {
-                continue;
-            }
-            let bodies: Vec<Vec<(u32, bool)>> = by_head[f as usize]
-                .iter()
-                .map(|&i| {
-                    let a = &task.axioms[i as usize];
-                    a.body_pos
-                        .iter()
-                        .map(|&x| (x, true))
-                        .chain(a.body_neg.iter().map(|&x| (x, false)))
-                        .collect()
-                })
-                .collect();
-            let combos = bodies.iter().try_fold(1usize, |acc, b| {
-                acc.checked_mul(b.len()).filter(|&c| c <= MAX_NEG_AXIOMS)
-            });
-            let Some(combos) = combos else {
-                neg_axioms.push((Vec::new(), nf));
-                continue;
-            };
-            for mut c in 0..combos {
-                let mut pre = Vec::new();
-                for b in &bodies {
-                    let (x, positive) = b[c % b.len()];
-                    c /= b.len();
-                    pre.push(if positive {
-                        want(x, &mut neg, &mut neg_of)
-                    } else {
-                        x
-                    });
-                }
-                pre.sort_unstable();
-                pre.dedup();
-                neg_axioms.push((pre, nf));
-            }
-        }
-        let negs = |fs: &[u32]| -> Vec<u32> {
-            fs.iter()
-                .filter_map(|&f| neg_of.get(f as usize).copied())
-                .filter(|&x| x != u32::MAX)
-                .collect()
-        };
-        let nfacts = n + 1 + neg.len();
-        let mut ops = Vec::new();
-        for (i, o) in task.ops.iter().enumerate() {
-            let cost = if unit_costs { 1.0 } else { o.cost };
-            let mut pre = o.pre_pos.clone();
-            pre.extend(negs(&o.pre_neg));
-            let mut eff = o.add.clone();
-            eff.extend(negs(&o.del));
-            if !eff.is_empty() {
-                ops.push(RelOp {
-                    pre: pre.clone(),
-                    eff,
-                    cost,
-                    op: i as u32,
-                });
-            }
-            for c in &o.cond {
-                let e = if c.add {
-                    c.fact
-                } else {
-                    match neg_of[c.fact as usize] {
-                        u32::MAX => continue,
-                        x => x,
-                    }
-                };
-                let mut p = pre.clone();
-                p.extend(&c.cond_pos);
-                p.extend(negs(&c.cond_neg));
-                p.sort_unstable();
-                p.dedup();
-                ops.push(RelOp {
-                    pre: p,
-                    eff: vec![e],
-                    cost,
-                    op: i as u32,
-                });
-            }
-        }
-        for a in &task.axioms {
-            let mut pre = a.body_pos.clone();
-            pre.extend(negs(&a.body_neg));
-            ops.push(RelOp {
-                pre,
-                eff: vec![a.head],
-                cost: 0.0,
-                op: u32::MAX,
-            });
-        }
-        for (pre, nf) in neg_axioms {
-            ops.push(RelOp {
-                pre,
-                eff: vec![nf],
-                cost: 0.0,
-                op: u32::MAX,
-            });
-        }
-        ops.push(RelOp {
-            pre: if task.goal_impossible {
-                vec![u32::MAX - 1]
-            } else {
-                let mut g = task.goal_pos.clone();
-                g.extend(negs(&task.goal_neg));
-                g
-            },
-            eff: vec![goal_fact],
-            cost: 0.0,
-            op: u32::MAX,
-        });
-        let mut pre_of = vec![Vec::new(); nfacts];
-        for (i, o) in ops.iter().enumerate() {
-            for &f in &o.pre {
-                if let Some(v) = pre_of.get_mut(f as usize) {
-                    v.push(i as u32);
-                }
-            }
-        }
-        let mut achievers = vec![Vec::new(); nfacts];
-        for (i, o) in ops.iter().enumerate() {
-            for &e in &o.eff {
-                achievers[e as usize].push(i as u32);
-            }
-        }
-        Relaxation {
-            nfacts,
-            ntask: n,
-            neg,
-            ops,
-            pre_of,
-            achievers,
-            goal_fact,
-        }
-    }
-
-    /// Calls `f` on every relaxed fact true in `s`: its true task facts, and the negated
-    /// facts of its false ones.
-    #[inline]
-    pub(crate) fn seed(&self, s: &Bits, f: impl FnMut(u32)) {
-        seed_facts(s, self.ntask, &self.neg, f)
-    }
-}
-
-/// Calls `f` on every relaxed fact true in `s`: its true task facts (those below `ntask`),
-/// and the negated fact `nf` of each `(base, nf)` in `neg` whose `base` is false.
-#[inline]
-fn seed_facts(s: &Bits, ntask: usize, neg: &[(u32, u32)], mut f: impl FnMut(u32)) {
-    for t in super::state::true_facts(s) {
-        if (t as usize) < ntask {
-            f(t);
-        }
-    }
-    for &(base, nf) in neg {
-        if !holds(s, base) {
-            f(nf);
-        }
-    }
-}
-
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Kind {
     Max,
@@ -463,28 +191,17 @@ enum Kind {
     Ff,
 }
 
-fn key(c: f64) -> u64 {
-    c.to_bits() // non-negative floats order as their bits
-}
-
 /// h_max, h_add and h_FF.
 ///
-/// The relaxation is packed into flat arrays (preconditions, effects, precondition-of and the
-/// operator data side by side), the exploration runs on [`CostQueue`] (buckets on integer
-/// costs) and no memory is allocated per evaluation.
+/// The relaxation is packed into flat arrays ([`Packed`], with the operator data side by
+/// side), the exploration runs on [`CostQueue`] (buckets on integer costs) and no memory is
+/// allocated per evaluation.
 struct Relaxed {
     kind: Kind,
     goal_fact: u32,
     ntask: usize,
     neg: Vec<(u32, u32)>,
-    /// relaxed op `i`: preconditions `pre[pre_at[i]..pre_at[i+1]]`
-    pre_at: Vec<u32>,
-    pre: Vec<u32>,
-    eff_at: Vec<u32>,
-    eff: Vec<u32>,
-    /// relaxed ops with fact `f` as precondition
-    pre_of_at: Vec<u32>,
-    pre_of: Vec<u32>,
+    net: Packed,
     op_cost: Vec<f64>,
     /// task operator of each relaxed op (`u32::MAX`: axiom or the artificial goal)
     task_op: Vec<u32>,
@@ -525,9 +242,7 @@ impl Relaxed {
                 pre_of[f as usize].push(i as u32);
             }
         }
-        let (pre_at, pre) = pack(&pres);
-        let (eff_at, eff) = pack(&r.ops.iter().map(|o| o.eff.clone()).collect::<Vec<_>>());
-        let (pre_of_at, pre_of) = pack(&pre_of);
+        let effs: Vec<Vec<u32>> = r.ops.iter().map(|o| o.eff.clone()).collect();
         let op_cost: Vec<f64> = r.ops.iter().map(|o| o.cost).collect();
         let integral = op_cost.iter().all(|&c| c >= 0.0 && c.fract() == 0.0);
         Relaxed {
@@ -540,12 +255,7 @@ impl Relaxed {
                 .filter(|&i| pres[i as usize].is_empty())
                 .collect(),
             task_op: r.ops.iter().map(|o| o.op).collect(),
-            pre_at,
-            pre,
-            eff_at,
-            eff,
-            pre_of_at,
-            pre_of,
+            net: Packed::new(&pres, &effs, &pre_of),
             op_cost,
             cost: vec![f64::INFINITY; nf + 1],
             supporter: vec![u32::MAX; nf + 1],
@@ -558,16 +268,15 @@ impl Relaxed {
         }
     }
 
+    /// h_max or h_add costs of every fact from `s` (until the goal is reached), with the
+    /// cheapest supporter of each.
     fn explore(&mut self, s: &Bits) {
         let Relaxed {
             kind,
             goal_fact,
             ntask,
             neg,
-            eff_at,
-            eff,
-            pre_of_at,
-            pre_of,
+            net,
             op_cost,
             no_pre,
             npre,
@@ -583,43 +292,70 @@ impl Relaxed {
         unsat.copy_from_slice(npre);
         opval.fill(0.0);
         queue.clear();
-        seed_facts(s, *ntask, neg, |f| {
-            cost[f as usize] = 0.0;
-            queue.push(0.0, f);
-        });
+        seed_costs(s, *ntask, neg, cost, queue);
+        let net = &*net;
         let mut fire = |i: usize, v: f64, cost: &mut [f64], queue: &mut CostQueue| {
-            let c = v + op_cost[i];
-            for &e in &eff[eff_at[i] as usize..eff_at[i + 1] as usize] {
-                let eu = e as usize;
-                if c < cost[eu] {
-                    cost[eu] = c;
-                    supporter[eu] = i as u32;
-                    queue.push(c, e);
-                }
-            }
+            lower(net.eff(i), v + op_cost[i], cost, queue, |e| {
+                supporter[e as usize] = i as u32
+            });
         };
         for &i in no_pre.iter() {
             fire(i as usize, 0.0, cost, queue);
         }
         let max = *kind == Kind::Max;
-        while let Some((c, f)) = queue.pop() {
-            let fu = f as usize;
-            if c > cost[fu] {
+        explore(net, cost, queue, *goal_fact, |i, c, _, cost, queue| {
+            let v = if max { opval[i].max(c) } else { opval[i] + c };
+            opval[i] = v;
+            unsat[i] -= 1;
+            if unsat[i] == 0 {
+                fire(i, v, cost, queue);
+            }
+        });
+    }
+
+    /// The cost of a relaxed plan extracted from the supporters of the last exploration;
+    /// pushes its operators applicable in the explored state to `preferred`.
+    fn relaxed_plan(&mut self, preferred: Option<&mut Vec<u32>>) -> f64 {
+        self.marked.fill(false);
+        self.op_marked.fill(false);
+        self.stack.clear();
+        self.stack.push(self.goal_fact);
+        let mut h = 0.0;
+        let mut pref = preferred;
+        while let Some(f) = self.stack.pop() {
+            if self.marked[f as usize] {
                 continue;
             }
-            if f == *goal_fact {
-                break;
+            self.marked[f as usize] = true;
+            let sup = self.supporter[f as usize];
+            if sup == u32::MAX {
+                continue;
             }
-            for &i in &pre_of[pre_of_at[fu] as usize..pre_of_at[fu + 1] as usize] {
-                let i = i as usize;
-                let v = if max { opval[i].max(c) } else { opval[i] + c };
-                opval[i] = v;
-                unsat[i] -= 1;
-                if unsat[i] == 0 {
-                    fire(i, v, cost, queue);
+            let su = sup as usize;
+            let pre = self.net.pre(su);
+            if !self.op_marked[su] {
+                self.op_marked[su] = true;
+                let task_op = self.task_op[su];
+                if task_op != u32::MAX {
+                    h += self.op_cost[su];
+                    if let Some(p) = pref.as_deref_mut() {
+                        if pre.iter().all(|&q| self.cost[q as usize] == 0.0) {
+                            p.push(task_op);
+                        }
+                    }
+                }
+                for &q in pre {
+                    if !self.marked[q as usize] {
+                        self.stack.push(q);
+                    }
                 }
             }
         }
+        if let Some(p) = pref {
+            p.sort_unstable();
+            p.dedup();
+        }
+        h
     }
 }
 
@@ -649,113 +385,7 @@ impl Heuristic for Relaxed {
             return Estimate::Value(g);
         }
         // relaxed plan extraction from the h_add supporters
-        self.marked.fill(false);
-        self.op_marked.fill(false);
-        self.stack.clear();
-        self.stack.push(self.goal_fact);
-        let mut h = 0.0;
-        let mut pref = preferred;
-        while let Some(f) = self.stack.pop() {
-            if self.marked[f as usize] {
-                continue;
-            }
-            self.marked[f as usize] = true;
-            let sup = self.supporter[f as usize];
-            if sup == u32::MAX {
-                continue;
-            }
-            let su = sup as usize;
-            let pre = &self.pre[self.pre_at[su] as usize..self.pre_at[su + 1] as usize];
-            if !self.op_marked[su] {
-                self.op_marked[su] = true;
-                let task_op = self.task_op[su];
-                if task_op != u32::MAX {
-                    h += self.op_cost[su];
-                    if let Some(p) = pref.as_deref_mut() {
-                        if pre.iter().all(|&q| self.cost[q as usize] == 0.0) {
-                            p.push(task_op);
-                        }
-                    }
-                }
-                for &q in pre {
-                    if !self.marked[q as usize] {
-                        self.stack.push(q);
-                    }
-                }
-            }
-        }
-        if let Some(p) = pref {
-            p.sort_unstable();
-            p.dedup();
-        }
-        Estimate::Value(h)
-    }
-}
-
-/// A monotone priority queue of facts keyed by exact cost: buckets for small integer costs
-/// (unit and most IPC action costs), a binary heap for the rest (larger or fractional costs).
-///
-/// Costs pushed after a pop are never below the popped one (Dijkstra order), and every bucket
-/// cost is below every heap cost, so buckets drain first.
-struct CostQueue {
-    integral: bool,
-    buckets: Vec<Vec<u32>>,
-    cur: usize,
-    in_buckets: usize,
-    heap: BinaryHeap<Reverse<(u64, u32)>>,
-}
-
-/// Costs below this go to buckets (when every operator cost is an integer).
-const BUCKETS: f64 = 65536.0;
-
-impl CostQueue {
-    fn new(integral: bool) -> Self {
-        CostQueue {
-            integral,
-            buckets: Vec::new(),
-            cur: 0,
-            in_buckets: 0,
-            heap: BinaryHeap::new(),
-        }
-    }
-    fn clear(&mut self) {
-        if self.in_buckets > 0 {
-            for b in self.buckets.iter_mut().skip(self.cur) {
-                b.clear();
-            }
-        }
-        self.cur = 0;
-        self.in_buckets = 0;
-        self.heap.clear();
-    }
-    #[inline]
-    fn push(&mut self, c: f64, f: u32) {
-        if self.integral && c < BUCKETS {
-            let k = c as usize;
-            if k >= self.buckets.len() {
-                self.buckets.resize_with(k + 1, Vec::new);
-            }
-            if k < self.cur {
-                self.cur = k;
-            }
-            self.buckets[k].push(f);
-            self.in_buckets += 1;
-        } else {
-            self.heap.push(Reverse((key(c), f)));
-        }
-    }
-    #[inline]
-    fn pop(&mut self) -> Option<(f64, u32)> {
-        if self.in_buckets > 0 {
-            while self.buckets[self.cur].is_empty() {
-                self.cur += 1;
-            }
-            self.in_buckets -= 1;
-            return self.buckets[self.cur].pop().map(|f| (self.cur as f64, f));
-        }
-        self.heap
-            .pop()
-            .map(|Reverse((k, f))| (f64::from_bits(k), f))
+        Estimate::Value(self.relaxed_plan(preferred))
     }
 }
 
@@ -769,14 +399,7 @@ pub struct LmCut {
     neg: Vec<(u32, u32)>,
     goal_fact: u32,
     init_fact: u32,
-    /// relaxed operator `i`: preconditions `pre[pre_at[i]..pre_at[i+1]]`
-    pre_at: Vec<u32>,
-    pre: Vec<u32>,
-    eff_at: Vec<u32>,
-    eff: Vec<u32>,
-    /// relaxed ops with fact `f` as precondition: `pre_of[pre_of_at[f]..pre_of_at[f+1]]`
-    pre_of_at: Vec<u32>,
-    pre_of: Vec<u32>,
+    net: Packed,
     /// relaxed ops adding fact `f`
     ach_at: Vec<u32>,
     ach: Vec<u32>,
@@ -798,25 +421,67 @@ pub struct LmCut {
     reached_list: Vec<u32>,
 }
 
-fn pack(lists: &[Vec<u32>]) -> (Vec<u32>, Vec<u32>) {
-    let mut at = Vec::with_capacity(lists.len() + 1);
-    let mut flat = Vec::new();
-    at.push(0);
-    for l in lists {
-        flat.extend_from_slice(l);
-        at.push(flat.len() as u32);
-    }
-    (at, flat)
-}
-
 /// The invariants the unchecked indexing of [`LmCut`]'s inner loops relies on: every op in
 /// `pre_of` is below `no` (the length of the per-op arrays, and `eff_at` has `no + 1`
 /// entries), and every fact in `eff` is below `nf` (the length of the per-fact arrays).
-fn check_indices(nf: usize, no: usize, pre_of: &[u32], eff: &[u32], eff_at: &[u32]) {
+fn check_indices(nf: usize, no: usize, net: &Packed) {
+    let (pre_of, eff, eff_at) = (&net.pre_of, &net.eff, &net.eff_at);
     assert!(pre_of.iter().all(|&i| (i as usize) < no));
     assert!(eff.iter().all(|&e| (e as usize) < nf));
     assert_eq!(eff_at.len(), no + 1);
     assert!(eff_at.windows(2).all(|w| w[0] <= w[1]) && eff_at[no] as usize == eff.len());
+}
+
+/// One cost slot per task operator (its relaxed ops share it: a cut lowers them together)
+/// and one per other relaxed op: the slot of each relaxed op and each slot's cost.
+fn cost_slots(ops: &[RelOp]) -> (Vec<u32>, Vec<f64>) {
+    let mut slot = Vec::new();
+    let mut base_cost = Vec::new();
+    let mut by_op: std::collections::HashMap<u32, u32> = Default::default();
+    for o in ops {
+        if o.op == u32::MAX {
+            slot.push(base_cost.len() as u32);
+            base_cost.push(o.cost);
+        } else {
+            let next = base_cost.len() as u32;
+            let s = *by_op.entry(o.op).or_insert(next);
+            if s == next {
+                base_cost.push(o.cost);
+            }
+            slot.push(s);
+        }
+    }
+    (slot, base_cost)
+}
+
+/// LM-cut's precondition lists, precondition-of and achiever lists; an impossible goal
+/// (the marker `u32::MAX - 1`) becomes a goal operator that needs the goal itself.
+fn lmcut_lists(r: &Relaxation, impossible: bool) -> [Vec<Vec<u32>>; 3] {
+    let nf = r.nfacts;
+    let mut pre_lists: Vec<Vec<u32>> = r.ops.iter().map(|o| o.pre.clone()).collect();
+    if impossible {
+        // an unreachable precondition: a fact no operator adds and no state holds
+        for p in pre_lists.iter_mut() {
+            p.retain(|&q| q != u32::MAX - 1);
+        }
+    }
+    let mut pre_of = vec![Vec::new(); nf];
+    let mut achievers = vec![Vec::new(); nf];
+    for (i, o) in r.ops.iter().enumerate() {
+        for &f in &pre_lists[i] {
+            pre_of[f as usize].push(i as u32);
+        }
+        for &e in &o.eff {
+            achievers[e as usize].push(i as u32);
+        }
+    }
+    if impossible {
+        // the goal operator can never fire
+        let gi = r.ops.len() - 1;
+        pre_lists[gi].push(r.goal_fact);
+        pre_of[r.goal_fact as usize].push(gi as u32);
+    }
+    [pre_lists, pre_of, achievers]
 }
 
 impl LmCut {
@@ -834,64 +499,21 @@ impl LmCut {
                 .retain(|&q| (q as usize) < r.nfacts || q == u32::MAX - 1);
         }
         let impossible = r.ops.iter().any(|o| o.pre.contains(&(u32::MAX - 1)));
-        let mut slot = Vec::new();
-        let mut base_cost = Vec::new();
-        let mut by_op: std::collections::HashMap<u32, u32> = Default::default();
-        for o in &r.ops {
-            if o.op == u32::MAX {
-                slot.push(base_cost.len() as u32);
-                base_cost.push(o.cost);
-            } else {
-                let next = base_cost.len() as u32;
-                let s = *by_op.entry(o.op).or_insert(next);
-                if s == next {
-                    base_cost.push(o.cost);
-                }
-                slot.push(s);
-            }
-        }
+        let (slot, base_cost) = cost_slots(&r.ops);
         let nf = r.nfacts;
         let no = r.ops.len();
-        let mut pre_lists: Vec<Vec<u32>> = r.ops.iter().map(|o| o.pre.clone()).collect();
-        if impossible {
-            // an unreachable precondition: a fact no operator adds and no state holds
-            for p in pre_lists.iter_mut() {
-                p.retain(|&q| q != u32::MAX - 1);
-            }
-        }
-        let mut pre_of = vec![Vec::new(); nf];
-        let mut achievers = vec![Vec::new(); nf];
-        for (i, o) in r.ops.iter().enumerate() {
-            for &f in &pre_lists[i] {
-                pre_of[f as usize].push(i as u32);
-            }
-            for &e in &o.eff {
-                achievers[e as usize].push(i as u32);
-            }
-        }
-        if impossible {
-            // the goal operator can never fire
-            let gi = no - 1;
-            pre_lists[gi].push(r.goal_fact);
-            pre_of[r.goal_fact as usize].push(gi as u32);
-        }
-        let (pre_at, pre) = pack(&pre_lists);
-        let (eff_at, eff) = pack(&r.ops.iter().map(|o| o.eff.clone()).collect::<Vec<_>>());
-        let (pre_of_at, pre_of) = pack(&pre_of);
+        let [pre_lists, pre_of, achievers] = lmcut_lists(&r, impossible);
+        let effs: Vec<Vec<u32>> = r.ops.iter().map(|o| o.eff.clone()).collect();
+        let net = Packed::new(&pre_lists, &effs, &pre_of);
         let (ach_at, ach) = pack(&achievers);
-        check_indices(nf, no, &pre_of, &eff, &eff_at);
+        check_indices(nf, no, &net);
         let integral = base_cost.iter().all(|&c| c >= 0.0 && c.fract() == 0.0);
         LmCut {
             ntask: r.ntask,
             neg: r.neg.clone(),
             goal_fact: r.goal_fact,
             init_fact,
-            pre_at,
-            pre,
-            eff_at,
-            eff,
-            pre_of_at,
-            pre_of,
+            net,
             ach_at,
             ach,
             slot,
@@ -917,57 +539,37 @@ impl LmCut {
             hmax,
             queue,
             unsat,
-            pre_at,
             opmax,
             supp,
             ntask,
             neg,
             init_fact,
-            pre_of_at,
-            pre_of,
-            eff_at,
-            eff,
+            net,
             cost,
             slot,
             ..
         } = self;
         hmax.fill(f64::INFINITY);
         queue.clear();
-        for (u, w) in unsat.iter_mut().zip(pre_at.windows(2)) {
+        for (u, w) in unsat.iter_mut().zip(net.pre_at.windows(2)) {
             *u = w[1] - w[0];
         }
         opmax.fill(-1.0);
         supp.fill(u32::MAX);
-        seed_facts(s, *ntask, neg, |f| {
-            hmax[f as usize] = 0.0;
-            queue.push(0.0, f);
-        });
+        seed_costs(s, *ntask, neg, hmax, queue);
         hmax[*init_fact as usize] = 0.0;
         queue.push(0.0, *init_fact);
-        while let Some((c, f)) = queue.pop() {
-            let fu = f as usize;
-            if c > hmax[fu] {
-                continue;
+        let net = &*net;
+        explore(net, hmax, queue, u32::MAX, |i, c, f, hmax, queue| {
+            unsat[i] -= 1;
+            if unsat[i] == 0 {
+                // facts leave the queue in order of cost: the last precondition is the
+                // one of largest h_max, the supporter
+                opmax[i] = c;
+                supp[i] = f;
+                lower(net.eff(i), c + cost[slot[i] as usize], hmax, queue, |_| {});
             }
-            for &i in &pre_of[pre_of_at[fu] as usize..pre_of_at[fu + 1] as usize] {
-                let i = i as usize;
-                unsat[i] -= 1;
-                if unsat[i] == 0 {
-                    // facts leave the queue in order of cost: the last precondition is the
-                    // one of largest h_max, the supporter
-                    opmax[i] = c;
-                    supp[i] = f;
-                    let v = c + cost[slot[i] as usize];
-                    for &e in &eff[eff_at[i] as usize..eff_at[i + 1] as usize] {
-                        let h = &mut hmax[e as usize];
-                        if v < *h {
-                            *h = v;
-                            queue.push(v, e);
-                        }
-                    }
-                }
-            }
-        }
+        });
     }
 
     /// Re-propagates h_max after the costs of the cut decreased (values only decrease).
@@ -975,69 +577,50 @@ impl LmCut {
         let LmCut {
             hmax,
             queue,
-            pre_at,
-            pre,
             opmax,
             supp,
-            pre_of_at,
-            pre_of,
-            eff_at,
-            eff,
+            net,
             cost,
             slot,
             cut,
             ..
         } = self;
         queue.clear();
+        let net = &*net;
         for &i in cut.iter() {
             let i = i as usize;
-            let v = opmax[i] + cost[slot[i] as usize];
-            for &e in &eff[eff_at[i] as usize..eff_at[i + 1] as usize] {
-                let h = &mut hmax[e as usize];
-                if v < *h {
-                    *h = v;
-                    queue.push(v, e);
-                }
-            }
+            lower(
+                net.eff(i),
+                opmax[i] + cost[slot[i] as usize],
+                hmax,
+                queue,
+                |_| {},
+            );
         }
-        while let Some((c, f)) = queue.pop() {
-            let fu = f as usize;
-            if c > hmax[fu] {
-                continue;
+        explore(net, hmax, queue, u32::MAX, |i, c, f, hmax, queue| {
+            // the supporter is the precondition of largest h_max: the operator's value
+            // can only fall when its supporter's does (as Fast Downward's incremental
+            // h_max); `supp` is set only for ops whose preconditions are all reached
+            // SAFETY: `check_indices` (in `LmCut::new`): ops in `pre_of` index `supp`
+            // and `opmax`.
+            if unsafe { *supp.get_unchecked(i) != f || c >= *opmax.get_unchecked(i) } {
+                return;
             }
-            for &i in &pre_of[pre_of_at[fu] as usize..pre_of_at[fu + 1] as usize] {
-                let i = i as usize;
-                // the supporter is the precondition of largest h_max: the operator's value
-                // can only fall when its supporter's does (as Fast Downward's incremental
-                // h_max); `supp` is set only for ops whose preconditions are all reached
-                // SAFETY: `check_indices` (in `LmCut::new`): ops in `pre_of` index `supp`
-                // and `opmax`.
-                if unsafe { *supp.get_unchecked(i) != f || c >= *opmax.get_unchecked(i) } {
-                    continue;
-                }
-                let (mut m, mut sp) = (-1.0f64, u32::MAX);
-                for &q in &pre[pre_at[i] as usize..pre_at[i + 1] as usize] {
-                    let hq = hmax[q as usize];
-                    if hq > m {
-                        m = hq;
-                        sp = q;
-                    }
-                }
-                if m >= opmax[i] && sp == supp[i] {
-                    continue;
-                }
-                opmax[i] = m;
-                supp[i] = sp;
-                let v = m + cost[slot[i] as usize];
-                for &e in &eff[eff_at[i] as usize..eff_at[i + 1] as usize] {
-                    let h = &mut hmax[e as usize];
-                    if v < *h {
-                        *h = v;
-                        queue.push(v, e);
-                    }
+            let (mut m, mut sp) = (-1.0f64, u32::MAX);
+            for &q in net.pre(i) {
+                let hq = hmax[q as usize];
+                if hq > m {
+                    m = hq;
+                    sp = q;
                 }
             }
-        }
+            if m >= opmax[i] && sp == supp[i] {
+                return;
+            }
+            opmax[i] = m;
+            supp[i] = sp;
+            lower(net.eff(i), m + cost[slot[i] as usize], hmax, queue, |_| {});
+        });
     }
 }
 
@@ -1052,10 +635,7 @@ impl LmCut {
             ntask,
             neg,
             init_fact,
-            pre_of_at,
-            pre_of,
-            eff_at,
-            eff,
+            net,
             supp,
             cut,
             ..
@@ -1080,8 +660,7 @@ impl LmCut {
             let f = reached_list[head];
             head += 1;
             let fu = f as usize;
-            let ops = &pre_of[pre_of_at[fu] as usize..pre_of_at[fu + 1] as usize];
-            for &i in ops {
+            for &i in net.pre_of(fu) {
                 let iu = i as usize;
                 // SAFETY: `LmCut::new` checks that every op in `pre_of` is below
                 // `supp.len()` and `eff_at.len() - 1`, and every fact in `eff` below
@@ -1092,11 +671,11 @@ impl LmCut {
                         continue;
                     }
                     (
-                        *eff_at.get_unchecked(iu) as usize,
-                        *eff_at.get_unchecked(iu + 1) as usize,
+                        *net.eff_at.get_unchecked(iu) as usize,
+                        *net.eff_at.get_unchecked(iu + 1) as usize,
                     )
                 };
-                let effs = &eff[a..b];
+                let effs = &net.eff[a..b];
                 // as Fast Downward: an op reaching the goal zone is in the cut, and its other
                 // effects are not explored
                 // SAFETY: facts in `eff` are below `goal_zone.len()` (`check_indices`)
@@ -1113,6 +692,38 @@ impl LmCut {
                             *r = true;
                             reached_list.push(e);
                         }
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl LmCut {
+    /// The goal zone: the facts from which the goal is reached by zero-cost operators
+    /// (along their h_max supporters).
+    fn mark_goal_zone(&mut self) {
+        let goal = self.goal_fact as usize;
+        for &f in &self.zone_list {
+            self.goal_zone[f as usize] = false;
+        }
+        self.zone_list.clear();
+        self.goal_zone[goal] = true;
+        self.zone_list.push(goal as u32);
+        self.stack.clear();
+        self.stack.push(goal as u32);
+        while let Some(f) = self.stack.pop() {
+            for k in self.ach_at[f as usize] as usize..self.ach_at[f as usize + 1] as usize {
+                let iu = self.ach[k] as usize;
+                if self.unsat[iu] == 0
+                    && self.supp[iu] != u32::MAX
+                    && self.cost[self.slot[iu] as usize] == 0.0
+                {
+                    let sp = self.supp[iu] as usize;
+                    if !self.goal_zone[sp] {
+                        self.goal_zone[sp] = true;
+                        self.zone_list.push(sp as u32);
+                        self.stack.push(sp as u32);
                     }
                 }
             }
@@ -1144,31 +755,7 @@ impl Heuristic for LmCut {
             if self.hmax[goal] <= 0.0 {
                 break;
             }
-            // goal zone: facts from which the goal is reached by zero-cost operators
-            for &f in &self.zone_list {
-                self.goal_zone[f as usize] = false;
-            }
-            self.zone_list.clear();
-            self.goal_zone[goal] = true;
-            self.zone_list.push(goal as u32);
-            self.stack.clear();
-            self.stack.push(goal as u32);
-            while let Some(f) = self.stack.pop() {
-                for k in self.ach_at[f as usize] as usize..self.ach_at[f as usize + 1] as usize {
-                    let iu = self.ach[k] as usize;
-                    if self.unsat[iu] == 0
-                        && self.supp[iu] != u32::MAX
-                        && self.cost[self.slot[iu] as usize] == 0.0
-                    {
-                        let sp = self.supp[iu] as usize;
-                        if !self.goal_zone[sp] {
-                            self.goal_zone[sp] = true;
-                            self.zone_list.push(sp as u32);
-                            self.stack.push(sp as u32);
-                        }
-                    }
-                }
-            }
+            self.mark_goal_zone();
             // forward from the state, stopping at the goal zone
             self.forward_cut(s);
             let m = self

@@ -31,8 +31,9 @@
 //! assert_eq!(h.estimate(&s, None), Estimate::Value(2.0));
 //! ```
 
+use super::estimate::{Estimate, Heuristic, Properties};
 use super::ground::GroundTask;
-use super::heuristic::{Estimate, Heuristic, Properties, Relaxation};
+use super::relax::Relaxation;
 use super::state::{holds, Bits};
 use std::time::{Duration, Instant};
 
