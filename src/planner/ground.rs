@@ -992,70 +992,130 @@ const GOAL_PRED: &str = "__goal";
 
 /// Grounds a problem of a domain (both assumed checked; remaining inconsistencies are
 /// reported as [`PlannerError::Invalid`]).
+///
+/// The phases: intern the objects and predicates, normalise the actions, axioms and goal
+/// into reachability rules, read the initial state, run the reachability fixpoint, then
+/// instantiate the reached rules into operators and axioms, stratify the axioms and set the
+/// initial state and goal.
 pub fn ground(
     d: &ast::Domain,
     p: &ast::Problem,
     limits: GroundLimits,
 ) -> Result<GroundTask, PlannerError> {
     let _span = tracing::info_span!("ground", domain = %d.name, problem = %p.name).entered();
-    let mut ctx = Ctx {
-        types: TypeTable::new(d),
-        obj_names: Vec::new(),
-        obj_ids: HashMap::new(),
-        obj_types: Vec::new(),
-        type_objs: Vec::new(),
-        type_members: Vec::new(),
-        type_key: HashMap::new(),
-        pred_ids: HashMap::new(),
-        pred_names: Vec::new(),
-        limits,
-        aux: Vec::new(),
-        _marker: std::marker::PhantomData,
-    };
-    for o in d.constants.iter().chain(&p.objects) {
-        if ctx.obj_ids.contains_key(&o.name.name) {
-            continue;
-        }
-        ctx.obj_ids
-            .insert(o.name.name.clone(), ctx.obj_names.len() as u32);
-        ctx.obj_names.push(o.name.name.clone());
-        ctx.obj_types.push(o.ty.clone());
-    }
-    for pd in &d.predicates {
-        let id = ctx.pred_names.len() as u32;
-        if ctx.pred_ids.insert(pd.name.name.clone(), id).is_none() {
-            ctx.pred_names.push(pd.name.name.clone());
-        }
-    }
-    for x in &d.derived {
-        if !ctx.pred_ids.contains_key(x.head.name.name.as_str()) {
-            let id = ctx.pred_names.len() as u32;
-            ctx.pred_ids.insert(x.head.name.name.clone(), id);
-            ctx.pred_names.push(x.head.name.name.clone());
-        }
-    }
-    let goal_pred = ctx.pred_names.len() as u32;
-    ctx.pred_ids.insert(GOAL_PRED.to_string(), goal_pred);
-    ctx.pred_names.push(GOAL_PRED.into());
-
+    let (mut ctx, goal_pred) = Ctx::intern(d, p, limits);
     let use_costs = p.metric.is_some();
-    let mut rules: Vec<Rule> = Vec::new();
-    for (ai, a) in d.actions.iter().enumerate() {
+    let mut rules = action_rules(&mut ctx, d, use_costs)?;
+    rules.extend(derived_rules(&mut ctx, d)?);
+    let direct_goal = goal_rule(&mut ctx, p, goal_pred, &mut rules)?;
+    rules.extend(aux_rules(&ctx));
+    let preds = PredClasses::of(&rules, ctx.pred_names.len());
+    let init = InitState::read(&ctx, p, &preds)?;
+    let (facts, fired) = reach(&ctx, &rules, &preds.is_static, &init)?;
+    let mut task = GroundTask {
+        unit_cost: !use_costs,
+        ..GroundTask::default()
+    };
+    let inst = Instantiator {
+        ctx: &ctx,
+        is_static: &preds.is_static,
+        statics: &init.statics,
+        fvalues: &init.fvalues,
+        fact_id: task_facts(&ctx, &facts, &init.statics, &preds, &mut task),
+    };
+    let axiom_heads = inst.rules(d, &rules, &fired, &mut task)?;
+    stratify(&rules, &preds.is_derived, &axiom_heads, &mut task)?;
+    inst.init_and_goal(&init.facts, direct_goal, goal_pred, &mut task);
+    tracing::info!(
+        facts = task.facts.len(),
+        ops = task.ops.len(),
+        axioms = task.axioms.len(),
+        "grounded"
+    );
+    Ok(task)
+}
+
+// ---------------------------------------------------------------- phase 1: intern
+
+impl<'a> Ctx<'a> {
+    /// The context of a domain and problem: objects (constants first) and predicates
+    /// (declared, derived, then the goal predicate) get their ids. Returns it and the id of
+    /// the goal predicate.
+    fn intern(d: &ast::Domain, p: &ast::Problem, limits: GroundLimits) -> (Self, u32) {
+        let mut ctx = Ctx {
+            types: TypeTable::new(d),
+            obj_names: Vec::new(),
+            obj_ids: HashMap::new(),
+            obj_types: Vec::new(),
+            type_objs: Vec::new(),
+            type_members: Vec::new(),
+            type_key: HashMap::new(),
+            pred_ids: HashMap::new(),
+            pred_names: Vec::new(),
+            limits,
+            aux: Vec::new(),
+            _marker: std::marker::PhantomData,
+        };
+        for o in d.constants.iter().chain(&p.objects) {
+            if ctx.obj_ids.contains_key(&o.name.name) {
+                continue;
+            }
+            ctx.obj_ids
+                .insert(o.name.name.clone(), ctx.obj_names.len() as u32);
+            ctx.obj_names.push(o.name.name.clone());
+            ctx.obj_types.push(o.ty.clone());
+        }
+        for pd in &d.predicates {
+            let id = ctx.pred_names.len() as u32;
+            if ctx.pred_ids.insert(pd.name.name.clone(), id).is_none() {
+                ctx.pred_names.push(pd.name.name.clone());
+            }
+        }
+        for x in &d.derived {
+            if !ctx.pred_ids.contains_key(x.head.name.name.as_str()) {
+                let id = ctx.pred_names.len() as u32;
+                ctx.pred_ids.insert(x.head.name.name.clone(), id);
+                ctx.pred_names.push(x.head.name.name.clone());
+            }
+        }
+        let goal_pred = ctx.pred_names.len() as u32;
+        ctx.pred_ids.insert(GOAL_PRED.to_string(), goal_pred);
+        ctx.pred_names.push(GOAL_PRED.into());
+        (ctx, goal_pred)
+    }
+
+    /// An environment binding `params` to variables `0..`, with their type ids.
+    fn param_env(&mut self, params: &[ast::Typed]) -> (Env, Vec<u32>) {
         let mut env: Env = Vec::new();
         let mut var_types = Vec::new();
-        for (i, prm) in a.params.iter().enumerate() {
+        for (i, prm) in params.iter().enumerate() {
             env.push((prm.name.name.clone(), NT::Var(i as u32)));
-            var_types.push(ctx.type_id(&prm.ty));
+            var_types.push(self.type_id(&prm.ty));
         }
+        (env, var_types)
+    }
+}
+
+// ---------------------------------------------------------------- phase 2: rules
+
+/// The rules of the actions: one per disjunct of each precondition.
+fn action_rules(
+    ctx: &mut Ctx<'_>,
+    d: &ast::Domain,
+    use_costs: bool,
+) -> Result<Vec<Rule>, PlannerError> {
+    let mut rules = Vec::new();
+    for (ai, a) in d.actions.iter().enumerate() {
+        let (mut env, mut var_types) = ctx.param_env(&a.params);
         let pre = match &a.precondition {
-            Some(c) => dnf(&mut ctx, &mut env, c, true, &mut var_types)?,
+            Some(c) => dnf(ctx, &mut env, c, true, &mut var_types)?,
             None => vec![vec![]],
         };
         let mut effects = Vec::new();
         let mut cost = None;
         if let Some(e) = &a.effect {
             flatten_effect(
-                &mut ctx,
+                ctx,
                 &mut env,
                 e,
                 &vec![vec![]],
@@ -1078,18 +1138,19 @@ pub fn ground(
         };
         rules.extend(make_rules(pre, a.params.len(), &var_types, kind));
     }
+    Ok(rules)
+}
+
+/// The rules of the derived predicates: one per disjunct of each body.
+fn derived_rules(ctx: &mut Ctx<'_>, d: &ast::Domain) -> Result<Vec<Rule>, PlannerError> {
+    let mut rules = Vec::new();
     for x in &d.derived {
-        let mut env: Env = Vec::new();
-        let mut var_types = Vec::new();
-        for (i, prm) in x.head.params.iter().enumerate() {
-            env.push((prm.name.name.clone(), NT::Var(i as u32)));
-            var_types.push(ctx.type_id(&prm.ty));
-        }
+        let (mut env, mut var_types) = ctx.param_env(&x.head.params);
         let head = NAtom {
             pred: ctx.pred(&x.head.name.name)?,
             args: (0..x.head.params.len() as u32).map(NT::Var).collect(),
         };
-        let body = dnf(&mut ctx, &mut env, &x.body, true, &mut var_types)?;
+        let body = dnf(ctx, &mut env, &x.body, true, &mut var_types)?;
         rules.extend(make_rules(
             body,
             x.head.params.len(),
@@ -1097,73 +1158,119 @@ pub fn ground(
             RuleKind::Axiom { head },
         ));
     }
-    // goal: direct when a single variable-free conjunction, else an axiom for `__goal`
+    Ok(rules)
+}
+
+/// The goal: returned directly when it is a single variable-free conjunction, else made an
+/// axiom for the goal predicate (added to `rules`, and `None` returned).
+fn goal_rule(
+    ctx: &mut Ctx<'_>,
+    p: &ast::Problem,
+    goal_pred: u32,
+    rules: &mut Vec<Rule>,
+) -> Result<Option<Vec<NLit>>, PlannerError> {
     let mut goal_vt = Vec::new();
     let goal_dnf = match &p.goal {
-        Some(g) => dnf(&mut ctx, &mut Vec::new(), g, true, &mut goal_vt)?,
+        Some(g) => dnf(ctx, &mut Vec::new(), g, true, &mut goal_vt)?,
         None => vec![vec![]],
     };
-    let direct_goal = if goal_dnf.len() == 1 && goal_vt.is_empty() {
-        goal_dnf.into_iter().next()
-    } else {
-        let head = NAtom {
-            pred: goal_pred,
-            args: Vec::new(),
-        };
-        rules.extend(make_rules(goal_dnf, 0, &goal_vt, RuleKind::Axiom { head }));
-        None
+    if goal_dnf.len() == 1 && goal_vt.is_empty() {
+        return Ok(goal_dnf.into_iter().next());
+    }
+    let head = NAtom {
+        pred: goal_pred,
+        args: Vec::new(),
     };
+    rules.extend(make_rules(goal_dnf, 0, &goal_vt, RuleKind::Axiom { head }));
+    Ok(None)
+}
 
-    rules.extend(aux_rules(&ctx));
+/// Which predicates are static (no rule makes them true) and which derived.
+struct PredClasses {
+    is_static: Vec<bool>,
+    is_derived: Vec<bool>,
+}
+
+impl PredClasses {
+    fn of(rules: &[Rule], npreds: usize) -> Self {
+        let mut is_fluent = vec![false; npreds];
+        let mut is_derived = vec![false; npreds];
+        for r in rules {
+            match &r.kind {
+                RuleKind::Action { effects, .. } => {
+                    for e in effects {
+                        is_fluent[e.atom.pred as usize] = true;
+                    }
+                }
+                RuleKind::Axiom { head } => {
+                    is_fluent[head.pred as usize] = true;
+                    is_derived[head.pred as usize] = true;
+                }
+            }
+        }
+        PredClasses {
+            is_static: is_fluent.iter().map(|f| !f).collect(),
+            is_derived,
+        }
+    }
+}
+
+// ---------------------------------------------------------------- phase 3: initial state
+
+/// The initial state read from `:init`.
+struct InitState {
+    /// The static facts.
+    statics: Facts,
+    /// Every given fact but the derived ones, in order.
+    facts: Vec<(u32, Vec<u32>)>,
+    /// Numeric fluent values.
+    fvalues: HashMap<(String, Vec<u32>), f64>,
+}
+
+impl InitState {
+    fn read(ctx: &Ctx<'_>, p: &ast::Problem, preds: &PredClasses) -> Result<Self, PlannerError> {
+        let mut init = InitState {
+            statics: Facts::new(ctx.pred_names.len()),
+            facts: Vec::new(),
+            fvalues: HashMap::new(),
+        };
+        let objs = |args: &[Term]| -> Result<Vec<u32>, PlannerError> {
+            args.iter().map(|t| ctx.obj(&t.ident().name)).collect()
+        };
+        for e in &p.init {
+            match e {
+                ast::InitEntry::Atom(a) => {
+                    let pred = ctx.pred(&a.predicate.name)?;
+                    let args = objs(&a.args)?;
+                    if preds.is_derived[pred as usize] {
+                        continue; // derived facts are computed, never given
+                    }
+                    if preds.is_static[pred as usize] {
+                        init.statics.insert(pred, args.clone());
+                    }
+                    init.facts.push((pred, args));
+                }
+                ast::InitEntry::Assign(f, v) => {
+                    let args = objs(&f.args)?;
+                    init.fvalues.insert((f.predicate.name.clone(), args), *v);
+                }
+            }
+        }
+        Ok(init)
+    }
+}
+
+// ---------------------------------------------------------------- phase 4: reachability
+
+/// The facts reachable in the delete relaxation, and the rule instances fired (rule,
+/// binding), in order.
+fn reach(
+    ctx: &Ctx<'_>,
+    rules: &[Rule],
+    is_static: &[bool],
+    init: &InitState,
+) -> Result<(Facts, Vec<(u32, Vec<u32>)>), PlannerError> {
     let npreds = ctx.pred_names.len();
-    let mut is_fluent = vec![false; npreds];
-    let mut is_derived_pred = vec![false; npreds];
-    for r in &rules {
-        match &r.kind {
-            RuleKind::Action { effects, .. } => {
-                for e in effects {
-                    is_fluent[e.atom.pred as usize] = true;
-                }
-            }
-            RuleKind::Axiom { head } => {
-                is_fluent[head.pred as usize] = true;
-                is_derived_pred[head.pred as usize] = true;
-            }
-        }
-    }
-    let is_static: Vec<bool> = is_fluent.iter().map(|f| !f).collect();
-
-    let mut statics = Facts::new(npreds);
-    let mut init_facts: Vec<(u32, Vec<u32>)> = Vec::new();
-    let mut fvalues: HashMap<(String, Vec<u32>), f64> = HashMap::new();
-    for e in &p.init {
-        match e {
-            ast::InitEntry::Atom(a) => {
-                let pred = ctx.pred(&a.predicate.name)?;
-                let args = a
-                    .args
-                    .iter()
-                    .map(|t| ctx.obj(&t.ident().name))
-                    .collect::<Result<Vec<_>, _>>()?;
-                if is_derived_pred[pred as usize] {
-                    continue; // derived facts are computed, never given
-                }
-                if is_static[pred as usize] {
-                    statics.insert(pred, args.clone());
-                }
-                init_facts.push((pred, args));
-            }
-            ast::InitEntry::Assign(f, v) => {
-                let args = f
-                    .args
-                    .iter()
-                    .map(|t| ctx.obj(&t.ident().name))
-                    .collect::<Result<Vec<_>, _>>()?;
-                fvalues.insert((f.predicate.name.clone(), args), *v);
-            }
-        }
-    }
-
     let mut triggers: Vec<Vec<(usize, usize)>> = vec![Vec::new(); npreds];
     for (ri, r) in rules.iter().enumerate() {
         for (k, a) in r.pos.iter().enumerate() {
@@ -1171,15 +1278,15 @@ pub fn ground(
         }
     }
     let mut g = Grounder {
-        ctx: &ctx,
-        is_static: &is_static,
-        statics: &statics,
+        ctx,
+        is_static,
+        statics: &init.statics,
         facts: Facts::new(npreds),
         queue: Vec::new(),
         seen_bindings: HashSet::new(),
         fired: Vec::new(),
     };
-    for (pred, args) in &init_facts {
+    for (pred, args) in &init.facts {
         g.add_fact(*pred, args.clone());
     }
     for (ri, r) in rules.iter().enumerate() {
@@ -1201,52 +1308,75 @@ pub fn ground(
         }
     }
     let Grounder { facts, fired, .. } = g;
+    Ok((facts, fired))
+}
 
-    // ---- build the task
-    let mut task = GroundTask {
-        unit_cost: !use_costs,
-        ..GroundTask::default()
-    };
+// ---------------------------------------------------------------- phase 5: instantiate
+
+/// The display form of a fact.
+fn display_atom(ctx: &Ctx<'_>, pred: usize, args: &[u32]) -> GroundAtom {
+    GroundAtom {
+        predicate: ctx.pred_names[pred].clone(),
+        args: args
+            .iter()
+            .map(|&o| ctx.obj_names[o as usize].clone())
+            .collect(),
+    }
+}
+
+/// Fills the task's facts (the reached fluent and derived ones) and static facts; returns
+/// the id of each task fact.
+fn task_facts(
+    ctx: &Ctx<'_>,
+    facts: &Facts,
+    statics: &Facts,
+    preds: &PredClasses,
+    task: &mut GroundTask,
+) -> HashMap<(u32, Vec<u32>), u32> {
     let mut fact_id: HashMap<(u32, Vec<u32>), u32> = HashMap::new();
     for (pred, list) in facts.by_pred.iter().enumerate() {
-        if is_static[pred] {
+        if preds.is_static[pred] {
             continue;
         }
         for args in list {
             fact_id.insert((pred as u32, args.clone()), task.facts.len() as u32);
-            task.facts.push(GroundAtom {
-                predicate: ctx.pred_names[pred].clone(),
-                args: args
-                    .iter()
-                    .map(|&o| ctx.obj_names[o as usize].clone())
-                    .collect(),
-            });
-            task.is_derived.push(is_derived_pred[pred]);
+            task.facts.push(display_atom(ctx, pred, args));
+            task.is_derived.push(preds.is_derived[pred]);
         }
     }
     for (pred, list) in statics.by_pred.iter().enumerate() {
         for args in list {
-            task.static_facts.push(GroundAtom {
-                predicate: ctx.pred_names[pred].clone(),
-                args: args
-                    .iter()
-                    .map(|&o| ctx.obj_names[o as usize].clone())
-                    .collect(),
-            });
+            task.static_facts.push(display_atom(ctx, pred, args));
         }
     }
-    let ground_atom = |a: &NAtom, b: &[u32]| -> (u32, Vec<u32>) {
-        (a.pred, a.args.iter().map(|t| resolve(*t, b)).collect())
-    };
-    // instantiate fluent literals: None = literal can never hold
-    let inst = |lits: &[NLit], b: &[u32], pos: &mut Vec<u32>, neg: &mut Vec<u32>| -> bool {
+    fact_id
+}
+
+fn ground_atom(a: &NAtom, b: &[u32]) -> (u32, Vec<u32>) {
+    (a.pred, a.args.iter().map(|t| resolve(*t, b)).collect())
+}
+
+/// Turns fired rule instances into ground operators and axioms.
+struct Instantiator<'x, 'a> {
+    ctx: &'x Ctx<'a>,
+    is_static: &'x [bool],
+    statics: &'x Facts,
+    fvalues: &'x HashMap<(String, Vec<u32>), f64>,
+    fact_id: HashMap<(u32, Vec<u32>), u32>,
+}
+
+impl Instantiator<'_, '_> {
+    /// Instantiates the fluent literals of `lits` under `b` into sorted `pos` and `neg`
+    /// fact lists; false when they can never hold (a positive literal on an unreached fact,
+    /// or a fact both required and forbidden).
+    fn lits(&self, lits: &[NLit], b: &[u32], pos: &mut Vec<u32>, neg: &mut Vec<u32>) -> bool {
         for l in lits {
             if let NLit::Atom(sign, a) = l {
-                if is_static[a.pred as usize] {
+                if self.is_static[a.pred as usize] {
                     continue;
                 }
                 let key = ground_atom(a, b);
-                match (fact_id.get(&key), sign) {
+                match (self.fact_id.get(&key), sign) {
                     (Some(&f), true) => pos.push(f),
                     (None, true) => return false,
                     (Some(&f), false) => neg.push(f),
@@ -1259,137 +1389,241 @@ pub fn ground(
         neg.sort_unstable();
         neg.dedup();
         !pos.iter().any(|f| neg.binary_search(f).is_ok())
-    };
-    let mut axiom_heads_pred: Vec<u32> = Vec::new();
-    for (ri, binding) in &fired {
-        let r = &rules[*ri as usize];
-        match &r.kind {
-            RuleKind::Axiom { head } => {
-                let mut ax = Axiom {
-                    body_pos: Vec::new(),
-                    body_neg: Vec::new(),
-                    head: 0,
-                };
-                if !inst(&r.lits, binding, &mut ax.body_pos, &mut ax.body_neg) {
-                    continue;
+    }
+
+    /// Adds the operators and axioms of the fired rule instances to `task`; returns the head
+    /// predicate of each axiom added.
+    fn rules(
+        &self,
+        d: &ast::Domain,
+        rules: &[Rule],
+        fired: &[(u32, Vec<u32>)],
+        task: &mut GroundTask,
+    ) -> Result<Vec<u32>, PlannerError> {
+        let mut axiom_heads_pred: Vec<u32> = Vec::new();
+        for (ri, binding) in fired {
+            let r = &rules[*ri as usize];
+            match &r.kind {
+                RuleKind::Axiom { head } => {
+                    if let Some(ax) = self.axiom(r, head, binding) {
+                        task.axioms.push(ax);
+                        axiom_heads_pred.push(head.pred);
+                    }
                 }
-                let Some(&h) = fact_id.get(&ground_atom(head, binding)) else {
-                    continue;
-                };
-                ax.head = h;
-                task.axioms.push(ax);
-                axiom_heads_pred.push(head.pred);
+                RuleKind::Action { .. } => {
+                    if let Some(op) = self.operator(d, r, binding)? {
+                        task.ops.push(op);
+                    }
+                }
             }
-            RuleKind::Action {
-                action,
-                n_params,
-                effects,
-                cost,
-            } => {
-                let a = &d.actions[*action];
-                let mut op = Operator {
-                    action: a.name.name.clone(),
-                    args: binding[..*n_params]
-                        .iter()
-                        .map(|&o| ctx.obj_names[o as usize].clone())
-                        .collect(),
-                    pre_pos: Vec::new(),
-                    pre_neg: Vec::new(),
-                    add: Vec::new(),
-                    del: Vec::new(),
-                    cond: Vec::new(),
-                    cost: 1.0,
-                };
-                if !inst(&r.lits, binding, &mut op.pre_pos, &mut op.pre_neg) {
-                    continue;
+        }
+        Ok(axiom_heads_pred)
+    }
+
+    fn axiom(&self, r: &Rule, head: &NAtom, binding: &[u32]) -> Option<Axiom> {
+        let mut ax = Axiom {
+            body_pos: Vec::new(),
+            body_neg: Vec::new(),
+            head: 0,
+        };
+        if !self.lits(&r.lits, binding, &mut ax.body_pos, &mut ax.body_neg) {
+            return None;
+        }
+        ax.head = *self.fact_id.get(&ground_atom(head, binding))?;
+        Some(ax)
+    }
+
+    /// The ground operator of an action rule under `binding` (`None` when its precondition
+    /// can never hold).
+    fn operator(
+        &self,
+        d: &ast::Domain,
+        r: &Rule,
+        binding: &[u32],
+    ) -> Result<Option<Operator>, PlannerError> {
+        let RuleKind::Action {
+            action,
+            n_params,
+            effects,
+            cost,
+        } = &r.kind
+        else {
+            return Ok(None);
+        };
+        let a = &d.actions[*action];
+        let mut op = Operator {
+            action: a.name.name.clone(),
+            args: binding[..*n_params]
+                .iter()
+                .map(|&o| self.ctx.obj_names[o as usize].clone())
+                .collect(),
+            pre_pos: Vec::new(),
+            pre_neg: Vec::new(),
+            add: Vec::new(),
+            del: Vec::new(),
+            cond: Vec::new(),
+            cost: 1.0,
+        };
+        if !self.lits(&r.lits, binding, &mut op.pre_pos, &mut op.pre_neg) {
+            return Ok(None);
+        }
+        op.cost = self.cost(cost, binding, &op)?;
+        if op.cost < 0.0 || !op.cost.is_finite() {
+            return Err(PlannerError::Invalid(format!(
+                "action {} has a negative or invalid cost {}",
+                op.label(),
+                op.cost
+            )));
+        }
+        let mut b = binding.to_vec();
+        for e in effects {
+            self.effect(r, e, &mut b, &mut op);
+        }
+        op.add.sort_unstable();
+        op.add.dedup();
+        op.del.sort_unstable();
+        op.del.dedup();
+        Ok(Some(op))
+    }
+
+    /// The cost of `op` (the action's `increase` of `total-cost`).
+    fn cost(&self, cost: &NCost, binding: &[u32], op: &Operator) -> Result<f64, PlannerError> {
+        let f = match cost {
+            NCost::Unit => return Ok(1.0),
+            NCost::Const(c) => return Ok(*c),
+            NCost::Fluent(f) => f,
+        };
+        let ctx = self.ctx;
+        let name = ctx.pred_names[f.pred as usize]
+            .trim_start_matches("#fn ")
+            .to_string();
+        let args: Vec<u32> = f.args.iter().map(|t| resolve(*t, binding)).collect();
+        match self.fvalues.get(&(name.clone(), args.clone())) {
+            Some(v) => Ok(*v),
+            None => Err(PlannerError::Invalid(format!(
+                "no value for ({name} {}) in :init (needed by the cost of {})",
+                args.iter()
+                    .map(|&o| ctx.obj_names[o as usize].as_str())
+                    .collect::<Vec<_>>()
+                    .join(" "),
+                op.label()
+            ))),
+        }
+    }
+
+    /// Adds the ground instances of effect `e` to `op`: unconditional ones to its adds and
+    /// deletes, the others to its conditional effects (conditions implied by the
+    /// precondition dropped, contradicted ones skipped).
+    fn effect(&self, r: &Rule, e: &NEffect, b: &mut [u32], op: &mut Operator) {
+        let mut out: Vec<CondEffect> = Vec::new();
+        for_each_binding(self.ctx, &r.var_types, &e.vars, b, &mut |b| {
+            if !lits_hold_static(self.is_static, self.statics, &e.cond, b) {
+                return;
+            }
+            let mut ce = CondEffect {
+                cond_pos: Vec::new(),
+                cond_neg: Vec::new(),
+                fact: 0,
+                add: e.add,
+            };
+            if !self.lits(&e.cond, b, &mut ce.cond_pos, &mut ce.cond_neg) {
+                return;
+            }
+            let Some(&f) = self.fact_id.get(&ground_atom(&e.atom, b)) else {
+                return;
+            };
+            ce.fact = f;
+            out.push(ce);
+        });
+        for mut ce in out {
+            // conditions already implied by the precondition are dropped
+            ce.cond_pos.retain(|f| op.pre_pos.binary_search(f).is_err());
+            ce.cond_neg.retain(|f| op.pre_neg.binary_search(f).is_err());
+            if ce
+                .cond_pos
+                .iter()
+                .any(|f| op.pre_neg.binary_search(f).is_ok())
+                || ce
+                    .cond_neg
+                    .iter()
+                    .any(|f| op.pre_pos.binary_search(f).is_ok())
+            {
+                continue;
+            }
+            if ce.cond_pos.is_empty() && ce.cond_neg.is_empty() {
+                if ce.add {
+                    op.add.push(ce.fact);
+                } else {
+                    op.del.push(ce.fact);
                 }
-                op.cost = match cost {
-                    NCost::Unit => 1.0,
-                    NCost::Const(c) => *c,
-                    NCost::Fluent(f) => {
-                        let name = ctx.pred_names[f.pred as usize]
-                            .trim_start_matches("#fn ")
-                            .to_string();
-                        let args: Vec<u32> = f.args.iter().map(|t| resolve(*t, binding)).collect();
-                        match fvalues.get(&(name.clone(), args.clone())) {
-                            Some(v) => *v,
-                            None => {
-                                return Err(PlannerError::Invalid(format!(
-                                    "no value for ({name} {}) in :init (needed by the cost of {})",
-                                    args.iter()
-                                        .map(|&o| ctx.obj_names[o as usize].as_str())
-                                        .collect::<Vec<_>>()
-                                        .join(" "),
-                                    op.label()
-                                )))
-                            }
-                        }
-                    }
-                };
-                if op.cost < 0.0 || !op.cost.is_finite() {
-                    return Err(PlannerError::Invalid(format!(
-                        "action {} has a negative or invalid cost {}",
-                        op.label(),
-                        op.cost
-                    )));
-                }
-                let mut b = binding.clone();
-                for e in effects {
-                    let mut out: Vec<CondEffect> = Vec::new();
-                    for_each_binding(&ctx, &r.var_types, &e.vars, &mut b, &mut |b| {
-                        if !lits_hold_static(&is_static, &statics, &e.cond, b) {
-                            return;
-                        }
-                        let mut ce = CondEffect {
-                            cond_pos: Vec::new(),
-                            cond_neg: Vec::new(),
-                            fact: 0,
-                            add: e.add,
-                        };
-                        if !inst(&e.cond, b, &mut ce.cond_pos, &mut ce.cond_neg) {
-                            return;
-                        }
-                        let Some(&f) = fact_id.get(&ground_atom(&e.atom, b)) else {
-                            return;
-                        };
-                        ce.fact = f;
-                        out.push(ce);
-                    });
-                    for mut ce in out {
-                        // conditions already implied by the precondition are dropped
-                        ce.cond_pos.retain(|f| op.pre_pos.binary_search(f).is_err());
-                        ce.cond_neg.retain(|f| op.pre_neg.binary_search(f).is_err());
-                        if ce
-                            .cond_pos
-                            .iter()
-                            .any(|f| op.pre_neg.binary_search(f).is_ok())
-                            || ce
-                                .cond_neg
-                                .iter()
-                                .any(|f| op.pre_pos.binary_search(f).is_ok())
-                        {
-                            continue;
-                        }
-                        if ce.cond_pos.is_empty() && ce.cond_neg.is_empty() {
-                            if ce.add {
-                                op.add.push(ce.fact);
-                            } else {
-                                op.del.push(ce.fact);
-                            }
-                        } else {
-                            op.cond.push(ce);
-                        }
-                    }
-                }
-                op.add.sort_unstable();
-                op.add.dedup();
-                op.del.sort_unstable();
-                op.del.dedup();
-                task.ops.push(op);
+            } else {
+                op.cond.push(ce);
             }
         }
     }
-    // strata of derived predicates
+
+    /// Sets the task's initial state and goal.
+    fn init_and_goal(
+        &self,
+        init_facts: &[(u32, Vec<u32>)],
+        direct_goal: Option<Vec<NLit>>,
+        goal_pred: u32,
+        task: &mut GroundTask,
+    ) {
+        for (pred, args) in init_facts {
+            if let Some(&f) = self.fact_id.get(&(*pred, args.clone())) {
+                task.init.push(f);
+            }
+        }
+        task.init.sort_unstable();
+        task.init.dedup();
+        match direct_goal {
+            Some(lits) => {
+                if !lits_hold_static(self.is_static, self.statics, &lits, &[])
+                    || !self.lits(&lits, &[], &mut task.goal_pos, &mut task.goal_neg)
+                {
+                    task.goal_impossible = true;
+                }
+            }
+            None => match self.fact_id.get(&(goal_pred, Vec::new())) {
+                Some(&f) => task.goal_pos.push(f),
+                None => task.goal_impossible = true,
+            },
+        }
+    }
+}
+
+// ---------------------------------------------------------------- phase 6: strata
+
+/// Sorts the task's axioms by the stratum of their head predicate (`axiom_heads[i]` is the
+/// head predicate of axiom `i`) and records the strata; an error when the derived
+/// predicates are not stratified.
+fn stratify(
+    rules: &[Rule],
+    is_derived: &[bool],
+    axiom_heads: &[u32],
+    task: &mut GroundTask,
+) -> Result<(), PlannerError> {
+    let level = pred_levels(rules, is_derived)?;
+    let mut order: Vec<usize> = (0..task.axioms.len()).collect();
+    order.sort_by_key(|&i| level[axiom_heads[i] as usize]);
+    let axioms: Vec<Axiom> = order.iter().map(|&i| task.axioms[i].clone()).collect();
+    let mut strata = vec![0];
+    for i in 1..order.len() {
+        if level[axiom_heads[order[i]] as usize] != level[axiom_heads[order[i - 1]] as usize] {
+            strata.push(i);
+        }
+    }
+    strata.push(axioms.len());
+    task.axioms = axioms;
+    task.strata = strata;
+    Ok(())
+}
+
+/// The stratum of each predicate: a derived predicate is above those its axioms use, and
+/// strictly above those they use negatively.
+fn pred_levels(rules: &[Rule], is_derived: &[bool]) -> Result<Vec<usize>, PlannerError> {
+    let npreds = is_derived.len();
     let mut level = vec![0usize; npreds];
     let mut changed = true;
     let mut rounds = 0;
@@ -1401,13 +1635,13 @@ pub fn ground(
                 "derived predicates are not stratified (a negative cycle)".into(),
             ));
         }
-        for r in &rules {
+        for r in rules {
             let RuleKind::Axiom { head } = &r.kind else {
                 continue;
             };
             for l in &r.lits {
                 if let NLit::Atom(sign, a) = l {
-                    if !is_derived_pred[a.pred as usize] {
+                    if !is_derived[a.pred as usize] {
                         continue;
                     }
                     let need = level[a.pred as usize] + usize::from(!*sign);
@@ -1419,46 +1653,5 @@ pub fn ground(
             }
         }
     }
-    let mut order: Vec<usize> = (0..task.axioms.len()).collect();
-    order.sort_by_key(|&i| level[axiom_heads_pred[i] as usize]);
-    let axioms: Vec<Axiom> = order.iter().map(|&i| task.axioms[i].clone()).collect();
-    let mut strata = vec![0];
-    for i in 1..order.len() {
-        if level[axiom_heads_pred[order[i]] as usize]
-            != level[axiom_heads_pred[order[i - 1]] as usize]
-        {
-            strata.push(i);
-        }
-    }
-    strata.push(axioms.len());
-    task.axioms = axioms;
-    task.strata = strata;
-
-    for (pred, args) in &init_facts {
-        if let Some(&f) = fact_id.get(&(*pred, args.clone())) {
-            task.init.push(f);
-        }
-    }
-    task.init.sort_unstable();
-    task.init.dedup();
-    match direct_goal {
-        Some(lits) => {
-            if !lits_hold_static(&is_static, &statics, &lits, &[])
-                || !inst(&lits, &[], &mut task.goal_pos, &mut task.goal_neg)
-            {
-                task.goal_impossible = true;
-            }
-        }
-        None => match fact_id.get(&(goal_pred, Vec::new())) {
-            Some(&f) => task.goal_pos.push(f),
-            None => task.goal_impossible = true,
-        },
-    }
-    tracing::info!(
-        facts = task.facts.len(),
-        ops = task.ops.len(),
-        axioms = task.axioms.len(),
-        "grounded"
-    );
-    Ok(task)
+    Ok(level)
 }
