@@ -407,7 +407,6 @@ fn dnf(
     pos: bool,
     var_types: &mut Vec<u32>,
 ) -> Result<Dnf, PlannerError> {
-    let max = ctx.limits.max_dnf;
     Ok(match c {
         Condition::Atom(a) => vec![vec![NLit::Atom(pos, natom(ctx, env, a)?)]],
         Condition::Equal(a, b) => {
@@ -425,32 +424,10 @@ fn dnf(
         }
         Condition::Not(c) => dnf(ctx, env, c, !pos, var_types)?,
         Condition::And(cs) | Condition::Or(cs) => {
-            let conj = matches!(c, Condition::And(_)) == pos;
-            if conj {
-                let mut acc: Dnf = vec![vec![]];
-                for c in cs {
-                    let start = var_types.len();
-                    let mut d = dnf(ctx, env, c, pos, var_types)?;
-                    if d.len() > 1 && acc.len() * d.len() > AUX_THRESHOLD {
-                        d = vec![vec![ctx.make_aux(d, start, var_types)]];
-                    }
-                    acc = and_dnf(acc, d, max)?;
-                    if acc.is_empty() {
-                        break;
-                    }
-                }
-                acc
+            if matches!(c, Condition::And(_)) == pos {
+                conjunction_dnf(ctx, env, cs, pos, var_types)?
             } else {
-                let mut acc: Dnf = Vec::new();
-                for c in cs {
-                    acc.extend(dnf(ctx, env, c, pos, var_types)?);
-                    if acc.len() > max {
-                        return Err(PlannerError::TooLarge(format!(
-                            "a condition has more than {max} disjuncts in DNF"
-                        )));
-                    }
-                }
-                acc
+                disjunction_dnf(ctx, env, cs, pos, var_types)?
             }
         }
         Condition::Imply(a, b) => {
@@ -462,92 +439,164 @@ fn dnf(
             if let Some(guarded) = predicate_types(ctx, c, vs, body) {
                 return dnf(ctx, env, &guarded, pos, var_types);
             }
-            let existential = matches!(c, Condition::Exists(..)) == pos;
-            if existential {
+            if matches!(c, Condition::Exists(..)) == pos {
                 let n = env.len();
-                for v in vs {
-                    let t = ctx.type_id(&v.ty);
-                    let idx = var_types.len() as u32;
-                    var_types.push(t);
-                    env.push((v.name.name.clone(), NT::Var(idx)));
-                }
+                bind_fresh(ctx, env, vs, var_types);
                 let r = dnf(ctx, env, body, pos, var_types);
                 env.truncate(n);
                 r?
             } else {
-                // a universally quantified disjunction: not (exists x: not body), with the
-                // existential part as an auxiliary derived predicate
-                let start = var_types.len();
-                let n = env.len();
-                for v in vs {
-                    let t = ctx.type_id(&v.ty);
-                    let idx = var_types.len() as u32;
-                    var_types.push(t);
-                    env.push((v.name.name.clone(), NT::Var(idx)));
-                }
-                let probe = dnf(ctx, env, body, pos, var_types);
-                env.truncate(n);
-                let probe = probe?;
-                if probe.len() > 1 {
-                    var_types.truncate(start);
-                    let n = env.len();
-                    for v in vs {
-                        let t = ctx.type_id(&v.ty);
-                        let idx = var_types.len() as u32;
-                        var_types.push(t);
-                        env.push((v.name.name.clone(), NT::Var(idx)));
-                    }
-                    let neg = dnf(ctx, env, body, !pos, var_types);
-                    env.truncate(n);
-                    let lit = ctx.make_aux(neg?, start, var_types);
-                    let NLit::Atom(_, a) = lit else {
-                        return Err(PlannerError::Invalid("internal: auxiliary literal".into()));
-                    };
-                    return Ok(vec![vec![NLit::Atom(false, a)]]);
-                }
-                var_types.truncate(start);
-                // expand over the objects of each variable's type
-                let mut acc: Dnf = vec![vec![]];
-                let lists: Vec<Vec<u32>> = vs
-                    .iter()
-                    .map(|v| {
-                        let t = ctx.type_id(&v.ty);
-                        ctx.type_objs[t as usize].clone()
-                    })
-                    .collect();
-                let mut idx = vec![0usize; vs.len()];
-                if lists.iter().any(|l| l.is_empty()) {
-                    return Ok(vec![vec![]]);
-                }
-                loop {
-                    let n = env.len();
-                    for (k, v) in vs.iter().enumerate() {
-                        env.push((v.name.name.clone(), NT::Obj(lists[k][idx[k]])));
-                    }
-                    let d = dnf(ctx, env, body, pos, var_types);
-                    env.truncate(n);
-                    acc = and_dnf(acc, d?, max)?;
-                    if acc.is_empty() {
-                        break;
-                    }
-                    // next combination
-                    let mut k = 0;
-                    loop {
-                        if k == vs.len() {
-                            return Ok(acc);
-                        }
-                        idx[k] += 1;
-                        if idx[k] < lists[k].len() {
-                            break;
-                        }
-                        idx[k] = 0;
-                        k += 1;
-                    }
-                }
-                acc
+                universal_dnf(ctx, env, vs, body, pos, var_types)?
             }
         }
     })
+}
+
+/// Binds the variables `vs` to fresh variables in `env`, their types pushed to
+/// `var_types`; returns the new variables.
+fn bind_fresh(
+    ctx: &mut Ctx<'_>,
+    env: &mut Env,
+    vs: &[ast::Typed],
+    var_types: &mut Vec<u32>,
+) -> std::ops::Range<u32> {
+    let first = var_types.len() as u32;
+    for v in vs {
+        let t = ctx.type_id(&v.ty);
+        let idx = var_types.len() as u32;
+        var_types.push(t);
+        env.push((v.name.name.clone(), NT::Var(idx)));
+    }
+    first..var_types.len() as u32
+}
+
+/// DNF of a conjunction (of `cs`, or of their negations when `!pos`): the product of the
+/// parts, a large part replaced by an auxiliary derived predicate.
+fn conjunction_dnf(
+    ctx: &mut Ctx<'_>,
+    env: &mut Env,
+    cs: &[Condition],
+    pos: bool,
+    var_types: &mut Vec<u32>,
+) -> Result<Dnf, PlannerError> {
+    let max = ctx.limits.max_dnf;
+    let mut acc: Dnf = vec![vec![]];
+    for c in cs {
+        let start = var_types.len();
+        let mut d = dnf(ctx, env, c, pos, var_types)?;
+        if d.len() > 1 && acc.len() * d.len() > AUX_THRESHOLD {
+            d = vec![vec![ctx.make_aux(d, start, var_types)]];
+        }
+        acc = and_dnf(acc, d, max)?;
+        if acc.is_empty() {
+            break;
+        }
+    }
+    Ok(acc)
+}
+
+/// DNF of a disjunction: the union of the parts' DNFs.
+fn disjunction_dnf(
+    ctx: &mut Ctx<'_>,
+    env: &mut Env,
+    cs: &[Condition],
+    pos: bool,
+    var_types: &mut Vec<u32>,
+) -> Result<Dnf, PlannerError> {
+    let max = ctx.limits.max_dnf;
+    let mut acc: Dnf = Vec::new();
+    for c in cs {
+        acc.extend(dnf(ctx, env, c, pos, var_types)?);
+        if acc.len() > max {
+            return Err(PlannerError::TooLarge(format!(
+                "a condition has more than {max} disjuncts in DNF"
+            )));
+        }
+    }
+    Ok(acc)
+}
+
+/// DNF of a universally quantified `body` (existential when `!pos`): a disjunctive body
+/// becomes not (exists x: not body), with the existential part as an auxiliary derived
+/// predicate; a conjunctive one is expanded over the objects.
+fn universal_dnf(
+    ctx: &mut Ctx<'_>,
+    env: &mut Env,
+    vs: &[ast::Typed],
+    body: &Condition,
+    pos: bool,
+    var_types: &mut Vec<u32>,
+) -> Result<Dnf, PlannerError> {
+    let start = var_types.len();
+    let n = env.len();
+    bind_fresh(ctx, env, vs, var_types);
+    let probe = dnf(ctx, env, body, pos, var_types);
+    env.truncate(n);
+    let probe = probe?;
+    if probe.len() > 1 {
+        var_types.truncate(start);
+        bind_fresh(ctx, env, vs, var_types);
+        let neg = dnf(ctx, env, body, !pos, var_types);
+        env.truncate(n);
+        let lit = ctx.make_aux(neg?, start, var_types);
+        let NLit::Atom(_, a) = lit else {
+            return Err(PlannerError::Invalid("internal: auxiliary literal".into()));
+        };
+        return Ok(vec![vec![NLit::Atom(false, a)]]);
+    }
+    var_types.truncate(start);
+    expand_forall(ctx, env, vs, body, pos, var_types)
+}
+
+/// DNF of a universally quantified conjunctive `body`: the product of its DNFs over every
+/// combination of objects of the variables' types.
+fn expand_forall(
+    ctx: &mut Ctx<'_>,
+    env: &mut Env,
+    vs: &[ast::Typed],
+    body: &Condition,
+    pos: bool,
+    var_types: &mut Vec<u32>,
+) -> Result<Dnf, PlannerError> {
+    let max = ctx.limits.max_dnf;
+    let mut acc: Dnf = vec![vec![]];
+    let lists: Vec<Vec<u32>> = vs
+        .iter()
+        .map(|v| {
+            let t = ctx.type_id(&v.ty);
+            ctx.type_objs[t as usize].clone()
+        })
+        .collect();
+    let mut idx = vec![0usize; vs.len()];
+    if lists.iter().any(|l| l.is_empty()) {
+        return Ok(vec![vec![]]);
+    }
+    loop {
+        let n = env.len();
+        for (k, v) in vs.iter().enumerate() {
+            env.push((v.name.name.clone(), NT::Obj(lists[k][idx[k]])));
+        }
+        let d = dnf(ctx, env, body, pos, var_types);
+        env.truncate(n);
+        acc = and_dnf(acc, d?, max)?;
+        if acc.is_empty() {
+            break;
+        }
+        // next combination
+        let mut k = 0;
+        loop {
+            if k == vs.len() {
+                return Ok(acc);
+            }
+            idx[k] += 1;
+            if idx[k] < lists[k].len() {
+                break;
+            }
+            idx[k] = 0;
+            k += 1;
+        }
+    }
+    Ok(acc)
 }
 
 fn predicate_types(
@@ -623,13 +672,7 @@ fn flatten_effect(
         Effect::Forall(vs, body) => {
             let n = env.len();
             let mut vars = vars.to_vec();
-            for v in vs {
-                let t = ctx.type_id(&v.ty);
-                let idx = var_types.len() as u32;
-                var_types.push(t);
-                vars.push(idx);
-                env.push((v.name.name.clone(), NT::Var(idx)));
-            }
+            vars.extend(bind_fresh(ctx, env, vs, var_types));
             let r = flatten_effect(ctx, env, body, cond, &vars, var_types, out, cost);
             env.truncate(n);
             r?;
