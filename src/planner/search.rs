@@ -341,57 +341,42 @@ pub fn eager_bounded(
     limits: &Limits,
     stats: &mut SearchStats,
 ) -> SearchOutcome {
-    let admissible = h.properties().admissible;
     let space = StateSpace::new(task);
-    let mut reg = Registry::new(space.words);
-    let mut nodes: Vec<Node> = Vec::new();
-    let mut open = BinaryHeap::new();
-    let init = space.initial(task);
-    let (root, _) = reg.insert(&init);
-    let mut paths = PathStore::new([h.path_words()]);
-    paths.push(u32::MAX, |_, _, out| h.init_path(&init, out));
-    stats.evaluated += 1;
-    let h0 = match eval(h, &init, &paths, root, 0, None) {
-        Estimate::DeadEnd => return SearchOutcome::Unsolvable,
-        Estimate::Value(v) if !within_bound(0.0, v, admissible, bound) => {
-            return SearchOutcome::Unsolvable
-        }
-        Estimate::Value(v) => v,
+    let mut s = Eager {
+        admissible: h.properties().admissible,
+        reg: Registry::new(space.words),
+        nodes: Vec::new(),
+        open: BinaryHeap::new(),
+        paths: PathStore::new([h.path_words()]),
+        order: 0,
+        wg,
+        wh,
+        reopen,
+        bound,
     };
-    nodes.push(Node {
-        parent: u32::MAX,
-        op: u32::MAX,
-        g: 0.0,
-        h: h0,
-        closed: false,
-    });
-    let mut order = 0u64;
-    open.push(Entry {
-        f: wh * h0,
-        h: h0,
-        order,
-        id: root,
-        g: 0.0,
-    });
+    let init = space.initial(task);
+    if !s.push_root(h, &init, stats) {
+        return SearchOutcome::Unsolvable;
+    }
     let mut succ = vec![0u64; space.words];
     let mut app = Vec::new();
     let mut state = vec![0u64; space.words];
     let mut check = Checker { limits, tick: 0 };
-    while let Some(e) = open.pop() {
+    while let Some(e) = s.open.pop() {
         let id = e.id;
-        let n = nodes[id as usize];
+        let n = s.nodes[id as usize];
         if e.g > n.g || (n.closed && !reopen) {
             continue;
         }
         if n.closed && e.g >= n.g {
             continue;
         }
-        nodes[id as usize].closed = true;
-        state.copy_from_slice(reg.get(id));
+        s.nodes[id as usize].closed = true;
+        state.copy_from_slice(s.reg.get(id));
         if space.is_goal(task, &state) {
-            return SearchOutcome::Plan(extract(&nodes, id));
+            return SearchOutcome::Plan(extract(&s.nodes, id));
         }
-        if check.stop(|| reg.bytes() + nodes.capacity() * 40 + paths.bytes() + open.len() * 40) {
+        if check.stop(|| s.bytes()) {
             return SearchOutcome::LimitReached;
         }
         stats.expanded += 1;
@@ -402,67 +387,146 @@ pub fn eager_bounded(
             space.apply_into(task, &state, op, &mut succ);
             stats.generated += 1;
             let g = n.g + op.cost;
-            let (sid, new) = reg.insert(&succ);
-            let hv = if new {
-                if check.expired() {
-                    return SearchOutcome::LimitReached;
-                }
-                stats.evaluated += 1;
-                paths.push(id, |_, parent, out| {
-                    if let Some(p) = parent {
-                        h.progress_path(p, &succ, out)
-                    }
-                });
-                match eval(h, &succ, &paths, sid, 0, None) {
-                    Estimate::DeadEnd => {
-                        nodes.push(Node {
-                            parent: id,
-                            op: o,
-                            g,
-                            h: f64::INFINITY,
-                            closed: true,
-                        });
-                        continue;
-                    }
-                    Estimate::Value(v) => {
-                        nodes.push(Node {
-                            parent: id,
-                            op: o,
-                            g,
-                            h: v,
-                            closed: false,
-                        });
-                        v
-                    }
-                }
-            } else {
-                let m = &mut nodes[sid as usize];
-                if !m.h.is_finite() || g >= m.g {
-                    continue;
-                }
-                if m.closed && !reopen {
-                    continue;
-                }
-                m.g = g;
-                m.parent = id;
-                m.op = o;
-                m.h
-            };
-            if !within_bound(g, hv, admissible, bound) {
-                // recorded (a cheaper path may still reach it), never queued at this cost
-                continue;
+            match s.successor(h, id, o, g, &succ, &check, stats) {
+                Successor::Limit => return SearchOutcome::LimitReached,
+                Successor::Skip => {}
+                Successor::Queue(sid, hv) => s.queue(sid, g, hv),
             }
-            order += 1;
-            open.push(Entry {
-                f: wg * g + wh * hv,
-                h: hv,
-                order,
-                id: sid,
-                g,
-            });
         }
     }
     SearchOutcome::Unsolvable
+}
+
+/// The open list, nodes and states of one eager search.
+struct Eager {
+    admissible: bool,
+    reg: Registry,
+    nodes: Vec<Node>,
+    open: BinaryHeap<Entry>,
+    paths: PathStore,
+    order: u64,
+    wg: f64,
+    wh: f64,
+    reopen: bool,
+    bound: f64,
+}
+
+/// What becomes of a generated successor.
+enum Successor {
+    /// The time is up or the caller cancelled.
+    Limit,
+    /// Not queued (a dead end, no cheaper path, closed, or outside the bound).
+    Skip,
+    /// Queued with this node and estimate.
+    Queue(u32, f64),
+}
+
+impl Eager {
+    /// Evaluates and queues the initial state; false when it is a dead end or outside the
+    /// bound.
+    fn push_root(&mut self, h: &mut dyn Heuristic, init: &[u64], stats: &mut SearchStats) -> bool {
+        let (root, _) = self.reg.insert(init);
+        self.paths.push(u32::MAX, |_, _, out| h.init_path(init, out));
+        stats.evaluated += 1;
+        let h0 = match eval(h, init, &self.paths, root, 0, None) {
+            Estimate::DeadEnd => return false,
+            Estimate::Value(v) if !within_bound(0.0, v, self.admissible, self.bound) => {
+                return false
+            }
+            Estimate::Value(v) => v,
+        };
+        self.nodes.push(Node {
+            parent: u32::MAX,
+            op: u32::MAX,
+            g: 0.0,
+            h: h0,
+            closed: false,
+        });
+        self.open.push(Entry {
+            f: self.wh * h0,
+            h: h0,
+            order: self.order,
+            id: root,
+            g: 0.0,
+        });
+        true
+    }
+
+    /// Registers the successor `succ` of node `id` by operator `o` at cost `g`: a new state
+    /// is evaluated, a known one gets the cheaper path.
+    #[allow(clippy::too_many_arguments)]
+    fn successor(
+        &mut self,
+        h: &mut dyn Heuristic,
+        id: u32,
+        o: u32,
+        g: f64,
+        succ: &[u64],
+        check: &Checker<'_>,
+        stats: &mut SearchStats,
+    ) -> Successor {
+        let (sid, new) = self.reg.insert(succ);
+        let hv = if new {
+            if check.expired() {
+                return Successor::Limit;
+            }
+            stats.evaluated += 1;
+            self.paths.push(id, |_, parent, out| {
+                if let Some(p) = parent {
+                    h.progress_path(p, succ, out)
+                }
+            });
+            let (hv, closed) = match eval(h, succ, &self.paths, sid, 0, None) {
+                Estimate::DeadEnd => (f64::INFINITY, true),
+                Estimate::Value(v) => (v, false),
+            };
+            self.nodes.push(Node {
+                parent: id,
+                op: o,
+                g,
+                h: hv,
+                closed,
+            });
+            if closed {
+                return Successor::Skip;
+            }
+            hv
+        } else {
+            let m = &mut self.nodes[sid as usize];
+            if !m.h.is_finite() || g >= m.g {
+                return Successor::Skip;
+            }
+            if m.closed && !self.reopen {
+                return Successor::Skip;
+            }
+            m.g = g;
+            m.parent = id;
+            m.op = o;
+            m.h
+        };
+        if !within_bound(g, hv, self.admissible, self.bound) {
+            // recorded (a cheaper path may still reach it), never queued at this cost
+            return Successor::Skip;
+        }
+        Successor::Queue(sid, hv)
+    }
+
+    /// Queues node `sid` with cost `g` and estimate `hv`.
+    fn queue(&mut self, sid: u32, g: f64, hv: f64) {
+        self.order += 1;
+        self.open.push(Entry {
+            f: self.wg * g + self.wh * hv,
+            h: hv,
+            order: self.order,
+            id: sid,
+            g,
+        });
+    }
+
+    /// The memory the search holds, roughly.
+    fn bytes(&self) -> usize {
+        self.reg.bytes() + self.nodes.capacity() * 40 + self.paths.bytes() + self.open.len() * 40
+    }
 }
 
 #[derive(PartialEq, Eq, Clone, Copy)]
