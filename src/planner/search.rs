@@ -426,7 +426,8 @@ impl Eager {
     /// bound.
     fn push_root(&mut self, h: &mut dyn Heuristic, init: &[u64], stats: &mut SearchStats) -> bool {
         let (root, _) = self.reg.insert(init);
-        self.paths.push(u32::MAX, |_, _, out| h.init_path(init, out));
+        self.paths
+            .push(u32::MAX, |_, _, out| h.init_path(init, out));
         stats.evaluated += 1;
         let h0 = match eval(h, init, &self.paths, root, 0, None) {
             Estimate::DeadEnd => return false,
@@ -661,41 +662,23 @@ pub fn lazy_greedy_multi(
     let init = space.initial(task);
     let mut state = vec![0u64; space.words];
     let mut parent_state = vec![0u64; space.words];
-    // lists 0..nh: regular per heuristic; nh..2nh: preferred per heuristic
-    let nl = if use_preferred { 2 * nh } else { nh };
-    let mut lists: Vec<BinaryHeap<LazyEntry>> = (0..nl).map(|_| BinaryHeap::new()).collect();
-    let mut turns: Vec<i64> = vec![0; nl];
+    let mut open = LazyOpen::new(nh, use_preferred, lifo);
     let mut pref_ops: Vec<u32> = Vec::new();
     let mut app: Vec<u32> = Vec::new();
     let mut best_h = vec![f64::INFINITY; nh];
     let mut hv = vec![0.0f64; nh];
-    let mut order = 0i64;
-    let step: i64 = if lifo { -1 } else { 1 };
     let mut check = Checker { limits, tick: 0 };
-    let mut queued = 0usize;
     // the pseudo-entry for the initial state
     let mut current: Option<(u32, u32)> = Some((u32::MAX, u32::MAX));
     loop {
         let (parent, o) = match current.take() {
             Some(x) => x,
-            None => {
-                let mut pick = usize::MAX;
-                for (i, l) in lists.iter().enumerate() {
-                    if !l.is_empty() && (pick == usize::MAX || turns[i] < turns[pick]) {
-                        pick = i;
-                    }
-                }
-                if pick == usize::MAX {
-                    return SearchOutcome::Unsolvable;
-                }
-                turns[pick] += 1;
-                queued -= 1;
-                match lists[pick].pop() {
-                    Some(e) => (e.parent, e.op),
-                    None => return SearchOutcome::Unsolvable,
-                }
-            }
+            None => match open.pop() {
+                Some(x) => x,
+                None => return SearchOutcome::Unsolvable,
+            },
         };
+        let queued = open.queued;
         if check.stop(|| reg.bytes() + nodes.capacity() * 40 + paths.bytes() + queued * 24) {
             return SearchOutcome::LimitReached;
         }
@@ -728,32 +711,15 @@ pub fn lazy_greedy_multi(
         if space.is_goal(task, &state) {
             return SearchOutcome::Plan(extract(&nodes, id));
         }
-        pref_ops.clear();
         stats.evaluated += 1;
-        let mut dead = false;
-        for (k, h) in hs.iter_mut().enumerate() {
-            let want = use_preferred && h.properties().preferred_operators;
-            match eval(
-                &mut **h,
-                &state,
-                &paths,
-                id,
-                k,
-                if want { Some(&mut pref_ops) } else { None },
-            ) {
-                Estimate::DeadEnd => {
-                    dead = true;
-                    break;
-                }
-                Estimate::Value(v) => hv[k] = v,
-            }
-        }
-        if dead {
+        let eval = EvalInput {
+            state: &state,
+            paths: &paths,
+            id,
+            use_preferred,
+        };
+        if !evaluate_all(hs, &eval, &mut pref_ops, &mut hv) {
             continue;
-        }
-        if nh > 1 {
-            pref_ops.sort_unstable();
-            pref_ops.dedup();
         }
         nodes[id as usize].h = hv[0];
         let mut progress = false;
@@ -764,29 +730,118 @@ pub fn lazy_greedy_multi(
             }
         }
         if progress && use_preferred {
-            for t in &mut turns[nh..] {
-                *t -= 1000;
-            }
+            open.boost_preferred();
         }
         stats.expanded += 1;
         app.clear();
         space.applicable_ops(task, &state, &mut app);
-        for &a in &app {
-            order += step;
-            let is_pref = use_preferred && pref_ops.binary_search(&a).is_ok();
-            for k in 0..hs.len() {
+        open.push_successors(id, &app, &pref_ops, &hv[..hs.len()]);
+    }
+}
+
+/// The node a lazy search evaluates.
+struct EvalInput<'a> {
+    state: &'a [u64],
+    paths: &'a PathStore,
+    id: u32,
+    use_preferred: bool,
+}
+
+/// Evaluates a node with every heuristic, their values into `hv` and the union of their
+/// preferred operators (sorted) into `pref_ops`; false for a dead end.
+fn evaluate_all(
+    hs: &mut [&mut dyn Heuristic],
+    node: &EvalInput<'_>,
+    pref_ops: &mut Vec<u32>,
+    hv: &mut [f64],
+) -> bool {
+    pref_ops.clear();
+    for (k, h) in hs.iter_mut().enumerate() {
+        let want = node.use_preferred && h.properties().preferred_operators;
+        let preferred = if want { Some(&mut *pref_ops) } else { None };
+        match eval(&mut **h, node.state, node.paths, node.id, k, preferred) {
+            Estimate::DeadEnd => return false,
+            Estimate::Value(v) => hv[k] = v,
+        }
+    }
+    if hs.len().max(1) > 1 {
+        pref_ops.sort_unstable();
+        pref_ops.dedup();
+    }
+    true
+}
+
+/// The open lists of a lazy search: one per heuristic, and with preferred operators one
+/// more per heuristic for the successors by preferred operators; the next entry comes from
+/// the non-empty list used least so far.
+struct LazyOpen {
+    /// lists `0..nh`: regular per heuristic; `nh..2nh`: preferred per heuristic
+    lists: Vec<BinaryHeap<LazyEntry>>,
+    turns: Vec<i64>,
+    nh: usize,
+    use_preferred: bool,
+    order: i64,
+    step: i64,
+    /// entries in all lists
+    queued: usize,
+}
+
+impl LazyOpen {
+    fn new(nh: usize, use_preferred: bool, lifo: bool) -> Self {
+        let nl = if use_preferred { 2 * nh } else { nh };
+        LazyOpen {
+            lists: (0..nl).map(|_| BinaryHeap::new()).collect(),
+            turns: vec![0; nl],
+            nh,
+            use_preferred,
+            order: 0,
+            step: if lifo { -1 } else { 1 },
+            queued: 0,
+        }
+    }
+
+    /// The next (parent, operator) from the non-empty list used least so far.
+    fn pop(&mut self) -> Option<(u32, u32)> {
+        let mut pick = usize::MAX;
+        for (i, l) in self.lists.iter().enumerate() {
+            if !l.is_empty() && (pick == usize::MAX || self.turns[i] < self.turns[pick]) {
+                pick = i;
+            }
+        }
+        if pick == usize::MAX {
+            return None;
+        }
+        self.turns[pick] += 1;
+        self.queued -= 1;
+        self.lists[pick].pop().map(|e| (e.parent, e.op))
+    }
+
+    /// Gives the preferred lists 1000 turns of priority.
+    fn boost_preferred(&mut self) {
+        for t in &mut self.turns[self.nh..] {
+            *t -= 1000;
+        }
+    }
+
+    /// Queues the successors of node `id` by the operators `app`, keyed by the node's
+    /// values `hv` (one per heuristic).
+    fn push_successors(&mut self, id: u32, app: &[u32], pref_ops: &[u32], hv: &[f64]) {
+        for &a in app {
+            self.order += self.step;
+            let is_pref = self.use_preferred && pref_ops.binary_search(&a).is_ok();
+            for (k, v) in hv.iter().enumerate() {
                 let e = LazyEntry {
-                    h: hv[k].to_bits(),
-                    order,
+                    h: v.to_bits(),
+                    order: self.order,
                     parent: id,
                     op: a,
                 };
                 if is_pref {
-                    lists[nh + k].push(e);
-                    queued += 1;
+                    self.lists[self.nh + k].push(e);
+                    self.queued += 1;
                 }
-                lists[k].push(e);
-                queued += 1;
+                self.lists[k].push(e);
+                self.queued += 1;
             }
         }
     }
