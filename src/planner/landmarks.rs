@@ -63,131 +63,52 @@ impl LandmarkGraph {
         let t0 = Instant::now();
         let r = Relaxation::new(task, true);
         let nf = task.facts.len();
-        let mut lm_of = vec![NONE; nf];
-        let mut g = LandmarkGraph::default();
-        let mut init = vec![false; nf];
-        for &f in &task.init {
-            init[f as usize] = true;
-        }
+        let mut b = Builder {
+            g: LandmarkGraph::default(),
+            lm_of: vec![NONE; nf],
+            queue: Vec::new(),
+        };
         // axioms true in the initial state count as initial facts
         let s0 = super::state::StateSpace::new(task).initial(task);
-        for (f, i) in init.iter_mut().enumerate() {
-            *i = holds(&s0, f as u32);
-        }
-        let mut queue: Vec<u32> = Vec::new();
-        let add = |f: u32, g: &mut LandmarkGraph, lm_of: &mut Vec<u32>, q: &mut Vec<u32>| {
-            if lm_of[f as usize] == NONE {
-                lm_of[f as usize] = g.facts.len() as u32;
-                g.facts.push(f);
-                g.parents.push(Vec::new());
-                g.children.push(Vec::new());
-                g.is_goal.push(false);
-                q.push(f);
-            }
-            lm_of[f as usize]
-        };
+        let init: Vec<bool> = (0..nf).map(|f| holds(&s0, f as u32)).collect();
         if task.goal_impossible {
-            return g;
+            return b.g;
         }
         for &f in &task.goal_pos {
-            let l = add(f, &mut g, &mut lm_of, &mut queue);
-            g.is_goal[l as usize] = true;
+            let l = b.add(f);
+            b.g.is_goal[l as usize] = true;
         }
-        let mut unsat = vec![0u32; r.ops.len()];
-        let mut reach = vec![false; r.nfacts];
-        let mut stack: Vec<u32> = Vec::new();
+        let mut reach = Reach {
+            unsat: vec![0u32; r.ops.len()],
+            reached: vec![false; r.nfacts],
+            stack: Vec::new(),
+        };
         let mut qi = 0;
-        while qi < queue.len() {
+        while qi < b.queue.len() {
             if t0.elapsed() > budget {
-                g.truncated = true;
+                b.g.truncated = true;
                 break;
             }
-            let p = queue[qi];
+            let p = b.queue[qi];
             qi += 1;
             if init[p as usize] {
                 continue;
             }
-            // relaxed reachability from the initial state without the operators that add p
-            reach.iter_mut().for_each(|x| *x = false);
-            stack.clear();
-            r.seed(&s0, |f| {
-                reach[f as usize] = true;
-                stack.push(f);
-            });
-            let fires = |i: usize, reach: &mut Vec<bool>, stack: &mut Vec<u32>| {
-                let o = &r.ops[i];
-                if o.eff.contains(&p) {
-                    return;
-                }
-                for &e in &o.eff {
-                    if let Some(x) = reach.get_mut(e as usize) {
-                        if !*x {
-                            *x = true;
-                            stack.push(e);
-                        }
-                    }
-                }
-            };
-            for (i, o) in r.ops.iter().enumerate() {
-                unsat[i] = o.pre.len() as u32;
-                if o.pre.is_empty() {
-                    fires(i, &mut reach, &mut stack);
-                }
-            }
-            while let Some(f) = stack.pop() {
-                for &i in &r.pre_of[f as usize] {
-                    let iu = i as usize;
-                    unsat[iu] -= 1;
-                    if unsat[iu] == 0 {
-                        fires(iu, &mut reach, &mut stack);
-                    }
-                }
-            }
-            // shared preconditions of the first achievers
-            let mut shared: Option<Vec<u32>> = None;
-            for &i in &r.achievers[p as usize] {
-                let o = &r.ops[i as usize];
-                if !o
-                    .pre
-                    .iter()
-                    .all(|&q| reach.get(q as usize).copied().unwrap_or(false))
-                {
-                    continue;
-                }
-                shared = Some(match shared {
-                    None => o.pre.clone(),
-                    Some(s) => s.into_iter().filter(|q| o.pre.contains(q)).collect(),
-                });
-                if shared.as_ref().is_some_and(|s| s.is_empty()) {
-                    break;
-                }
-            }
-            let lp = lm_of[p as usize];
-            for q in shared.unwrap_or_default() {
+            reach.without_achievers_of(&r, &s0, p);
+            let lp = b.lm_of[p as usize];
+            for q in reach.shared_preconditions(&r, p) {
                 if q as usize >= nf || q == p {
                     continue;
                 }
-                let lq = add(q, &mut g, &mut lm_of, &mut queue);
-                if !g.parents[lp as usize].contains(&lq) {
-                    g.parents[lp as usize].push(lq);
-                    g.children[lq as usize].push(lp);
+                let lq = b.add(q);
+                if !b.g.parents[lp as usize].contains(&lq) {
+                    b.g.parents[lp as usize].push(lq);
+                    b.g.children[lq as usize].push(lp);
                 }
             }
         }
-        // achievers (task operators) of each landmark
-        g.achievers = vec![Vec::new(); g.facts.len()];
-        for (oi, o) in task.ops.iter().enumerate() {
-            for &f in o
-                .add
-                .iter()
-                .chain(o.cond.iter().filter(|c| c.add).map(|c| &c.fact))
-            {
-                let l = lm_of[f as usize];
-                if l != NONE && g.achievers[l as usize].last() != Some(&(oi as u32)) {
-                    g.achievers[l as usize].push(oi as u32);
-                }
-            }
-        }
+        let Builder { mut g, lm_of, .. } = b;
+        g.achievers = landmark_achievers(task, &lm_of, g.facts.len());
         g.break_cycles();
         g
     }
@@ -238,6 +159,127 @@ impl LandmarkGraph {
     pub fn is_empty(&self) -> bool {
         self.facts.is_empty()
     }
+}
+
+/// A landmark graph under construction: the landmark of each fact and the landmarks still
+/// to backchain from.
+struct Builder {
+    g: LandmarkGraph,
+    /// the landmark of each task fact (`NONE`: not a landmark)
+    lm_of: Vec<u32>,
+    /// the facts made landmarks, in order (backchained from in turn)
+    queue: Vec<u32>,
+}
+
+impl Builder {
+    /// The landmark of fact `f`, made one (and queued) if it is not yet.
+    fn add(&mut self, f: u32) -> u32 {
+        if self.lm_of[f as usize] == NONE {
+            self.lm_of[f as usize] = self.g.facts.len() as u32;
+            self.g.facts.push(f);
+            self.g.parents.push(Vec::new());
+            self.g.children.push(Vec::new());
+            self.g.is_goal.push(false);
+            self.queue.push(f);
+        }
+        self.lm_of[f as usize]
+    }
+}
+
+/// Relaxed reachability without the achievers of one fact.
+struct Reach {
+    unsat: Vec<u32>,
+    reached: Vec<bool>,
+    stack: Vec<u32>,
+}
+
+impl Reach {
+    /// Marks the relaxed facts reachable from `s0` without any operator that adds `p`.
+    fn without_achievers_of(&mut self, r: &Relaxation, s0: &Bits, p: u32) {
+        let Reach {
+            unsat,
+            reached,
+            stack,
+        } = self;
+        reached.iter_mut().for_each(|x| *x = false);
+        stack.clear();
+        r.seed(s0, |f| {
+            reached[f as usize] = true;
+            stack.push(f);
+        });
+        let fires = |i: usize, reached: &mut Vec<bool>, stack: &mut Vec<u32>| {
+            let o = &r.ops[i];
+            if o.eff.contains(&p) {
+                return;
+            }
+            for &e in &o.eff {
+                if let Some(x) = reached.get_mut(e as usize) {
+                    if !*x {
+                        *x = true;
+                        stack.push(e);
+                    }
+                }
+            }
+        };
+        for (i, o) in r.ops.iter().enumerate() {
+            unsat[i] = o.pre.len() as u32;
+            if o.pre.is_empty() {
+                fires(i, reached, stack);
+            }
+        }
+        while let Some(f) = stack.pop() {
+            for &i in &r.pre_of[f as usize] {
+                let iu = i as usize;
+                unsat[iu] -= 1;
+                if unsat[iu] == 0 {
+                    fires(iu, reached, stack);
+                }
+            }
+        }
+    }
+
+    /// The preconditions shared by all first achievers of `p`: the achievers whose
+    /// preconditions are all reached (by [`without_achievers_of`](Self::without_achievers_of)).
+    fn shared_preconditions(&self, r: &Relaxation, p: u32) -> Vec<u32> {
+        let mut shared: Option<Vec<u32>> = None;
+        for &i in &r.achievers[p as usize] {
+            let o = &r.ops[i as usize];
+            if !o
+                .pre
+                .iter()
+                .all(|&q| self.reached.get(q as usize).copied().unwrap_or(false))
+            {
+                continue;
+            }
+            shared = Some(match shared {
+                None => o.pre.clone(),
+                Some(s) => s.into_iter().filter(|q| o.pre.contains(q)).collect(),
+            });
+            if shared.as_ref().is_some_and(|s| s.is_empty()) {
+                break;
+            }
+        }
+        shared.unwrap_or_default()
+    }
+}
+
+/// The task operators that can make each of the `n` landmarks true (unconditional or
+/// conditional add).
+fn landmark_achievers(task: &GroundTask, lm_of: &[u32], n: usize) -> Vec<Vec<u32>> {
+    let mut achievers = vec![Vec::new(); n];
+    for (oi, o) in task.ops.iter().enumerate() {
+        for &f in o
+            .add
+            .iter()
+            .chain(o.cond.iter().filter(|c| c.add).map(|c| &c.fact))
+        {
+            let l = lm_of[f as usize];
+            if l != NONE && achievers[l as usize].last() != Some(&(oi as u32)) {
+                achievers[l as usize].push(oi as u32);
+            }
+        }
+    }
+    achievers
 }
 
 #[inline]
