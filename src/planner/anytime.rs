@@ -162,14 +162,7 @@ pub fn anytime(
             lifo_ties: false,
         };
         let cost = plan_cost(task, &best);
-        // the last phase, A* with LM-cut, also takes a plan as cheap as the best (its bound
-        // admits the best cost): an optimal plan without the detours a greedy plan may have
-        // at no cost (zero-cost moves), and a proof of optimality either way
-        let bound = if last {
-            cost + 2e-6 * cost.abs().max(1.0)
-        } else {
-            cost
-        };
+        let bound = phase_bound(cost, last);
         let phase = phase_limits(limits, IMPROVE.len() - k);
         match run_config(task, &config, bound, &phase, stats)? {
             SearchOutcome::Plan(ops) => {
@@ -194,15 +187,33 @@ pub fn anytime(
             SearchOutcome::LimitReached => {
                 // the phase's slice ran out: the next (harder) phase gets the rest, unless
                 // the whole budget is spent or the caller cancelled
-                let spent = limits.deadline.is_some_and(|d| Instant::now() >= d);
-                let cancelled = limits.cancel.as_ref().is_some_and(|c| c.is_cancelled());
-                if spent || cancelled || phase.deadline == limits.deadline {
+                if budget_over(limits, &phase) {
                     break;
                 }
             }
         }
     }
     Ok(SearchOutcome::Plan(best))
+}
+
+/// The cost bound of an improvement phase given the best cost so far. The last phase, A*
+/// with LM-cut, also takes a plan as cheap as the best (its bound admits the best cost): an
+/// optimal plan without the detours a greedy plan may have at no cost (zero-cost moves), and
+/// a proof of optimality either way.
+fn phase_bound(cost: f64, last: bool) -> f64 {
+    if last {
+        cost + 2e-6 * cost.abs().max(1.0)
+    } else {
+        cost
+    }
+}
+
+/// Whether the schedule must stop after `phase` reached its limit: the whole budget is
+/// spent, the caller cancelled, or the phase already had all the time there was.
+fn budget_over(limits: &Limits, phase: &Limits) -> bool {
+    let spent = limits.deadline.is_some_and(|d| Instant::now() >= d);
+    let cancelled = limits.cancel.as_ref().is_some_and(|c| c.is_cancelled());
+    spent || cancelled || phase.deadline == limits.deadline
 }
 
 /// The limits of one improvement phase when `left` phases remain: an equal share of the

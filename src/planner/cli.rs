@@ -170,20 +170,7 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<u8> {
             "ff".into()
         }
     });
-    if let Some(bad) = heuristic
-        .split('+')
-        .map(str::trim)
-        .find(|h| !super::heuristic::REGISTRY.iter().any(|r| r.name == *h))
-    {
-        eprintln!(
-            "error: unknown heuristic `{}`; known:\n{}",
-            bad,
-            super::heuristic::REGISTRY
-                .iter()
-                .map(|r| format!("  {:10} {}", r.name, r.doc))
-                .collect::<Vec<_>>()
-                .join("\n")
-        );
+    if !known_heuristics(&heuristic) {
         return Ok(EXIT_INPUT_ERROR);
     }
     let config = PlannerConfig {
@@ -225,11 +212,40 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<u8> {
     if let Some(e) = write_error {
         return Err(e);
     }
+    print_result(&result, args.plan_file.as_deref())
+}
+
+/// Whether every `+`-joined name of `heuristic` is registered; prints the known ones when
+/// not.
+fn known_heuristics(heuristic: &str) -> bool {
+    let registry = super::heuristic::REGISTRY;
+    let Some(bad) = heuristic
+        .split('+')
+        .map(str::trim)
+        .find(|h| !registry.iter().any(|r| r.name == *h))
+    else {
+        return true;
+    };
+    eprintln!(
+        "error: unknown heuristic `{}`; known:\n{}",
+        bad,
+        registry
+            .iter()
+            .map(|r| format!("  {:10} {}", r.name, r.doc))
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+    false
+}
+
+/// Prints the plan (also to `plan_file`) or why there is none, then the statistics;
+/// returns the exit code.
+fn print_result(result: &super::PlanResult, plan_file: Option<&Path>) -> anyhow::Result<u8> {
     let code = match &result.outcome {
         PlanOutcome::Found(plan) => {
             let text = plan.to_ipc();
             print!("{text}");
-            if let Some(f) = &args.plan_file {
+            if let Some(f) = plan_file {
                 write_atomically(f, &text)?;
             }
             EXIT_OK

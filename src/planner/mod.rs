@@ -49,6 +49,7 @@ pub use search::{CancelToken, Improvement, SearchStats};
 pub use span::Span;
 
 use error::SourceFile;
+use std::collections::HashSet;
 
 /// Parses a domain and checks its meaning (undeclared names, arity, types, duplicates).
 ///
@@ -153,25 +154,39 @@ pub fn lint_grounded(domain: (&str, &str), problem: (&str, &str)) -> Vec<PddlErr
     let Ok(task) = ground::ground(&d, &p, limits) else {
         return Vec::new();
     };
-    let mut out = Vec::new();
-    let used: std::collections::HashSet<&str> =
-        task.ops.iter().map(|o| o.action.as_str()).collect();
-    for a in &d.actions {
-        if !used.contains(a.name.name.as_str()) {
-            out.push(
-                error::Diag::warning(
-                    a.name.span,
-                    format!(
-                        "action `{}` has no reachable ground instance in this problem",
-                        a.name.name
-                    ),
-                )
-                .into_public(&dsf),
-            );
-        }
-    }
-    let mut added = std::collections::HashSet::new();
-    fn adds<'a>(e: &'a ast::Effect, out: &mut std::collections::HashSet<&'a str>) {
+    let mut out: Vec<PddlError> = unused_actions(&d, &task)
+        .into_iter()
+        .map(|w| w.into_public(&dsf))
+        .collect();
+    out.extend(
+        goal_lints(&d, &p, &task)
+            .into_iter()
+            .map(|w| w.into_public(&psf)),
+    );
+    out
+}
+
+/// Warnings for the actions without any ground instance in `task`.
+fn unused_actions(d: &ast::Domain, task: &GroundTask) -> Vec<error::Diag> {
+    let used: HashSet<&str> = task.ops.iter().map(|o| o.action.as_str()).collect();
+    d.actions
+        .iter()
+        .filter(|a| !used.contains(a.name.name.as_str()))
+        .map(|a| {
+            error::Diag::warning(
+                a.name.span,
+                format!(
+                    "action `{}` has no reachable ground instance in this problem",
+                    a.name.name
+                ),
+            )
+        })
+        .collect()
+}
+
+/// The predicates some action adds or some axiom derives.
+fn added_predicates(d: &ast::Domain) -> HashSet<&str> {
+    fn adds<'a>(e: &'a ast::Effect, out: &mut HashSet<&'a str>) {
         match e {
             ast::Effect::Add(a) => {
                 out.insert(a.predicate.name.as_str());
@@ -181,6 +196,7 @@ pub fn lint_grounded(domain: (&str, &str), problem: (&str, &str)) -> Vec<PddlErr
             _ => {}
         }
     }
+    let mut added = HashSet::new();
     for a in &d.actions {
         if let Some(e) = &a.effect {
             adds(e, &mut added);
@@ -189,7 +205,29 @@ pub fn lint_grounded(domain: (&str, &str), problem: (&str, &str)) -> Vec<PddlErr
     for x in &d.derived {
         added.insert(x.head.name.name.as_str());
     }
-    let init: std::collections::HashSet<(String, Vec<String>)> = p
+    added
+}
+
+/// The atoms of the goal's top-level conjunction.
+fn goal_atoms(p: &ast::Problem) -> Vec<&ast::Atom> {
+    match &p.goal {
+        Some(ast::Condition::Atom(a)) => vec![a],
+        Some(ast::Condition::And(cs)) => cs
+            .iter()
+            .filter_map(|c| match c {
+                ast::Condition::Atom(a) => Some(a),
+                _ => None,
+            })
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// Warnings for the ground goal facts false initially that no action adds, or that are
+/// unreachable in the delete relaxation (no fact of `task`).
+fn goal_lints(d: &ast::Domain, p: &ast::Problem, task: &GroundTask) -> Vec<error::Diag> {
+    let added = added_predicates(d);
+    let init: HashSet<(String, Vec<String>)> = p
         .init
         .iter()
         .filter_map(|e| match e {
@@ -200,7 +238,7 @@ pub fn lint_grounded(domain: (&str, &str), problem: (&str, &str)) -> Vec<PddlErr
             ast::InitEntry::Assign(..) => None,
         })
         .collect();
-    let known: std::collections::HashSet<(&str, Vec<&str>)> = task
+    let known: HashSet<(&str, Vec<&str>)> = task
         .facts
         .iter()
         .chain(&task.static_facts)
@@ -211,18 +249,8 @@ pub fn lint_grounded(domain: (&str, &str), problem: (&str, &str)) -> Vec<PddlErr
             )
         })
         .collect();
-    let goals: Vec<&ast::Atom> = match &p.goal {
-        Some(ast::Condition::Atom(a)) => vec![a],
-        Some(ast::Condition::And(cs)) => cs
-            .iter()
-            .filter_map(|c| match c {
-                ast::Condition::Atom(a) => Some(a),
-                _ => None,
-            })
-            .collect(),
-        _ => Vec::new(),
-    };
-    for g in goals {
+    let mut out = Vec::new();
+    for g in goal_atoms(p) {
         if g.args.iter().any(|t| matches!(t, ast::Term::Var(_))) {
             continue;
         }
@@ -236,24 +264,20 @@ pub fn lint_grounded(domain: (&str, &str), problem: (&str, &str)) -> Vec<PddlErr
             continue;
         }
         if !added.contains(g.predicate.name.as_str()) {
-            out.push(
-                error::Diag::warning(
-                    g.span,
-                    format!("goal fact {text} is never added by any action and is not in the initial state"),
-                )
-                .into_public(&psf),
-            );
+            out.push(error::Diag::warning(
+                g.span,
+                format!(
+                    "goal fact {text} is never added by any action and is not in the initial state"
+                ),
+            ));
         } else if !known.contains(&(
             g.predicate.name.as_str(),
             args.iter().map(|a| a.as_str()).collect(),
         )) {
-            out.push(
-                error::Diag::warning(
-                    g.span,
-                    format!("goal fact {text} is unreachable (even ignoring delete effects)"),
-                )
-                .into_public(&psf),
-            );
+            out.push(error::Diag::warning(
+                g.span,
+                format!("goal fact {text} is unreachable (even ignoring delete effects)"),
+            ));
         }
     }
     out

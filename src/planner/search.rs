@@ -682,17 +682,16 @@ pub fn lazy_greedy_multi(
         if check.stop(|| reg.bytes() + nodes.capacity() * 40 + paths.bytes() + queued * 24) {
             return SearchOutcome::LimitReached;
         }
-        let g;
-        if parent == u32::MAX {
+        let g = if parent == u32::MAX {
             state.copy_from_slice(&init);
-            g = 0.0;
+            0.0
         } else {
             let opr = &task.ops[o as usize];
             parent_state.copy_from_slice(reg.get(parent));
             space.apply_into(task, &parent_state, opr, &mut state);
-            g = nodes[parent as usize].g + opr.cost;
             stats.generated += 1;
-        }
+            nodes[parent as usize].g + opr.cost
+        };
         let (id, new) = reg.insert(&state);
         if !new {
             continue;
@@ -722,13 +721,7 @@ pub fn lazy_greedy_multi(
             continue;
         }
         nodes[id as usize].h = hv[0];
-        let mut progress = false;
-        for k in 0..hs.len() {
-            if hv[k] < best_h[k] {
-                best_h[k] = hv[k];
-                progress = true;
-            }
-        }
+        let progress = new_best(&mut best_h, &hv[..hs.len()]);
         if progress && use_preferred {
             open.boost_preferred();
         }
@@ -737,6 +730,19 @@ pub fn lazy_greedy_multi(
         space.applicable_ops(task, &state, &mut app);
         open.push_successors(id, &app, &pref_ops, &hv[..hs.len()]);
     }
+}
+
+/// Whether some value of `hv` is below the best so far of its heuristic in `best` (which
+/// takes the new bests).
+fn new_best(best: &mut [f64], hv: &[f64]) -> bool {
+    let mut progress = false;
+    for (b, &v) in best.iter_mut().zip(hv) {
+        if v < *b {
+            *b = v;
+            progress = true;
+        }
+    }
+    progress
 }
 
 /// The node a lazy search evaluates.
