@@ -318,29 +318,46 @@ fn one_more<'b, 'a>(c: &mut Cur<'b, 'a>, what: &str) -> R<&'b Sx<'a>> {
     Ok(s)
 }
 
-fn condition(sx: &Sx<'_>) -> R<Condition> {
+/// A keyword form `(head ...)` (`what` names it in errors, `head_what` its head): a cursor
+/// after the head, the items, the span and the lower-case head; `None` for `()`.
+type Form<'b, 'a> = (Cur<'b, 'a>, &'b [Sx<'a>], Span, String);
+
+fn form<'b, 'a>(sx: &'b Sx<'a>, what: &str, head_what: &str) -> R<Option<Form<'b, 'a>>> {
     let Sx::List(items, span) = sx else {
-        return Err(Diag::expected(
-            sx.span(),
-            "a condition `(...)`",
-            &sx.describe(),
-        ));
+        return Err(Diag::expected(sx.span(), what, &sx.describe()));
     };
     let mut c = Cur::new(items, *span);
     let Some(head) = c.peek() else {
-        return Ok(Condition::And(Vec::new()));
+        return Ok(None);
     };
     let Some(h) = head.atom() else {
+        return Err(Diag::expected(head.span(), head_what, "`(`"));
+    };
+    c.pos = 1;
+    Ok(Some((c, items, *span, h.to_ascii_lowercase())))
+}
+
+/// A variable list `(?x - t ...)`, the next item of `c`.
+fn var_list(c: &mut Cur<'_, '_>) -> R<Vec<Typed>> {
+    let vars = c.next("a variable list `(?x - t)`")?;
+    let Sx::List(vitems, _) = vars else {
         return Err(Diag::expected(
-            head.span(),
-            "a predicate or connective",
-            "`(`",
+            vars.span(),
+            "a variable list `(?x - t)`",
+            &vars.describe(),
         ));
     };
-    let h = h.to_ascii_lowercase();
+    typed_list(vitems, true)
+}
+
+fn condition(sx: &Sx<'_>) -> R<Condition> {
+    let Some((mut c, items, span, h)) =
+        form(sx, "a condition `(...)`", "a predicate or connective")?
+    else {
+        return Ok(Condition::And(Vec::new()));
+    };
     match h.as_str() {
         "and" | "or" => {
-            c.pos = 1;
             let parts = c.rest().iter().map(condition).collect::<R<Vec<_>>>()?;
             Ok(if h == "and" {
                 Condition::And(parts)
@@ -349,27 +366,16 @@ fn condition(sx: &Sx<'_>) -> R<Condition> {
             })
         }
         "not" => {
-            c.pos = 1;
             let inner = one_more(&mut c, "a condition")?;
             Ok(Condition::Not(Box::new(condition(inner)?)))
         }
         "imply" => {
-            c.pos = 1;
             let a = condition(c.next("a condition")?)?;
             let b = condition(one_more(&mut c, "a condition")?)?;
             Ok(Condition::Imply(Box::new(a), Box::new(b)))
         }
         "exists" | "forall" => {
-            c.pos = 1;
-            let vars = c.next("a variable list `(?x - t)`")?;
-            let Sx::List(vitems, _) = vars else {
-                return Err(Diag::expected(
-                    vars.span(),
-                    "a variable list `(?x - t)`",
-                    &vars.describe(),
-                ));
-            };
-            let vars = typed_list(vitems, true)?;
+            let vars = var_list(&mut c)?;
             let body = condition(one_more(&mut c, "a condition")?)?;
             Ok(if h == "exists" {
                 Condition::Exists(vars, Box::new(body))
@@ -378,17 +384,16 @@ fn condition(sx: &Sx<'_>) -> R<Condition> {
             })
         }
         "=" => {
-            c.pos = 1;
             let a = c.next("a term")?;
             let b = one_more(&mut c, "a term")?;
             if matches!(a, Sx::List(..)) || matches!(b, Sx::List(..)) {
-                return Err(Diag::new(*span, "not supported: numeric comparisons"));
+                return Err(Diag::new(span, "not supported: numeric comparisons"));
             }
             Ok(Condition::Equal(term(a)?, term(b)?))
         }
-        "<" | ">" | "<=" | ">=" => Err(Diag::new(*span, "not supported: numeric comparisons")),
-        "preference" => Err(Diag::new(*span, "not supported: preferences")),
-        _ => Ok(Condition::Atom(atom_of(items, *span)?)),
+        "<" | ">" | "<=" | ">=" => Err(Diag::new(span, "not supported: numeric comparisons")),
+        "preference" => Err(Diag::new(span, "not supported: preferences")),
+        _ => Ok(Condition::Atom(atom_of(items, span)?)),
     }
 }
 
@@ -412,41 +417,18 @@ fn num_expr(sx: &Sx<'_>) -> R<NumExpr> {
 }
 
 fn effect(sx: &Sx<'_>) -> R<Effect> {
-    let Sx::List(items, span) = sx else {
-        return Err(Diag::expected(
-            sx.span(),
-            "an effect `(...)`",
-            &sx.describe(),
-        ));
-    };
-    let mut c = Cur::new(items, *span);
-    let Some(head) = c.peek() else {
+    let Some((mut c, items, span, h)) =
+        form(sx, "an effect `(...)`", "a predicate or effect keyword")?
+    else {
         return Ok(Effect::And(Vec::new()));
     };
-    let Some(h) = head.atom() else {
-        return Err(Diag::expected(
-            head.span(),
-            "a predicate or effect keyword",
-            "`(`",
-        ));
-    };
-    let h = h.to_ascii_lowercase();
-    c.pos = 1;
     match h.as_str() {
         "and" => Ok(Effect::And(
             c.rest().iter().map(effect).collect::<R<Vec<_>>>()?,
         )),
         "not" => Ok(Effect::Delete(atom(one_more(&mut c, "an atom")?)?)),
         "forall" => {
-            let vars = c.next("a variable list `(?x - t)`")?;
-            let Sx::List(vitems, _) = vars else {
-                return Err(Diag::expected(
-                    vars.span(),
-                    "a variable list `(?x - t)`",
-                    &vars.describe(),
-                ));
-            };
-            let vars = typed_list(vitems, true)?;
+            let vars = var_list(&mut c)?;
             let body = effect(one_more(&mut c, "an effect")?)?;
             Ok(Effect::Forall(vars, Box::new(body)))
         }
@@ -461,10 +443,10 @@ fn effect(sx: &Sx<'_>) -> R<Effect> {
             Ok(Effect::Increase(target, value))
         }
         "decrease" | "assign" | "scale-up" | "scale-down" => Err(Diag::new(
-            *span,
+            span,
             format!("not supported: numeric effect `{h}` (only `increase` of the total cost)"),
         )),
-        _ => Ok(Effect::Add(atom_of(items, *span)?)),
+        _ => Ok(Effect::Add(atom_of(items, span)?)),
     }
 }
 
