@@ -424,11 +424,8 @@ fn dnf(
         }
         Condition::Not(c) => dnf(ctx, env, c, !pos, var_types)?,
         Condition::And(cs) | Condition::Or(cs) => {
-            if matches!(c, Condition::And(_)) == pos {
-                conjunction_dnf(ctx, env, cs, pos, var_types)?
-            } else {
-                disjunction_dnf(ctx, env, cs, pos, var_types)?
-            }
+            let conj = matches!(c, Condition::And(_)) == pos;
+            junction_dnf(ctx, env, cs, pos, conj, var_types)?
         }
         Condition::Imply(a, b) => {
             let alt = Condition::Or(vec![Condition::Not(a.clone()), (**b).clone()]);
@@ -470,16 +467,30 @@ fn bind_fresh(
     first..var_types.len() as u32
 }
 
-/// DNF of a conjunction (of `cs`, or of their negations when `!pos`): the product of the
-/// parts, a large part replaced by an auxiliary derived predicate.
-fn conjunction_dnf(
+/// DNF of a conjunction (`conj`) or disjunction of `cs` (each negated when `!pos`): the
+/// product of the parts' DNFs, a large part replaced by an auxiliary derived predicate, or
+/// their union.
+fn junction_dnf(
     ctx: &mut Ctx<'_>,
     env: &mut Env,
     cs: &[Condition],
     pos: bool,
+    conj: bool,
     var_types: &mut Vec<u32>,
 ) -> Result<Dnf, PlannerError> {
     let max = ctx.limits.max_dnf;
+    if !conj {
+        let mut acc: Dnf = Vec::new();
+        for c in cs {
+            acc.extend(dnf(ctx, env, c, pos, var_types)?);
+            if acc.len() > max {
+                return Err(PlannerError::TooLarge(format!(
+                    "a condition has more than {max} disjuncts in DNF"
+                )));
+            }
+        }
+        return Ok(acc);
+    }
     let mut acc: Dnf = vec![vec![]];
     for c in cs {
         let start = var_types.len();
@@ -490,27 +501,6 @@ fn conjunction_dnf(
         acc = and_dnf(acc, d, max)?;
         if acc.is_empty() {
             break;
-        }
-    }
-    Ok(acc)
-}
-
-/// DNF of a disjunction: the union of the parts' DNFs.
-fn disjunction_dnf(
-    ctx: &mut Ctx<'_>,
-    env: &mut Env,
-    cs: &[Condition],
-    pos: bool,
-    var_types: &mut Vec<u32>,
-) -> Result<Dnf, PlannerError> {
-    let max = ctx.limits.max_dnf;
-    let mut acc: Dnf = Vec::new();
-    for c in cs {
-        acc.extend(dnf(ctx, env, c, pos, var_types)?);
-        if acc.len() > max {
-            return Err(PlannerError::TooLarge(format!(
-                "a condition has more than {max} disjuncts in DNF"
-            )));
         }
     }
     Ok(acc)
@@ -545,19 +535,8 @@ fn universal_dnf(
         return Ok(vec![vec![NLit::Atom(false, a)]]);
     }
     var_types.truncate(start);
-    expand_forall(ctx, env, vs, body, pos, var_types)
-}
-
-/// DNF of a universally quantified conjunctive `body`: the product of its DNFs over every
-/// combination of objects of the variables' types.
-fn expand_forall(
-    ctx: &mut Ctx<'_>,
-    env: &mut Env,
-    vs: &[ast::Typed],
-    body: &Condition,
-    pos: bool,
-    var_types: &mut Vec<u32>,
-) -> Result<Dnf, PlannerError> {
+    // a conjunctive body: the product of its DNFs over every combination of objects of the
+    // variables' types
     let max = ctx.limits.max_dnf;
     let mut acc: Dnf = vec![vec![]];
     let lists: Vec<Vec<u32>> = vs

@@ -39,42 +39,49 @@ pub struct Registered {
 
 /// The registered heuristics: the one table [`make`] and the help text read.
 pub const REGISTRY: &[Registered] = &[
-    Registered {
-        name: "blind",
-        doc: "0 for goal states, else the cheapest action cost (admissible)",
-        build: |task, _| Box::new(Blind::new(task)),
-    },
-    Registered {
-        name: "goalcount",
-        doc: "number of unsatisfied goal facts",
-        build: |task, _| Box::new(GoalCount::new(task)),
-    },
-    Registered {
-        name: "hmax",
-        doc: "max-cost of the goal in the delete relaxation (admissible)",
-        build: |task, unit| Box::new(Relaxed::new(task, Kind::Max, unit)),
-    },
-    Registered {
-        name: "hadd",
-        doc: "additive cost of the goal in the delete relaxation",
-        build: |task, unit| Box::new(Relaxed::new(task, Kind::Add, unit)),
-    },
-    Registered {
-        name: "ff",
-        doc: "cost of a relaxed plan from h_add supporters; preferred operators",
-        build: |task, unit| Box::new(Relaxed::new(task, Kind::Ff, unit)),
-    },
-    Registered {
-        name: "lmcut",
-        doc: "landmark-cut (admissible)",
-        build: |task, _| Box::new(LmCut::new(task)),
-    },
-    Registered {
-        name: "lmcount",
-        doc: "landmark count with reached/required-again landmarks; preferred operators",
-        build: |task, _| Box::new(LmCount::new(task)),
-    },
+    entry(
+        "blind",
+        "0 for goal states, else the cheapest action cost (admissible)",
+        |task, _| Box::new(Blind::new(task)),
+    ),
+    entry(
+        "goalcount",
+        "number of unsatisfied goal facts",
+        |task, _| Box::new(GoalCount::new(task)),
+    ),
+    entry(
+        "hmax",
+        "max-cost of the goal in the delete relaxation (admissible)",
+        |task, unit| Box::new(Relaxed::new(task, Kind::Max, unit)),
+    ),
+    entry(
+        "hadd",
+        "additive cost of the goal in the delete relaxation",
+        |task, unit| Box::new(Relaxed::new(task, Kind::Add, unit)),
+    ),
+    entry(
+        "ff",
+        "cost of a relaxed plan from h_add supporters; preferred operators",
+        |task, unit| Box::new(Relaxed::new(task, Kind::Ff, unit)),
+    ),
+    entry("lmcut", "landmark-cut (admissible)", |task, _| {
+        Box::new(LmCut::new(task))
+    }),
+    entry(
+        "lmcount",
+        "landmark count with reached/required-again landmarks; preferred operators",
+        |task, _| Box::new(LmCount::new(task)),
+    ),
 ];
+
+/// A [`REGISTRY`] row.
+const fn entry(
+    name: &'static str,
+    doc: &'static str,
+    build: fn(&GroundTask, bool) -> Box<dyn Heuristic>,
+) -> Registered {
+    Registered { name, doc, build }
+}
 
 /// Builds a heuristic by name. With `unit_costs` the relaxation heuristics count every action
 /// as 1 (as lama-first's `adapt_costs(one)`: greedy search for a plan fast, not a cheap one).
