@@ -10,6 +10,8 @@
 //! `lazy-ff` (the same on hFF alone), `astar-blind`, `astar-hmax`, `astar-lmcut`, `gbfs-ff`,
 //! or any `SEARCH:HEURISTIC` such as `lazy-gbfs:lmcount`. One JSON object per problem on
 //! stdout.
+//!
+//! May depend on: the planner's public API (`shelfbot::planner`) only.
 
 use shelfbot::planner::{
     ground, parse_domain, parse_problem, PlanOutcome, Planner, PlannerConfig, SearchKind, Validator,

@@ -4,7 +4,8 @@
 //! (unknown predicate, wrong arity, wrong type are errors that name them), numeric fluents for
 //! action costs, a goal, and the emission of a PDDL problem from the live state.
 //!
-//! May depend on: the planner's AST types (`planner::ast`) only.
+//! May depend on: the planner's AST types (`planner::ast`) and its printer
+//! (`planner::print_problem`, to emit the problem) only.
 
 mod store;
 

@@ -1,5 +1,8 @@
 //! The knowledge base store: objects, facts, numeric fluents and a goal, each checked
 //! against the domain when inserted.
+//!
+//! May depend on: `planner::ast` (the domain and the problem it emits) and the planner's
+//! printer (`planner::print_problem`).
 // Errors are rare and carry their full context (names, types, positions) for the user.
 #![allow(clippy::result_large_err)]
 

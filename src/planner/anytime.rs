@@ -7,12 +7,52 @@
 //! Downward's `bound=`), so each plan found is an improvement; a bounded phase that exhausts
 //! its space proves that the best plan is optimal. All phases share one deadline, one cancel
 //! token and one set of counters.
+//!
+//! May depend on: `planner::search` (the engines), `planner::heuristic` (by name),
+//! `planner::ground` (the task), `planner::error`.
 
+use super::error::PlannerError;
 use super::ground::GroundTask;
 use super::heuristic::{self, Heuristic};
 use super::search::{self, Improvement, Limits, SearchOutcome, SearchStats};
-use super::{PlannerError, SearchKind};
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
+
+/// Search engine choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SearchKind {
+    /// A* (optimal with an admissible heuristic).
+    Astar,
+    /// Weighted A* with [`PlannerConfig::weight`](super::PlannerConfig::weight).
+    Wastar,
+    /// Eager greedy best-first search.
+    Gbfs,
+    /// Lazy greedy best-first search with preferred operators.
+    LazyGbfs,
+    /// Anytime search as LAMA: a lazy greedy first plan, then restarting weighted A* with
+    /// falling weights and A* with LM-cut, each bounded by the best cost so far, until the
+    /// time limit ([`PlannerConfig::timeout`](super::PlannerConfig::timeout)) or a proof of
+    /// optimality.
+    Anytime,
+}
+
+impl std::str::FromStr for SearchKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s {
+            "astar" => SearchKind::Astar,
+            "wastar" => SearchKind::Wastar,
+            "gbfs" => SearchKind::Gbfs,
+            "lazy-gbfs" => SearchKind::LazyGbfs,
+            "anytime" => SearchKind::Anytime,
+            _ => {
+                return Err(format!(
+                    "unknown search `{s}` (astar, wastar, gbfs, lazy-gbfs, anytime)"
+                ))
+            }
+        })
+    }
+}
 
 /// One search configuration: engine, heuristic(s) and weight.
 #[derive(Debug, Clone, PartialEq)]

@@ -1,6 +1,10 @@
 //! The library facade: [`Planner`], [`Simulator`], [`Validator`] and their value types.
+//!
+//! May depend on: `planner::anytime` (running a configuration), `planner::ast`,
+//! `planner::check`, `planner::ground`, `planner::search`, `planner::state`, `planner::print`,
+//! `planner::error`.
 
-use super::anytime;
+use super::anytime::{self, SearchKind};
 use super::ast::{self, Condition, Term};
 use super::check::{self, TypeTable};
 use super::error::PlannerError;
@@ -143,41 +147,6 @@ pub struct PlanResult {
     pub stats: SearchStats,
 }
 
-/// Search engine choice.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum SearchKind {
-    /// A* (optimal with an admissible heuristic).
-    Astar,
-    /// Weighted A* with [`PlannerConfig::weight`].
-    Wastar,
-    /// Eager greedy best-first search.
-    Gbfs,
-    /// Lazy greedy best-first search with preferred operators.
-    LazyGbfs,
-    /// Anytime search as LAMA: a lazy greedy first plan, then restarting weighted A* with
-    /// falling weights and A* with LM-cut, each bounded by the best cost so far, until the
-    /// time limit ([`PlannerConfig::timeout`]) or a proof of optimality.
-    Anytime,
-}
-
-impl std::str::FromStr for SearchKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Ok(match s {
-            "astar" => SearchKind::Astar,
-            "wastar" => SearchKind::Wastar,
-            "gbfs" => SearchKind::Gbfs,
-            "lazy-gbfs" => SearchKind::LazyGbfs,
-            "anytime" => SearchKind::Anytime,
-            _ => {
-                return Err(format!(
-                    "unknown search `{s}` (astar, wastar, gbfs, lazy-gbfs, anytime)"
-                ))
-            }
-        })
-    }
-}
-
 /// Planner configuration. The default is lama-first-like: lazy greedy best-first search
 /// alternating between h_FF and the landmark count (`ff+lmcount`), both with preferred
 /// operators and boosted preferred queues, every action counted as 1 by the heuristics.
@@ -267,6 +236,22 @@ fn validate_task(d: &ast::Domain, p: &ast::Problem) -> Result<(), PlannerError> 
 }
 
 /// The planner: grounds a task and searches it.
+///
+/// # Examples
+///
+/// ```
+/// use shelfbot::planner::{parse_domain, parse_problem, PlanOutcome, Planner, PlannerConfig};
+/// let d = parse_domain("(define (domain lamp) (:predicates (dark) (lit) (bright))
+///     (:action light :parameters () :precondition (dark) :effect (and (lit) (not (dark))))
+///     (:action boost :parameters () :precondition (lit) :effect (bright)))", "lamp.pddl").unwrap();
+/// let p = parse_problem("(define (problem p) (:domain lamp) (:init (dark)) (:goal (bright)))",
+///     "p.pddl").unwrap();
+/// let r = Planner::new(PlannerConfig::astar("lmcut")).plan(&d, &p).unwrap();
+/// let PlanOutcome::Found(plan) = r.outcome else { panic!("no plan") };
+/// let steps: Vec<String> = plan.steps.iter().map(|s| s.to_string()).collect();
+/// assert_eq!(steps, ["(light)", "(boost)"]);
+/// assert!(r.stats.proven_optimal);
+/// ```
 #[derive(Debug, Clone, Default)]
 pub struct Planner {
     config: PlannerConfig,

@@ -2,6 +2,8 @@
 //!
 //! Names are stored lower-cased (PDDL is case-insensitive); the span points at the original.
 //! Equality of AST nodes ignores spans, so print-then-reparse can be compared with `==`.
+//!
+//! May depend on: `planner::span`.
 
 use super::span::Span;
 use serde::{Deserialize, Serialize};

@@ -1,6 +1,8 @@
 //! Meaning checks on the AST: undeclared predicates, types, constants, objects and variables,
 //! wrong arity, arguments of the wrong type, duplicate names; plus the lints of
 //! `shelfbot check` that need no grounding (unused predicates).
+//!
+//! May depend on: `planner::ast`, `planner::error`, `planner::span`.
 
 use super::ast::*;
 use super::error::{Diag, Severity};

@@ -2,6 +2,10 @@
 //!
 //! Exit codes (grouped as in Fast Downward): 0 plan found / input valid, 1 input error or
 //! invalid plan, 10 proven unsolvable, 11 time or memory limit reached.
+//!
+//! May depend on: the planner's public API (`planner`'s own functions and the `api` types it
+//! re-exports), `planner::ast`, `planner::heuristic` (the registry), `planner::search`
+//! (statistics); `clap` and `anyhow` for the command line.
 
 use super::{
     check_files, parse_domain, parse_problem, PlanOutcome, PlanStep, Planner, PlannerConfig,

@@ -4,6 +4,8 @@
 //! Internally the parser and checker produce a small [`Diag`] (kind, span, labels); only the
 //! public entry points turn it into a [`PddlError`] with the source text attached, so line and
 //! column are computed once, when reporting.
+//!
+//! May depend on: `planner::span`.
 
 use super::span::Span;
 use miette::{Diagnostic, LabeledSpan, NamedSource, SourceCode};

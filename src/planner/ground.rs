@@ -10,6 +10,8 @@
 //!   become ground axioms evaluated by a stratified fixpoint.
 //!
 //! The result has no link back to the AST.
+//!
+//! May depend on: `planner::ast`, `planner::check` (the type table), `planner::error`.
 
 use super::ast::{self, Condition, Effect, NumExpr, Term, TypeRef};
 use super::check::TypeTable;

@@ -30,6 +30,9 @@
 //! // landmarks a (reached initially), b and c: two still to reach
 //! assert_eq!(h.estimate(&s, None), Estimate::Value(2.0));
 //! ```
+//!
+//! May depend on: `planner::estimate` (the trait), `planner::relax` (the relaxation),
+//! `planner::ground`, `planner::state`.
 
 use super::estimate::{Estimate, Heuristic, Properties};
 use super::ground::GroundTask;

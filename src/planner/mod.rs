@@ -4,11 +4,20 @@
 //! lints, normalisation and grounding into a plain ground task, the search engines and
 //! heuristics, and the library API the executor uses (`Simulator`, `Validator`, `Planner`).
 //!
-//! May depend on: nothing else in shelfbot. (The knowledge base depends on this module's AST;
-//! drivers, skills, perception and scenario must never be imported here.)
+//! May depend on: nothing else in shelfbot. (The knowledge base depends on this module's AST
+//! and printer; drivers, skills, perception and scenario must never be imported here.)
 //!
 //! Translation is separate from search, as in Fast Downward: `parse` → `check` → `ground`
 //! produce a [`GroundTask`] with no link back to the AST, and search depends on it alone.
+//!
+//! Inside, each file uses only those below it (no file imports another both ways):
+//!
+//! | layer | files |
+//! |-------|-------|
+//! | front ends | `cli` (commands), `api` (the facade), this file (checks and lints) |
+//! | search | `anytime` → `search` → `heuristic` → `landmarks` → `relax`, `estimate` |
+//! | tasks | `state` → `ground` → `check` |
+//! | PDDL | `parse`, `print` → `ast`, `error` → `span` |
 //!
 //! ```
 //! use shelfbot::planner::{parse_domain, parse_problem, Planner, PlannerConfig, PlanOutcome};
@@ -38,9 +47,10 @@ pub mod search;
 pub mod span;
 pub mod state;
 
+pub use anytime::SearchKind;
 pub use api::{
-    Plan, PlanOutcome, PlanResult, PlanStep, Planner, PlannerConfig, SearchKind, Simulator, State,
-    Unmet, ValidationReport, Validator,
+    Plan, PlanOutcome, PlanResult, PlanStep, Planner, PlannerConfig, Simulator, State, Unmet,
+    ValidationReport, Validator,
 };
 pub use error::{PddlError, PlannerError, Severity};
 pub use ground::{ground, GroundLimits, GroundTask};
@@ -70,6 +80,19 @@ pub fn parse_domain(source: &str, file: &str) -> Result<ast::Domain, PddlError> 
 }
 
 /// Parses a problem (syntax only; [`check_problem`] checks it against a domain).
+///
+/// # Examples
+///
+/// ```
+/// let p = shelfbot::planner::parse_problem(
+///     "(define (problem p) (:domain lamp) (:objects L1 - lamp) (:init (dark l1)) (:goal (lit l1)))",
+///     "p.pddl",
+/// )
+/// .unwrap();
+/// assert_eq!((p.name.as_str(), p.objects.len(), p.init.len()), ("p", 1, 1));
+/// let err = shelfbot::planner::parse_problem("(define (problem p)", "p.pddl").unwrap_err();
+/// assert!(err.to_string().starts_with("p.pddl:1:"));
+/// ```
 pub fn parse_problem(source: &str, file: &str) -> Result<ast::Problem, PddlError> {
     let sf = SourceFile::new(file, source);
     parse::problem(source).map_err(|e| e.into_public(&sf))

@@ -1,6 +1,8 @@
 //! The PDDL reader: a `nom` tokenizer builds S-expressions with spans (iteratively, with a
 //! depth cap, so hostile input cannot overflow the stack), then a structural pass turns them
 //! into the [`ast`](super::ast). Keywords and names are case-insensitive and stored lower-case.
+//!
+//! May depend on: `planner::ast`, `planner::error` (diagnostics), `planner::span`; `nom`.
 
 use super::ast::*;
 use super::error::Diag;

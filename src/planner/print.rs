@@ -1,4 +1,6 @@
 //! The pretty-printer: print then reparse gives an equal AST.
+//!
+//! May depend on: `planner::ast`.
 
 use super::ast::*;
 use std::fmt::Write;

@@ -2,6 +2,9 @@
 //! are configurations of it) and lazy greedy best-first search with preferred operators.
 //! Every engine fills the same [`SearchStats`] and checks an injected deadline, cancel token and
 //! memory limit.
+//!
+//! May depend on: `planner::heuristic` (the evaluator trait), `planner::ground`,
+//! `planner::state`.
 
 use super::ground::GroundTask;
 use super::heuristic::{Estimate, Heuristic};

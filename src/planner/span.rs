@@ -1,4 +1,6 @@
 //! Byte spans into a source text, and their rendering as `file:line:col`.
+//!
+//! May depend on: nothing in the crate.
 
 use serde::{Deserialize, Serialize};
 

@@ -1,5 +1,7 @@
 //! Packed bit-vector states over a [`GroundTask`]'s facts, operator application with
 //! conditional effects, the stratified axiom evaluator and the successor generator.
+//!
+//! May depend on: `planner::ground` (the task).
 
 use super::ground::{GroundTask, Operator};
 
