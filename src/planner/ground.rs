@@ -1286,6 +1286,9 @@ impl InitState {
 
 // ---------------------------------------------------------------- phase 4: reachability
 
+/// A fired rule instance: the rule and its binding.
+type Fired = (u32, Vec<u32>);
+
 /// The facts reachable in the delete relaxation, and the rule instances fired (rule,
 /// binding), in order.
 fn reach(
@@ -1293,7 +1296,7 @@ fn reach(
     rules: &[Rule],
     is_static: &[bool],
     init: &InitState,
-) -> Result<(Facts, Vec<(u32, Vec<u32>)>), PlannerError> {
+) -> Result<(Facts, Vec<Fired>), PlannerError> {
     let npreds = ctx.pred_names.len();
     let mut triggers: Vec<Vec<(usize, usize)>> = vec![Vec::new(); npreds];
     for (ri, r) in rules.iter().enumerate() {
@@ -1421,7 +1424,7 @@ impl Instantiator<'_, '_> {
         &self,
         d: &ast::Domain,
         rules: &[Rule],
-        fired: &[(u32, Vec<u32>)],
+        fired: &[Fired],
         task: &mut GroundTask,
     ) -> Result<Vec<u32>, PlannerError> {
         let mut axiom_heads_pred: Vec<u32> = Vec::new();
