@@ -347,17 +347,17 @@ impl Packed {
         }
     }
     /// The preconditions of op `i`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn pre(&self, i: usize) -> &[u32] {
         &self.pre[self.pre_at[i] as usize..self.pre_at[i + 1] as usize]
     }
     /// The effects of op `i`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn eff(&self, i: usize) -> &[u32] {
         &self.eff[self.eff_at[i] as usize..self.eff_at[i + 1] as usize]
     }
     /// The ops with fact `f` as a precondition.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn pre_of(&self, f: usize) -> &[u32] {
         &self.pre_of[self.pre_of_at[f] as usize..self.pre_of_at[f + 1] as usize]
     }
@@ -367,7 +367,7 @@ impl Packed {
 /// and its incremental update): pops the queued facts in order of cost, skips stale entries,
 /// stops when fact `stop` is popped, and calls `visit(op, c, f, cost, queue)` for every op
 /// that has the popped fact `f` (of cost `c`) as a precondition.
-#[inline]
+#[inline(always)]
 pub(crate) fn explore(
     net: &Packed,
     cost: &mut [f64],
@@ -391,7 +391,7 @@ pub(crate) fn explore(
 
 /// Lowers the cost of each fact of `eff` to `v` where that is cheaper and queues it, calling
 /// `lowered(e)` for each such fact.
-#[inline]
+#[inline(always)]
 pub(crate) fn lower(
     eff: &[u32],
     v: f64,
