@@ -10,7 +10,7 @@
 //! | `lmcut` | yes | no |
 //! | `lmcount` | no | yes |
 //!
-//! All but `blind` and `goalcount` work on the delete relaxation ([`relax`](super::relax)),
+//! All but `blind` and `goalcount` work on the delete relaxation (`planner::relax`),
 //! where conditional effects become extra relaxed operators and axioms zero-cost ones;
 //! negative conditions become positive ones on negated facts.
 //!
