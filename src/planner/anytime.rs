@@ -7,12 +7,52 @@
 //! Downward's `bound=`), so each plan found is an improvement; a bounded phase that exhausts
 //! its space proves that the best plan is optimal. All phases share one deadline, one cancel
 //! token and one set of counters.
+//!
+//! May depend on: `planner::search` (the engines), `planner::heuristic` (by name),
+//! `planner::ground` (the task), `planner::error`.
 
+use super::error::PlannerError;
 use super::ground::GroundTask;
 use super::heuristic::{self, Heuristic};
 use super::search::{self, Improvement, Limits, SearchOutcome, SearchStats};
-use super::{PlannerError, SearchKind};
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
+
+/// Search engine choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SearchKind {
+    /// A* (optimal with an admissible heuristic).
+    Astar,
+    /// Weighted A* with [`PlannerConfig::weight`](super::PlannerConfig::weight).
+    Wastar,
+    /// Eager greedy best-first search.
+    Gbfs,
+    /// Lazy greedy best-first search with preferred operators.
+    LazyGbfs,
+    /// Anytime search as LAMA: a lazy greedy first plan, then restarting weighted A* with
+    /// falling weights and A* with LM-cut, each bounded by the best cost so far, until the
+    /// time limit ([`PlannerConfig::timeout`](super::PlannerConfig::timeout)) or a proof of
+    /// optimality.
+    Anytime,
+}
+
+impl std::str::FromStr for SearchKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s {
+            "astar" => SearchKind::Astar,
+            "wastar" => SearchKind::Wastar,
+            "gbfs" => SearchKind::Gbfs,
+            "lazy-gbfs" => SearchKind::LazyGbfs,
+            "anytime" => SearchKind::Anytime,
+            _ => {
+                return Err(format!(
+                    "unknown search `{s}` (astar, wastar, gbfs, lazy-gbfs, anytime)"
+                ))
+            }
+        })
+    }
+}
 
 /// One search configuration: engine, heuristic(s) and weight.
 #[derive(Debug, Clone, PartialEq)]
@@ -162,14 +202,7 @@ pub fn anytime(
             lifo_ties: false,
         };
         let cost = plan_cost(task, &best);
-        // the last phase, A* with LM-cut, also takes a plan as cheap as the best (its bound
-        // admits the best cost): an optimal plan without the detours a greedy plan may have
-        // at no cost (zero-cost moves), and a proof of optimality either way
-        let bound = if last {
-            cost + 2e-6 * cost.abs().max(1.0)
-        } else {
-            cost
-        };
+        let bound = phase_bound(cost, last);
         let phase = phase_limits(limits, IMPROVE.len() - k);
         match run_config(task, &config, bound, &phase, stats)? {
             SearchOutcome::Plan(ops) => {
@@ -194,15 +227,33 @@ pub fn anytime(
             SearchOutcome::LimitReached => {
                 // the phase's slice ran out: the next (harder) phase gets the rest, unless
                 // the whole budget is spent or the caller cancelled
-                let spent = limits.deadline.is_some_and(|d| Instant::now() >= d);
-                let cancelled = limits.cancel.as_ref().is_some_and(|c| c.is_cancelled());
-                if spent || cancelled || phase.deadline == limits.deadline {
+                if budget_over(limits, &phase) {
                     break;
                 }
             }
         }
     }
     Ok(SearchOutcome::Plan(best))
+}
+
+/// The cost bound of an improvement phase given the best cost so far. The last phase, A*
+/// with LM-cut, also takes a plan as cheap as the best (its bound admits the best cost): an
+/// optimal plan without the detours a greedy plan may have at no cost (zero-cost moves), and
+/// a proof of optimality either way.
+fn phase_bound(cost: f64, last: bool) -> f64 {
+    if last {
+        cost + 2e-6 * cost.abs().max(1.0)
+    } else {
+        cost
+    }
+}
+
+/// Whether the schedule must stop after `phase` reached its limit: the whole budget is
+/// spent, the caller cancelled, or the phase already had all the time there was.
+fn budget_over(limits: &Limits, phase: &Limits) -> bool {
+    let spent = limits.deadline.is_some_and(|d| Instant::now() >= d);
+    let cancelled = limits.cancel.as_ref().is_some_and(|c| c.is_cancelled());
+    spent || cancelled || phase.deadline == limits.deadline
 }
 
 /// The limits of one improvement phase when `left` phases remain: an equal share of the

@@ -2,6 +2,9 @@
 //! are configurations of it) and lazy greedy best-first search with preferred operators.
 //! Every engine fills the same [`SearchStats`] and checks an injected deadline, cancel token and
 //! memory limit.
+//!
+//! May depend on: `planner::heuristic` (the evaluator trait), `planner::ground`,
+//! `planner::state`.
 
 use super::ground::GroundTask;
 use super::heuristic::{Estimate, Heuristic};
@@ -341,57 +344,42 @@ pub fn eager_bounded(
     limits: &Limits,
     stats: &mut SearchStats,
 ) -> SearchOutcome {
-    let admissible = h.properties().admissible;
     let space = StateSpace::new(task);
-    let mut reg = Registry::new(space.words);
-    let mut nodes: Vec<Node> = Vec::new();
-    let mut open = BinaryHeap::new();
-    let init = space.initial(task);
-    let (root, _) = reg.insert(&init);
-    let mut paths = PathStore::new([h.path_words()]);
-    paths.push(u32::MAX, |_, _, out| h.init_path(&init, out));
-    stats.evaluated += 1;
-    let h0 = match eval(h, &init, &paths, root, 0, None) {
-        Estimate::DeadEnd => return SearchOutcome::Unsolvable,
-        Estimate::Value(v) if !within_bound(0.0, v, admissible, bound) => {
-            return SearchOutcome::Unsolvable
-        }
-        Estimate::Value(v) => v,
+    let mut s = Eager {
+        admissible: h.properties().admissible,
+        reg: Registry::new(space.words),
+        nodes: Vec::new(),
+        open: BinaryHeap::new(),
+        paths: PathStore::new([h.path_words()]),
+        order: 0,
+        wg,
+        wh,
+        reopen,
+        bound,
     };
-    nodes.push(Node {
-        parent: u32::MAX,
-        op: u32::MAX,
-        g: 0.0,
-        h: h0,
-        closed: false,
-    });
-    let mut order = 0u64;
-    open.push(Entry {
-        f: wh * h0,
-        h: h0,
-        order,
-        id: root,
-        g: 0.0,
-    });
+    let init = space.initial(task);
+    if !s.push_root(h, &init, stats) {
+        return SearchOutcome::Unsolvable;
+    }
     let mut succ = vec![0u64; space.words];
     let mut app = Vec::new();
     let mut state = vec![0u64; space.words];
     let mut check = Checker { limits, tick: 0 };
-    while let Some(e) = open.pop() {
+    while let Some(e) = s.open.pop() {
         let id = e.id;
-        let n = nodes[id as usize];
+        let n = s.nodes[id as usize];
         if e.g > n.g || (n.closed && !reopen) {
             continue;
         }
         if n.closed && e.g >= n.g {
             continue;
         }
-        nodes[id as usize].closed = true;
-        state.copy_from_slice(reg.get(id));
+        s.nodes[id as usize].closed = true;
+        state.copy_from_slice(s.reg.get(id));
         if space.is_goal(task, &state) {
-            return SearchOutcome::Plan(extract(&nodes, id));
+            return SearchOutcome::Plan(extract(&s.nodes, id));
         }
-        if check.stop(|| reg.bytes() + nodes.capacity() * 40 + paths.bytes() + open.len() * 40) {
+        if check.stop(|| s.bytes()) {
             return SearchOutcome::LimitReached;
         }
         stats.expanded += 1;
@@ -402,67 +390,147 @@ pub fn eager_bounded(
             space.apply_into(task, &state, op, &mut succ);
             stats.generated += 1;
             let g = n.g + op.cost;
-            let (sid, new) = reg.insert(&succ);
-            let hv = if new {
-                if check.expired() {
-                    return SearchOutcome::LimitReached;
-                }
-                stats.evaluated += 1;
-                paths.push(id, |_, parent, out| {
-                    if let Some(p) = parent {
-                        h.progress_path(p, &succ, out)
-                    }
-                });
-                match eval(h, &succ, &paths, sid, 0, None) {
-                    Estimate::DeadEnd => {
-                        nodes.push(Node {
-                            parent: id,
-                            op: o,
-                            g,
-                            h: f64::INFINITY,
-                            closed: true,
-                        });
-                        continue;
-                    }
-                    Estimate::Value(v) => {
-                        nodes.push(Node {
-                            parent: id,
-                            op: o,
-                            g,
-                            h: v,
-                            closed: false,
-                        });
-                        v
-                    }
-                }
-            } else {
-                let m = &mut nodes[sid as usize];
-                if !m.h.is_finite() || g >= m.g {
-                    continue;
-                }
-                if m.closed && !reopen {
-                    continue;
-                }
-                m.g = g;
-                m.parent = id;
-                m.op = o;
-                m.h
-            };
-            if !within_bound(g, hv, admissible, bound) {
-                // recorded (a cheaper path may still reach it), never queued at this cost
-                continue;
+            match s.successor(h, id, o, g, &succ, &check, stats) {
+                Successor::Limit => return SearchOutcome::LimitReached,
+                Successor::Skip => {}
+                Successor::Queue(sid, hv) => s.queue(sid, g, hv),
             }
-            order += 1;
-            open.push(Entry {
-                f: wg * g + wh * hv,
-                h: hv,
-                order,
-                id: sid,
-                g,
-            });
         }
     }
     SearchOutcome::Unsolvable
+}
+
+/// The open list, nodes and states of one eager search.
+struct Eager {
+    admissible: bool,
+    reg: Registry,
+    nodes: Vec<Node>,
+    open: BinaryHeap<Entry>,
+    paths: PathStore,
+    order: u64,
+    wg: f64,
+    wh: f64,
+    reopen: bool,
+    bound: f64,
+}
+
+/// What becomes of a generated successor.
+enum Successor {
+    /// The time is up or the caller cancelled.
+    Limit,
+    /// Not queued (a dead end, no cheaper path, closed, or outside the bound).
+    Skip,
+    /// Queued with this node and estimate.
+    Queue(u32, f64),
+}
+
+impl Eager {
+    /// Evaluates and queues the initial state; false when it is a dead end or outside the
+    /// bound.
+    fn push_root(&mut self, h: &mut dyn Heuristic, init: &[u64], stats: &mut SearchStats) -> bool {
+        let (root, _) = self.reg.insert(init);
+        self.paths
+            .push(u32::MAX, |_, _, out| h.init_path(init, out));
+        stats.evaluated += 1;
+        let h0 = match eval(h, init, &self.paths, root, 0, None) {
+            Estimate::DeadEnd => return false,
+            Estimate::Value(v) if !within_bound(0.0, v, self.admissible, self.bound) => {
+                return false
+            }
+            Estimate::Value(v) => v,
+        };
+        self.nodes.push(Node {
+            parent: u32::MAX,
+            op: u32::MAX,
+            g: 0.0,
+            h: h0,
+            closed: false,
+        });
+        self.open.push(Entry {
+            f: self.wh * h0,
+            h: h0,
+            order: self.order,
+            id: root,
+            g: 0.0,
+        });
+        true
+    }
+
+    /// Registers the successor `succ` of node `id` by operator `o` at cost `g`: a new state
+    /// is evaluated, a known one gets the cheaper path.
+    #[allow(clippy::too_many_arguments)]
+    fn successor(
+        &mut self,
+        h: &mut dyn Heuristic,
+        id: u32,
+        o: u32,
+        g: f64,
+        succ: &[u64],
+        check: &Checker<'_>,
+        stats: &mut SearchStats,
+    ) -> Successor {
+        let (sid, new) = self.reg.insert(succ);
+        let hv = if new {
+            if check.expired() {
+                return Successor::Limit;
+            }
+            stats.evaluated += 1;
+            self.paths.push(id, |_, parent, out| {
+                if let Some(p) = parent {
+                    h.progress_path(p, succ, out)
+                }
+            });
+            let (hv, closed) = match eval(h, succ, &self.paths, sid, 0, None) {
+                Estimate::DeadEnd => (f64::INFINITY, true),
+                Estimate::Value(v) => (v, false),
+            };
+            self.nodes.push(Node {
+                parent: id,
+                op: o,
+                g,
+                h: hv,
+                closed,
+            });
+            if closed {
+                return Successor::Skip;
+            }
+            hv
+        } else {
+            let m = &mut self.nodes[sid as usize];
+            if !m.h.is_finite() || g >= m.g {
+                return Successor::Skip;
+            }
+            if m.closed && !self.reopen {
+                return Successor::Skip;
+            }
+            m.g = g;
+            m.parent = id;
+            m.op = o;
+            m.h
+        };
+        if !within_bound(g, hv, self.admissible, self.bound) {
+            // recorded (a cheaper path may still reach it), never queued at this cost
+            return Successor::Skip;
+        }
+        Successor::Queue(sid, hv)
+    }
+
+    /// Queues node `sid` with cost `g` and estimate `hv`.
+    fn queue(&mut self, sid: u32, g: f64, hv: f64) {
+        self.order += 1;
+        self.open.push(Entry {
+            f: self.wg * g + self.wh * hv,
+            h: hv,
+            order: self.order,
+            id: sid,
+            g,
+        });
+    }
+
+    /// The memory the search holds, roughly.
+    fn bytes(&self) -> usize {
+        self.reg.bytes() + self.nodes.capacity() * 40 + self.paths.bytes() + self.open.len() * 40
+    }
 }
 
 #[derive(PartialEq, Eq, Clone, Copy)]
@@ -597,55 +665,36 @@ pub fn lazy_greedy_multi(
     let init = space.initial(task);
     let mut state = vec![0u64; space.words];
     let mut parent_state = vec![0u64; space.words];
-    // lists 0..nh: regular per heuristic; nh..2nh: preferred per heuristic
-    let nl = if use_preferred { 2 * nh } else { nh };
-    let mut lists: Vec<BinaryHeap<LazyEntry>> = (0..nl).map(|_| BinaryHeap::new()).collect();
-    let mut turns: Vec<i64> = vec![0; nl];
+    let mut open = LazyOpen::new(nh, use_preferred, lifo);
     let mut pref_ops: Vec<u32> = Vec::new();
     let mut app: Vec<u32> = Vec::new();
     let mut best_h = vec![f64::INFINITY; nh];
     let mut hv = vec![0.0f64; nh];
-    let mut order = 0i64;
-    let step: i64 = if lifo { -1 } else { 1 };
     let mut check = Checker { limits, tick: 0 };
-    let mut queued = 0usize;
     // the pseudo-entry for the initial state
     let mut current: Option<(u32, u32)> = Some((u32::MAX, u32::MAX));
     loop {
         let (parent, o) = match current.take() {
             Some(x) => x,
-            None => {
-                let mut pick = usize::MAX;
-                for (i, l) in lists.iter().enumerate() {
-                    if !l.is_empty() && (pick == usize::MAX || turns[i] < turns[pick]) {
-                        pick = i;
-                    }
-                }
-                if pick == usize::MAX {
-                    return SearchOutcome::Unsolvable;
-                }
-                turns[pick] += 1;
-                queued -= 1;
-                match lists[pick].pop() {
-                    Some(e) => (e.parent, e.op),
-                    None => return SearchOutcome::Unsolvable,
-                }
-            }
+            None => match open.pop() {
+                Some(x) => x,
+                None => return SearchOutcome::Unsolvable,
+            },
         };
+        let queued = open.queued;
         if check.stop(|| reg.bytes() + nodes.capacity() * 40 + paths.bytes() + queued * 24) {
             return SearchOutcome::LimitReached;
         }
-        let g;
-        if parent == u32::MAX {
+        let g = if parent == u32::MAX {
             state.copy_from_slice(&init);
-            g = 0.0;
+            0.0
         } else {
             let opr = &task.ops[o as usize];
             parent_state.copy_from_slice(reg.get(parent));
             space.apply_into(task, &parent_state, opr, &mut state);
-            g = nodes[parent as usize].g + opr.cost;
             stats.generated += 1;
-        }
+            nodes[parent as usize].g + opr.cost
+        };
         let (id, new) = reg.insert(&state);
         if !new {
             continue;
@@ -664,65 +713,144 @@ pub fn lazy_greedy_multi(
         if space.is_goal(task, &state) {
             return SearchOutcome::Plan(extract(&nodes, id));
         }
-        pref_ops.clear();
         stats.evaluated += 1;
-        let mut dead = false;
-        for (k, h) in hs.iter_mut().enumerate() {
-            let want = use_preferred && h.properties().preferred_operators;
-            match eval(
-                &mut **h,
-                &state,
-                &paths,
-                id,
-                k,
-                if want { Some(&mut pref_ops) } else { None },
-            ) {
-                Estimate::DeadEnd => {
-                    dead = true;
-                    break;
-                }
-                Estimate::Value(v) => hv[k] = v,
-            }
-        }
-        if dead {
+        let eval = EvalInput {
+            state: &state,
+            paths: &paths,
+            id,
+            use_preferred,
+        };
+        if !evaluate_all(hs, &eval, &mut pref_ops, &mut hv) {
             continue;
         }
-        if nh > 1 {
-            pref_ops.sort_unstable();
-            pref_ops.dedup();
-        }
         nodes[id as usize].h = hv[0];
-        let mut progress = false;
-        for k in 0..hs.len() {
-            if hv[k] < best_h[k] {
-                best_h[k] = hv[k];
-                progress = true;
-            }
-        }
+        let progress = new_best(&mut best_h, &hv[..hs.len()]);
         if progress && use_preferred {
-            for t in &mut turns[nh..] {
-                *t -= 1000;
-            }
+            open.boost_preferred();
         }
         stats.expanded += 1;
         app.clear();
         space.applicable_ops(task, &state, &mut app);
-        for &a in &app {
-            order += step;
-            let is_pref = use_preferred && pref_ops.binary_search(&a).is_ok();
-            for k in 0..hs.len() {
+        open.push_successors(id, &app, &pref_ops, &hv[..hs.len()]);
+    }
+}
+
+/// Whether some value of `hv` is below the best so far of its heuristic in `best` (which
+/// takes the new bests).
+fn new_best(best: &mut [f64], hv: &[f64]) -> bool {
+    let mut progress = false;
+    for (b, &v) in best.iter_mut().zip(hv) {
+        if v < *b {
+            *b = v;
+            progress = true;
+        }
+    }
+    progress
+}
+
+/// The node a lazy search evaluates.
+struct EvalInput<'a> {
+    state: &'a [u64],
+    paths: &'a PathStore,
+    id: u32,
+    use_preferred: bool,
+}
+
+/// Evaluates a node with every heuristic, their values into `hv` and the union of their
+/// preferred operators (sorted) into `pref_ops`; false for a dead end.
+fn evaluate_all(
+    hs: &mut [&mut dyn Heuristic],
+    node: &EvalInput<'_>,
+    pref_ops: &mut Vec<u32>,
+    hv: &mut [f64],
+) -> bool {
+    pref_ops.clear();
+    for (k, h) in hs.iter_mut().enumerate() {
+        let want = node.use_preferred && h.properties().preferred_operators;
+        let preferred = if want { Some(&mut *pref_ops) } else { None };
+        match eval(&mut **h, node.state, node.paths, node.id, k, preferred) {
+            Estimate::DeadEnd => return false,
+            Estimate::Value(v) => hv[k] = v,
+        }
+    }
+    if hs.len().max(1) > 1 {
+        pref_ops.sort_unstable();
+        pref_ops.dedup();
+    }
+    true
+}
+
+/// The open lists of a lazy search: one per heuristic, and with preferred operators one
+/// more per heuristic for the successors by preferred operators; the next entry comes from
+/// the non-empty list used least so far.
+struct LazyOpen {
+    /// lists `0..nh`: regular per heuristic; `nh..2nh`: preferred per heuristic
+    lists: Vec<BinaryHeap<LazyEntry>>,
+    turns: Vec<i64>,
+    nh: usize,
+    use_preferred: bool,
+    order: i64,
+    step: i64,
+    /// entries in all lists
+    queued: usize,
+}
+
+impl LazyOpen {
+    fn new(nh: usize, use_preferred: bool, lifo: bool) -> Self {
+        let nl = if use_preferred { 2 * nh } else { nh };
+        LazyOpen {
+            lists: (0..nl).map(|_| BinaryHeap::new()).collect(),
+            turns: vec![0; nl],
+            nh,
+            use_preferred,
+            order: 0,
+            step: if lifo { -1 } else { 1 },
+            queued: 0,
+        }
+    }
+
+    /// The next (parent, operator) from the non-empty list used least so far.
+    fn pop(&mut self) -> Option<(u32, u32)> {
+        let mut pick = usize::MAX;
+        for (i, l) in self.lists.iter().enumerate() {
+            if !l.is_empty() && (pick == usize::MAX || self.turns[i] < self.turns[pick]) {
+                pick = i;
+            }
+        }
+        if pick == usize::MAX {
+            return None;
+        }
+        self.turns[pick] += 1;
+        self.queued -= 1;
+        self.lists[pick].pop().map(|e| (e.parent, e.op))
+    }
+
+    /// Gives the preferred lists 1000 turns of priority.
+    fn boost_preferred(&mut self) {
+        for t in &mut self.turns[self.nh..] {
+            *t -= 1000;
+        }
+    }
+
+    /// Queues the successors of node `id` by the operators `app`, keyed by the node's
+    /// values `hv` (one per heuristic).
+    fn push_successors(&mut self, id: u32, app: &[u32], pref_ops: &[u32], hv: &[f64]) {
+        for &a in app {
+            self.order += self.step;
+            let is_pref = self.use_preferred && pref_ops.binary_search(&a).is_ok();
+            for (k, v) in hv.iter().enumerate() {
                 let e = LazyEntry {
-                    h: hv[k].to_bits(),
-                    order,
+                    h: v.to_bits(),
+                    order: self.order,
                     parent: id,
                     op: a,
                 };
                 if is_pref {
-                    lists[nh + k].push(e);
-                    queued += 1;
+                    self.lists[self.nh + k].push(e);
+                    self.queued += 1;
                 }
-                lists[k].push(e);
-                queued += 1;
+                self.lists[k].push(e);
+                self.queued += 1;
             }
         }
     }
