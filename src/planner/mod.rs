@@ -28,7 +28,6 @@
 //! let PlanOutcome::Found(plan) = r.outcome else { panic!("no plan") };
 //! assert_eq!(plan.steps[0].to_string(), "(flip)");
 //! ```
-#![warn(missing_docs)]
 
 pub mod anytime;
 mod api;
