@@ -61,23 +61,24 @@ pub fn pose_error(a: &Pose, b: &Pose) -> (f64, f64) {
     (dt, dr)
 }
 
-/// Wraps an angle to `(-pi, pi]`.
+/// Wraps an angle to `[-pi, pi)`: the one angle wrap of the crate (headings, joint angles).
+///
+/// An angle already in range is returned unchanged; a half turn is `-pi`, so a base told to
+/// turn by exactly half a turn turns clockwise.
 ///
 /// ```
 /// use shelfbot::math::wrap_angle;
-/// assert!((wrap_angle(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
+/// use std::f64::consts::PI;
+/// assert_eq!(wrap_angle(PI), -PI);
+/// assert!((wrap_angle(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-12);
 /// assert_eq!(wrap_angle(0.5), 0.5);
 /// ```
 pub fn wrap_angle(a: f64) -> f64 {
     use std::f64::consts::PI;
-    if a > -PI && a <= PI {
+    if (-PI..PI).contains(&a) {
         return a;
     }
-    let mut r = a.rem_euclid(2.0 * PI);
-    if r > PI {
-        r -= 2.0 * PI;
-    }
-    r
+    (a + PI).rem_euclid(2.0 * PI) - PI
 }
 
 /// Largest absolute per-joint difference.

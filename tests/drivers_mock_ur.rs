@@ -3,6 +3,7 @@
 //! recovery), the `Robot` contract on both backends, and timeouts on a paused clock.
 #![allow(clippy::needless_range_loop)]
 
+use shelfbot::drivers::limits::Limited;
 use shelfbot::drivers::mock::MockRobot;
 use shelfbot::drivers::mock_ur::{MockUr, MockUrConfig, RunningMockUr, ServerFault};
 use shelfbot::drivers::native::{RtdeConfig, RtdeControl, RtdeReceive, RtdeRobot};
@@ -171,11 +172,19 @@ async fn native_client_moves_and_reconnects_after_a_restart() {
     for i in 0..6 {
         assert!((p[i] - pose[i]).abs() < 1e-6, "{p:?} vs {pose:?}");
     }
+    // The control interface does not check joint limits (the `Limited` decorator does):
+    // the controller refuses the target with error code 1 (out of limits), and the arm stays.
+    let before = recv.actual_q().unwrap();
     let err = control
         .move_j(&[0.0, 0.0, 3.5, 0.0, 0.0, 0.0], 1.0, 1.0)
         .await
         .unwrap_err();
-    assert!(matches!(err, Error::OutOfLimit { joint: 2, .. }), "{err}");
+    assert!(
+        matches!(&err, Error::Rejected { reply, .. } if reply == "error code 1"),
+        "{err}"
+    );
+    recv.wait_update(Duration::from_secs(1)).await.unwrap();
+    assert_eq!(recv.actual_q().unwrap(), before);
 
     // Kill the mock: both interfaces notice.
     m.shutdown().await;
@@ -307,7 +316,7 @@ fn robot_contract_holds_for_mock_and_rtde_with_protective_stop_recovery() {
         .build()
         .unwrap();
     let m = rt.block_on(MockUr::spawn(&test_config())).unwrap();
-    let mut robot = RtdeRobot::connect(client_config(&m)).unwrap();
+    let mut robot = Limited::new(RtdeRobot::connect(client_config(&m)).unwrap());
     exercise(&mut robot, Duration::from_millis(5));
 
     // Protective stop: commands fail until recover() (dashboard unlock + re-upload).

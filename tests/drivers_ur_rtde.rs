@@ -5,10 +5,12 @@
 //! `scripts/build-ur-rtde.sh && UR_RTDE_PREFIX=target/ur-rtde cargo test --features ur-rtde --test drivers_ur_rtde`
 #![cfg(feature = "ur-rtde")]
 
+use shelfbot::drivers::limits::Limited;
 use shelfbot::drivers::mock_ur::{MockUr, MockUrConfig};
 use shelfbot::drivers::ur_rtde::UrRtdeRobot;
 use shelfbot::drivers::{wait_until_settled, Error, Robot};
-use shelfbot::kinematics::{iso_to_pose, ur5e_fk};
+use shelfbot::kinematics::ur5e;
+use shelfbot::math::pose_to_ur;
 use std::time::Duration;
 
 #[test]
@@ -24,7 +26,7 @@ fn ur_rtde_move_j_reaches_the_target_on_mock_ur() {
             ..MockUrConfig::default()
         }))
         .unwrap();
-    let mut robot = UrRtdeRobot::connect("127.0.0.1").unwrap();
+    let mut robot = Limited::new(UrRtdeRobot::connect("127.0.0.1").unwrap());
     let q = [0.3, -1.4, 1.3, -1.5, -1.57, 0.2];
     robot.move_j(&q, 1.05, 1.4).unwrap();
     let st = wait_until_settled(
@@ -37,7 +39,7 @@ fn ur_rtde_move_j_reaches_the_target_on_mock_ur() {
         assert!((got - want).abs() < 1e-4, "getActualQ {:?} vs {q:?}", st.q);
     }
     // getActualTCPPose through the bridge is the UR5e's forward kinematics of that q.
-    let fk = iso_to_pose(&ur5e_fk(&q));
+    let fk = pose_to_ur(&ur5e::fk(&q));
     for (got, want) in st.tcp_pose[..3].iter().zip(&fk[..3]) {
         assert!(
             (got - want).abs() < 1e-4,

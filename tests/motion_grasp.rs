@@ -4,13 +4,14 @@
 
 #![allow(clippy::needless_range_loop)] // joint loops index several arrays at once
 
+use shelfbot::kinematics::ur5e;
 use shelfbot::math::{pose_error, Pose, Vector3};
 use shelfbot::skills::motion::collision::{Attached, BoxObstacle, GripperState, World};
 use shelfbot::skills::motion::grasp::{
     plan_pick, plan_place, Item, PickRequest, PlaceRequest, Segment, Stage,
 };
 use shelfbot::skills::motion::gripper::GripperCommand;
-use shelfbot::skills::motion::{ur5e, MotionError};
+use shelfbot::skills::motion::MotionError;
 
 /// Shelf front face at x = 0.55 m (arm base frame), 0.4 m deep, boards 2 cm thick.
 const FACE_X: f64 = 0.55;

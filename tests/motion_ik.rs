@@ -6,8 +6,8 @@
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use serde::Deserialize;
+use shelfbot::kinematics::{ur5e, JointLimits};
 use shelfbot::math::{pose_error, pose_from_ur, wrap_angle, Joints, Pose};
-use shelfbot::skills::motion::{ur5e, JointLimits};
 
 fn random_joints(rng: &mut Pcg64Mcg, l: &JointLimits) -> Joints {
     let mut q = [0.0; 6];

@@ -27,7 +27,6 @@ use super::sim::{ArmSim, BaseSim};
 use super::{
     BasePose, Error, GripperCommand, GripperState, Joints, Robot, RobotMode, RobotState, SafetyMode,
 };
-use crate::kinematics;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
 use std::time::Duration;
@@ -315,8 +314,8 @@ impl MockRobot {
     /// The arm's TCP pose in its own base frame for a world point and orientation: helps tests
     /// aim at items (`world_pose` is `[x, y, z, rx, ry, rz]` in the world).
     pub fn world_to_arm(&self, world_pose: &[f64; 6]) -> [f64; 6] {
-        kinematics::iso_to_pose(
-            &(self.arm_base_world().inverse() * kinematics::pose_to_iso(world_pose)),
+        crate::math::pose_to_ur(
+            &(self.arm_base_world().inverse() * crate::math::pose_from_ur(world_pose)),
         )
     }
 

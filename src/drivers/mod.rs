@@ -5,13 +5,16 @@
 //! dashboard 29999, script ports 30001-30003) and, behind the `ur-rtde` feature, the ur_rtde
 //! bridge.
 //!
-//! May depend on: [`crate::kinematics`] only (not planner, kb, perception, skills or scenario).
+//! May depend on: [`crate::kinematics`], [`crate::math`] (not planner, kb, perception, skills or
+//! scenario).
 //!
 //! ## Layout
 //! - [`robot`]: the [`Robot`] trait, its state types and [`wait_until_settled`].
 //! - [`profile`]: jerk-limited (double-S) rest-to-rest profiles.
 //! - [`sim`]: the kinematic UR5e arm ([`sim::ArmSim`]) shared by [`mock::MockRobot`] and
 //!   `mock-ur`.
+//! - [`limits`]: [`limits::Limited`], the decorator that checks joint targets against the one
+//!   UR5e limit table before any backend sees them, and the shared argument checks.
 //! - [`mock`]: [`mock::MockRobot`], the in-process simulator with a world of items, a command
 //!   log and fault hooks.
 //! - [`rtde`]: the RTDE protocol (packages, values, the variable table, framing, the client
@@ -21,11 +24,13 @@
 //! - [`dashboard`]: the dashboard line protocol (client and shared reply strings).
 //! - [`mock_ur`]: `shelfbot mock-ur`, a kinematic UR5e behind RTDE, dashboard and script ports.
 //! - [`rt`]: `SCHED_FIFO` for the 500 Hz threads.
-//! - [`native`]: the tokio client (`RtdeReceive`, `RtdeControl`, `RtdeIo`) and [`native::RtdeRobot`].
+//! - [`native`]: the tokio client, one file per interface (`RtdeReceive`, `RtdeControl`,
+//!   `RtdeIo`) and [`native::RtdeRobot`].
 //! - `ur_rtde` (feature `ur-rtde`): ur_rtde 1.6.5 through cxx, `UrRtdeRobot`.
 
 pub mod cli;
 pub mod dashboard;
+pub mod limits;
 pub mod mock;
 pub mod mock_ur;
 pub mod native;

@@ -1,9 +1,20 @@
-//! The kinematic UR5e arm: joint positions that follow jerk-limited profiles toward targets.
-//! Shared by [`super::mock::MockRobot`] and the `mock-ur` server.
+//! # sim: the simulated UR5e arm and mobile base
+//!
+//! Owns [`ArmSim`], a kinematic UR5e whose joints follow jerk-limited profiles toward targets
+//! (moveJ, moveL, stopJ, servoJ, speedJ), and [`BaseSim`], a kinematic base along waypoints.
+//! Shared by [`super::mock::MockRobot`] and the `mock-ur` controller. The arm moves with the
+//! one UR5e model ([`crate::kinematics::ur5e`]: FK, and the analytic IK's branch rule for
+//! moveL) and, as a UR controller does, refuses targets outside the joint limits
+//! ([`JointLimits::UR5E`]).
+//!
+//! May depend on: [`crate::kinematics`], [`crate::math`], the drivers' profiles, limits and
+//! errors.
 
+use super::limits::{check_finite, check_joints, check_motion_args, check_positive};
 use super::profile::DoubleS;
 use super::{BasePose, Error, Joints};
-use crate::kinematics::{self, UR5E_JOINT_LIMITS};
+use crate::kinematics::{ur5e, JointLimits};
+use crate::math::{pose_from_ur, pose_to_ur, wrap_angle};
 use nalgebra::{Isometry3, Translation3};
 
 /// Jerk limit as a multiple of the acceleration limit (1/s): reaches full acceleration in
@@ -49,8 +60,8 @@ pub struct ArmSim {
     q: Joints,
     qd: Joints,
     motion: Motion,
-    /// Joint limits (rad, symmetric).
-    pub limits: Joints,
+    /// The controller's joint limits (the UR5e table).
+    pub limits: JointLimits,
     /// Tool offset from the flange.
     pub tool: Isometry3<f64>,
 }
@@ -62,14 +73,6 @@ impl Default for ArmSim {
     }
 }
 
-fn finite_positive(name: &'static str, v: f64) -> Result<(), Error> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::InvalidArgument { name, value: v })
-    }
-}
-
 impl ArmSim {
     /// An arm at rest at `q`.
     pub fn new(q: Joints) -> Self {
@@ -77,7 +80,7 @@ impl ArmSim {
             q,
             qd: [0.0; 6],
             motion: Motion::Idle,
-            limits: UR5E_JOINT_LIMITS,
+            limits: JointLimits::UR5E,
             tool: Isometry3::identity(),
         }
     }
@@ -99,12 +102,12 @@ impl ArmSim {
 
     /// The TCP (flange times tool) in the arm's base frame.
     pub fn tcp(&self) -> Isometry3<f64> {
-        kinematics::ur5e_fk(&self.q) * self.tool
+        ur5e::fk(&self.q) * self.tool
     }
 
     /// The TCP pose `[x, y, z, rx, ry, rz]`.
     pub fn tcp_pose(&self) -> [f64; 6] {
-        kinematics::iso_to_pose(&self.tcp())
+        pose_to_ur(&self.tcp())
     }
 
     /// The target of the motion under way (or the current position).
@@ -123,31 +126,15 @@ impl ArmSim {
         self.motion = Motion::Idle;
     }
 
-    /// Checks a joint vector against the limits.
+    /// Checks a joint vector against the controller's limits.
     pub fn check_limits(&self, q: &Joints) -> Result<(), Error> {
-        for (joint, (&position, &limit)) in q.iter().zip(self.limits.iter()).enumerate() {
-            if !position.is_finite() {
-                return Err(Error::InvalidArgument {
-                    name: "joint position",
-                    value: position,
-                });
-            }
-            if position.abs() > limit {
-                return Err(Error::OutOfLimit {
-                    joint,
-                    position,
-                    limit,
-                });
-            }
-        }
-        Ok(())
+        check_joints(&self.limits, q)
     }
 
     /// Starts a synchronised joint move: the leading axis follows a double-S profile with
     /// `speed` and `accel`; the others are scaled to arrive at the same time.
     pub fn move_j(&mut self, target: &Joints, speed: f64, accel: f64) -> Result<(), Error> {
-        finite_positive("speed", speed)?;
-        finite_positive("accel", accel)?;
+        check_motion_args(speed, accel)?;
         self.check_limits(target)?;
         let dist = target
             .iter()
@@ -165,25 +152,20 @@ impl ArmSim {
         Ok(())
     }
 
-    /// The joint solution of a pose near the current configuration.
+    /// The joint solution of a TCP pose nearest `seed` (the UR5e model's branch rule, no
+    /// limits: the caller checks them).
     pub fn ik(&self, pose: &Isometry3<f64>, seed: &Joints) -> Option<Joints> {
-        kinematics::ur5e_ik_near(&(pose * self.tool.inverse()), seed, 200)
+        ur5e::ik_near(&(pose * self.tool.inverse()), seed)
     }
 
     /// Starts a linear TCP move (position interpolated, orientation slerped) with a double-S
     /// profile over the path length (m; radians for a pure rotation). The whole path is checked
     /// for reachability and joint limits before the arm moves.
     pub fn move_l(&mut self, pose: &[f64; 6], speed: f64, accel: f64) -> Result<(), Error> {
-        finite_positive("speed", speed)?;
-        finite_positive("accel", accel)?;
-        if let Some(v) = pose.iter().find(|v| !v.is_finite()) {
-            return Err(Error::InvalidArgument {
-                name: "pose",
-                value: *v,
-            });
-        }
+        check_motion_args(speed, accel)?;
+        check_finite("pose", pose)?;
         let from = self.tcp();
-        let to = kinematics::pose_to_iso(pose);
+        let to = pose_from_ur(pose);
         let dist = path_length(&from, &to);
         // Check the path at 100 points.
         let mut q = self.q;
@@ -206,7 +188,7 @@ impl ArmSim {
 
     /// Decelerates to a stop at `decel` (rad/s^2 on the fastest joint).
     pub fn stop_j(&mut self, decel: f64) -> Result<(), Error> {
-        finite_positive("decel", decel)?;
+        check_positive("decel", decel)?;
         if matches!(self.motion, Motion::Servo { finish: true, .. }) {
             return Ok(());
         }
@@ -226,7 +208,7 @@ impl ArmSim {
 
     /// Servo toward `target` (UR `servoj`): tracks it with at most `max_speed` rad/s per joint.
     pub fn servo_j(&mut self, target: &Joints, max_speed: f64) -> Result<(), Error> {
-        finite_positive("max_speed", max_speed)?;
+        check_positive("max_speed", max_speed)?;
         self.check_limits(target)?;
         self.motion = Motion::Servo {
             target: *target,
@@ -250,13 +232,8 @@ impl ArmSim {
 
     /// Joint speed control (UR `speedj`): velocities approach `qd` at `accel`.
     pub fn speed_j(&mut self, qd: &Joints, accel: f64) -> Result<(), Error> {
-        finite_positive("accel", accel)?;
-        if let Some(v) = qd.iter().find(|v| !v.is_finite()) {
-            return Err(Error::InvalidArgument {
-                name: "qd",
-                value: *v,
-            });
-        }
+        check_positive("accel", accel)?;
+        check_finite("qd", qd)?;
         self.motion = Motion::Speed { qd: *qd, accel };
         Ok(())
     }
@@ -274,15 +251,15 @@ impl ArmSim {
     }
 
     /// Advances the arm by `dt` seconds.
-    #[allow(clippy::needless_range_loop)] // six joints, several arrays in step
     pub fn step(&mut self, dt: f64) {
         if dt.is_nan() || dt <= 0.0 {
             return;
         }
-        let q_prev = self.q;
-        match &mut self.motion {
+        let mut motion = std::mem::replace(&mut self.motion, Motion::Idle);
+        let keep = match &mut motion {
             Motion::Idle | Motion::Stalled => {
                 self.qd = [0.0; 6];
+                true
             }
             Motion::Joint {
                 from,
@@ -290,85 +267,113 @@ impl ArmSim {
                 dist,
                 prof,
                 t,
-            } => {
-                *t += dt;
-                let (p, v) = prof.sample(*t);
-                let done = *t >= prof.duration();
-                for i in 0..6 {
-                    let frac = if *dist > 0.0 {
-                        (to[i] - from[i]) / *dist
-                    } else {
-                        0.0
-                    };
-                    self.q[i] = from[i] + frac * p;
-                    self.qd[i] = frac * v;
-                }
-                if done {
-                    self.q = *to;
-                    self.halt();
-                }
-            }
-            Motion::Linear { from, to, prof, t } => {
-                *t += dt;
-                let (p, _) = prof.sample(*t);
-                let total = prof.distance();
-                let done = *t >= prof.duration();
-                let s = if total > 0.0 { p / total } else { 1.0 };
-                let pose = interpolate(from, to, if done { 1.0 } else { s });
-                match kinematics::ur5e_ik_near(&(pose * self.tool.inverse()), &self.q, 50) {
-                    Some(q) => {
-                        self.q = q;
-                        for i in 0..6 {
-                            self.qd[i] = (self.q[i] - q_prev[i]) / dt;
-                        }
-                    }
-                    None => {
-                        tracing::trace!("move_l: IK lost track; halting");
-                        self.halt();
-                        return;
-                    }
-                }
-                if done {
-                    self.halt();
-                }
-            }
-            Motion::Stop { v0, duration, t } => {
-                let t0 = *t;
-                *t = (*t + dt).min(*duration);
-                let f = |t: f64| t - t * t / (2.0 * *duration);
-                let ds = f(*t) - f(t0);
-                for i in 0..6 {
-                    self.q[i] += v0[i] * ds;
-                    self.qd[i] = v0[i] * (1.0 - *t / *duration);
-                }
-                if *t >= *duration {
-                    self.halt();
-                }
-            }
+            } => self.step_joint(from, to, *dist, prof, t, dt),
+            Motion::Linear { from, to, prof, t } => self.step_linear(from, to, prof, t, dt),
+            Motion::Stop { v0, duration, t } => self.step_stop(v0, *duration, t, dt),
             Motion::Servo {
                 target,
                 max_speed,
                 finish,
-            } => {
-                let step = *max_speed * dt;
-                for i in 0..6 {
-                    let d = (target[i] - self.q[i]).clamp(-step, step);
-                    self.q[i] += d;
-                    self.qd[i] = d / dt;
-                }
-                // A servo stays "moving" until stopped, as on a UR (servoj is streamed).
-                if *finish && self.q == *target {
-                    self.halt();
-                }
-            }
+            } => self.step_servo(target, *max_speed, *finish, dt),
             Motion::Speed { qd, accel } => {
-                let dv = *accel * dt;
-                for i in 0..6 {
-                    let v = self.qd[i] + (qd[i] - self.qd[i]).clamp(-dv, dv);
-                    self.q[i] += (self.qd[i] + v) / 2.0 * dt;
-                    self.qd[i] = v;
-                }
+                self.step_speed(qd, *accel, dt);
+                true
             }
+        };
+        if keep {
+            self.motion = motion;
+        } else {
+            self.halt();
+        }
+    }
+
+    /// One step of a synchronised joint move; `false` when it arrived.
+    fn step_joint(
+        &mut self,
+        from: &Joints,
+        to: &Joints,
+        dist: f64,
+        prof: &DoubleS,
+        t: &mut f64,
+        dt: f64,
+    ) -> bool {
+        *t += dt;
+        let (p, v) = prof.sample(*t);
+        let done = *t >= prof.duration();
+        for i in 0..6 {
+            let frac = if dist > 0.0 {
+                (to[i] - from[i]) / dist
+            } else {
+                0.0
+            };
+            self.q[i] = from[i] + frac * p;
+            self.qd[i] = frac * v;
+        }
+        if done {
+            self.q = *to;
+        }
+        !done
+    }
+
+    /// One step of a linear TCP move, tracked with the IK; `false` when it arrived or the IK
+    /// lost track.
+    fn step_linear(
+        &mut self,
+        from: &Isometry3<f64>,
+        to: &Isometry3<f64>,
+        prof: &DoubleS,
+        t: &mut f64,
+        dt: f64,
+    ) -> bool {
+        *t += dt;
+        let (p, _) = prof.sample(*t);
+        let total = prof.distance();
+        let done = *t >= prof.duration();
+        let s = if total > 0.0 { p / total } else { 1.0 };
+        let pose = interpolate(from, to, if done { 1.0 } else { s });
+        let Some(q) = self.ik(&pose, &self.q) else {
+            tracing::trace!("move_l: IK lost track; halting");
+            return false;
+        };
+        for i in 0..6 {
+            self.qd[i] = (q[i] - self.q[i]) / dt;
+        }
+        self.q = q;
+        !done
+    }
+
+    /// One step of a stop at constant deceleration; `false` when stopped.
+    fn step_stop(&mut self, v0: &Joints, duration: f64, t: &mut f64, dt: f64) -> bool {
+        let t0 = *t;
+        *t = (*t + dt).min(duration);
+        let f = |t: f64| t - t * t / (2.0 * duration);
+        let ds = f(*t) - f(t0);
+        for i in 0..6 {
+            self.q[i] += v0[i] * ds;
+            self.qd[i] = v0[i] * (1.0 - *t / duration);
+        }
+        *t < duration
+    }
+
+    /// One step of servo tracking; `false` when a finishing servo reached its target.
+    fn step_servo(&mut self, target: &Joints, max_speed: f64, finish: bool, dt: f64) -> bool {
+        let step = max_speed * dt;
+        for i in 0..6 {
+            let d = (target[i] - self.q[i]).clamp(-step, step);
+            self.q[i] += d;
+            self.qd[i] = d / dt;
+        }
+        // A servo stays "moving" until stopped, as on a UR (servoj is streamed).
+        !(finish && self.q == *target)
+    }
+
+    /// One step of joint speed control.
+    fn step_speed(&mut self, qd: &Joints, accel: f64, dt: f64) {
+        let dv = accel * dt;
+        for i in 0..6 {
+            let v = self.qd[i] + (qd[i] - self.qd[i]).clamp(-dv, dv);
+            self.q[i] += (self.qd[i] + v) / 2.0 * dt;
+            self.qd[i] = v;
         }
     }
 }
@@ -416,7 +421,7 @@ impl BaseSim {
 
     /// Starts along `waypoints` at `speed` (m/s); an empty list stops.
     pub fn start(&mut self, waypoints: &[BasePose], speed: f64) -> Result<(), Error> {
-        finite_positive("speed", speed)?;
+        check_positive("speed", speed)?;
         for w in waypoints {
             for v in [w.x, w.y, w.theta] {
                 if !v.is_finite() {
@@ -469,7 +474,7 @@ impl BaseSim {
             let Some(goal) = m.waypoints.get(m.next).copied() else {
                 break;
             };
-            let seg_dth = kinematics::wrap_angle(goal.theta - m.seg_start.theta);
+            let seg_dth = wrap_angle(goal.theta - m.seg_start.theta);
             let seg_lin =
                 ((goal.x - m.seg_start.x).powi(2) + (goal.y - m.seg_start.y).powi(2)).sqrt();
             let seg_len = seg_lin.max(seg_dth.abs() * 0.25);
@@ -487,7 +492,7 @@ impl BaseSim {
                 let f = (m.done / seg_len).min(1.0);
                 self.pose.x = m.seg_start.x + (goal.x - m.seg_start.x) * f;
                 self.pose.y = m.seg_start.y + (goal.y - m.seg_start.y) * f;
-                self.pose.theta = kinematics::wrap_angle(m.seg_start.theta + seg_dth * f);
+                self.pose.theta = wrap_angle(m.seg_start.theta + seg_dth * f);
                 budget = 0.0;
             }
         }

@@ -6,6 +6,7 @@ use super::journal::{self, Checkpoint, Entry};
 use super::knowledge::StoreKnowledge;
 use super::resume::ResumePoint;
 use super::{Event, PipelineError};
+use crate::drivers::limits::Limited;
 use crate::drivers::mock::MockRobot;
 use crate::drivers::native::{RtdeConfig, RtdeRobot};
 use crate::drivers::BasePose;
@@ -234,7 +235,7 @@ fn backend(
                 y: start[1],
                 theta: start[2],
             });
-            Ok(Backend::Remote(Box::new(robot)))
+            Ok(Backend::Remote(Box::new(Limited::new(robot))))
         }
     }
 }

@@ -1,11 +1,18 @@
-//! The emulated controller behind `mock-ur`: the kinematic arm, the register file, robot and
-//! safety modes, and the control programs the mock recognises and emulates cycle by cycle.
+//! # controller: the emulated controller behind `mock-ur`
+//!
+//! Owns the kinematic arm, the register file, robot and safety modes, the watchdog, and the
+//! control programs the mock recognises: shelfbot's own program (emulated here) and ur_rtde's
+//! `rtde_control` script (emulated in `ur_rtde_script`).
+//!
+//! May depend on: [`crate::drivers::sim`], [`crate::drivers::rtde`], the drivers' state types.
 
 use crate::drivers::rtde::value::{Value, VarType};
 use crate::drivers::rtde::vars;
 use crate::drivers::sim::ArmSim;
 use crate::drivers::{RobotMode, SafetyMode};
-use crate::kinematics;
+
+mod ur_rtde_script;
+use ur_rtde_script::UrRtdeEmu;
 
 /// `runtime_state` values.
 pub mod runtime {
@@ -111,16 +118,6 @@ pub fn recognise(script: &str) -> Option<ProgramKind> {
     } else {
         None
     }
-}
-
-#[derive(Debug, Clone, Default)]
-struct UrRtdeEmu {
-    offset: usize,
-    executing: bool,
-    /// Blocked in a synchronous motion (or stop).
-    busy: bool,
-    async_running: bool,
-    async_op_id: i32,
 }
 
 #[derive(Debug, Clone, Default)]
@@ -596,10 +593,7 @@ impl Controller {
             ProgramKind::UrRtde { offset } => {
                 self.out_int[offset] = 1; // signal_ready
                 self.out_int[offset + 2] = 0; // reset_async_progress
-                self.program = Program::UrRtde(UrRtdeEmu {
-                    offset,
-                    ..Default::default()
-                });
+                self.program = Program::UrRtde(UrRtdeEmu::new(offset));
             }
             ProgramKind::Shelfbot => {
                 use shelfbot_regs as r;
@@ -767,153 +761,6 @@ impl Controller {
                 }
             }
         }
-    }
-
-    /// One cycle of ur_rtde's control script main loop. Returns `false` when it ends.
-    fn run_ur_rtde(&mut self, emu: &mut UrRtdeEmu) -> bool {
-        let off = emu.offset;
-        if emu.async_running && !self.arm.is_moving() {
-            emu.async_running = false;
-            self.write_async_progress(emu, -1);
-        }
-        if emu.busy {
-            if self.arm.is_moving() {
-                return true;
-            }
-            emu.busy = false;
-            self.out_int[off] = 2; // signal_done_with_cmd
-            emu.executing = true;
-            return true;
-        }
-        let cmd = self.in_int[off];
-        const REALTIME: [i32; 16] = [24, 11, 9, 10, 6, 25, 26, 27, 38, 58, 66, 67, 68, 69, 70, 71];
-        if REALTIME.contains(&cmd) {
-            let keep = self.ur_rtde_cmd(emu, cmd);
-            self.out_int[off] = 1;
-            keep
-        } else if cmd == 0 {
-            emu.executing = false;
-            self.out_int[off] = 1;
-            true
-        } else if !emu.executing {
-            let keep = self.ur_rtde_cmd(emu, cmd);
-            emu.executing = true;
-            keep
-        } else {
-            true
-        }
-    }
-
-    fn write_async_progress(&mut self, emu: &mut UrRtdeEmu, value: i32) {
-        if value == 0 {
-            emu.async_op_id = (emu.async_op_id + 1) % 128;
-        }
-        let mut reg = emu.async_op_id * 16_777_216;
-        if value >= 0 {
-            reg += value.min(32767) + 32768;
-        }
-        self.out_int[emu.offset + 2] = reg;
-    }
-
-    /// ur_rtde's `process_cmd`. Returns `false` when the script ends.
-    fn ur_rtde_cmd(&mut self, emu: &mut UrRtdeEmu, cmd: i32) -> bool {
-        let off = emu.offset;
-        let d = self.in_double;
-        let async_flag = self.in_int[off + 1] == 1;
-        let args6 = arr6(&d, off);
-        let (v, a) = (d[off + 6], d[off + 7]);
-        let result: Result<(), String> = match cmd {
-            1..=4 => {
-                let r = match cmd {
-                    1 => self.arm.move_j(&args6, v, a),
-                    2 => match self.arm.ik(&kinematics::pose_to_iso(&args6), &self.arm.q()) {
-                        Some(q) => self.arm.move_j(&q, v, a),
-                        None => Err(crate::drivers::Error::Unreachable { pose: args6 }),
-                    },
-                    3 => self.arm.move_l(&args6, v, a),
-                    _ => {
-                        let pose =
-                            kinematics::iso_to_pose(&(kinematics::ur5e_fk(&args6) * self.arm.tool));
-                        self.arm.move_l(&pose, v, a)
-                    }
-                };
-                match r {
-                    Ok(()) if async_flag => {
-                        emu.async_running = true;
-                        self.write_async_progress(emu, 0);
-                        Ok(())
-                    }
-                    Ok(()) => {
-                        emu.busy = true;
-                        Ok(())
-                    }
-                    Err(e) => Err(e.to_string()),
-                }
-            }
-            9 => self
-                .arm
-                .speed_j(&args6, d[off + 6].max(1e-3))
-                .map_err(|e| e.to_string()),
-            11 => {
-                let mut q = args6;
-                for (x, l) in q.iter_mut().zip(self.arm.limits) {
-                    *x = x.clamp(-l, l);
-                }
-                self.arm
-                    .servo_j(&q, SERVO_MAX_SPEED)
-                    .map_err(|e| e.to_string())
-            }
-            15 => self.arm.stop_j(d[off].max(0.1)).map_err(|e| e.to_string()),
-            16 => self
-                .arm
-                .servo_stop(d[off].max(0.1))
-                .map_err(|e| e.to_string()),
-            31 => {
-                self.protective_stop();
-                return false;
-            }
-            33 | 34 => match self.arm.stop_j(d[off].max(0.1)) {
-                Ok(()) => {
-                    if async_flag {
-                        emu.async_running = true;
-                        self.write_async_progress(emu, 0);
-                    } else if self.arm.is_moving() {
-                        emu.busy = true;
-                    }
-                    Ok(())
-                }
-                Err(e) => Err(e.to_string()),
-            },
-            35 => {
-                self.watchdog = Some(Watchdog {
-                    var: format!("input_int_register_{off}"),
-                    min_freq: d[off].max(1e-3),
-                });
-                self.watchdog_last = self.time;
-                Ok(())
-            }
-            255 => {
-                self.say("Received stop script!");
-                self.stop_program("stopScript");
-                return false;
-            }
-            other => {
-                tracing::debug!(
-                    cmd = other,
-                    "mock-ur: ur_rtde command not emulated; acknowledged"
-                );
-                Ok(())
-            }
-        };
-        if let Err(e) = result {
-            // On a real controller a failing movej/movel is a runtime error: the script stops.
-            self.stop_program(&format!("script error: {e}"));
-            return false;
-        }
-        if !emu.busy {
-            self.out_int[off] = 2; // signal_done_with_cmd
-        }
-        true
     }
 
     /// One cycle of shelfbot's control program. Returns `false` when it ends.

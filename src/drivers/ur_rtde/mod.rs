@@ -1,14 +1,17 @@
-//! ur_rtde (the C++ library, 1.6.5) through a cxx bridge: [`UrRtdeRobot`] implements
-//! [`Robot`] on ur_rtde's control, receive and I/O interfaces and its dashboard client.
-//! Feature `ur-rtde`; build the library with `scripts/build-ur-rtde.sh` and point
-//! `UR_RTDE_PREFIX` at its prefix. ur_rtde uses the controller's fixed ports (30004, 29999,
-//! 30003), so against `mock-ur` the mock must run on its default ports.
+//! # ur_rtde: the ur_rtde C++ library as a backend
+//!
+//! Owns [`UrRtdeRobot`], which implements [`Robot`] on ur_rtde's (1.6.5) control, receive and
+//! I/O interfaces and its dashboard client, through a cxx bridge. Feature `ur-rtde`; build the
+//! library with `scripts/build-ur-rtde.sh` and point `UR_RTDE_PREFIX` at its prefix. ur_rtde
+//! uses the controller's fixed ports (30004, 29999, 30003), so against `mock-ur` the mock must
+//! run on its default ports. Joint limits are checked by `drivers::limits::Limited` around it.
+//!
+//! May depend on: the drivers' `sim` (the dead-reckoned base) and state types.
 
 use super::sim::BaseSim;
 use super::{
     BasePose, Error, GripperCommand, GripperState, Joints, Robot, RobotMode, RobotState, SafetyMode,
 };
-use crate::kinematics::UR5E_JOINT_LIMITS;
 use std::time::{Duration, Instant};
 
 #[cxx::bridge(namespace = "shelfbot")]
@@ -115,25 +118,6 @@ impl UrRtdeRobot {
     }
 }
 
-fn check_joints(q: &Joints) -> Result<(), Error> {
-    for (joint, (&position, &limit)) in q.iter().zip(UR5E_JOINT_LIMITS.iter()).enumerate() {
-        if !position.is_finite() {
-            return Err(Error::InvalidArgument {
-                name: "joint position",
-                value: position,
-            });
-        }
-        if position.abs() > limit {
-            return Err(Error::OutOfLimit {
-                joint,
-                position,
-                limit,
-            });
-        }
-    }
-    Ok(())
-}
-
 impl Robot for UrRtdeRobot {
     fn name(&self) -> &str {
         &self.name
@@ -179,7 +163,6 @@ impl Robot for UrRtdeRobot {
     }
 
     fn move_j(&mut self, target: &Joints, speed: f64, accel: f64) -> Result<(), Error> {
-        check_joints(target)?;
         if self
             .r()?
             .move_j(target, speed, accel)

@@ -11,7 +11,7 @@
 //! otherwise 0. Blank lines are skipped.
 
 use super::trajectory::{plan_move, JointState, MoveRequest};
-use super::ur5e;
+use crate::kinematics::ur5e;
 use crate::math::{pose_from_ur, pose_to_ur, Joints};
 use serde::Deserialize;
 use std::io::{BufRead, Write};

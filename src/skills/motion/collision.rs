@@ -16,7 +16,7 @@
 //! assert_eq!(hit.object, "wall");
 //! ```
 
-use super::ur5e;
+use crate::kinematics::ur5e;
 use crate::math::{Joints, Point3, Pose, Vector3};
 use parry3d_f64::query;
 use parry3d_f64::shape::{Capsule, Cuboid};

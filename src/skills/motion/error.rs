@@ -1,4 +1,7 @@
-//! [`MotionError`]: every way a motion request can fail.
+//! [`MotionError`]: every way a motion request can fail (the kinematics model's
+//! [`KinematicsError`] converts into it).
+
+use crate::kinematics::KinematicsError;
 
 /// What went wrong in a motion request. Messages name the joint, the value and the limit.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -106,4 +109,28 @@ pub enum MotionError {
         /// Why.
         reason: String,
     },
+}
+
+impl From<KinematicsError> for MotionError {
+    /// The model's errors as motion errors, with the messages the motion layer always gave.
+    fn from(e: KinematicsError) -> Self {
+        match e {
+            KinematicsError::NotFinite { joint, value } => MotionError::InvalidInput {
+                what: format!("joint {joint} position is {value}"),
+            },
+            KinematicsError::JointOutOfLimit {
+                joint,
+                value,
+                min,
+                max,
+            } => MotionError::JointOutOfLimit {
+                joint,
+                value,
+                min,
+                max,
+            },
+            KinematicsError::InvalidInput { what } => MotionError::InvalidInput { what },
+            KinematicsError::Unreachable { reason } => MotionError::Unreachable { reason },
+        }
+    }
 }

@@ -19,7 +19,7 @@ use super::collision::{ArmModel, Attached, BoxObstacle, GripperState, World};
 use super::error::MotionError;
 use super::gripper::{GripReport, GripStatus, GripperCommand, ParallelGripper};
 use super::trajectory::{plan_cartesian_line, plan_joint_move, CartesianLimits, JointTrajectory};
-use super::ur5e::{self, JointLimits};
+use crate::kinematics::{ur5e, JointLimits};
 use crate::math::{Joints, Pose, Vector3};
 use nalgebra::{Rotation3, UnitQuaternion};
 
@@ -299,7 +299,7 @@ fn check_trajectory(
     for (time, q) in t.sample_positions(dt) {
         s.limits
             .check_position(&q)
-            .map_err(|e| format!("{stage}: {e}"))?;
+            .map_err(|e| format!("{stage}: {}", MotionError::from(e)))?;
         world
             .check_except(&s.arm, &q, Some(gripper), ignore)
             .map_err(|h| format!("{} at t = {time:.2} s", hit_reason(stage, &h)))?;

@@ -1,13 +1,14 @@
-//! # motion: kinematics, trajectories, grasping, navigation
+//! # motion: trajectories, grasping, navigation
 //!
-//! UR5e forward and inverse kinematics, numeric IK through `k`, jerk-limited trajectories
-//! through `rsruckig`, grasp and place primitives, collision checks and base navigation.
+//! Owns motion planning on top of the UR5e model of [`crate::kinematics`]: numeric IK for any
+//! URDF arm through `k`, jerk-limited trajectories through `rsruckig`, grasp and place
+//! primitives, collision checks and base navigation. The skills call it.
 //!
-//! May depend on: nothing else in shelfbot except plain data types; skills call it.
+//! May depend on: [`crate::kinematics`], [`crate::math`].
 //!
 //! ## Layout
-//! - [`ur5e`]: the DH model, [`ur5e::fk`], analytic [`ur5e::ik`] (all solutions, nearest first),
-//!   [`JointLimits`].
+//! - The UR5e (DH model, FK, analytic IK, [`JointLimits`]) is [`crate::kinematics::ur5e`];
+//!   [`JointLimits`] is re-exported here because every planning request takes one.
 //! - [`trajectory`]: [`plan_joint_move`] (rsruckig, jerk-limited, time-synchronised),
 //!   [`trajectory::plan_cartesian_line`], [`JointTrajectory`] with `duration()` / `at_time()`.
 //! - [`numeric`]: IK for any URDF arm through `k` (Levenberg-Marquardt on `k`'s Jacobian, random
@@ -28,8 +29,7 @@ pub mod gripper;
 pub mod nav;
 pub mod numeric;
 pub mod trajectory;
-pub mod ur5e;
 
+pub use crate::kinematics::JointLimits;
 pub use error::MotionError;
 pub use trajectory::{plan_joint_move, JointState, JointTrajectory};
-pub use ur5e::JointLimits;

@@ -24,7 +24,7 @@
 //! ```
 
 use super::error::MotionError;
-use super::ur5e::{self, JointLimits};
+use crate::kinematics::{ur5e, JointLimits};
 use crate::math::{Pose, Vector3};
 use nalgebra::{Rotation3, UnitQuaternion};
 use std::collections::BTreeMap;

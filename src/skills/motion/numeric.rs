@@ -7,7 +7,8 @@
 //! failed attempts restart from uniformly random seeds until the time budget runs out.
 //!
 //! ```
-//! use shelfbot::skills::motion::{numeric::{NumericIk, NumericIkOptions}, ur5e};
+//! use shelfbot::kinematics::ur5e;
+//! use shelfbot::skills::motion::numeric::{NumericIk, NumericIkOptions};
 //! let solver = NumericIk::ur5e().unwrap();
 //! let q = [0.3, -1.2, 1.4, -1.7, -1.57, 0.2];
 //! let target = ur5e::fk(&q);

@@ -18,7 +18,7 @@
 //! ```
 
 use super::error::MotionError;
-use super::ur5e::{self, JointLimits};
+use crate::kinematics::{ur5e, JointLimits};
 use crate::math::{joints_max_diff, pose_error, Joints, Pose};
 use rsruckig::prelude::*;
 
@@ -453,7 +453,8 @@ pub fn cartesian_path(
 /// acceleration and jerk (`dq/ds` times the derivatives of s) stay within the limits.
 ///
 /// ```
-/// use shelfbot::skills::motion::{ur5e, trajectory::*, JointLimits};
+/// use shelfbot::skills::motion::{trajectory::*, JointLimits};
+/// use shelfbot::kinematics::ur5e;
 /// let q0 = [0.0, -1.5, 1.5, -1.57, -1.57, 0.0];
 /// let target = ur5e::fk(&q0) * shelfbot::math::Pose::translation(0.0, 0.0, 0.1); // 10 cm along the tool axis
 /// let t = plan_cartesian_line(&q0, &target, &CartesianLimits::default(), &JointLimits::default()).unwrap();

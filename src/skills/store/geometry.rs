@@ -2,7 +2,7 @@
 //! chains (each solution nearest the previous one, so the arm never flips between stages).
 
 use crate::drivers::Joints;
-use crate::skills::motion::ur5e;
+use crate::kinematics::ur5e;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 /// A tucked arm pose for driving.
