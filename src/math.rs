@@ -36,11 +36,32 @@ pub fn pose_from_ur(v: &[f64; 6]) -> Pose {
 
 /// The UR controller format `[x, y, z, rx, ry, rz]` of a [`Pose`]; the rotation angle is in
 /// `[0, pi]`.
+///
+/// A half turn has two rotation vectors, `v` and `-v`; which one rounding picks would depend
+/// on the last bit of the rotation, so within [`HALF_TURN_TOL`] of pi the vector whose first
+/// non-zero component is positive is returned: the same rotation gives the same six numbers.
+///
+/// ```
+/// use shelfbot::math::{pose_from_ur, pose_to_ur};
+/// let down = [0.4, 0.1, 0.3, 2.221441469079183, -2.221441469079183, 0.0];
+/// let v = pose_to_ur(&pose_from_ur(&down));
+/// assert!(v[3] > 0.0 && v[4] < 0.0);
+/// let flipped = pose_to_ur(&pose_from_ur(&[0.4, 0.1, 0.3, -2.221441469079183, 2.221441469079183, 0.0]));
+/// assert!((flipped[3] - v[3]).abs() < 1e-12 && (flipped[4] - v[4]).abs() < 1e-12);
+/// ```
 pub fn pose_to_ur(p: &Pose) -> [f64; 6] {
     let t = p.translation.vector;
-    let r = p.rotation.scaled_axis();
+    let mut r = p.rotation.scaled_axis();
+    let first = r.iter().copied().find(|c| c.abs() > 1e-9).unwrap_or(0.0);
+    if r.norm() > std::f64::consts::PI - HALF_TURN_TOL && first < 0.0 {
+        r = -r;
+    }
     [t.x, t.y, t.z, r.x, r.y, r.z]
 }
+
+/// How close to pi (rad) a rotation angle must be for [`pose_to_ur`] to treat it as a half
+/// turn.
+pub const HALF_TURN_TOL: f64 = 1e-9;
 
 /// Distance between two poses: `(translation in m, rotation angle in rad)`.
 ///

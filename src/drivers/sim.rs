@@ -73,6 +73,7 @@ impl Default for ArmSim {
     }
 }
 
+#[allow(clippy::needless_range_loop)] // six joints, several arrays in step
 impl ArmSim {
     /// An arm at rest at `q`.
     pub fn new(q: Joints) -> Self {
