@@ -18,7 +18,8 @@
 //! - [`kb`]: the typed knowledge base, checked against a PDDL domain; PDDL problem emission.
 //! - [`planner`]: the PDDL front end (nom), grounding, search and heuristics.
 //! - [`skills`]: the behaviour-tree engine, skills, motion, plan execution and replanning.
-//! - [`kinematics`]: robot models: UR5e DH parameters and forward kinematics; depends on nothing.
+//! - [`kinematics`]: robot models: the one UR5e model (DH, FK, analytic and numeric IK, joint
+//!   limits); depends on `math` only.
 //! - [`drivers`]: the `Robot` trait and its backends (in-process mock, RTDE, ur_rtde).
 //! - [`pipeline`]: `shelfbot run`: the stages joined into one run with a report.
 

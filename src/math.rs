@@ -7,6 +7,8 @@
 //! Poses cross the UR controller boundary as `[x, y, z, rx, ry, rz]`: position in metres and a
 //! rotation vector (axis times angle, radians), the format of `actual_TCP_pose`; see
 //! [`pose_from_ur`] and [`pose_to_ur`].
+//!
+//! May depend on: nothing else in the crate (nalgebra only).
 
 pub use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 

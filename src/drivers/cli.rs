@@ -1,4 +1,6 @@
 //! `shelfbot mock-ur`.
+//!
+//! May depend on: [`crate::drivers::mock_ur`].
 
 use super::mock_ur::{MockUr, MockUrConfig, ServerFault};
 use clap::Args;

@@ -1,6 +1,8 @@
 //! The dashboard server's line protocol (TCP 29999): one command per line, one reply line
 //! per command, each ending in `\n`. [`Dashboard`] is the client; [`parse`] and the reply
 //! constants are shared with the `mock-ur` server so both sides use one set of strings.
+//!
+//! May depend on: the drivers' `net`, errors and state types.
 
 use super::net::{connect, timed};
 use super::{Error, RobotMode, SafetyMode};

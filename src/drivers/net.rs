@@ -2,6 +2,8 @@
 //! the reconnect loops: a timeout wrapper that names what ran out, a TCP connect with a timeout
 //! (and `TCP_NODELAY`, since every protocol here is small request/reply packages), and a
 //! doubling backoff.
+//!
+//! May depend on: the drivers' errors.
 
 use super::Error;
 use std::future::Future;

@@ -1,5 +1,7 @@
 //! Jerk-limited (double-S) rest-to-rest profiles (Biagiotti & Melchiorri, "Trajectory
 //! Planning for Automatic Machines and Robots", sec. 3.4, the symmetric case `v0 = v1 = 0`).
+//!
+//! May depend on: nothing else in the crate.
 
 /// A symmetric rest-to-rest double-S profile over a distance `h >= 0`: jerk `+-j`, peak
 /// acceleration `alim <= amax`, peak velocity `vlim <= vmax`.

@@ -8,6 +8,8 @@
 //! // Priority 0 is not a SCHED_FIFO priority: refused before the kernel is asked.
 //! assert!(set_realtime_priority(0).is_err());
 //! ```
+//!
+//! May depend on: the drivers' errors.
 
 use super::Error;
 

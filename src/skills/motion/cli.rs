@@ -9,6 +9,8 @@
 //!
 //! A line that cannot be parsed or solved prints `{"error":"..."}`; the exit code is then 1,
 //! otherwise 0. Blank lines are skipped.
+//!
+//! May depend on: [`crate::kinematics`], [`crate::math`], the motion trajectory module.
 
 use super::trajectory::{plan_move, JointState, MoveRequest};
 use crate::kinematics::ur5e;

@@ -15,6 +15,8 @@
 //! let hit = world.check(&arm, &[0.0; 6], None).unwrap_err();
 //! assert_eq!(hit.object, "wall");
 //! ```
+//!
+//! May depend on: [`crate::kinematics`], [`crate::math`].
 
 use crate::kinematics::ur5e;
 use crate::math::{Joints, Point3, Pose, Vector3};

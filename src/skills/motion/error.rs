@@ -1,5 +1,7 @@
 //! [`MotionError`]: every way a motion request can fail (the kinematics model's
 //! [`KinematicsError`] converts into it).
+//!
+//! May depend on: [`crate::kinematics`] (its error type).
 
 use crate::kinematics::KinematicsError;
 

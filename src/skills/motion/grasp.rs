@@ -14,6 +14,8 @@
 //!
 //! Frames: everything is in the arm's base frame; an [`Item`]'s x axis points into the shelf
 //! (away from the robot), y along the row, z up.
+//!
+//! May depend on: [`crate::kinematics`], [`crate::math`], the motion collision, gripper, trajectory and error modules.
 
 use super::collision::{ArmModel, Attached, BoxObstacle, GripperState, World};
 use super::error::MotionError;
@@ -396,6 +398,13 @@ fn try_pick(req: &PickRequest, cand: &Candidate) -> Result<MotionPlan, String> {
     Err(branches_reason(n, first))
 }
 
+/// The gripper states and the collision exceptions of one pick branch.
+struct PickGrip<'a> {
+    preshape: f64,
+    open: &'a GripperState<'a>,
+    ignore: &'a [&'a str],
+}
+
 #[allow(clippy::too_many_arguments)]
 fn try_pick_branch(
     req: &PickRequest,
@@ -406,15 +415,71 @@ fn try_pick_branch(
     open: &GripperState<'_>,
     ignore: &[&str],
 ) -> Result<MotionPlan, String> {
+    let grip = PickGrip {
+        preshape,
+        open,
+        ignore,
+    };
+    let transit = pick_transit(req, q_pre, &grip)?;
+    let (approach, close) = pick_approach_and_close(req, cand, q_pre, grasp_flange, &grip)?;
+    let q_grasp = approach.end();
+    let (flange, attached) = attach_item(req, &q_grasp);
+    let holding = GripperState {
+        opening: close.width,
+        attached: Some(&attached),
+    };
+    let (lift, retreat) = pick_lift_and_retreat(req, cand, &q_grasp, &flange, &holding, ignore)?;
+    let final_joints = retreat.end();
+    let g = &req.settings.gripper;
+    let segments = vec![
+        Segment::Gripper {
+            stage: Stage::OpenGripper,
+            command: GripperCommand::Open { width: preshape },
+            expected: g.open(req.start_opening, preshape),
+        },
+        arm(Stage::Transit, transit),
+        arm(Stage::Approach, approach),
+        Segment::Gripper {
+            stage: Stage::Close,
+            command: GripperCommand::Close {
+                force: g.force_limit,
+            },
+            expected: close,
+        },
+        Segment::Attach {
+            attached: attached.clone(),
+        },
+        arm(Stage::Lift, lift),
+        arm(Stage::Retreat, retreat),
+    ];
+    Ok(MotionPlan {
+        segments,
+        candidate: cand.name.clone(),
+        final_joints,
+        attached: Some(attached),
+        final_opening: close.width,
+    })
+}
+
+fn arm(stage: Stage, trajectory: JointTrajectory) -> Segment {
+    Segment::Arm { stage, trajectory }
+}
+
+/// The pre-grasp configuration must be free; the transit from the start to it, with the
+/// gripper pre-shaped.
+fn pick_transit(
+    req: &PickRequest,
+    q_pre: &Joints,
+    grip: &PickGrip<'_>,
+) -> Result<JointTrajectory, String> {
     let s = &req.settings;
-    let g = &s.gripper;
     let w = &req.world;
-    w.check_except(&s.arm, q_pre, Some(open), ignore)
+    w.check_except(&s.arm, q_pre, Some(grip.open), grip.ignore)
         .map_err(|h| hit_reason("pre-grasp", &h))?;
     let transit =
         plan_joint_move(&req.start, q_pre, &s.limits).map_err(|e| format!("transit: {e}"))?;
     let start_state = GripperState {
-        opening: req.start_opening.max(preshape),
+        opening: req.start_opening.max(grip.preshape),
         attached: None,
     };
     check_trajectory(
@@ -426,10 +491,31 @@ fn try_pick_branch(
         "transit",
         s.transit_check_dt,
     )?;
+    Ok(transit)
+}
+
+/// The straight approach to the grasp, and the close on the item (which must detect it and
+/// leave the arm free).
+fn pick_approach_and_close(
+    req: &PickRequest,
+    cand: &Candidate,
+    q_pre: &Joints,
+    grasp_flange: &Pose,
+    grip: &PickGrip<'_>,
+) -> Result<(JointTrajectory, GripReport), String> {
+    let s = &req.settings;
+    let w = &req.world;
     let approach = line(q_pre, grasp_flange, s, "approach")?;
-    check_trajectory(w, s, &approach, open, ignore, "approach", LINE_CHECK_DT)?;
-    let q_grasp = approach.end();
-    let close = g.close(preshape, Some(cand.width));
+    check_trajectory(
+        w,
+        s,
+        &approach,
+        grip.open,
+        grip.ignore,
+        "approach",
+        LINE_CHECK_DT,
+    )?;
+    let close = s.gripper.close(grip.preshape, Some(cand.width));
     if close.status != GripStatus::ObjectDetected {
         return Err("the gripper model reports an empty close".into());
     }
@@ -437,26 +523,41 @@ fn try_pick_branch(
         opening: close.width,
         attached: None,
     };
-    w.check_except(&s.arm, &q_grasp, Some(&closed), ignore)
+    w.check_except(&s.arm, &approach.end(), Some(&closed), grip.ignore)
         .map_err(|h| hit_reason("close", &h))?;
-    let flange = ur5e::fk(&q_grasp);
+    Ok((approach, close))
+}
+
+/// The flange at the grasp and the item attached to it.
+fn attach_item(req: &PickRequest, q_grasp: &Joints) -> (Pose, Attached) {
+    let flange = ur5e::fk(q_grasp);
     // The held box shrinks by the margin plus 1 mm so that it may rest on its board.
-    let shrink = s.arm.margin + 0.001;
+    let shrink = req.settings.arm.margin + 0.001;
     let attached = Attached {
         name: req.item.name.clone(),
         in_flange: flange.inverse() * req.item.pose,
         half_extents: (req.item.size * 0.5).map(|v| (v - shrink).max(0.001)),
     };
-    let holding = GripperState {
-        opening: close.width,
-        attached: Some(&attached),
-    };
+    (flange, attached)
+}
+
+/// The lift off the board and the retreat straight out of the shelf, holding the item.
+fn pick_lift_and_retreat(
+    req: &PickRequest,
+    cand: &Candidate,
+    q_grasp: &Joints,
+    flange: &Pose,
+    holding: &GripperState<'_>,
+    ignore: &[&str],
+) -> Result<(JointTrajectory, JointTrajectory), String> {
+    let s = &req.settings;
+    let w = &req.world;
     let lift_target = Pose::from_parts(
         (flange.translation.vector + Vector3::z() * s.lift).into(),
         flange.rotation,
     );
-    let lift = line(&q_grasp, &lift_target, s, "lift")?;
-    check_trajectory(w, s, &lift, &holding, ignore, "lift", LINE_CHECK_DT)?;
+    let lift = line(q_grasp, &lift_target, s, "lift")?;
+    check_trajectory(w, s, &lift, holding, ignore, "lift", LINE_CHECK_DT)?;
     // Retreat straight out of the shelf: opposite to the horizontal part of the approach (or
     // straight up for a top grasp).
     let a = cand.tcp.rotation * Vector3::z();
@@ -471,48 +572,8 @@ fn try_pick_branch(
         flange.rotation,
     );
     let retreat = line(&lift.end(), &retreat_target, s, "retreat")?;
-    check_trajectory(w, s, &retreat, &holding, ignore, "retreat", LINE_CHECK_DT)?;
-    let final_joints = retreat.end();
-    let segments = vec![
-        Segment::Gripper {
-            stage: Stage::OpenGripper,
-            command: GripperCommand::Open { width: preshape },
-            expected: g.open(req.start_opening, preshape),
-        },
-        Segment::Arm {
-            stage: Stage::Transit,
-            trajectory: transit,
-        },
-        Segment::Arm {
-            stage: Stage::Approach,
-            trajectory: approach,
-        },
-        Segment::Gripper {
-            stage: Stage::Close,
-            command: GripperCommand::Close {
-                force: g.force_limit,
-            },
-            expected: close,
-        },
-        Segment::Attach {
-            attached: attached.clone(),
-        },
-        Segment::Arm {
-            stage: Stage::Lift,
-            trajectory: lift,
-        },
-        Segment::Arm {
-            stage: Stage::Retreat,
-            trajectory: retreat,
-        },
-    ];
-    Ok(MotionPlan {
-        segments,
-        candidate: cand.name.clone(),
-        final_joints,
-        attached: Some(attached),
-        final_opening: close.width,
-    })
+    check_trajectory(w, s, &retreat, holding, ignore, "retreat", LINE_CHECK_DT)?;
+    Ok((lift, retreat))
 }
 
 /// Plans a place; see the [module docs](self).
@@ -547,6 +608,14 @@ pub fn plan_place(req: &PlaceRequest) -> Result<MotionPlan, MotionError> {
     })
 }
 
+/// Where one place candidate puts the flange, and the gripper holding the item.
+struct PlaceGoal<'a> {
+    att: &'a Attached,
+    target: &'a Pose,
+    place_flange: Pose,
+    holding: GripperState<'a>,
+}
+
 fn try_place(
     req: &PlaceRequest,
     att: &Attached,
@@ -554,16 +623,19 @@ fn try_place(
     name: &str,
 ) -> Result<MotionPlan, String> {
     let s = &req.settings;
-    let g = &s.gripper;
-    let w = &req.world;
     let place_flange = target * att.in_flange.inverse();
     let above = Pose::from_parts(
         (place_flange.translation.vector + Vector3::z() * s.place_lower).into(),
         place_flange.rotation,
     );
-    let holding = GripperState {
-        opening: req.start_opening,
-        attached: Some(att),
+    let goal = PlaceGoal {
+        att,
+        target,
+        place_flange,
+        holding: GripperState {
+            opening: req.start_opening,
+            attached: Some(att),
+        },
     };
     let sols = ur5e::ik_with_limits(&above, &req.start, &s.limits);
     if sols.is_empty() {
@@ -572,76 +644,7 @@ fn try_place(
     let mut first = None;
     let n = sols.len();
     for q_above in sols {
-        let r = (|| -> Result<MotionPlan, String> {
-            w.check(&s.arm, &q_above, Some(&holding))
-                .map_err(|h| hit_reason("above-place", &h))?;
-            let transit = plan_joint_move(&req.start, &q_above, &s.limits)
-                .map_err(|e| format!("transit: {e}"))?;
-            check_trajectory(w, s, &transit, &holding, &[], "transit", s.transit_check_dt)?;
-            let lower = line(&q_above, &place_flange, s, "lower")?;
-            check_trajectory(w, s, &lower, &holding, &[], "lower", LINE_CHECK_DT)?;
-            let q_place = lower.end();
-            let release_width = (req.start_opening + 0.02).min(g.max_opening);
-            let opened = GripperState {
-                opening: release_width,
-                attached: None,
-            };
-            w.check(&s.arm, &q_place, Some(&opened))
-                .map_err(|h| hit_reason("release", &h))?;
-            // After the release the item is part of the world.
-            let mut after = w.clone();
-            after
-                .obstacles
-                .push(BoxObstacle::new(&att.name, *target, att.half_extents));
-            let flange = ur5e::fk(&q_place);
-            let back = flange.rotation * Vector3::z();
-            let retreat_target = Pose::from_parts(
-                (flange.translation.vector - back * s.place_retreat).into(),
-                flange.rotation,
-            );
-            let retreat = line(&q_place, &retreat_target, s, "place retreat")?;
-            check_trajectory(
-                &after,
-                s,
-                &retreat,
-                &opened,
-                &[],
-                "place retreat",
-                LINE_CHECK_DT,
-            )?;
-            let final_joints = retreat.end();
-            Ok(MotionPlan {
-                segments: vec![
-                    Segment::Arm {
-                        stage: Stage::Transit,
-                        trajectory: transit,
-                    },
-                    Segment::Arm {
-                        stage: Stage::Lower,
-                        trajectory: lower,
-                    },
-                    Segment::Gripper {
-                        stage: Stage::Release,
-                        command: GripperCommand::Open {
-                            width: release_width,
-                        },
-                        expected: g.open(req.start_opening, release_width),
-                    },
-                    Segment::Detach {
-                        item: att.name.clone(),
-                    },
-                    Segment::Arm {
-                        stage: Stage::Retreat,
-                        trajectory: retreat,
-                    },
-                ],
-                candidate: name.to_string(),
-                final_joints,
-                attached: None,
-                final_opening: release_width,
-            })
-        })();
-        match r {
+        match try_place_branch(req, &goal, &q_above, name) {
             Ok(p) => return Ok(p),
             Err(e) => {
                 first.get_or_insert(e);
@@ -649,4 +652,89 @@ fn try_place(
         }
     }
     Err(branches_reason(n, first))
+}
+
+/// One IK branch of a place: transit above the place, lower, release, retreat.
+fn try_place_branch(
+    req: &PlaceRequest,
+    goal: &PlaceGoal<'_>,
+    q_above: &Joints,
+    name: &str,
+) -> Result<MotionPlan, String> {
+    let s = &req.settings;
+    let g = &s.gripper;
+    let w = &req.world;
+    let holding = &goal.holding;
+    w.check(&s.arm, q_above, Some(holding))
+        .map_err(|h| hit_reason("above-place", &h))?;
+    let transit =
+        plan_joint_move(&req.start, q_above, &s.limits).map_err(|e| format!("transit: {e}"))?;
+    check_trajectory(w, s, &transit, holding, &[], "transit", s.transit_check_dt)?;
+    let lower = line(q_above, &goal.place_flange, s, "lower")?;
+    check_trajectory(w, s, &lower, holding, &[], "lower", LINE_CHECK_DT)?;
+    let q_place = lower.end();
+    let release_width = (req.start_opening + 0.02).min(g.max_opening);
+    let opened = GripperState {
+        opening: release_width,
+        attached: None,
+    };
+    w.check(&s.arm, &q_place, Some(&opened))
+        .map_err(|h| hit_reason("release", &h))?;
+    let retreat = place_retreat(req, goal, &q_place, &opened)?;
+    let final_joints = retreat.end();
+    Ok(MotionPlan {
+        segments: vec![
+            arm(Stage::Transit, transit),
+            arm(Stage::Lower, lower),
+            Segment::Gripper {
+                stage: Stage::Release,
+                command: GripperCommand::Open {
+                    width: release_width,
+                },
+                expected: g.open(req.start_opening, release_width),
+            },
+            Segment::Detach {
+                item: goal.att.name.clone(),
+            },
+            arm(Stage::Retreat, retreat),
+        ],
+        candidate: name.to_string(),
+        final_joints,
+        attached: None,
+        final_opening: release_width,
+    })
+}
+
+/// The retreat back along the tool axis after the release, with the item now part of the
+/// world.
+fn place_retreat(
+    req: &PlaceRequest,
+    goal: &PlaceGoal<'_>,
+    q_place: &Joints,
+    opened: &GripperState<'_>,
+) -> Result<JointTrajectory, String> {
+    let s = &req.settings;
+    let mut after = req.world.clone();
+    after.obstacles.push(BoxObstacle::new(
+        &goal.att.name,
+        *goal.target,
+        goal.att.half_extents,
+    ));
+    let flange = ur5e::fk(q_place);
+    let back = flange.rotation * Vector3::z();
+    let retreat_target = Pose::from_parts(
+        (flange.translation.vector - back * s.place_retreat).into(),
+        flange.rotation,
+    );
+    let retreat = line(q_place, &retreat_target, s, "place retreat")?;
+    check_trajectory(
+        &after,
+        s,
+        &retreat,
+        opened,
+        &[],
+        "place retreat",
+        LINE_CHECK_DT,
+    )?;
+    Ok(retreat)
 }

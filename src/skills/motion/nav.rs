@@ -22,6 +22,8 @@
 //! // Around the wall: 4 straight steps and 2 diagonal ones, 5 cells plus the start, either way.
 //! assert_eq!(path.len(), 7);
 //! ```
+//!
+//! May depend on: [`crate::kinematics`], [`crate::math`], the motion error.
 
 use super::error::MotionError;
 use crate::kinematics::{ur5e, JointLimits};

@@ -19,6 +19,8 @@
 //! let (dt, dr) = shelfbot::math::pose_error(&ur5e::fk(&sol.q.clone().try_into().unwrap()), &target);
 //! assert!(dt < 1e-6 && dr < 1e-6);
 //! ```
+//!
+//! May depend on: [`crate::math`], the motion error.
 
 use super::error::MotionError;
 use crate::math::Pose;

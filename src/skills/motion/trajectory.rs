@@ -16,6 +16,8 @@
 //! let (q, qd, _) = t.at_time(t.duration());
 //! assert!((q[0] - 1.0).abs() < 1e-12 && qd[0].abs() < 1e-12);
 //! ```
+//!
+//! May depend on: [`crate::kinematics`], [`crate::math`], the motion error.
 
 use super::error::MotionError;
 use crate::kinematics::{ur5e, JointLimits};
@@ -92,27 +94,8 @@ impl JointTrajectory {
                 (target.q, target.qd, target.qdd, [0.0; 6])
             }
             Kind::Ruckig(tr, _) => {
-                let mut p = DataArrayOrVec::<f64, 6>::new(None, 0.0);
-                let mut v = DataArrayOrVec::<f64, 6>::new(None, 0.0);
-                let mut a = DataArrayOrVec::<f64, 6>::new(None, 0.0);
-                let mut j = DataArrayOrVec::<f64, 6>::new(None, 0.0);
-                let mut sec = None;
-                tr.at_time(
-                    t,
-                    &mut Some(&mut p),
-                    &mut Some(&mut v),
-                    &mut Some(&mut a),
-                    &mut Some(&mut j),
-                    &mut sec,
-                );
-                let mut out = ([0.0; 6], [0.0; 6], [0.0; 6], [0.0; 6]);
-                for i in 0..6 {
-                    out.0[i] = p[i];
-                    out.1[i] = v[i];
-                    out.2[i] = a[i];
-                    out.3[i] = j[i];
-                }
-                out
+                let [p, v, a, j] = sample(tr, t);
+                (p, v, a, j)
             }
             Kind::Path(pt) => {
                 let (s, sd, sdd, sddd) = sample1(&pt.timing, t);
@@ -221,11 +204,12 @@ impl JointTrajectory {
     }
 }
 
-fn sample1(tr: &Trajectory<1>, t: f64) -> (f64, f64, f64, f64) {
-    let mut p = DataArrayOrVec::<f64, 1>::new(None, 0.0);
-    let mut v = DataArrayOrVec::<f64, 1>::new(None, 0.0);
-    let mut a = DataArrayOrVec::<f64, 1>::new(None, 0.0);
-    let mut j = DataArrayOrVec::<f64, 1>::new(None, 0.0);
+/// Position, velocity, acceleration and jerk of an rsruckig trajectory at `t`.
+fn sample<const N: usize>(tr: &Trajectory<N>, t: f64) -> [[f64; N]; 4] {
+    let mut p = DataArrayOrVec::<f64, N>::new(None, 0.0);
+    let mut v = DataArrayOrVec::<f64, N>::new(None, 0.0);
+    let mut a = DataArrayOrVec::<f64, N>::new(None, 0.0);
+    let mut j = DataArrayOrVec::<f64, N>::new(None, 0.0);
     let mut sec = None;
     tr.at_time(
         t,
@@ -235,7 +219,13 @@ fn sample1(tr: &Trajectory<1>, t: f64) -> (f64, f64, f64, f64) {
         &mut Some(&mut j),
         &mut sec,
     );
-    (p[0], v[0], a[0], j[0])
+    [p, v, a, j].map(|d| std::array::from_fn(|i| d[i]))
+}
+
+/// [`sample`] of the one-dimensional path timing.
+fn sample1(tr: &Trajectory<1>, t: f64) -> (f64, f64, f64, f64) {
+    let [[p], [v], [a], [j]] = sample(tr, t);
+    (p, v, a, j)
 }
 
 /// A general 6-DoF state-to-state request with explicit limits (the `shelfbot traj` input).
