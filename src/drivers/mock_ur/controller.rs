@@ -1,34 +1,22 @@
 //! # controller: the emulated controller behind `mock-ur`
 //!
 //! Owns the kinematic arm, the register file, robot and safety modes, the watchdog, and the
-//! control programs the mock recognises: shelfbot's own program (emulated here) and ur_rtde's
-//! `rtde_control` script (emulated in `ur_rtde_script`).
+//! control programs the mock recognises: shelfbot's own program (emulated in `shelfbot_program`)
+//! and ur_rtde's `rtde_control` script (emulated in `ur_rtde_script`).
 //!
-//! May depend on: [`crate::drivers::sim`], [`crate::drivers::rtde`], the drivers' state types.
+//! May depend on: [`crate::drivers::sim`], [`crate::drivers::rtde`], the register map of
+//! shelfbot's program ([`crate::drivers::native::program`]), the drivers' state types.
 
 use crate::drivers::rtde::value::{Value, VarType};
 use crate::drivers::rtde::vars;
+use crate::drivers::rtde::vars::runtime;
 use crate::drivers::sim::ArmSim;
 use crate::drivers::{RobotMode, SafetyMode};
 
+mod shelfbot_program;
 mod ur_rtde_script;
+use shelfbot_program::ShelfbotEmu;
 use ur_rtde_script::UrRtdeEmu;
-
-/// `runtime_state` values.
-pub mod runtime {
-    /// Stopping.
-    pub const STOPPING: u32 = 0;
-    /// Stopped.
-    pub const STOPPED: u32 = 1;
-    /// Playing.
-    pub const PLAYING: u32 = 2;
-    /// Pausing.
-    pub const PAUSING: u32 = 3;
-    /// Paused.
-    pub const PAUSED: u32 = 4;
-    /// Resuming.
-    pub const RESUMING: u32 = 5;
-}
 
 /// Seconds between a program arriving and `runtime_state` reaching PLAYING.
 pub const PROGRAM_START_DELAY: f64 = 0.1;
@@ -36,59 +24,6 @@ pub const PROGRAM_START_DELAY: f64 = 0.1;
 pub const UNLOCK_DELAY: f64 = 5.0;
 /// Joint speed limit of servoJ tracking (rad/s): the UR5e's joint speed limit.
 pub const SERVO_MAX_SPEED: f64 = std::f64::consts::PI;
-
-/// shelfbot's control program register map (upper range, so ur_rtde's I/O interface, which
-/// uses registers 18-23, can run beside it). See `shelfbot_control.script`.
-pub mod shelfbot_regs {
-    /// input int: command id.
-    pub const CMD: usize = 24;
-    /// input int: command sequence number; a new value starts a command.
-    pub const SEQ: usize = 25;
-    /// input int: watchdog heartbeat (must be written at >= `WATCHDOG_HZ`).
-    pub const HEARTBEAT: usize = 26;
-    /// input doubles 24..32: arguments (6 targets, speed, accel).
-    pub const ARG0: usize = 24;
-    /// output int: last sequence number accepted.
-    pub const ACK: usize = 24;
-    /// output int: status ([`super::shelfbot_status`]).
-    pub const STATUS: usize = 25;
-    /// output int: error code of the last command (0 none, 1 out of limits, 2 unreachable).
-    pub const ERROR: usize = 26;
-    /// output int: gripper object detected (0/1).
-    pub const GRIP_DETECTED: usize = 27;
-    /// output double: gripper width (m).
-    pub const GRIP_WIDTH: usize = 24;
-    /// Watchdog minimum frequency (Hz) on the heartbeat register.
-    pub const WATCHDOG_HZ: f64 = 5.0;
-}
-
-/// shelfbot program status values (`output_int_register_25`).
-pub mod shelfbot_status {
-    /// Idle, ready.
-    pub const IDLE: i32 = 0;
-    /// Executing.
-    pub const BUSY: i32 = 1;
-    /// Last command finished.
-    pub const DONE: i32 = 2;
-    /// Last command failed (see the error register).
-    pub const ERROR: i32 = 3;
-}
-
-/// shelfbot program command ids (`input_int_register_24`).
-pub mod shelfbot_cmd {
-    /// movej(q, a, v).
-    pub const MOVEJ: i32 = 1;
-    /// movel(pose, a, v).
-    pub const MOVEL: i32 = 2;
-    /// stopj(a).
-    pub const STOPJ: i32 = 3;
-    /// Gripper close (tool digital out 0 high).
-    pub const GRIP_CLOSE: i32 = 4;
-    /// Gripper open.
-    pub const GRIP_OPEN: i32 = 5;
-    /// End the program.
-    pub const STOP_PROGRAM: i32 = 255;
-}
 
 /// A control program the mock can emulate.
 #[derive(Debug, Clone, PartialEq)]
@@ -118,12 +53,6 @@ pub fn recognise(script: &str) -> Option<ProgramKind> {
     } else {
         None
     }
-}
-
-#[derive(Debug, Clone, Default)]
-struct ShelfbotEmu {
-    last_seq: i32,
-    busy: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -596,20 +525,8 @@ impl Controller {
                 self.program = Program::UrRtde(UrRtdeEmu::new(offset));
             }
             ProgramKind::Shelfbot => {
-                use shelfbot_regs as r;
-                self.out_int[r::STATUS] = shelfbot_status::IDLE;
-                self.out_int[r::ACK] = self.in_int[r::SEQ];
-                self.out_int[r::ERROR] = 0;
-                self.out_double[r::GRIP_WIDTH] = if self.tool_out & 1 == 1 { 0.0 } else { 0.085 };
-                self.watchdog = Some(Watchdog {
-                    var: format!("input_int_register_{}", r::HEARTBEAT),
-                    min_freq: r::WATCHDOG_HZ,
-                });
-                self.watchdog_last = self.time;
-                self.program = Program::Shelfbot(ShelfbotEmu {
-                    last_seq: self.in_int[r::SEQ],
-                    busy: false,
-                });
+                let emu = self.start_shelfbot();
+                self.program = Program::Shelfbot(emu);
             }
         }
     }
@@ -762,68 +679,6 @@ impl Controller {
             }
         }
     }
-
-    /// One cycle of shelfbot's control program. Returns `false` when it ends.
-    fn run_shelfbot(&mut self, emu: &mut ShelfbotEmu) -> bool {
-        use shelfbot_regs as r;
-        if emu.busy && !self.arm.is_moving() {
-            emu.busy = false;
-            self.out_int[r::STATUS] = shelfbot_status::DONE;
-        }
-        let seq = self.in_int[r::SEQ];
-        if seq == emu.last_seq {
-            return true;
-        }
-        emu.last_seq = seq;
-        let cmd = self.in_int[r::CMD];
-        let d = self.in_double;
-        let args6 = arr6(&d, r::ARG0);
-        let (v, a) = (d[r::ARG0 + 6], d[r::ARG0 + 7]);
-        self.out_int[r::ACK] = seq;
-        self.out_int[r::ERROR] = 0;
-        let res = match cmd {
-            shelfbot_cmd::MOVEJ => self.arm.move_j(&args6, v, a),
-            shelfbot_cmd::MOVEL => self.arm.move_l(&args6, v, a),
-            shelfbot_cmd::STOPJ => self.arm.stop_j(d[r::ARG0].max(0.1)),
-            shelfbot_cmd::GRIP_CLOSE => {
-                self.tool_out |= 1;
-                self.out_double[r::GRIP_WIDTH] = 0.0;
-                self.out_int[r::GRIP_DETECTED] = 0;
-                Ok(())
-            }
-            shelfbot_cmd::GRIP_OPEN => {
-                self.tool_out &= !1;
-                self.out_double[r::GRIP_WIDTH] = 0.085;
-                self.out_int[r::GRIP_DETECTED] = 0;
-                Ok(())
-            }
-            shelfbot_cmd::STOP_PROGRAM => {
-                self.stop_program("shelfbot stop program");
-                return false;
-            }
-            _ => Ok(()),
-        };
-        match res {
-            Ok(()) => {
-                emu.busy = self.arm.is_moving();
-                self.out_int[r::STATUS] = if emu.busy {
-                    shelfbot_status::BUSY
-                } else {
-                    shelfbot_status::DONE
-                };
-            }
-            Err(e) => {
-                self.say(format!("shelfbot command {cmd} refused: {e}"));
-                self.out_int[r::STATUS] = shelfbot_status::ERROR;
-                self.out_int[r::ERROR] = match e {
-                    crate::drivers::Error::OutOfLimit { .. } => 1,
-                    crate::drivers::Error::Unreachable { .. } => 2,
-                    _ => 3,
-                };
-            }
-        }
-        true
-    }
 }
 
 #[cfg(test)]
@@ -847,7 +702,7 @@ mod tests {
             Some(ProgramKind::UrRtde { offset: 0 })
         );
         assert_eq!(
-            recognise(include_str!("../shelfbot_control.script")),
+            recognise(crate::drivers::native::SHELFBOT_CONTROL_SCRIPT),
             Some(ProgramKind::Shelfbot)
         );
         assert_eq!(recognise("movej([0,0,0,0,0,0])"), None);
@@ -896,7 +751,7 @@ mod tests {
     #[test]
     fn shelfbot_watchdog_stops_the_program() {
         let mut c = Controller::new();
-        c.load_script(include_str!("../shelfbot_control.script"));
+        c.load_script(crate::drivers::native::SHELFBOT_CONTROL_SCRIPT);
         run(&mut c, 0.15);
         assert_eq!(c.runtime_state(), runtime::PLAYING);
         for _ in 0..10 {

@@ -42,7 +42,7 @@ pub async fn serve(
 
 /// The reply line (without newline) to one command.
 pub fn answer(shared: &Shared, cmd: C) -> String {
-    use super::controller::runtime;
+    use crate::drivers::rtde::vars::runtime;
     let mut c = shared.ctl();
     match cmd {
         C::PowerOn => {

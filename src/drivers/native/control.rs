@@ -1,32 +1,30 @@
 //! # control: the control interface (ur_rtde's `RTDEControlInterface`)
 //!
 //! Owns [`RtdeControl`], which uploads shelfbot's own control program
-//! ([`SHELFBOT_CONTROL_SCRIPT`]) and drives it through registers: one command at a time,
+//! ([`super::SHELFBOT_CONTROL_SCRIPT`]) and drives it through registers: one command at a time,
 //! acknowledged by sequence number, with a heartbeat register at 20 Hz that keeps the
 //! program's RTDE watchdog fed. The program is re-uploaded when it is not running. Joint
 //! limits are not checked here (see `drivers::limits`); the controller refuses targets
 //! outside its own.
 //!
-//! May depend on: the native [`link`](super::link), the shelfbot program's register map
-//! (`mock_ur::controller`), the drivers' `net`, `limits`, RTDE values and state types.
+//! May depend on: the native [`link`](super::link) and [`program`](super::program), the
+//! drivers' `net`, `limits`, RTDE values and variables, and state types.
 
 use super::link::{Link, LinkHandle};
+use super::program::{
+    shelfbot_cmd, shelfbot_regs as regs, shelfbot_status, SHELFBOT_CONTROL_SCRIPT,
+};
 use super::receive::STATE_VARIABLES;
 use super::{Received, RtdeConfig};
 use crate::drivers::limits::{check_finite, check_motion_args};
-use crate::drivers::mock_ur::controller::{
-    runtime, shelfbot_cmd, shelfbot_regs as regs, shelfbot_status,
-};
 use crate::drivers::net::{connect, timed};
 use crate::drivers::rtde::value::Value;
+use crate::drivers::rtde::vars::runtime;
 use crate::drivers::{Error, Joints, RobotMode, SafetyMode};
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::watch;
-
-/// shelfbot's URScript control program, uploaded by [`RtdeControl`].
-pub const SHELFBOT_CONTROL_SCRIPT: &str = include_str!("../shelfbot_control.script");
 
 /// The program's output registers, subscribed after [`STATE_VARIABLES`].
 const CONTROL_REGISTERS: &[&str] = &[

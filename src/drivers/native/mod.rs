@@ -2,7 +2,7 @@
 //!
 //! Owns the native client in the spirit of ur_rtde's API: [`RtdeReceive`] (`receive`),
 //! [`RtdeControl`] (`control`: uploads shelfbot's own control program and drives it through
-//! registers), [`RtdeIo`] (`io`), the connection they share (`link`), and [`RtdeRobot`]
+//! registers whose map is [`program`]), [`RtdeIo`] (`io`), the connection they share (`link`), and [`RtdeRobot`]
 //! (`robot`), which implements [`crate::drivers::Robot`] on top of them and of the dashboard
 //! client ([`crate::drivers::dashboard::Dashboard`]).
 //!
@@ -14,16 +14,18 @@
 //! through the dashboard first.
 //!
 //! May depend on: the drivers' RTDE protocol, dashboard client, `net`, `limits`, `sim` and
-//! state types, and `mock_ur::controller` for the shelfbot program's register map.
+//! state types.
 
 mod control;
 mod io;
 mod link;
+pub mod program;
 mod receive;
 mod robot;
 
-pub use control::{RtdeControl, HEARTBEAT_PERIOD, SHELFBOT_CONTROL_SCRIPT};
+pub use control::{RtdeControl, HEARTBEAT_PERIOD};
 pub use io::RtdeIo;
+pub use program::SHELFBOT_CONTROL_SCRIPT;
 pub use receive::{RtdeReceive, DEFAULT_RECEIVE_VARIABLES, STATE_VARIABLES};
 pub use robot::RtdeRobot;
 

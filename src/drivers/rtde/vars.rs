@@ -4,6 +4,22 @@
 //! variable that ur_rtde 1.6.5's receive, control and I/O interfaces use, the general purpose
 //! registers (bit 64-127, int 0-47, double 0-47) and the remaining documented fields.
 
+/// `runtime_state` values (the program state the controller reports).
+pub mod runtime {
+    /// Stopping.
+    pub const STOPPING: u32 = 0;
+    /// Stopped.
+    pub const STOPPED: u32 = 1;
+    /// Playing.
+    pub const PLAYING: u32 = 2;
+    /// Pausing.
+    pub const PAUSING: u32 = 3;
+    /// Paused.
+    pub const PAUSED: u32 = 4;
+    /// Resuming.
+    pub const RESUMING: u32 = 5;
+}
+
 use super::value::VarType;
 use std::collections::HashMap;
 use std::sync::OnceLock;
