@@ -68,6 +68,35 @@ struct Watchdog {
     min_freq: f64,
 }
 
+/// The general purpose registers: ints and doubles 0-47, bits 0-63 (`*_bits_lo`) and
+/// 64-127 (`*_bits`), inputs (written by clients) and outputs (written by the program).
+#[derive(Debug, Clone, Copy)]
+struct Registers {
+    in_int: [i32; 48],
+    in_double: [f64; 48],
+    in_bits: u64,
+    in_bits_lo: u64,
+    out_int: [i32; 48],
+    out_double: [f64; 48],
+    out_bits: u64,
+    out_bits_lo: u64,
+}
+
+impl Registers {
+    fn new() -> Self {
+        Self {
+            in_int: [0; 48],
+            in_double: [0.0; 48],
+            in_bits: 0,
+            in_bits_lo: 0,
+            out_int: [0; 48],
+            out_double: [0.0; 48],
+            out_bits: 0,
+            out_bits_lo: 0,
+        }
+    }
+}
+
 /// A copy of everything the controller publishes, taken once per cycle.
 #[derive(Debug, Clone)]
 pub struct Snapshot {
@@ -82,14 +111,7 @@ pub struct Snapshot {
     robot_mode: i32,
     safety_mode: i32,
     runtime_state: u32,
-    out_int: [i32; 48],
-    out_double: [f64; 48],
-    out_bits: u64,
-    in_int: [i32; 48],
-    in_double: [f64; 48],
-    in_bits: u64,
-    in_bits_lo: u64,
-    out_bits_lo: u64,
+    regs: Registers,
     digital_out: u64,
     speed_fraction: f64,
 }
@@ -247,20 +269,22 @@ impl Snapshot {
             OutVar::SpeedScaling => Value::Double(1.0),
             OutVar::SpeedFraction => Value::Double(self.speed_fraction),
             OutVar::DigitalOut => Value::U64(self.digital_out),
-            OutVar::OutInt(i) => Value::I32(get(&self.out_int, i)),
-            OutVar::OutDouble(i) => Value::Double(getd(&self.out_double, i)),
+            OutVar::OutInt(i) => Value::I32(get(&self.regs.out_int, i)),
+            OutVar::OutDouble(i) => Value::Double(getd(&self.regs.out_double, i)),
             OutVar::OutBit(i) => {
-                Value::Bool((64..128).contains(&i) && self.out_bits >> (i - 64) & 1 == 1)
+                Value::Bool((64..128).contains(&i) && self.regs.out_bits >> (i - 64) & 1 == 1)
             }
             OutVar::OutBitsLo(hi) => {
-                Value::U32((self.out_bits_lo >> if hi { 32 } else { 0 }) as u32)
+                Value::U32((self.regs.out_bits_lo >> if hi { 32 } else { 0 }) as u32)
             }
-            OutVar::InInt(i) => Value::I32(get(&self.in_int, i)),
-            OutVar::InDouble(i) => Value::Double(getd(&self.in_double, i)),
+            OutVar::InInt(i) => Value::I32(get(&self.regs.in_int, i)),
+            OutVar::InDouble(i) => Value::Double(getd(&self.regs.in_double, i)),
             OutVar::InBit(i) => {
-                Value::Bool((64..128).contains(&i) && self.in_bits >> (i - 64) & 1 == 1)
+                Value::Bool((64..128).contains(&i) && self.regs.in_bits >> (i - 64) & 1 == 1)
             }
-            OutVar::InBitsLo(hi) => Value::U32((self.in_bits_lo >> if hi { 32 } else { 0 }) as u32),
+            OutVar::InBitsLo(hi) => {
+                Value::U32((self.regs.in_bits_lo >> if hi { 32 } else { 0 }) as u32)
+            }
             OutVar::Const(c) => match t {
                 VarType::Double => Value::Double(c),
                 t => t.zero(),
@@ -301,14 +325,7 @@ pub struct Controller {
     program: Program,
     pending: Option<(f64, ProgramKind)>,
     last_program: Option<ProgramKind>,
-    in_int: [i32; 48],
-    in_double: [f64; 48],
-    in_bits: u64,
-    in_bits_lo: u64,
-    out_int: [i32; 48],
-    out_double: [f64; 48],
-    out_bits: u64,
-    out_bits_lo: u64,
+    regs: Registers,
     std_out: u8,
     conf_out: u8,
     tool_out: u8,
@@ -347,14 +364,7 @@ impl Controller {
             program: Program::None,
             pending: None,
             last_program: None,
-            in_int: [0; 48],
-            in_double: [0.0; 48],
-            in_bits: 0,
-            in_bits_lo: 0,
-            out_int: [0; 48],
-            out_double: [0.0; 48],
-            out_bits: 0,
-            out_bits_lo: 0,
+            regs: Registers::new(),
             std_out: 0,
             conf_out: 0,
             tool_out: 0,
@@ -389,7 +399,7 @@ impl Controller {
 
     /// An output int register.
     pub fn out_int(&self, i: usize) -> i32 {
-        self.out_int.get(i).copied().unwrap_or(0)
+        self.regs.out_int.get(i).copied().unwrap_or(0)
     }
 
     /// Starts powered off (robot mode POWER_OFF).
@@ -414,31 +424,31 @@ impl Controller {
         }
         let as_u8 = |v: &Value| v.as_i64().unwrap_or(0) as u8;
         if let Some(i) = reg_index(name, "input_int_register_") {
-            if let (Some(r), Some(x)) = (self.in_int.get_mut(i), v.as_i64()) {
+            if let (Some(r), Some(x)) = (self.regs.in_int.get_mut(i), v.as_i64()) {
                 *r = x as i32;
             }
         } else if let Some(i) = reg_index(name, "input_double_register_") {
-            if let (Some(r), Some(x)) = (self.in_double.get_mut(i), v.as_f64()) {
+            if let (Some(r), Some(x)) = (self.regs.in_double.get_mut(i), v.as_f64()) {
                 *r = x;
             }
         } else if let Some(i) = reg_index(name, "input_bit_register_") {
             if (64..128).contains(&i) {
                 let bit = 1u64 << (i - 64);
                 if matches!(v, Value::Bool(true)) {
-                    self.in_bits |= bit;
+                    self.regs.in_bits |= bit;
                 } else {
-                    self.in_bits &= !bit;
+                    self.regs.in_bits &= !bit;
                 }
             }
         } else {
             match name {
                 "input_bit_registers0_to_31" => {
-                    self.in_bits_lo = (self.in_bits_lo & !0xffff_ffff)
+                    self.regs.in_bits_lo = (self.regs.in_bits_lo & !0xffff_ffff)
                         | (v.as_i64().unwrap_or(0) as u64 & 0xffff_ffff)
                 }
                 "input_bit_registers32_to_63" => {
-                    self.in_bits_lo =
-                        (self.in_bits_lo & 0xffff_ffff) | ((v.as_i64().unwrap_or(0) as u64) << 32)
+                    self.regs.in_bits_lo = (self.regs.in_bits_lo & 0xffff_ffff)
+                        | ((v.as_i64().unwrap_or(0) as u64) << 32)
                 }
                 "speed_slider_fraction" => {
                     self.speed_fraction = v.as_f64().unwrap_or(1.0).clamp(0.0, 1.0)
@@ -520,8 +530,8 @@ impl Controller {
         self.watchdog = None;
         match kind {
             ProgramKind::UrRtde { offset } => {
-                self.out_int[offset] = 1; // signal_ready
-                self.out_int[offset + 2] = 0; // reset_async_progress
+                self.regs.out_int[offset] = 1; // signal_ready
+                self.regs.out_int[offset + 2] = 0; // reset_async_progress
                 self.program = Program::UrRtde(UrRtdeEmu::new(offset));
             }
             ProgramKind::Shelfbot => {
@@ -643,14 +653,7 @@ impl Controller {
             robot_mode: self.robot_mode.as_i32(),
             safety_mode: self.safety_mode.as_i32(),
             runtime_state: self.runtime_state,
-            out_int: self.out_int,
-            out_double: self.out_double,
-            out_bits: self.out_bits,
-            in_int: self.in_int,
-            in_double: self.in_double,
-            in_bits: self.in_bits,
-            in_bits_lo: self.in_bits_lo,
-            out_bits_lo: self.out_bits_lo,
+            regs: self.regs,
             digital_out,
             speed_fraction: self.speed_fraction,
         }

@@ -61,18 +61,18 @@ impl Controller {
                 return true;
             }
             emu.busy = false;
-            self.out_int[off] = 2; // signal_done_with_cmd
+            self.regs.out_int[off] = 2; // signal_done_with_cmd
             emu.executing = true;
             return true;
         }
-        let cmd = self.in_int[off];
+        let cmd = self.regs.in_int[off];
         if REALTIME.contains(&cmd) {
             let keep = self.ur_rtde_cmd(emu, cmd);
-            self.out_int[off] = 1;
+            self.regs.out_int[off] = 1;
             keep
         } else if cmd == 0 {
             emu.executing = false;
-            self.out_int[off] = 1;
+            self.regs.out_int[off] = 1;
             true
         } else if !emu.executing {
             let keep = self.ur_rtde_cmd(emu, cmd);
@@ -91,17 +91,17 @@ impl Controller {
         if value >= 0 {
             reg += value.min(32767) + 32768;
         }
-        self.out_int[emu.offset + 2] = reg;
+        self.regs.out_int[emu.offset + 2] = reg;
     }
 
     fn ur_rtde_args(&self, off: usize) -> Args {
-        let d = &self.in_double;
+        let d = &self.regs.in_double;
         Args {
             six: arr6(d, off),
             speed: d[off + 6],
             accel: d[off + 7],
             first: d[off],
-            async_flag: self.in_int[off + 1] == 1,
+            async_flag: self.regs.in_int[off + 1] == 1,
         }
     }
 
@@ -157,7 +157,7 @@ impl Controller {
             return false;
         }
         if !emu.busy {
-            self.out_int[emu.offset] = 2; // signal_done_with_cmd
+            self.regs.out_int[emu.offset] = 2; // signal_done_with_cmd
         }
         true
     }
