@@ -104,6 +104,23 @@ pub fn wrap_angle(a: f64) -> f64 {
     (a + PI).rem_euclid(2.0 * PI) - PI
 }
 
+/// The pose a fraction `s` of the way from `a` to `b`: translation linearly, rotation by
+/// slerp (at a half turn, where slerp has no unique path, the rotation of `b`).
+///
+/// ```
+/// use shelfbot::math::{interpolate_pose, Pose};
+/// let m = interpolate_pose(&Pose::translation(0.0, 0.0, 0.0), &Pose::translation(1.0, 2.0, 0.0), 0.5);
+/// assert!((m.translation.vector - nalgebra::Vector3::new(0.5, 1.0, 0.0)).norm() < 1e-15);
+/// ```
+pub fn interpolate_pose(a: &Pose, b: &Pose, s: f64) -> Pose {
+    let t = a.translation.vector.lerp(&b.translation.vector, s);
+    let r = a
+        .rotation
+        .try_slerp(&b.rotation, s, 1e-9)
+        .unwrap_or(b.rotation);
+    Pose::from_parts(t.into(), r)
+}
+
 /// Largest absolute per-joint difference.
 pub fn joints_max_diff(a: &Joints, b: &Joints) -> f64 {
     a.iter()

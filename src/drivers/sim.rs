@@ -14,8 +14,8 @@ use super::limits::{check_finite, check_joints, check_motion_args, check_positiv
 use super::profile::DoubleS;
 use super::{BasePose, Error, Joints};
 use crate::kinematics::{ur5e, JointLimits};
-use crate::math::{pose_from_ur, pose_to_ur, wrap_angle};
-use nalgebra::{Isometry3, Translation3};
+use crate::math::{interpolate_pose, pose_from_ur, pose_to_ur, wrap_angle};
+use nalgebra::Isometry3;
 
 /// Jerk limit as a multiple of the acceleration limit (1/s): reaches full acceleration in
 /// 50 ms, close to a UR controller's ramp.
@@ -173,7 +173,7 @@ impl ArmSim {
         for i in 1..=100 {
             let s = i as f64 / 100.0;
             q = self
-                .ik(&interpolate(&from, &to, s), &q)
+                .ik(&interpolate_pose(&from, &to, s), &q)
                 .ok_or(Error::Unreachable { pose: *pose })?;
             self.check_limits(&q)?;
         }
@@ -331,7 +331,7 @@ impl ArmSim {
         let total = prof.distance();
         let done = *t >= prof.duration();
         let s = if total > 0.0 { p / total } else { 1.0 };
-        let pose = interpolate(from, to, if done { 1.0 } else { s });
+        let pose = interpolate_pose(from, to, if done { 1.0 } else { s });
         let Some(q) = self.ik(&pose, &self.q) else {
             tracing::trace!("move_l: IK lost track; halting");
             return false;
@@ -511,16 +511,6 @@ fn path_length(from: &Isometry3<f64>, to: &Isometry3<f64>) -> f64 {
     } else {
         from.rotation.angle_to(&to.rotation)
     }
-}
-
-/// Linear position, slerped orientation.
-pub fn interpolate(from: &Isometry3<f64>, to: &Isometry3<f64>, s: f64) -> Isometry3<f64> {
-    let p = from.translation.vector.lerp(&to.translation.vector, s);
-    let r = from
-        .rotation
-        .try_slerp(&to.rotation, s, 1e-9)
-        .unwrap_or(to.rotation);
-    Isometry3::from_parts(Translation3::from(p), r)
 }
 
 #[cfg(test)]

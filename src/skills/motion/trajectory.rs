@@ -21,7 +21,7 @@
 
 use super::error::MotionError;
 use crate::kinematics::{ur5e, JointLimits};
-use crate::math::{joints_max_diff, pose_error, Joints, Pose};
+use crate::math::{interpolate_pose, joints_max_diff, pose_error, Joints, Pose};
 use rsruckig::prelude::*;
 
 /// A joint state: positions, velocities, accelerations.
@@ -369,13 +369,6 @@ impl Default for CartesianLimits {
             max_joint_step: 0.05,
         }
     }
-}
-
-/// Interpolates between two poses: translation linearly, rotation by slerp.
-pub fn interpolate_pose(a: &Pose, b: &Pose, s: f64) -> Pose {
-    let t = a.translation.vector.lerp(&b.translation.vector, s);
-    let r = a.rotation.slerp(&b.rotation, s);
-    Pose::from_parts(t.into(), r)
 }
 
 /// The joint path of a straight flange line from `fk(q0)` to `target`, one IK every 2 mm or
