@@ -73,9 +73,9 @@ pub fn check_joints(limits: &JointLimits, q: &Joints) -> Result<(), Error> {
             name: "joint position",
             value,
         },
-        _ => Error::InvalidArgument {
-            name: "joint position",
-            value: f64::NAN,
+        other => Error::Rejected {
+            command: "joint limit check".into(),
+            reply: other.to_string(),
         },
     })
 }
