@@ -615,6 +615,30 @@ mod tests {
     }
 
     #[test]
+    fn move_l_ends_on_the_branch_the_skills_plan_with() {
+        // The arm tracks a line with the model's branch rule, so it ends where the skills'
+        // analytic IK (nearest the start) says it would.
+        let mut arm = ArmSim::default();
+        arm.tool = Isometry3::translation(0.0, 0.0, 0.15);
+        let start = arm.q();
+        let mut goal = arm.tcp_pose();
+        goal[0] += 0.08;
+        goal[1] -= 0.05;
+        arm.move_l(&goal, 0.25, 1.2).unwrap();
+        run(&mut arm, 3.0);
+        assert!(!arm.is_moving());
+        let flange = pose_from_ur(&goal) * arm.tool.inverse();
+        let planned = ur5e::ik(&flange, &start)[0];
+        for i in 0..6 {
+            assert!(
+                (arm.q()[i] - planned[i]).abs() < 1e-9,
+                "{:?} vs {planned:?}",
+                arm.q()
+            );
+        }
+    }
+
+    #[test]
     fn move_l_unreachable_is_an_error() {
         let mut arm = ArmSim::default();
         let err = arm
