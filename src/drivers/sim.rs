@@ -618,8 +618,10 @@ mod tests {
     fn move_l_ends_on_the_branch_the_skills_plan_with() {
         // The arm tracks a line with the model's branch rule, so it ends where the skills'
         // analytic IK (nearest the start) says it would.
-        let mut arm = ArmSim::default();
-        arm.tool = Isometry3::translation(0.0, 0.0, 0.15);
+        let mut arm = ArmSim {
+            tool: Isometry3::translation(0.0, 0.0, 0.15),
+            ..ArmSim::default()
+        };
         let start = arm.q();
         let mut goal = arm.tcp_pose();
         goal[0] += 0.08;
