@@ -1,27 +1,22 @@
-//! The emulated controller behind `mock-ur`: the kinematic arm, the register file, robot and
-//! safety modes, and the control programs the mock recognises and emulates cycle by cycle.
+//! # controller: the emulated controller behind `mock-ur`
+//!
+//! Owns the kinematic arm, the register file, robot and safety modes, the watchdog, and the
+//! control programs the mock recognises: shelfbot's own program (emulated in `shelfbot_program`)
+//! and ur_rtde's `rtde_control` script (emulated in `ur_rtde_script`).
+//!
+//! May depend on: [`crate::drivers::sim`], [`crate::drivers::rtde`], the register map of
+//! shelfbot's program ([`crate::drivers::native::program`]), the drivers' state types.
 
 use crate::drivers::rtde::value::{Value, VarType};
 use crate::drivers::rtde::vars;
+use crate::drivers::rtde::vars::runtime;
 use crate::drivers::sim::ArmSim;
 use crate::drivers::{RobotMode, SafetyMode};
-use crate::kinematics;
 
-/// `runtime_state` values.
-pub mod runtime {
-    /// Stopping.
-    pub const STOPPING: u32 = 0;
-    /// Stopped.
-    pub const STOPPED: u32 = 1;
-    /// Playing.
-    pub const PLAYING: u32 = 2;
-    /// Pausing.
-    pub const PAUSING: u32 = 3;
-    /// Paused.
-    pub const PAUSED: u32 = 4;
-    /// Resuming.
-    pub const RESUMING: u32 = 5;
-}
+mod shelfbot_program;
+mod ur_rtde_script;
+use shelfbot_program::ShelfbotEmu;
+use ur_rtde_script::UrRtdeEmu;
 
 /// Seconds between a program arriving and `runtime_state` reaching PLAYING.
 pub const PROGRAM_START_DELAY: f64 = 0.1;
@@ -29,59 +24,6 @@ pub const PROGRAM_START_DELAY: f64 = 0.1;
 pub const UNLOCK_DELAY: f64 = 5.0;
 /// Joint speed limit of servoJ tracking (rad/s): the UR5e's joint speed limit.
 pub const SERVO_MAX_SPEED: f64 = std::f64::consts::PI;
-
-/// shelfbot's control program register map (upper range, so ur_rtde's I/O interface, which
-/// uses registers 18-23, can run beside it). See `shelfbot_control.script`.
-pub mod shelfbot_regs {
-    /// input int: command id.
-    pub const CMD: usize = 24;
-    /// input int: command sequence number; a new value starts a command.
-    pub const SEQ: usize = 25;
-    /// input int: watchdog heartbeat (must be written at >= `WATCHDOG_HZ`).
-    pub const HEARTBEAT: usize = 26;
-    /// input doubles 24..32: arguments (6 targets, speed, accel).
-    pub const ARG0: usize = 24;
-    /// output int: last sequence number accepted.
-    pub const ACK: usize = 24;
-    /// output int: status ([`super::shelfbot_status`]).
-    pub const STATUS: usize = 25;
-    /// output int: error code of the last command (0 none, 1 out of limits, 2 unreachable).
-    pub const ERROR: usize = 26;
-    /// output int: gripper object detected (0/1).
-    pub const GRIP_DETECTED: usize = 27;
-    /// output double: gripper width (m).
-    pub const GRIP_WIDTH: usize = 24;
-    /// Watchdog minimum frequency (Hz) on the heartbeat register.
-    pub const WATCHDOG_HZ: f64 = 5.0;
-}
-
-/// shelfbot program status values (`output_int_register_25`).
-pub mod shelfbot_status {
-    /// Idle, ready.
-    pub const IDLE: i32 = 0;
-    /// Executing.
-    pub const BUSY: i32 = 1;
-    /// Last command finished.
-    pub const DONE: i32 = 2;
-    /// Last command failed (see the error register).
-    pub const ERROR: i32 = 3;
-}
-
-/// shelfbot program command ids (`input_int_register_24`).
-pub mod shelfbot_cmd {
-    /// movej(q, a, v).
-    pub const MOVEJ: i32 = 1;
-    /// movel(pose, a, v).
-    pub const MOVEL: i32 = 2;
-    /// stopj(a).
-    pub const STOPJ: i32 = 3;
-    /// Gripper close (tool digital out 0 high).
-    pub const GRIP_CLOSE: i32 = 4;
-    /// Gripper open.
-    pub const GRIP_OPEN: i32 = 5;
-    /// End the program.
-    pub const STOP_PROGRAM: i32 = 255;
-}
 
 /// A control program the mock can emulate.
 #[derive(Debug, Clone, PartialEq)]
@@ -113,22 +55,6 @@ pub fn recognise(script: &str) -> Option<ProgramKind> {
     }
 }
 
-#[derive(Debug, Clone, Default)]
-struct UrRtdeEmu {
-    offset: usize,
-    executing: bool,
-    /// Blocked in a synchronous motion (or stop).
-    busy: bool,
-    async_running: bool,
-    async_op_id: i32,
-}
-
-#[derive(Debug, Clone, Default)]
-struct ShelfbotEmu {
-    last_seq: i32,
-    busy: bool,
-}
-
 #[derive(Debug, Clone)]
 enum Program {
     None,
@@ -140,6 +66,35 @@ enum Program {
 struct Watchdog {
     var: String,
     min_freq: f64,
+}
+
+/// The general purpose registers: ints and doubles 0-47, bits 0-63 (`*_bits_lo`) and
+/// 64-127 (`*_bits`), inputs (written by clients) and outputs (written by the program).
+#[derive(Debug, Clone, Copy)]
+struct Registers {
+    in_int: [i32; 48],
+    in_double: [f64; 48],
+    in_bits: u64,
+    in_bits_lo: u64,
+    out_int: [i32; 48],
+    out_double: [f64; 48],
+    out_bits: u64,
+    out_bits_lo: u64,
+}
+
+impl Registers {
+    fn new() -> Self {
+        Self {
+            in_int: [0; 48],
+            in_double: [0.0; 48],
+            in_bits: 0,
+            in_bits_lo: 0,
+            out_int: [0; 48],
+            out_double: [0.0; 48],
+            out_bits: 0,
+            out_bits_lo: 0,
+        }
+    }
 }
 
 /// A copy of everything the controller publishes, taken once per cycle.
@@ -156,14 +111,7 @@ pub struct Snapshot {
     robot_mode: i32,
     safety_mode: i32,
     runtime_state: u32,
-    out_int: [i32; 48],
-    out_double: [f64; 48],
-    out_bits: u64,
-    in_int: [i32; 48],
-    in_double: [f64; 48],
-    in_bits: u64,
-    in_bits_lo: u64,
-    out_bits_lo: u64,
+    regs: Registers,
     digital_out: u64,
     speed_fraction: f64,
 }
@@ -321,20 +269,22 @@ impl Snapshot {
             OutVar::SpeedScaling => Value::Double(1.0),
             OutVar::SpeedFraction => Value::Double(self.speed_fraction),
             OutVar::DigitalOut => Value::U64(self.digital_out),
-            OutVar::OutInt(i) => Value::I32(get(&self.out_int, i)),
-            OutVar::OutDouble(i) => Value::Double(getd(&self.out_double, i)),
+            OutVar::OutInt(i) => Value::I32(get(&self.regs.out_int, i)),
+            OutVar::OutDouble(i) => Value::Double(getd(&self.regs.out_double, i)),
             OutVar::OutBit(i) => {
-                Value::Bool((64..128).contains(&i) && self.out_bits >> (i - 64) & 1 == 1)
+                Value::Bool((64..128).contains(&i) && self.regs.out_bits >> (i - 64) & 1 == 1)
             }
             OutVar::OutBitsLo(hi) => {
-                Value::U32((self.out_bits_lo >> if hi { 32 } else { 0 }) as u32)
+                Value::U32((self.regs.out_bits_lo >> if hi { 32 } else { 0 }) as u32)
             }
-            OutVar::InInt(i) => Value::I32(get(&self.in_int, i)),
-            OutVar::InDouble(i) => Value::Double(getd(&self.in_double, i)),
+            OutVar::InInt(i) => Value::I32(get(&self.regs.in_int, i)),
+            OutVar::InDouble(i) => Value::Double(getd(&self.regs.in_double, i)),
             OutVar::InBit(i) => {
-                Value::Bool((64..128).contains(&i) && self.in_bits >> (i - 64) & 1 == 1)
+                Value::Bool((64..128).contains(&i) && self.regs.in_bits >> (i - 64) & 1 == 1)
             }
-            OutVar::InBitsLo(hi) => Value::U32((self.in_bits_lo >> if hi { 32 } else { 0 }) as u32),
+            OutVar::InBitsLo(hi) => {
+                Value::U32((self.regs.in_bits_lo >> if hi { 32 } else { 0 }) as u32)
+            }
             OutVar::Const(c) => match t {
                 VarType::Double => Value::Double(c),
                 t => t.zero(),
@@ -375,14 +325,7 @@ pub struct Controller {
     program: Program,
     pending: Option<(f64, ProgramKind)>,
     last_program: Option<ProgramKind>,
-    in_int: [i32; 48],
-    in_double: [f64; 48],
-    in_bits: u64,
-    in_bits_lo: u64,
-    out_int: [i32; 48],
-    out_double: [f64; 48],
-    out_bits: u64,
-    out_bits_lo: u64,
+    regs: Registers,
     std_out: u8,
     conf_out: u8,
     tool_out: u8,
@@ -421,14 +364,7 @@ impl Controller {
             program: Program::None,
             pending: None,
             last_program: None,
-            in_int: [0; 48],
-            in_double: [0.0; 48],
-            in_bits: 0,
-            in_bits_lo: 0,
-            out_int: [0; 48],
-            out_double: [0.0; 48],
-            out_bits: 0,
-            out_bits_lo: 0,
+            regs: Registers::new(),
             std_out: 0,
             conf_out: 0,
             tool_out: 0,
@@ -463,7 +399,7 @@ impl Controller {
 
     /// An output int register.
     pub fn out_int(&self, i: usize) -> i32 {
-        self.out_int.get(i).copied().unwrap_or(0)
+        self.regs.out_int.get(i).copied().unwrap_or(0)
     }
 
     /// Starts powered off (robot mode POWER_OFF).
@@ -488,31 +424,31 @@ impl Controller {
         }
         let as_u8 = |v: &Value| v.as_i64().unwrap_or(0) as u8;
         if let Some(i) = reg_index(name, "input_int_register_") {
-            if let (Some(r), Some(x)) = (self.in_int.get_mut(i), v.as_i64()) {
+            if let (Some(r), Some(x)) = (self.regs.in_int.get_mut(i), v.as_i64()) {
                 *r = x as i32;
             }
         } else if let Some(i) = reg_index(name, "input_double_register_") {
-            if let (Some(r), Some(x)) = (self.in_double.get_mut(i), v.as_f64()) {
+            if let (Some(r), Some(x)) = (self.regs.in_double.get_mut(i), v.as_f64()) {
                 *r = x;
             }
         } else if let Some(i) = reg_index(name, "input_bit_register_") {
             if (64..128).contains(&i) {
                 let bit = 1u64 << (i - 64);
                 if matches!(v, Value::Bool(true)) {
-                    self.in_bits |= bit;
+                    self.regs.in_bits |= bit;
                 } else {
-                    self.in_bits &= !bit;
+                    self.regs.in_bits &= !bit;
                 }
             }
         } else {
             match name {
                 "input_bit_registers0_to_31" => {
-                    self.in_bits_lo = (self.in_bits_lo & !0xffff_ffff)
+                    self.regs.in_bits_lo = (self.regs.in_bits_lo & !0xffff_ffff)
                         | (v.as_i64().unwrap_or(0) as u64 & 0xffff_ffff)
                 }
                 "input_bit_registers32_to_63" => {
-                    self.in_bits_lo =
-                        (self.in_bits_lo & 0xffff_ffff) | ((v.as_i64().unwrap_or(0) as u64) << 32)
+                    self.regs.in_bits_lo = (self.regs.in_bits_lo & 0xffff_ffff)
+                        | ((v.as_i64().unwrap_or(0) as u64) << 32)
                 }
                 "speed_slider_fraction" => {
                     self.speed_fraction = v.as_f64().unwrap_or(1.0).clamp(0.0, 1.0)
@@ -594,28 +530,13 @@ impl Controller {
         self.watchdog = None;
         match kind {
             ProgramKind::UrRtde { offset } => {
-                self.out_int[offset] = 1; // signal_ready
-                self.out_int[offset + 2] = 0; // reset_async_progress
-                self.program = Program::UrRtde(UrRtdeEmu {
-                    offset,
-                    ..Default::default()
-                });
+                self.regs.out_int[offset] = 1; // signal_ready
+                self.regs.out_int[offset + 2] = 0; // reset_async_progress
+                self.program = Program::UrRtde(UrRtdeEmu::new(offset));
             }
             ProgramKind::Shelfbot => {
-                use shelfbot_regs as r;
-                self.out_int[r::STATUS] = shelfbot_status::IDLE;
-                self.out_int[r::ACK] = self.in_int[r::SEQ];
-                self.out_int[r::ERROR] = 0;
-                self.out_double[r::GRIP_WIDTH] = if self.tool_out & 1 == 1 { 0.0 } else { 0.085 };
-                self.watchdog = Some(Watchdog {
-                    var: format!("input_int_register_{}", r::HEARTBEAT),
-                    min_freq: r::WATCHDOG_HZ,
-                });
-                self.watchdog_last = self.time;
-                self.program = Program::Shelfbot(ShelfbotEmu {
-                    last_seq: self.in_int[r::SEQ],
-                    busy: false,
-                });
+                let emu = self.start_shelfbot();
+                self.program = Program::Shelfbot(emu);
             }
         }
     }
@@ -732,14 +653,7 @@ impl Controller {
             robot_mode: self.robot_mode.as_i32(),
             safety_mode: self.safety_mode.as_i32(),
             runtime_state: self.runtime_state,
-            out_int: self.out_int,
-            out_double: self.out_double,
-            out_bits: self.out_bits,
-            in_int: self.in_int,
-            in_double: self.in_double,
-            in_bits: self.in_bits,
-            in_bits_lo: self.in_bits_lo,
-            out_bits_lo: self.out_bits_lo,
+            regs: self.regs,
             digital_out,
             speed_fraction: self.speed_fraction,
         }
@@ -768,215 +682,6 @@ impl Controller {
             }
         }
     }
-
-    /// One cycle of ur_rtde's control script main loop. Returns `false` when it ends.
-    fn run_ur_rtde(&mut self, emu: &mut UrRtdeEmu) -> bool {
-        let off = emu.offset;
-        if emu.async_running && !self.arm.is_moving() {
-            emu.async_running = false;
-            self.write_async_progress(emu, -1);
-        }
-        if emu.busy {
-            if self.arm.is_moving() {
-                return true;
-            }
-            emu.busy = false;
-            self.out_int[off] = 2; // signal_done_with_cmd
-            emu.executing = true;
-            return true;
-        }
-        let cmd = self.in_int[off];
-        const REALTIME: [i32; 16] = [24, 11, 9, 10, 6, 25, 26, 27, 38, 58, 66, 67, 68, 69, 70, 71];
-        if REALTIME.contains(&cmd) {
-            let keep = self.ur_rtde_cmd(emu, cmd);
-            self.out_int[off] = 1;
-            keep
-        } else if cmd == 0 {
-            emu.executing = false;
-            self.out_int[off] = 1;
-            true
-        } else if !emu.executing {
-            let keep = self.ur_rtde_cmd(emu, cmd);
-            emu.executing = true;
-            keep
-        } else {
-            true
-        }
-    }
-
-    fn write_async_progress(&mut self, emu: &mut UrRtdeEmu, value: i32) {
-        if value == 0 {
-            emu.async_op_id = (emu.async_op_id + 1) % 128;
-        }
-        let mut reg = emu.async_op_id * 16_777_216;
-        if value >= 0 {
-            reg += value.min(32767) + 32768;
-        }
-        self.out_int[emu.offset + 2] = reg;
-    }
-
-    /// ur_rtde's `process_cmd`. Returns `false` when the script ends.
-    fn ur_rtde_cmd(&mut self, emu: &mut UrRtdeEmu, cmd: i32) -> bool {
-        let off = emu.offset;
-        let d = self.in_double;
-        let async_flag = self.in_int[off + 1] == 1;
-        let args6 = arr6(&d, off);
-        let (v, a) = (d[off + 6], d[off + 7]);
-        let result: Result<(), String> = match cmd {
-            1..=4 => {
-                let r = match cmd {
-                    1 => self.arm.move_j(&args6, v, a),
-                    2 => match self.arm.ik(&kinematics::pose_to_iso(&args6), &self.arm.q()) {
-                        Some(q) => self.arm.move_j(&q, v, a),
-                        None => Err(crate::drivers::Error::Unreachable { pose: args6 }),
-                    },
-                    3 => self.arm.move_l(&args6, v, a),
-                    _ => {
-                        let pose =
-                            kinematics::iso_to_pose(&(kinematics::ur5e_fk(&args6) * self.arm.tool));
-                        self.arm.move_l(&pose, v, a)
-                    }
-                };
-                match r {
-                    Ok(()) if async_flag => {
-                        emu.async_running = true;
-                        self.write_async_progress(emu, 0);
-                        Ok(())
-                    }
-                    Ok(()) => {
-                        emu.busy = true;
-                        Ok(())
-                    }
-                    Err(e) => Err(e.to_string()),
-                }
-            }
-            9 => self
-                .arm
-                .speed_j(&args6, d[off + 6].max(1e-3))
-                .map_err(|e| e.to_string()),
-            11 => {
-                let mut q = args6;
-                for (x, l) in q.iter_mut().zip(self.arm.limits) {
-                    *x = x.clamp(-l, l);
-                }
-                self.arm
-                    .servo_j(&q, SERVO_MAX_SPEED)
-                    .map_err(|e| e.to_string())
-            }
-            15 => self.arm.stop_j(d[off].max(0.1)).map_err(|e| e.to_string()),
-            16 => self
-                .arm
-                .servo_stop(d[off].max(0.1))
-                .map_err(|e| e.to_string()),
-            31 => {
-                self.protective_stop();
-                return false;
-            }
-            33 | 34 => match self.arm.stop_j(d[off].max(0.1)) {
-                Ok(()) => {
-                    if async_flag {
-                        emu.async_running = true;
-                        self.write_async_progress(emu, 0);
-                    } else if self.arm.is_moving() {
-                        emu.busy = true;
-                    }
-                    Ok(())
-                }
-                Err(e) => Err(e.to_string()),
-            },
-            35 => {
-                self.watchdog = Some(Watchdog {
-                    var: format!("input_int_register_{off}"),
-                    min_freq: d[off].max(1e-3),
-                });
-                self.watchdog_last = self.time;
-                Ok(())
-            }
-            255 => {
-                self.say("Received stop script!");
-                self.stop_program("stopScript");
-                return false;
-            }
-            other => {
-                tracing::debug!(
-                    cmd = other,
-                    "mock-ur: ur_rtde command not emulated; acknowledged"
-                );
-                Ok(())
-            }
-        };
-        if let Err(e) = result {
-            // On a real controller a failing movej/movel is a runtime error: the script stops.
-            self.stop_program(&format!("script error: {e}"));
-            return false;
-        }
-        if !emu.busy {
-            self.out_int[off] = 2; // signal_done_with_cmd
-        }
-        true
-    }
-
-    /// One cycle of shelfbot's control program. Returns `false` when it ends.
-    fn run_shelfbot(&mut self, emu: &mut ShelfbotEmu) -> bool {
-        use shelfbot_regs as r;
-        if emu.busy && !self.arm.is_moving() {
-            emu.busy = false;
-            self.out_int[r::STATUS] = shelfbot_status::DONE;
-        }
-        let seq = self.in_int[r::SEQ];
-        if seq == emu.last_seq {
-            return true;
-        }
-        emu.last_seq = seq;
-        let cmd = self.in_int[r::CMD];
-        let d = self.in_double;
-        let args6 = arr6(&d, r::ARG0);
-        let (v, a) = (d[r::ARG0 + 6], d[r::ARG0 + 7]);
-        self.out_int[r::ACK] = seq;
-        self.out_int[r::ERROR] = 0;
-        let res = match cmd {
-            shelfbot_cmd::MOVEJ => self.arm.move_j(&args6, v, a),
-            shelfbot_cmd::MOVEL => self.arm.move_l(&args6, v, a),
-            shelfbot_cmd::STOPJ => self.arm.stop_j(d[r::ARG0].max(0.1)),
-            shelfbot_cmd::GRIP_CLOSE => {
-                self.tool_out |= 1;
-                self.out_double[r::GRIP_WIDTH] = 0.0;
-                self.out_int[r::GRIP_DETECTED] = 0;
-                Ok(())
-            }
-            shelfbot_cmd::GRIP_OPEN => {
-                self.tool_out &= !1;
-                self.out_double[r::GRIP_WIDTH] = 0.085;
-                self.out_int[r::GRIP_DETECTED] = 0;
-                Ok(())
-            }
-            shelfbot_cmd::STOP_PROGRAM => {
-                self.stop_program("shelfbot stop program");
-                return false;
-            }
-            _ => Ok(()),
-        };
-        match res {
-            Ok(()) => {
-                emu.busy = self.arm.is_moving();
-                self.out_int[r::STATUS] = if emu.busy {
-                    shelfbot_status::BUSY
-                } else {
-                    shelfbot_status::DONE
-                };
-            }
-            Err(e) => {
-                self.say(format!("shelfbot command {cmd} refused: {e}"));
-                self.out_int[r::STATUS] = shelfbot_status::ERROR;
-                self.out_int[r::ERROR] = match e {
-                    crate::drivers::Error::OutOfLimit { .. } => 1,
-                    crate::drivers::Error::Unreachable { .. } => 2,
-                    _ => 3,
-                };
-            }
-        }
-        true
-    }
 }
 
 #[cfg(test)]
@@ -1000,7 +705,7 @@ mod tests {
             Some(ProgramKind::UrRtde { offset: 0 })
         );
         assert_eq!(
-            recognise(include_str!("../shelfbot_control.script")),
+            recognise(crate::drivers::native::SHELFBOT_CONTROL_SCRIPT),
             Some(ProgramKind::Shelfbot)
         );
         assert_eq!(recognise("movej([0,0,0,0,0,0])"), None);
@@ -1049,7 +754,7 @@ mod tests {
     #[test]
     fn shelfbot_watchdog_stops_the_program() {
         let mut c = Controller::new();
-        c.load_script(include_str!("../shelfbot_control.script"));
+        c.load_script(crate::drivers::native::SHELFBOT_CONTROL_SCRIPT);
         run(&mut c, 0.15);
         assert_eq!(c.runtime_state(), runtime::PLAYING);
         for _ in 0..10 {

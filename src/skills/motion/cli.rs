@@ -9,9 +9,11 @@
 //!
 //! A line that cannot be parsed or solved prints `{"error":"..."}`; the exit code is then 1,
 //! otherwise 0. Blank lines are skipped.
+//!
+//! May depend on: [`crate::kinematics`], [`crate::math`], the motion trajectory module.
 
 use super::trajectory::{plan_move, JointState, MoveRequest};
-use super::ur5e;
+use crate::kinematics::ur5e;
 use crate::math::{pose_from_ur, pose_to_ur, Joints};
 use serde::Deserialize;
 use std::io::{BufRead, Write};

@@ -15,8 +15,10 @@
 //! let hit = world.check(&arm, &[0.0; 6], None).unwrap_err();
 //! assert_eq!(hit.object, "wall");
 //! ```
+//!
+//! May depend on: [`crate::kinematics`], [`crate::math`].
 
-use super::ur5e;
+use crate::kinematics::ur5e;
 use crate::math::{Joints, Point3, Pose, Vector3};
 use parry3d_f64::query;
 use parry3d_f64::shape::{Capsule, Cuboid};

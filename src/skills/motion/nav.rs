@@ -22,9 +22,11 @@
 //! // Around the wall: 4 straight steps and 2 diagonal ones, 5 cells plus the start, either way.
 //! assert_eq!(path.len(), 7);
 //! ```
+//!
+//! May depend on: [`crate::kinematics`], [`crate::math`], the motion error.
 
 use super::error::MotionError;
-use super::ur5e::{self, JointLimits};
+use crate::kinematics::{ur5e, JointLimits};
 use crate::math::{Pose, Vector3};
 use nalgebra::{Rotation3, UnitQuaternion};
 use std::collections::BTreeMap;
