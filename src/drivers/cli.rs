@@ -1,6 +1,6 @@
 //! `shelfbot mock-ur`.
 //!
-//! May depend on: [`crate::drivers::mock_ur`].
+//! May depend on: [`crate::drivers::mock_ur`], [`crate::signals`] (shutdown on SIGINT/SIGTERM).
 
 use super::mock_ur::{MockUr, MockUrConfig, ServerFault};
 use clap::Args;

@@ -5,8 +5,8 @@
 //! dashboard 29999, script ports 30001-30003) and, behind the `ur-rtde` feature, the ur_rtde
 //! bridge.
 //!
-//! May depend on: [`crate::kinematics`], [`crate::math`] (not planner, kb, perception, skills or
-//! scenario).
+//! May depend on: [`crate::kinematics`], [`crate::math`], [`crate::signals`] (for `mock-ur`'s
+//! shutdown; not planner, kb, perception, skills or scenario).
 //!
 //! ## Layout
 //! - [`robot`]: the [`Robot`] trait, its state types and [`wait_until_settled`].
