@@ -1,10 +1,15 @@
-//! [`MockRobot`]: the in-process kinematic simulator of a mobile UR5e with a gripper and a
-//! world of named items.
+//! # mock: the in-process kinematic simulator
+//!
+//! Owns [`MockRobot`], a mobile UR5e with a gripper and a world of named items: it implements
+//! [`Robot`] and the [`ItemWorld`] the skills ask about items, and it is where the faults of a
+//! run are applied ([`Fault`], all of them: the robot's and the world's).
 //!
 //! Simulated time advances only in [`Robot::wait`], in fixed 2 ms steps, so runs are
-//! deterministic. Every command is recorded ([`MockRobot::commands`]) and faults can be
-//! injected ([`Fault`]). [`MockRobot::instant`] builds one whose motions complete at once,
-//! for behaviour-tree and execution tests.
+//! deterministic. Every command is recorded ([`MockRobot::commands`]). [`MockRobot::instant`]
+//! builds one whose motions complete at once, for behaviour-tree and execution tests.
+//!
+//! May depend on: drivers (the `Robot` trait, [`super::sim`], [`super::faults`],
+//! [`super::items`]), kinematics (pose conversion).
 //!
 //! ```
 //! use shelfbot::drivers::{mock::MockRobot, Robot, GripperCommand, wait_until_settled};
@@ -23,6 +28,9 @@
 //! assert!((soap[0] - tcp[0]).abs() < 1e-9 && (soap[1] - tcp[1]).abs() < 1e-9);
 //! ```
 
+pub use super::faults::Fault;
+use super::faults::{self, Cell};
+use super::items::{ItemWorld, PlacedItem};
 use super::sim::{ArmSim, BaseSim};
 use super::{
     BasePose, Error, GripperCommand, GripperState, Joints, Robot, RobotMode, RobotState, SafetyMode,
@@ -87,49 +95,6 @@ pub struct Recorded {
     pub accepted: bool,
 }
 
-/// A fault to inject. Motion commands (`move_j`, `move_l`, `move_base`) and gripper closes are
-/// counted from 1 over the robot's lifetime.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Fault {
-    /// A protective stop `after` seconds into motion command number `motion`.
-    ProtectiveStop {
-        /// Which motion command (1-based).
-        motion: usize,
-        /// Seconds into it.
-        after: f64,
-    },
-    /// A protective stop at simulated time `time`.
-    ProtectiveStopAt {
-        /// Simulated time (s).
-        time: f64,
-    },
-    /// Gripper close number `attempt` grasps nothing even with an item between the fingers.
-    GraspSlip {
-        /// Which close (1-based).
-        attempt: usize,
-    },
-    /// The held item slips out of the gripper at simulated time `time`.
-    DropAt {
-        /// Simulated time (s).
-        time: f64,
-    },
-    /// Motion command number `motion` never completes (`moving` stays true).
-    Stall {
-        /// Which motion command (1-based).
-        motion: usize,
-    },
-    /// The next `calls` calls of any `Robot` method fail with [`Error::Disconnected`].
-    Disconnect {
-        /// How many calls fail.
-        calls: usize,
-    },
-    /// `recover` fails `times` times (with [`Error::Rejected`]) before it succeeds.
-    RecoverFails {
-        /// How many attempts fail.
-        times: usize,
-    },
-}
-
 #[derive(Debug, Clone)]
 struct Item {
     /// Box centre in the world.
@@ -155,7 +120,8 @@ pub struct MockRobot {
     commands: Vec<Recorded>,
     faults: Vec<Fault>,
     motions: usize,
-    closes: usize,
+    /// The next gripper close grasps nothing (an armed grasp slip).
+    slip_next_close: bool,
     /// (fire time) of a pending protective stop.
     pending_stop: Option<f64>,
     disconnect_calls: usize,
@@ -190,7 +156,7 @@ impl MockRobot {
             commands: Vec::new(),
             faults: Vec::new(),
             motions: 0,
-            closes: 0,
+            slip_next_close: false,
             pending_stop: None,
             disconnect_calls: 0,
             recover_failures: 0,
@@ -242,6 +208,14 @@ impl MockRobot {
     /// Forgets the recorded commands.
     pub fn clear_commands(&mut self) {
         self.commands.clear();
+    }
+
+    /// Injects `faults`.
+    pub fn with_faults(mut self, faults: &[Fault]) -> Self {
+        for f in faults {
+            self.inject(f.clone());
+        }
+        self
     }
 
     /// Injects a fault.
@@ -346,8 +320,9 @@ impl MockRobot {
         Ok(())
     }
 
-    /// Called when a motion command has been accepted: counts it and arms its faults.
-    fn motion_started(&mut self) {
+    /// Called when a motion command has been accepted: counts it and arms its protective
+    /// stop; returns whether it stalls.
+    fn motion_started(&mut self) -> bool {
         self.motions += 1;
         let n = self.motions;
         let mut stall = false;
@@ -360,23 +335,20 @@ impl MockRobot {
                 _ => {}
             }
         }
-        if stall {
-            self.arm.stall();
-        }
+        stall
+    }
+
+    /// Whether an instant mock completes the arm motion just started at once.
+    fn arm_completes_at_once(&self) -> bool {
+        self.instant && self.arm.is_moving() && self.pending_stop.is_none()
     }
 
     fn start_move_j(&mut self, target: &Joints, speed: f64, accel: f64) -> Result<(), Error> {
         self.check_ready()?;
         self.arm.move_j(target, speed, accel)?;
-        self.motion_started();
-        if self.instant && self.arm.is_moving() && self.pending_stop.is_none() {
-            if self
-                .faults
-                .iter()
-                .any(|f| matches!(f, Fault::Stall { motion } if *motion == self.motions))
-            {
-                return Ok(());
-            }
+        if self.motion_started() {
+            self.arm.stall();
+        } else if self.arm_completes_at_once() {
             self.arm.set_q(*target);
             self.update_held();
         }
@@ -386,15 +358,9 @@ impl MockRobot {
     fn start_move_l(&mut self, pose: &[f64; 6], speed: f64, accel: f64) -> Result<(), Error> {
         self.check_ready()?;
         self.arm.move_l(pose, speed, accel)?;
-        self.motion_started();
-        if self.instant && self.arm.is_moving() && self.pending_stop.is_none() {
-            if self
-                .faults
-                .iter()
-                .any(|f| matches!(f, Fault::Stall { motion } if *motion == self.motions))
-            {
-                return Ok(());
-            }
+        if self.motion_started() {
+            self.arm.stall();
+        } else if self.arm_completes_at_once() {
             // Run the path to its end in one go.
             while self.arm.is_moving() {
                 self.arm.step(STEP);
@@ -407,20 +373,7 @@ impl MockRobot {
     fn start_move_base(&mut self, waypoints: &[BasePose], speed: f64) -> Result<(), Error> {
         self.check_ready()?;
         self.base.start(waypoints, speed)?;
-        self.motions += 1;
-        let n = self.motions;
-        let stall = self
-            .faults
-            .iter()
-            .any(|f| matches!(f, Fault::Stall { motion } if *motion == n));
-        for f in &self.faults {
-            if let Fault::ProtectiveStop { motion, after } = f {
-                if *motion == n {
-                    self.pending_stop = Some(self.time + after.max(0.0));
-                }
-            }
-        }
-        if stall {
+        if self.motion_started() {
             self.base.stall();
         } else if self.instant && self.pending_stop.is_none() {
             self.base.finish();
@@ -449,45 +402,61 @@ impl MockRobot {
                         value: force,
                     });
                 }
-                self.closes += 1;
-                let n = self.closes;
-                let slip = self
-                    .faults
-                    .iter()
-                    .any(|f| matches!(f, Fault::GraspSlip { attempt } if *attempt == n));
-                if self.gripper.holding.is_some() {
-                    return Ok(());
-                }
-                let tcp = self.tcp_world_iso();
-                let finger = tcp.translation.vector;
-                let hit = self
-                    .items
-                    .iter()
-                    .filter(|(_, it)| {
-                        (0..3).all(|k| (finger[k] - it.pos[k]).abs() <= it.size[k] / 2.0 + 1e-9)
-                            && it.size[0].min(it.size[1]) <= GRIPPER_OPEN_WIDTH
-                    })
-                    .map(|(n, it)| (n.clone(), it.size))
-                    .next();
-                match hit {
-                    Some((name, size)) if !slip => {
-                        if let Some(item) = self.items.get_mut(&name) {
-                            item.in_tcp =
-                                Some(tcp.inverse_transform_point(&Point3::from(item.pos)));
-                        }
-                        tracing::debug!(item = %name, "mock: grasped");
-                        self.gripper.width = size[0].min(size[1]);
-                        self.gripper.object_detected = true;
-                        self.gripper.holding = Some(name);
-                    }
-                    _ => {
-                        self.gripper.width = 0.0;
-                        self.gripper.object_detected = false;
-                    }
+                let slip = std::mem::take(&mut self.slip_next_close);
+                if self.gripper.holding.is_none() {
+                    self.close_fingers(slip);
                 }
             }
         }
         Ok(())
+    }
+
+    /// Closes the fingers: on the item between them (unless the grasp `slip`s), else on
+    /// nothing.
+    fn close_fingers(&mut self, slip: bool) {
+        let tcp = self.tcp_world_iso();
+        let finger = tcp.translation.vector;
+        let hit = self
+            .items
+            .iter()
+            .filter(|(_, it)| {
+                (0..3).all(|k| (finger[k] - it.pos[k]).abs() <= it.size[k] / 2.0 + 1e-9)
+                    && it.size[0].min(it.size[1]) <= GRIPPER_OPEN_WIDTH
+            })
+            .map(|(n, it)| (n.clone(), it.size))
+            .next();
+        match hit {
+            Some((name, size)) if !slip => {
+                if let Some(item) = self.items.get_mut(&name) {
+                    item.in_tcp = Some(tcp.inverse_transform_point(&Point3::from(item.pos)));
+                }
+                tracing::debug!(item = %name, "mock: grasped");
+                self.gripper.width = size[0].min(size[1]);
+                self.gripper.object_detected = true;
+                self.gripper.holding = Some(name);
+            }
+            _ => {
+                self.gripper.width = 0.0;
+                self.gripper.object_detected = false;
+            }
+        }
+    }
+
+    /// Drops the link for the faults due at the present time ([`Fault::DisconnectAt`]).
+    fn disconnect_if_due(&mut self) {
+        let now = self.time;
+        let mut calls = 0;
+        self.faults.retain(|f| match f {
+            Fault::DisconnectAt { time, calls: c } if now >= *time => {
+                calls += c;
+                false
+            }
+            _ => true,
+        });
+        if calls > 0 {
+            tracing::info!(time = now, calls, "fault: connection drop");
+            self.disconnect_calls += calls;
+        }
     }
 
     fn update_held(&mut self) {
@@ -630,6 +599,7 @@ impl Robot for MockRobot {
     }
 
     fn wait(&mut self, dt: Duration) -> Result<(), Error> {
+        self.disconnect_if_due();
         self.check_link()?;
         let mut left = dt.as_secs_f64();
         while left > 1e-12 {
@@ -654,6 +624,89 @@ impl Robot for MockRobot {
         });
         self.record(Command::Recover, &r);
         r
+    }
+
+    fn link_retry_delay(&self) -> Duration {
+        Duration::ZERO
+    }
+}
+
+impl ItemWorld for MockRobot {
+    fn arm_base_pose(&mut self) -> Result<Isometry3<f64>, Error> {
+        Ok(self.arm_base_world())
+    }
+
+    fn finger_pose(&mut self) -> Result<Isometry3<f64>, Error> {
+        Ok(self.tcp_world_iso())
+    }
+
+    fn item_centre(&self, id: &str) -> Option<[f64; 3]> {
+        self.item_position(id)
+    }
+
+    /// What the gripper reports: over the (simulated) link, so `None` while it is down.
+    fn held_item(&mut self) -> Option<String> {
+        self.state().ok().and_then(|s| s.gripper.holding)
+    }
+
+    /// Not recorded; the held item is grasped where it stands (at the fingers).
+    fn set_items(&mut self, items: &[PlacedItem], held: Option<&str>) {
+        let names: Vec<String> = self.items.keys().cloned().collect();
+        for n in names {
+            self.remove_item(&n);
+        }
+        for it in items {
+            self.add_item(&it.id, it.centre, it.size);
+        }
+        if held.is_some() {
+            self.close_fingers(false);
+        }
+    }
+
+    /// The mock keeps axis-aligned boxes: the item is put back with its new shape.
+    fn reshape_item(&mut self, id: &str, size: [f64; 3]) {
+        if let Some(p) = self.item_position(id) {
+            self.remove_item(id);
+            self.add_item(id, p, size);
+        }
+    }
+
+    fn action_started(&mut self, action: usize) {
+        let taken: Vec<String> = faults::taken_at(&self.faults, action)
+            .map(String::from)
+            .collect();
+        for item in taken {
+            tracing::info!(item = %item, action, "fault: item taken away");
+            self.remove_item(&item);
+        }
+        let stops: Vec<f64> = self
+            .faults
+            .iter()
+            .filter_map(|f| match f {
+                Fault::ProtectiveStopInAction { action: a, after } if *a == action => Some(*after),
+                _ => None,
+            })
+            .collect();
+        for after in stops {
+            tracing::info!(action, after, "fault: protective stop");
+            self.inject(Fault::ProtectiveStopAt {
+                time: self.time + after,
+            });
+        }
+    }
+
+    fn grasp_started(&mut self, item: &str, attempt: usize) {
+        let slip = self.faults.iter().any(
+            |f| matches!(f, Fault::GraspSlip { item: i, attempt: a } if i == item && *a == attempt),
+        );
+        if slip {
+            tracing::info!(item = %item, attempt, "fault: grasp slip");
+            self.slip_next_close = true;
+        }
+    }
+
+    fn cell_blocked(&self, cell: Cell, action: usize) -> bool {
+        faults::cell_blocked(&self.faults, cell, action)
     }
 }
 
@@ -823,16 +876,22 @@ mod tests {
         let mut r = MockRobot::new();
         let tcp = r.tcp_world();
         r.add_item("soap", tcp, [0.05, 0.05, 0.1]);
-        r.inject(Fault::GraspSlip { attempt: 2 });
+        r.inject(Fault::GraspSlip {
+            item: "soap".into(),
+            attempt: 2,
+        });
+        r.grasp_started("soap", 1);
         r.gripper(GripperCommand::Close { force: 10.0 }).unwrap();
         assert!(r.state().unwrap().gripper.holding.is_some());
         r.gripper(GripperCommand::Open).unwrap();
+        r.grasp_started("soap", 2);
         r.gripper(GripperCommand::Close { force: 10.0 }).unwrap();
         assert!(
             r.state().unwrap().gripper.holding.is_none(),
             "attempt 2 slips"
         );
         r.gripper(GripperCommand::Open).unwrap();
+        r.grasp_started("soap", 3);
         r.gripper(GripperCommand::Close { force: 10.0 }).unwrap();
         assert!(r.state().unwrap().gripper.holding.is_some());
     }

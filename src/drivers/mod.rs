@@ -14,6 +14,10 @@
 //!   `mock-ur`.
 //! - [`mock`]: [`mock::MockRobot`], the in-process simulator with a world of items, a command
 //!   log and fault hooks.
+//! - [`items`]: [`items::ItemWorld`], what the skills ask about the items (the mock answers it;
+//!   [`items::ItemTracker`] over a real robot), and [`items::WorldRobot`].
+//! - [`faults`]: [`faults::Fault`], the one list of injected faults (the mock applies them all,
+//!   the item tracker the world's).
 //! - [`rtde`]: the RTDE protocol (packages, values, the variable table, framing, the client
 //!   side of a connection).
 //! - `net`: connect with a timeout, the timeout wrapper and the reconnect backoff, shared by
@@ -26,6 +30,8 @@
 
 pub mod cli;
 pub mod dashboard;
+pub mod faults;
+pub mod items;
 pub mod mock;
 pub mod mock_ur;
 pub mod native;

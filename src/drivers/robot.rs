@@ -1,4 +1,11 @@
-//! The `Robot` trait: what skills are written against, implemented by every backend.
+//! # robot: the `Robot` trait
+//!
+//! Owns [`Robot`], what skills are written against and every backend implements (the
+//! in-process mock, the native RTDE client, ur_rtde, the item tracker over either), its state
+//! types ([`RobotState`], [`BasePose`], [`GripperState`], the UR robot and safety modes) and
+//! [`wait_until_settled`].
+//!
+//! May depend on: drivers (the error type), kinematics (the `Joints` type).
 
 use super::Error;
 use serde::Serialize;
@@ -221,6 +228,23 @@ pub struct RobotState {
 /// Motion commands *start* a motion and return at once; completion is `state().moving ==
 /// false` (see [`wait_until_settled`]), or an error such as [`Error::ProtectiveStop`]. A new
 /// motion command replaces the one under way.
+///
+/// On the in-process mock, whose time passes only in [`Robot::wait`]:
+///
+/// ```
+/// use shelfbot::drivers::{mock::MockRobot, wait_until_settled, BasePose, Robot, SafetyMode};
+/// use std::time::Duration;
+/// let mut robot = MockRobot::new();
+/// let mut q = robot.state().unwrap().q;
+/// q[5] += 0.3;
+/// robot.move_j(&q, 1.0, 1.4).unwrap();
+/// assert!(robot.state().unwrap().moving);
+/// robot.move_base(&[BasePose { x: 1.0, y: 0.0, theta: 0.0 }], 0.5).unwrap();
+/// let st = wait_until_settled(&mut robot, Duration::from_secs(10), Duration::from_millis(10)).unwrap();
+/// assert!((st.q[5] - q[5]).abs() < 1e-9 && (st.base.x - 1.0).abs() < 1e-9);
+/// assert!(st.time > 1.9, "1 m at 0.5 m/s takes 2 s of simulated time: {}", st.time);
+/// assert_eq!(st.safety_mode, SafetyMode::Normal);
+/// ```
 pub trait Robot: Send {
     /// The backend's name (`mock`, `rtde://HOST`, ...).
     fn name(&self) -> &str;
@@ -241,6 +265,12 @@ pub trait Robot: Send {
     fn wait(&mut self, dt: Duration) -> Result<(), Error>;
     /// Recovers from a protective stop (unlock, re-upload the control script, ...).
     fn recover(&mut self) -> Result<(), Error>;
+    /// How long (wall-clock) to let pass before asking again after the link was lost: a real
+    /// connection needs time to come back (200 ms); a simulated one, whose time passes only in
+    /// [`Robot::wait`], none.
+    fn link_retry_delay(&self) -> Duration {
+        Duration::from_millis(200)
+    }
 }
 
 impl<R: Robot + ?Sized> Robot for Box<R> {
@@ -270,6 +300,9 @@ impl<R: Robot + ?Sized> Robot for Box<R> {
     }
     fn recover(&mut self) -> Result<(), Error> {
         (**self).recover()
+    }
+    fn link_retry_delay(&self) -> Duration {
+        (**self).link_retry_delay()
     }
 }
 

@@ -1,25 +1,37 @@
 //! The execution stage of a run: the plan runs as behaviour trees of the store skills
 //! ([`crate::skills::store`]) on the chosen robot, monitored against the live knowledge base
 //! and replanned after failures ([`crate::skills::exec`]).
+//!
+//! Owns building that robot: the in-process mock, with the scenario's `faults:` turned into
+//! driver faults ([`driver_faults`]), or a UR over RTDE with the items tracked around it (it
+//! applies the faults about the world only), placed at the robot's start.
+//!
+//! May depend on: skills (exec, store), drivers (the backends, the item tracker, faults),
+//! perception (ScanRow's look), planner, kb, scenario, and the pipeline's journal, knowledge
+//! and resume.
 
 use super::journal::{self, Checkpoint, Entry};
 use super::knowledge::StoreKnowledge;
 use super::resume::ResumePoint;
 use super::{Event, PipelineError};
+use crate::drivers::faults::Fault;
+use crate::drivers::items::{ItemTracker, WorldRobot};
 use crate::drivers::mock::MockRobot;
 use crate::drivers::native::{RtdeConfig, RtdeRobot};
-use crate::drivers::BasePose;
+use crate::drivers::{BasePose, Joints};
 use crate::perception::Detector;
 use crate::planner::ast::Domain;
 use crate::planner::{Plan, PlannerConfig};
 use crate::scenario::World;
-use crate::scenario::{Orientation, Scenario};
+use crate::scenario::{FaultSpec, Orientation, Scenario};
 use crate::skills::exec::{
-    execute_with, ActionRecord, ExecConfig, ExecError, ExecEvent, FailureRecord, GroundFact,
-    Interrupt, KnowledgeStore, Observation, ReplanRecord,
+    execute_with, ActionRecord, ExecConfig, ExecError, ExecEvent, ExecutionReport, FailureRecord,
+    GroundFact, Interrupt, KnowledgeStore, Observation, ReplanRecord,
 };
-use crate::skills::store::geometry::{ARM_MOUNT, TOOL_LENGTH};
-use crate::skills::store::{Backend, RowScan, Scanner, StoreCtx, StoreSkills, TraceSample};
+use crate::skills::store::geometry::{ARM_MOUNT, STOW, TOOL_LENGTH};
+use crate::skills::store::{
+    RowScan, Scanner, StoreCtx, StoreSkills, StoreSnapshot, TraceSample,
+};
 use nalgebra::Isometry3;
 use std::cell::RefCell;
 use std::collections::{BTreeMap, BTreeSet};
@@ -194,23 +206,63 @@ impl Journaled<'_, '_> {
 /// Tick period of the behaviour trees (robot time).
 const TICK: Duration = Duration::from_millis(10);
 
-/// The robot; a remote robot's dead-reckoned base starts at `base` (default: the scenario's
-/// start).
-fn backend(
-    scenario: &Scenario,
+/// The driver-level faults of a scenario's `faults:` (a `missing-item` from the start is no
+/// fault: the scenario's world leaves the item out).
+pub fn driver_faults(faults: &[FaultSpec]) -> Vec<Fault> {
+    faults
+        .iter()
+        .filter_map(|f| match f {
+            FaultSpec::GraspSlip { item, attempt } => Some(Fault::GraspSlip {
+                item: item.value.clone(),
+                attempt: *attempt,
+            }),
+            FaultSpec::BlockedCell { cell, from_action } => Some(Fault::BlockedCell {
+                cell: (cell.value[0], cell.value[1]),
+                from_action: *from_action,
+            }),
+            FaultSpec::ProtectiveStop { action, after } => Some(Fault::ProtectiveStopInAction {
+                action: action.value,
+                after: *after,
+            }),
+            FaultSpec::ConnectionDrop { time, calls } => Some(Fault::DisconnectAt {
+                time: *time,
+                calls: *calls,
+            }),
+            FaultSpec::MissingItem { item, from_action } => {
+                (*from_action > 0).then(|| Fault::ItemTaken {
+                    item: item.value.clone(),
+                    action: *from_action,
+                })
+            }
+        })
+        .collect()
+}
+
+/// The robot of `driver`, with its item world and the scenario's faults, its base at `base`
+/// and (on the mock, which is placed there) its arm at `q`.
+fn robot_on(
     driver: &DriverSpec,
-    base: Option<[f64; 3]>,
-) -> Result<Backend, PipelineError> {
+    faults: &[Fault],
+    base: [f64; 3],
+    q: Joints,
+) -> Result<Box<dyn WorldRobot>, PipelineError> {
+    let mount = Isometry3::translation(ARM_MOUNT[0], ARM_MOUNT[1], ARM_MOUNT[2]);
+    let tool = Isometry3::translation(0.0, 0.0, TOOL_LENGTH);
+    let base = BasePose {
+        x: base[0],
+        y: base[1],
+        theta: base[2],
+    };
     match driver {
-        DriverSpec::Mock => Ok(Backend::Mock(Box::new(
-            MockRobot::new()
-                .with_mount(Isometry3::translation(
-                    ARM_MOUNT[0],
-                    ARM_MOUNT[1],
-                    ARM_MOUNT[2],
-                ))
-                .with_tool(Isometry3::translation(0.0, 0.0, TOOL_LENGTH)),
-        ))),
+        DriverSpec::Mock => {
+            let mut m = MockRobot::new()
+                .with_mount(mount)
+                .with_tool(tool)
+                .with_faults(faults);
+            m.set_base(base);
+            m.set_q(q);
+            Ok(Box::new(m))
+        }
         DriverSpec::Rtde {
             host,
             rtde_port,
@@ -222,19 +274,10 @@ fn backend(
             cfg.dashboard_port = *dashboard_port;
             cfg.script_port = *script_port + 1;
             let mut robot = RtdeRobot::connect(cfg)?;
-            let start = base.unwrap_or_else(|| {
-                scenario
-                    .world
-                    .locations
-                    .get(&format!("{}-start", scenario.spec.robot.id))
-                    .map_or([0.0; 3], |l| l.stand)
-            });
-            robot.set_base(BasePose {
-                x: start[0],
-                y: start[1],
-                theta: start[2],
-            });
-            Ok(Backend::Remote(Box::new(robot)))
+            robot.set_base(base);
+            Ok(Box::new(
+                ItemTracker::new(robot, mount, tool).with_faults(faults),
+            ))
         }
     }
 }
@@ -253,10 +296,69 @@ pub fn execute(
     session: Session<'_>,
     on_event: &mut dyn FnMut(&Event),
 ) -> Result<Execution, PipelineError> {
-    // ScanRow looks with the perception stage: the store as the robot has left it is
-    // rendered and the row's boxes are detected (presence per slot, upright or lying).
-    // Only the scanned row is rendered and looked at (the camera sees one row), so a scan
-    // costs what the row holds, not what the store holds.
+    let scanner = row_scanner(scenario, detector);
+    let (ctx, mut skills) = skills_on_robot(scenario, domain, driver, scanner, session)?;
+    let mut knowledge = Journaled {
+        knowledge,
+        ctx: ctx.clone(),
+        journal: session.journal,
+    };
+    if let Some(c) = session.resume.and_then(|r| r.checkpoint.as_ref()) {
+        knowledge.knowledge.notes = c.notes.clone();
+    }
+    knowledge.checkpoint();
+    let cfg = ExecConfig {
+        max_replans: 5,
+        max_ticks_per_action: 200_000,
+        planner: planner.clone(),
+    };
+    let (plan, resumed) = match session.resume {
+        Some(r) => {
+            let (p, learnt) =
+                reobserve_and_plan(r, &mut skills, &mut knowledge, domain, plan, planner)?;
+            let steps = p.steps.iter().map(|s| s.to_string()).collect();
+            (p, Some((learnt, steps)))
+        }
+        None => (plan.clone(), None),
+    };
+    let mut report = execute_with(
+        domain,
+        &mut knowledge,
+        &plan,
+        &mut skills,
+        &cfg,
+        &mut |e| forward_event(session, e, on_event),
+    )?;
+    shift_report(session, &mut report);
+    let notes = knowledge.knowledge.notes;
+    let done = outcome(&ctx.borrow(), report, notes, resumed);
+    Ok(done)
+}
+
+/// Hands an executor event on as a run event (renumbered after a resume) and journals an
+/// action's start.
+fn forward_event(session: Session<'_>, e: ExecEvent<'_>, on_event: &mut dyn FnMut(&Event)) {
+    match e {
+        ExecEvent::Action(a) => on_event(&Event::Executed(shifted_action(session, a))),
+        ExecEvent::Failure(f) => on_event(&Event::Failure(shifted_failure(session, f))),
+        ExecEvent::Replan(r) => on_event(&Event::Replan(shifted_replan(session, r))),
+        ExecEvent::Started(step, plan_no) => {
+            if let Some(j) = session.journal {
+                j.append(&Entry::ActionStart {
+                    plan: plan_no + session.resume.map_or(0, |r| r.plan_offset()),
+                    action: step.to_string(),
+                    args: step.args.clone(),
+                });
+            }
+        }
+    }
+}
+
+/// ScanRow looks with the perception stage: the store as the robot has left it is rendered
+/// and the row's boxes are detected (presence per slot, upright or lying). Only the scanned row
+/// is rendered and looked at (the camera sees one row), so a scan costs what the row holds,
+/// not what the store holds.
+fn row_scanner(scenario: &Scenario, detector: &Detector) -> Scanner {
     let mut seen_from = Scenario {
         path: scenario.path.clone(),
         spec: scenario.spec.clone(),
@@ -265,7 +367,7 @@ pub fn execute(
     seen_from.spec.shelves.clear();
     seen_from.spec.items.clear();
     let detector = detector.clone();
-    let scanner: Scanner = Box::new(move |world: &World, row: &str| {
+    Box::new(move |world: &World, row: &str| {
         let view = world
             .row_view(row)
             .ok_or_else(|| format!("row `{row}` is not in the store"))?;
@@ -294,63 +396,13 @@ pub fn execute(
                 })
                 .collect(),
         })
-    });
-    let (ctx, mut skills) = skills_on_robot(scenario, domain, driver, scanner, session)?;
-    let mut knowledge = Journaled {
-        knowledge,
-        ctx: ctx.clone(),
-        journal: session.journal,
-    };
-    if let Some(c) = session.resume.and_then(|r| r.checkpoint.as_ref()) {
-        knowledge.knowledge.notes = c.notes.clone();
-    }
-    knowledge.checkpoint();
-    let cfg = ExecConfig {
-        max_replans: 5,
-        max_ticks_per_action: 200_000,
-        planner: planner.clone(),
-    };
-    let (plan, resumed) = match session.resume {
-        Some(r) => {
-            let (p, learnt) =
-                reobserve_and_plan(r, &mut skills, &mut knowledge, domain, plan, planner)?;
-            let steps = p.steps.iter().map(|s| s.to_string()).collect();
-            (p, Some((learnt, steps)))
-        }
-        None => (plan.clone(), None),
-    };
-    let offset = session.resume.map_or(0, |r| r.plan_offset());
-    let mut report = execute_with(
-        domain,
-        &mut knowledge,
-        &plan,
-        &mut skills,
-        &cfg,
-        &mut |e| match e {
-            ExecEvent::Action(a) => on_event(&Event::Executed(shifted_action(session, a))),
-            ExecEvent::Failure(f) => on_event(&Event::Failure(shifted_failure(session, f))),
-            ExecEvent::Replan(r) => on_event(&Event::Replan(shifted_replan(session, r))),
-            ExecEvent::Started(step, plan_no) => {
-                if let Some(j) = session.journal {
-                    j.append(&Entry::ActionStart {
-                        plan: plan_no + offset,
-                        action: step.to_string(),
-                        args: step.args.clone(),
-                    });
-                }
-            }
-        },
-    )?;
-    shift_report(session, &mut report);
-    let notes = knowledge.knowledge.notes;
-    let done = outcome(&ctx.borrow(), report, notes, resumed);
-    Ok(done)
+    })
 }
 
 /// The execution's outcome: the executor's report and the store as the skills left it.
 fn outcome(
     c: &StoreCtx,
-    report: crate::skills::exec::ExecutionReport,
+    report: ExecutionReport,
     notes: Vec<String>,
     resumed: Option<(Vec<String>, Vec<String>)>,
 ) -> Execution {
@@ -387,9 +439,11 @@ fn skills_on_robot(
         .resume
         .and_then(|r| r.checkpoint.as_ref())
         .and_then(|c| c.world.as_ref());
-    let robot = backend(scenario, driver, snapshot.map(|w| w.base))?;
+    let robot_id = &scenario.spec.robot.id;
+    let (base, q) = start_pose(&scenario.world, robot_id, snapshot);
+    let robot = robot_on(driver, &driver_faults(&scenario.spec.faults), base, q)?;
     let ctx = Rc::new(RefCell::new(
-        StoreCtx::new(scenario, robot).with_scanner(scanner),
+        StoreCtx::new(scenario.world.clone(), robot_id, robot).with_scanner(scanner),
     ));
     if let Some(w) = snapshot {
         ctx.borrow_mut().restore(w);
@@ -401,8 +455,23 @@ fn skills_on_robot(
     Ok((ctx, skills))
 }
 
+/// Where the robot starts: its base at `{robot}-start` and the arm stowed, or, on a resumed
+/// run, where the last checkpoint left them.
+fn start_pose(world: &World, robot_id: &str, snapshot: Option<&StoreSnapshot>) -> ([f64; 3], Joints) {
+    match snapshot {
+        Some(w) => (w.base, w.q),
+        None => {
+            let start = world
+                .locations
+                .get(&format!("{robot_id}-start"))
+                .map_or([0.0; 3], |l| l.stand);
+            (start, STOW)
+        }
+    }
+}
+
 /// Renumbers the records of a resumed part to follow the earlier parts.
-fn shift_report(session: Session<'_>, report: &mut crate::skills::exec::ExecutionReport) {
+fn shift_report(session: Session<'_>, report: &mut ExecutionReport) {
     for a in &mut report.actions {
         *a = shifted_action(session, a);
     }

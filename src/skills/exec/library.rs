@@ -1,4 +1,7 @@
-//! The one place that maps PDDL actions to behaviour trees, and the [`SkillSet`]s built on it.
+//! The one place that maps PDDL actions to behaviour trees ([`ACTION_TREES`], [`ActionTrees`]),
+//! and the [`SkillSet`]s built on it ([`BtSkills`], [`ScriptedSkills`]).
+//!
+//! May depend on: skills::bt, planner (the domain, plan steps).
 
 use super::{Diagnosis, ExecError, FailureKind, Observation, Outcome, SkillSet};
 use crate::planner::ast::Domain;
@@ -64,29 +67,22 @@ type AdvanceFn = Box<dyn FnMut() -> Result<(), String>>;
 type DiagnoseFn = Box<dyn FnMut(&PlanStep, Outcome<'_>) -> Diagnosis>;
 type RecoverFn = Box<dyn FnMut(FailureKind) -> Result<bool, ExecError>>;
 
-/// A [`SkillSet`] over a factory in which the skill nodes are registered: it builds the
-/// action's tree from [`ACTION_TREES`] with the arguments on the blackboard, advances the
-/// injected clock between ticks, and hands diagnosis and recovery to the caller's hooks.
-pub struct BtSkills {
+/// The trees of a domain's actions: [`ACTION_TREES`] on a factory in which the skill nodes are
+/// registered, each tree's blackboard holding the action's arguments under its PDDL parameter
+/// names, on an injected clock.
+pub struct ActionTrees {
     factory: Factory,
     params: BTreeMap<String, Vec<String>>,
     clock: Rc<ManualClock>,
-    dt: Duration,
-    advance: AdvanceFn,
-    diagnose: DiagnoseFn,
-    recover: RecoverFn,
-    observations: Rc<RefCell<Observation>>,
 }
 
-impl BtSkills {
-    /// Skills over `factory` (skill nodes registered) for `domain`'s actions. `observations`
-    /// is where skill nodes (ScanRow) put what they saw.
+impl ActionTrees {
+    /// [`ACTION_TREES`] on `factory` (skill nodes registered) for `domain`'s actions, every
+    /// tree on `clock`.
     pub fn new(
         mut factory: Factory,
         domain: &Domain,
         clock: Rc<ManualClock>,
-        dt: Duration,
-        observations: Rc<RefCell<Observation>>,
     ) -> Result<Self, ExecError> {
         factory.register_xml("ACTION_TREES", ACTION_TREES)?;
         let params = domain
@@ -99,10 +95,81 @@ impl BtSkills {
                 )
             })
             .collect();
-        Ok(BtSkills {
+        Ok(ActionTrees {
             factory,
             params,
             clock,
+        })
+    }
+
+    /// Whether `step` has a tree: an action of the domain with a subtree in [`ACTION_TREES`].
+    pub fn check(&self, step: &PlanStep) -> Result<(), ExecError> {
+        self.params_of(step).map(drop)
+    }
+
+    fn params_of(&self, step: &PlanStep) -> Result<&[String], ExecError> {
+        let params = self
+            .params
+            .get(&step.action)
+            .ok_or_else(|| ExecError::NoSkill {
+                action: step.action.clone(),
+                reason: "not an action of the domain".into(),
+            })?;
+        if !self.factory.tree_ids().contains(&step.action) {
+            return Err(ExecError::NoSkill {
+                action: step.action.clone(),
+                reason: "no subtree in ACTION_TREES".into(),
+            });
+        }
+        Ok(params)
+    }
+
+    /// The tree of `step`, its arguments on a fresh blackboard.
+    pub fn tree(&self, step: &PlanStep) -> Result<Tree, ExecError> {
+        let params = self.params_of(step)?;
+        let bb = Blackboard::new();
+        for (p, a) in params.iter().zip(&step.args) {
+            bb.set_named(p, a.clone());
+        }
+        let clock: Rc<dyn crate::skills::bt::Clock> = self.clock.clone();
+        Ok(self.factory.create_tree(&step.action, bb, clock)?)
+    }
+
+    /// Lets `dt` pass on the trees' clock.
+    pub fn advance(&self, dt: Duration) {
+        self.clock.advance(dt);
+    }
+
+    /// The factory (to add substitutions, e.g. for injected faults).
+    pub fn factory_mut(&mut self) -> &mut Factory {
+        &mut self.factory
+    }
+}
+
+/// A [`SkillSet`] over a factory in which the skill nodes are registered: it builds the
+/// action's tree from [`ACTION_TREES`] with the arguments on the blackboard, advances the
+/// injected clock between ticks, and hands diagnosis and recovery to the caller's hooks.
+pub struct BtSkills {
+    trees: ActionTrees,
+    dt: Duration,
+    advance: AdvanceFn,
+    diagnose: DiagnoseFn,
+    recover: RecoverFn,
+    observations: Rc<RefCell<Observation>>,
+}
+
+impl BtSkills {
+    /// Skills over `factory` (skill nodes registered) for `domain`'s actions. `observations`
+    /// is where skill nodes (ScanRow) put what they saw.
+    pub fn new(
+        factory: Factory,
+        domain: &Domain,
+        clock: Rc<ManualClock>,
+        dt: Duration,
+        observations: Rc<RefCell<Observation>>,
+    ) -> Result<Self, ExecError> {
+        Ok(BtSkills {
+            trees: ActionTrees::new(factory, domain, clock)?,
             dt,
             advance: Box::new(|| Ok(())),
             diagnose: Box::new(|_, o| default_diagnosis(o)),
@@ -137,7 +204,7 @@ impl BtSkills {
 
     /// The factory (to add substitutions, e.g. for injected faults).
     pub fn factory_mut(&mut self) -> &mut Factory {
-        &mut self.factory
+        self.trees.factory_mut()
     }
 }
 
@@ -181,29 +248,11 @@ pub fn failed_nodes(t: &Tree) -> String {
 
 impl SkillSet for BtSkills {
     fn tree(&mut self, step: &PlanStep) -> Result<Tree, ExecError> {
-        let params = self
-            .params
-            .get(&step.action)
-            .ok_or_else(|| ExecError::NoSkill {
-                action: step.action.clone(),
-                reason: "not an action of the domain".into(),
-            })?;
-        if !self.factory.tree_ids().contains(&step.action) {
-            return Err(ExecError::NoSkill {
-                action: step.action.clone(),
-                reason: "no subtree in ACTION_TREES".into(),
-            });
-        }
-        let bb = Blackboard::new();
-        for (p, a) in params.iter().zip(&step.args) {
-            bb.set_named(p, a.clone());
-        }
-        let clock: Rc<dyn crate::skills::bt::Clock> = self.clock.clone();
-        Ok(self.factory.create_tree(&step.action, bb, clock)?)
+        self.trees.tree(step)
     }
 
     fn advance(&mut self) -> Result<(), String> {
-        self.clock.advance(self.dt);
+        self.trees.advance(self.dt);
         (self.advance)()
     }
 

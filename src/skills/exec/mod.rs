@@ -30,7 +30,9 @@ mod interrupt;
 mod library;
 
 pub use interrupt::Interrupt;
-pub use library::{default_diagnosis, failed_nodes, BtSkills, ScriptedSkills, ACTION_TREES};
+pub use library::{
+    default_diagnosis, failed_nodes, ActionTrees, BtSkills, ScriptedSkills, ACTION_TREES,
+};
 
 use crate::planner::ast::{Atom, Domain, Ident, InitEntry, Problem, Term};
 use crate::planner::{

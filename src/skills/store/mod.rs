@@ -2,19 +2,19 @@
 //!
 //! The behaviour-tree nodes that carry out the PDDL actions in a store — `NavigateTo`,
 //! `PickUp`, `PutDown`, `Realign`, `ScanRow` ([`register_store_nodes`]) — written once against
-//! [`crate::drivers::Robot`], so they run on the in-process kinematic mock, the native
-//! RTDE client or ur_rtde alike. [`StoreSkills`] is the [`SkillSet`] the executor
-//! ([`super::exec`]) drives: it builds each action's tree from [`super::exec::ACTION_TREES`],
-//! lets simulated (or real) time pass between ticks, injects the scenario's `faults:` into the
-//! mock, explains failures from what the robot sees, and recovers (unlock a protective stop,
+//! [`crate::drivers::Robot`] and [`crate::drivers::items::ItemWorld`] (what only a simulation or item tracking can
+//! tell: where the items are, which one the gripper holds), so they run unchanged on the
+//! in-process kinematic mock, the native RTDE client or ur_rtde (the last two with the items
+//! tracked by [`crate::drivers::items::ItemTracker`]). [`StoreSkills`] is the [`SkillSet`] the
+//! executor ([`super::exec`]) drives: it builds each action's tree from
+//! [`super::exec::ACTION_TREES`], lets simulated (or real) time pass between ticks, tells the
+//! world which plan action starts (the faults counted in actions fire there, in the world, not
+//! here), explains failures from what the robot sees, and recovers (unlock a protective stop,
 //! wait out a dropped connection).
 //!
-//! Where the backend does not know the items (a real UR over RTDE, or `shelfbot mock-ur`), the
-//! items are tracked here: an item is grasped when the fingers close at its grasp point and
-//! stays where the fingers open.
-//!
-//! May depend on: drivers (the `Robot` trait, the mock), skills::{bt, exec, motion}, scenario
-//! (store geometry), planner (plan steps).
+//! May depend on: drivers (the `Robot` and `ItemWorld` traits), skills::{bt, exec, motion},
+//! scenario (store geometry: `World`, `Orientation`, `Location`), planner (plan steps, the
+//! domain).
 
 pub mod geometry;
 mod nodes;
@@ -23,30 +23,21 @@ mod snapshot;
 pub use nodes::register_store_nodes;
 pub use snapshot::{stand_still, ItemSnapshot, StoreSnapshot, STILL_QD, STILL_TIMEOUT, STOP_DECEL};
 
-use super::bt::{Blackboard, Factory, ManualClock};
+use super::bt::Tree;
 use super::exec::{
-    default_diagnosis, Diagnosis, ExecError, FailureKind, Interrupt, Observation, Outcome,
-    SkillSet, ACTION_TREES,
+    default_diagnosis, ActionTrees, Diagnosis, ExecError, FailureKind, Interrupt, Observation,
+    Outcome, SkillSet,
 };
-use crate::drivers::mock::{Fault, MockRobot};
-use crate::drivers::{BasePose, Error as DriverError, Joints, Robot, RobotState, SafetyMode};
+use crate::drivers::items::{PlacedItem, WorldRobot};
+use crate::drivers::{Error as DriverError, Joints, Robot, RobotState, SafetyMode};
 use crate::planner::PlanStep;
-use crate::scenario::{FaultSpec, Orientation, Scenario, World};
+use crate::scenario::{Location, Orientation, World};
 use crate::skills::motion::nav::{Cell, OccupancyGrid};
-use nalgebra::Isometry3;
 use serde::Serialize;
 use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::rc::Rc;
 use std::time::Duration;
-
-/// The robot behind the skills.
-pub enum Backend {
-    /// The in-process kinematic mock: it knows the items (grasps, drops) and takes faults.
-    Mock(Box<MockRobot>),
-    /// Any other [`Robot`] (RTDE client, ur_rtde): items are tracked by the skills.
-    Remote(Box<dyn Robot>),
-}
 
 /// One sample of the robot's motion, for the report's plots.
 #[derive(Debug, Clone, Serialize)]
@@ -61,30 +52,19 @@ pub struct TraceSample {
     pub qd: Joints,
 }
 
-/// The skills' shared state: the robot, the store geometry, item tracking, the navigation map
-/// as the robot knows it, the injected faults.
+/// The skills' shared state: the robot with its item world, the store geometry, how the
+/// items stand, the navigation map as the robot knows it, the plan's progress.
 pub struct StoreCtx {
     /// Store geometry (rows, slots, locations, map).
     pub world: World,
-    backend: Backend,
-    /// Bottom centres of items the backend does not track (Remote).
-    tracked: BTreeMap<String, [f64; 3]>,
-    tracked_held: Option<String>,
+    robot: Box<dyn WorldRobot>,
     /// How each item stands now.
     orientation: BTreeMap<String, Orientation>,
     /// The map as the robot knows it (static map plus obstacles it has met).
     known: OccupancyGrid,
-    /// Cells that really are blocked, from which action on (faults).
-    blocked: Vec<(Cell, usize)>,
-    grasp_slips: Vec<(String, usize)>,
-    stops: Vec<(usize, f64)>,
-    drops: Vec<(f64, usize, bool)>,
-    /// Items taken away when an action starts.
-    vanish: Vec<(String, usize)>,
     /// Plan actions started so far over the run (1-based number of the current one).
     action_no: usize,
     pick_attempts: BTreeMap<String, usize>,
-    closes: usize,
     /// The last skill failure, for the diagnosis.
     failure: Option<Diagnosis>,
     observations: Observation,
@@ -103,41 +83,12 @@ pub struct StoreCtx {
 const TRACE_DT: f64 = 0.1;
 
 impl StoreCtx {
-    /// The skills' state for `scenario` on `backend`. On the mock, the scenario's items are
-    /// put into its world (items with a `missing-item` fault are left out) and the robot is
-    /// placed at its start, arm stowed.
-    pub fn new(scenario: &Scenario, backend: Backend) -> Self {
-        let world = scenario.world.clone();
-        let mut backend = backend;
-        let start = world
-            .locations
-            .get(&format!("{}-start", scenario.spec.robot.id))
-            .map_or([0.0; 3], |l| l.stand);
-        let mut tracked = BTreeMap::new();
-        if let Backend::Mock(m) = &mut backend {
-            m.set_base(BasePose {
-                x: start[0],
-                y: start[1],
-                theta: start[2],
-            });
-            m.set_q(geometry::STOW);
-        }
-        for it in world.items.iter().filter(|i| i.present) {
-            match &mut backend {
-                Backend::Mock(m) => {
-                    let c = [
-                        it.position[0],
-                        it.position[1],
-                        it.position[2] + it.size[2] / 2.0,
-                    ];
-                    m.add_item(&it.id, c, it.size);
-                }
-                Backend::Remote(_) => {
-                    tracked.insert(it.id.clone(), it.position);
-                }
-            }
-        }
-        let mut ctx = StoreCtx {
+    /// The skills' state for the store `world` and robot `robot_id` on `robot`, which whoever
+    /// built it has put at its start: the world's items that are present are put into the
+    /// robot's item world.
+    pub fn new(world: World, robot_id: &str, mut robot: Box<dyn WorldRobot>) -> Self {
+        robot.set_items(&present_items(&world), None);
+        StoreCtx {
             known: OccupancyGrid {
                 width: world.width,
                 height: world.height,
@@ -150,46 +101,18 @@ impl StoreCtx {
                 .map(|i| (i.id.clone(), i.orientation))
                 .collect(),
             world,
-            backend,
-            tracked,
-            tracked_held: None,
-            blocked: Vec::new(),
-            grasp_slips: Vec::new(),
-            stops: Vec::new(),
-            drops: Vec::new(),
-            vanish: Vec::new(),
+            robot,
             action_no: 0,
             pick_attempts: BTreeMap::new(),
-            closes: 0,
             failure: None,
             observations: Observation::default(),
             trace: Vec::new(),
             last_sample: f64::NEG_INFINITY,
-            robot_id: scenario.spec.robot.id.clone(),
+            robot_id: robot_id.to_string(),
             nav_goal: None,
             last_time: 0.0,
             scanner: None,
-        };
-        for f in &scenario.spec.faults {
-            match f {
-                FaultSpec::GraspSlip { item, attempt } => {
-                    ctx.grasp_slips.push((item.value.clone(), *attempt))
-                }
-                FaultSpec::BlockedCell { cell, from_action } => ctx
-                    .blocked
-                    .push(((cell.value[0], cell.value[1]), *from_action)),
-                FaultSpec::ProtectiveStop { action, after } => {
-                    ctx.stops.push((action.value, *after))
-                }
-                FaultSpec::ConnectionDrop { time, calls } => ctx.drops.push((*time, *calls, false)),
-                FaultSpec::MissingItem { item, from_action } => {
-                    if *from_action > 0 {
-                        ctx.vanish.push((item.value.clone(), *from_action));
-                    }
-                }
-            }
         }
-        ctx
     }
 
     /// `ScanRow` looks with `scanner` (perception on an image of the row) instead of reading
@@ -245,44 +168,7 @@ impl StoreCtx {
 
     /// The robot.
     pub fn robot(&mut self) -> &mut dyn Robot {
-        match &mut self.backend {
-            Backend::Mock(m) => m,
-            Backend::Remote(r) => r.as_mut(),
-        }
-    }
-
-    /// The mock, when the backend is one.
-    pub fn mock(&mut self) -> Option<&mut MockRobot> {
-        match &mut self.backend {
-            Backend::Mock(m) => Some(m),
-            Backend::Remote(_) => None,
-        }
-    }
-
-    /// World pose of the arm's base.
-    pub fn arm_base_world(&mut self) -> Result<Isometry3<f64>, DriverError> {
-        if let Backend::Mock(m) = &self.backend {
-            return Ok(m.arm_base_world());
-        }
-        let b = self.robot().state()?.base;
-        let m = geometry::ARM_MOUNT;
-        Ok(Isometry3::new(
-            nalgebra::Vector3::new(b.x, b.y, 0.0),
-            nalgebra::Vector3::z() * b.theta,
-        ) * Isometry3::translation(m[0], m[1], m[2]))
-    }
-
-    /// World pose of the finger point (the grasp centre between the fingers).
-    pub fn finger_world(&mut self) -> Result<Isometry3<f64>, DriverError> {
-        if let Backend::Mock(m) = &self.backend {
-            return Ok(m.tcp_world_iso());
-        }
-        let base = self.arm_base_world()?;
-        let tcp = self.robot().state()?.tcp_pose;
-        // a controller reports the flange when no TCP offset is set: add the gripper
-        Ok(base
-            * crate::math::pose_from_ur(&tcp)
-            * Isometry3::translation(0.0, 0.0, geometry::TOOL_LENGTH))
+        &mut *self.robot
     }
 
     /// The item's size as it stands now (w along the row, d, h).
@@ -305,18 +191,24 @@ impl StoreCtx {
     /// Bottom centre of an item in the world now (`None`: not in the store).
     pub fn item_bottom(&self, item: &str) -> Option<[f64; 3]> {
         let h = self.size_now(item)[2];
-        match &self.backend {
-            Backend::Mock(m) => m.item_position(item).map(|c| [c[0], c[1], c[2] - h / 2.0]),
-            Backend::Remote(_) => self.tracked.get(item).copied(),
-        }
+        self.robot
+            .item_centre(item)
+            .map(|c| [c[0], c[1], c[2] - h / 2.0])
+    }
+
+    /// Bottom centres of the items other than `item` that are in the store.
+    fn bottoms_except(&self, item: &str) -> Vec<[f64; 3]> {
+        self.world
+            .items
+            .iter()
+            .filter(|i| i.id != item)
+            .filter_map(|i| self.item_bottom(&i.id))
+            .collect()
     }
 
     /// The item in the gripper now.
     pub fn held(&mut self) -> Option<String> {
-        match &mut self.backend {
-            Backend::Mock(m) => m.state().ok().and_then(|s| s.gripper.holding),
-            Backend::Remote(_) => self.tracked_held.clone(),
-        }
+        self.robot.held_item()
     }
 
     /// The location (row id or buffer id) an item stands in now.
@@ -360,11 +252,8 @@ impl StoreCtx {
     /// Whether a truly blocked cell, active now and not yet known, lies at world (x, y).
     fn newly_blocked_at(&self, x: f64, y: f64) -> Option<Cell> {
         let c = self.known.cell_of(x, y)?;
-        self.blocked
-            .iter()
-            .find(|(b, from)| *b == c && self.action_no >= *from)
-            .filter(|(b, _)| !self.known.occupied(b.0 as i64, b.1 as i64))
-            .map(|(b, _)| *b)
+        (self.robot.cell_blocked(c, self.action_no) && !self.known.occupied(c.0 as i64, c.1 as i64))
+            .then_some(c)
     }
 
     fn learn_blocked(&mut self, c: Cell) {
@@ -433,7 +322,7 @@ impl StoreCtx {
     }
 
     fn location_of_base(&self, st: &RobotState) -> Option<String> {
-        let near = |l: &crate::scenario::Location| {
+        let near = |l: &Location| {
             (l.stand[0] - st.base.x).hypot(l.stand[1] - st.base.y) < 0.15
         };
         if let Some(g) = self
@@ -483,13 +372,29 @@ pub type Scanner = Box<dyn FnMut(&World, &str) -> Result<RowScan, String>>;
 /// The shared handle the nodes hold.
 pub type Shared = Rc<RefCell<StoreCtx>>;
 
-/// The [`SkillSet`] of a store run: trees from [`ACTION_TREES`] over the store nodes, the
-/// robot stepped between ticks, faults injected, failures diagnosed from what the robot sees.
+/// The world's items that are present, as boxes (centre, size).
+fn present_items(world: &World) -> Vec<PlacedItem> {
+    world
+        .items
+        .iter()
+        .filter(|i| i.present)
+        .map(|it| PlacedItem {
+            id: it.id.clone(),
+            centre: [
+                it.position[0],
+                it.position[1],
+                it.position[2] + it.size[2] / 2.0,
+            ],
+            size: it.size,
+        })
+        .collect()
+}
+
+/// The [`SkillSet`] of a store run: trees from [`super::exec::ACTION_TREES`] over the store
+/// nodes, the robot stepped between ticks, failures diagnosed from what the robot sees.
 pub struct StoreSkills {
     ctx: Shared,
-    factory: Factory,
-    params: BTreeMap<String, Vec<String>>,
-    clock: Rc<ManualClock>,
+    trees: ActionTrees,
     dt: Duration,
     interrupt: Option<Interrupt>,
 }
@@ -501,24 +406,11 @@ impl StoreSkills {
         domain: &crate::planner::ast::Domain,
         dt: Duration,
     ) -> Result<Self, ExecError> {
-        let mut factory = Factory::with_builtins();
+        let mut factory = super::bt::Factory::with_builtins();
         register_store_nodes(&mut factory, &ctx);
-        factory.register_xml("ACTION_TREES", ACTION_TREES)?;
-        let params = domain
-            .actions
-            .iter()
-            .map(|a| {
-                (
-                    a.name.name.clone(),
-                    a.params.iter().map(|p| p.name.name.clone()).collect(),
-                )
-            })
-            .collect();
         Ok(StoreSkills {
             ctx,
-            factory,
-            params,
-            clock: Rc::new(ManualClock::default()),
+            trees: ActionTrees::new(factory, domain, Default::default())?,
             dt,
             interrupt: None,
         })
@@ -538,94 +430,72 @@ impl StoreSkills {
     }
 }
 
+/// How often and how far apart [`StoreSkills`] tries to unlock a protective stop (a
+/// controller refuses within 5 s of the stop: 30 tries 0.5 s apart) and to reach a lost link.
+const UNLOCK_TRIES: usize = 30;
+const UNLOCK_POLL: Duration = Duration::from_millis(500);
+const RECONNECT_TRIES: usize = 50;
+
+impl StoreCtx {
+    /// Plan action number `action_no + 1` starts: the world learns it (faults counted in
+    /// actions fire there), the last failure is forgotten.
+    fn start_action(&mut self) {
+        self.action_no += 1;
+        self.failure = None;
+        let n = self.action_no;
+        self.robot.action_started(n);
+    }
+
+    /// Unlocks a protective stop: whether the robot is out of it.
+    fn unlock(&mut self) -> bool {
+        for _ in 0..UNLOCK_TRIES {
+            let stopped = self
+                .robot()
+                .state()
+                .map(|s| s.safety_mode == SafetyMode::ProtectiveStop)
+                .unwrap_or(true);
+            if !stopped || self.robot().recover().is_ok() {
+                return true;
+            }
+            let _ = self.robot().wait(UNLOCK_POLL);
+        }
+        false
+    }
+
+    /// Waits for a lost link: whether the robot answers again.
+    fn reconnect(&mut self) -> bool {
+        for _ in 0..RECONNECT_TRIES {
+            if self.robot().state().is_ok() {
+                return true;
+            }
+            std::thread::yield_now();
+            let pause = self.robot.link_retry_delay();
+            if !pause.is_zero() {
+                std::thread::sleep(pause);
+            }
+        }
+        false
+    }
+}
+
 impl SkillSet for StoreSkills {
-    fn tree(&mut self, step: &PlanStep) -> Result<super::bt::Tree, ExecError> {
-        let params = self
-            .params
-            .get(&step.action)
-            .ok_or_else(|| ExecError::NoSkill {
-                action: step.action.clone(),
-                reason: "not an action of the domain".into(),
-            })?;
-        if !self.factory.tree_ids().contains(&step.action) {
-            return Err(ExecError::NoSkill {
-                action: step.action.clone(),
-                reason: "no subtree in ACTION_TREES".into(),
-            });
-        }
-        {
-            let mut c = self.ctx.borrow_mut();
-            c.action_no += 1;
-            c.failure = None;
-            let n = c.action_no;
-            let stops: Vec<f64> = c
-                .stops
-                .iter()
-                .filter(|(a, _)| *a == n)
-                .map(|(_, after)| *after)
-                .collect();
-            let gone: Vec<String> = c
-                .vanish
-                .iter()
-                .filter(|(_, a)| *a == n)
-                .map(|(i, _)| i.clone())
-                .collect();
-            for i in gone {
-                tracing::info!(item = %i, action = n, "fault: item taken away");
-                match &mut c.backend {
-                    Backend::Mock(m) => {
-                        m.remove_item(&i);
-                    }
-                    Backend::Remote(_) => {
-                        c.tracked.remove(&i);
-                    }
-                }
-            }
-            if let Some(m) = c.mock() {
-                let now = m.time();
-                for after in stops {
-                    tracing::info!(action = n, after, "fault: protective stop");
-                    m.inject(Fault::ProtectiveStopAt { time: now + after });
-                }
-            }
-        }
-        let bb = Blackboard::new();
-        for (p, a) in params.iter().zip(&step.args) {
-            bb.set_named(p, a.clone());
-        }
-        let clock: Rc<dyn super::bt::Clock> = self.clock.clone();
-        Ok(self.factory.create_tree(&step.action, bb, clock)?)
+    fn tree(&mut self, step: &PlanStep) -> Result<Tree, ExecError> {
+        self.trees.check(step)?;
+        self.ctx.borrow_mut().start_action();
+        self.trees.tree(step)
     }
 
     fn advance(&mut self) -> Result<(), String> {
-        self.clock.advance(self.dt);
+        self.trees.advance(self.dt);
         let mut c = self.ctx.borrow_mut();
-        let dt = self.dt;
-        if let Some(m) = c.mock() {
-            let now = m.time();
-            let mut inject = Vec::new();
-            for d in c.drops.iter_mut().filter(|d| !d.2 && now >= d.0) {
-                d.2 = true;
-                inject.push(d.1);
-            }
-            if let Some(m) = c.mock() {
-                for calls in inject {
-                    tracing::info!(time = now, calls, "fault: connection drop");
-                    m.inject(Fault::Disconnect { calls });
-                }
-            }
-        }
-        let r = c.robot().wait(dt).map_err(|e| e.to_string());
-        if r.is_err() {
-            if let Err(e) = &r {
-                c.fail(
-                    FailureKind::ConnectionLost,
-                    format!("robot link: {e}"),
-                    Observation::default(),
-                );
-            }
-        } else {
-            c.sample();
+        let r = c.robot().wait(self.dt).map_err(|e| e.to_string());
+        match &r {
+            Err(e) => c.fail(
+                FailureKind::ConnectionLost,
+                format!("robot link: {e}"),
+                Observation::default(),
+            ),
+            Ok(()) => c.sample(),
         }
         r
     }
@@ -654,43 +524,9 @@ impl SkillSet for StoreSkills {
 
     fn recover(&mut self, kind: FailureKind) -> Result<bool, ExecError> {
         let mut c = self.ctx.borrow_mut();
-        let poll = Duration::from_millis(500);
         let ok = match kind {
-            FailureKind::ProtectiveStop => {
-                // A controller refuses the unlock within 5 s of the stop: retry for 15 s.
-                let mut ok = false;
-                for _ in 0..30 {
-                    let stopped = c
-                        .robot()
-                        .state()
-                        .map(|s| s.safety_mode == SafetyMode::ProtectiveStop)
-                        .unwrap_or(true);
-                    if !stopped {
-                        ok = true;
-                        break;
-                    }
-                    if c.robot().recover().is_ok() {
-                        ok = true;
-                        break;
-                    }
-                    let _ = c.robot().wait(poll);
-                }
-                ok
-            }
-            FailureKind::ConnectionLost => {
-                let mut ok = false;
-                for _ in 0..50 {
-                    if c.robot().state().is_ok() {
-                        ok = true;
-                        break;
-                    }
-                    std::thread::yield_now();
-                    if !matches!(c.backend, Backend::Mock(_)) {
-                        std::thread::sleep(Duration::from_millis(200));
-                    }
-                }
-                ok
-            }
+            FailureKind::ProtectiveStop => c.unlock(),
+            FailureKind::ConnectionLost => c.reconnect(),
             _ => true,
         };
         if ok {

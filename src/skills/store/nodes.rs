@@ -1,17 +1,21 @@
-//! The store skill nodes: each a stateful action that runs a short list of stages (gripper,
-//! joint moves, base path, checks) on the robot, one stage after the other as the robot
-//! settles, and stops the robot when halted.
+//! The store skill nodes: each a stateful action that plans a short list of stages (gripper,
+//! joint moves, base path, checks) when it starts, runs them on the robot one after the other
+//! as the robot settles, and stops the robot when halted. The nodes see the robot only
+//! through [`crate::drivers::Robot`] and [`crate::drivers::items::ItemWorld`].
+//!
+//! May depend on: drivers (the traits), skills::{bt, exec, motion}, scenario (store geometry:
+//! `Orientation`).
 
 use super::geometry::{
     grasp_pose, ik_chain, offset, turn_about_tool, HOVER, LIFT, PRE_GRASP, STOW,
 };
-use super::{Backend, RowScan, Shared, StoreCtx};
-use crate::drivers::{BasePose, GripperCommand, Joints, SafetyMode};
+use super::{RowScan, Shared, StoreCtx};
+use crate::drivers::{BasePose, GripperCommand, Joints, RobotState, SafetyMode};
 use crate::scenario::Orientation;
 use crate::skills::bt::{BtError, Factory, Ports, StatefulAction, Status};
 use crate::skills::exec::{FailureKind, Observation};
 use crate::skills::motion::nav::{plan_path, smooth_path};
-use nalgebra::Vector3;
+use nalgebra::{Isometry3, Vector3};
 use std::time::Duration;
 
 /// Joint speed and acceleration for arm moves (rad/s, rad/s²).
@@ -89,52 +93,44 @@ impl Staged {
         Status::Failure
     }
 
+    /// [`Self::fail`] as a [`NoStart`], with nothing observed.
+    fn refuse(&self, c: &mut StoreCtx, kind: FailureKind, detail: String) -> NoStart {
+        NoStart::Done(self.fail(c, kind, detail, Observation::default()))
+    }
+
+    /// The robot's state; unreadable, a node error.
+    fn state(&self, c: &mut StoreCtx) -> Result<RobotState, BtError> {
+        c.robot().state().map_err(|e| node_err(self.name, e.to_string()))
+    }
+
+    /// The arm's base frame in the world; unknown, a node error.
+    fn arm_base(&self, c: &mut StoreCtx) -> Result<Isometry3<f64>, BtError> {
+        c.robot
+            .arm_base_pose()
+            .map_err(|e| node_err(self.name, e.to_string()))
+    }
+
+    /// The gripper must hold `item`: else a grasp slip (it was lost on the way).
+    fn expect_held(&self, c: &mut StoreCtx, item: &str) -> Result<(), NoStart> {
+        if c.held().as_deref() == Some(item) {
+            return Ok(());
+        }
+        let h = c.held();
+        Err(self.refuse(
+            c,
+            FailureKind::GraspSlip,
+            format!("{}: the gripper holds {h:?}, not `{item}`", self.name),
+        ))
+    }
+
     /// Runs stages until one is under way or all are done.
     fn step(&mut self) -> Result<Status, BtError> {
         let ctx = self.ctx.clone();
         let mut c = ctx.borrow_mut();
         loop {
             if self.waiting {
-                let st = match c.robot().state() {
-                    Ok(s) => s,
-                    Err(e) => {
-                        c.fail_driver(self.name, &e);
-                        return Ok(Status::Failure);
-                    }
-                };
-                if st.safety_mode == SafetyMode::ProtectiveStop {
-                    return Ok(self.fail(
-                        &mut c,
-                        FailureKind::ProtectiveStop,
-                        format!("{}: the arm went into a protective stop", self.name),
-                        Observation::default(),
-                    ));
-                }
-                if !self.path.is_empty() {
-                    if let Some(cell) = self.obstacle_ahead(&c, &st.base) {
-                        let _ = c.robot().move_base(&[], BASE_SPEED);
-                        c.learn_blocked(cell);
-                        return Ok(self.fail(
-                            &mut c,
-                            FailureKind::AisleBlocked,
-                            format!(
-                                "{}: the aisle is blocked at cell ({}, {}); the base stopped at ({:.2}, {:.2})",
-                                self.name, cell.0, cell.1, st.base.x, st.base.y
-                            ),
-                            Observation::default(),
-                        ));
-                    }
-                }
-                if st.moving {
-                    if st.time - self.started_at > self.budget {
-                        return Ok(self.fail(
-                            &mut c,
-                            FailureKind::Timeout,
-                            format!("{}: motion did not finish in {} s", self.name, self.budget),
-                            Observation::default(),
-                        ));
-                    }
-                    return Ok(Status::Running);
+                if let Some(status) = self.watch(&mut c) {
+                    return Ok(status);
                 }
                 self.waiting = false;
                 self.path.clear();
@@ -144,89 +140,110 @@ impl Staged {
             };
             self.next += 1;
             self.started_at = c.robot().state().map(|s| s.time).unwrap_or(0.0);
-            let r = match &stage {
-                Stage::MoveJ(q) => c.robot().move_j(q, ARM_SPEED, ARM_ACCEL).map(|_| true),
-                Stage::Base(w) => {
-                    self.path = w.clone();
-                    c.robot().move_base(w, BASE_SPEED).map(|_| true)
-                }
-                Stage::Open => c.robot().gripper(GripperCommand::Open).map(|_| false),
-                Stage::Close(item) => {
-                    let n = {
-                        let a = c.pick_attempts.entry(item.clone()).or_insert(0);
-                        *a += 1;
-                        *a
-                    };
-                    c.closes += 1;
-                    let close_no = c.closes;
-                    let slip = c.grasp_slips.iter().any(|(i, k)| i == item && *k == n);
-                    if slip {
-                        if let Some(m) = c.mock() {
-                            tracing::info!(item = %item, attempt = n, "fault: grasp slip");
-                            m.inject(crate::drivers::mock::Fault::GraspSlip { attempt: close_no });
-                        }
-                    }
-                    let r = c
-                        .robot()
-                        .gripper(GripperCommand::Close { force: GRIP_FORCE });
-                    if r.is_ok() {
-                        if let Err(s) = self.after_close(&mut c, item) {
-                            return Ok(s);
-                        }
-                    }
-                    r.map(|_| false)
-                }
-                Stage::Release {
-                    item,
-                    at,
-                    orientation,
-                } => {
-                    let r = c.robot().gripper(GripperCommand::Open);
-                    if r.is_ok() {
-                        if let Err(s) = self.after_release(&mut c, item, at, *orientation) {
-                            return Ok(s);
-                        }
-                    }
-                    r.map(|_| false)
-                }
-            };
-            match r {
+            match self.begin(&mut c, &stage) {
                 Ok(true) => {
                     self.waiting = true;
                     return Ok(Status::Running);
                 }
                 Ok(false) => continue,
-                Err(e) => {
-                    c.fail_driver(self.name, &e);
-                    return Ok(Status::Failure);
-                }
+                Err(status) => return Ok(status),
             }
         }
     }
 
-    /// After a close: the gripper must hold `item` (a slip is a failure; the item stays).
-    fn after_close(&self, c: &mut StoreCtx, item: &str) -> Result<(), Status> {
-        let held = match &c.backend {
-            Backend::Mock(_) => c.held(),
-            Backend::Remote(_) => {
-                // The backend cannot tell: the item is grasped when the finger point is at
-                // its grasp point (within 2 cm).
-                let h = c.size_now(item)[2];
-                match (c.finger_world().ok(), c.item_bottom(item)) {
-                    (Some(w), Some(p)) => {
-                        let d = (w.translation.vector - Vector3::new(p[0], p[1], p[2] + h / 2.0))
-                            .norm();
-                        (d < 0.02).then(|| item.to_string())
-                    }
-                    _ => None,
-                }
+    /// The stage under way, watched: `None` once the robot has settled; else the node's status
+    /// (still running, or failed on a protective stop, an obstacle ahead or a timeout).
+    fn watch(&mut self, c: &mut StoreCtx) -> Option<Status> {
+        let st = match c.robot().state() {
+            Ok(s) => s,
+            Err(e) => {
+                c.fail_driver(self.name, &e);
+                return Some(Status::Failure);
             }
         };
-        if held.as_deref() == Some(item) {
-            if let Backend::Remote(_) = c.backend {
-                c.tracked_held = Some(item.to_string());
-                c.tracked.remove(item);
+        if st.safety_mode == SafetyMode::ProtectiveStop {
+            return Some(self.fail(
+                c,
+                FailureKind::ProtectiveStop,
+                format!("{}: the arm went into a protective stop", self.name),
+                Observation::default(),
+            ));
+        }
+        if !self.path.is_empty() {
+            if let Some(cell) = self.obstacle_ahead(c, &st.base) {
+                let _ = c.robot().move_base(&[], BASE_SPEED);
+                c.learn_blocked(cell);
+                return Some(self.fail(
+                    c,
+                    FailureKind::AisleBlocked,
+                    format!(
+                        "{}: the aisle is blocked at cell ({}, {}); the base stopped at ({:.2}, {:.2})",
+                        self.name, cell.0, cell.1, st.base.x, st.base.y
+                    ),
+                    Observation::default(),
+                ));
             }
+        }
+        if !st.moving {
+            return None;
+        }
+        if st.time - self.started_at > self.budget {
+            return Some(self.fail(
+                c,
+                FailureKind::Timeout,
+                format!("{}: motion did not finish in {} s", self.name, self.budget),
+                Observation::default(),
+            ));
+        }
+        Some(Status::Running)
+    }
+
+    /// Starts `stage`: `Ok(true)` when it set the robot moving (wait for it to settle),
+    /// `Ok(false)` when it is done at once, `Err` with the node's status when it failed.
+    fn begin(&mut self, c: &mut StoreCtx, stage: &Stage) -> Result<bool, Status> {
+        let r = match stage {
+            Stage::MoveJ(q) => c.robot().move_j(q, ARM_SPEED, ARM_ACCEL).map(|_| true),
+            Stage::Base(w) => {
+                self.path = w.clone();
+                c.robot().move_base(w, BASE_SPEED).map(|_| true)
+            }
+            Stage::Open => c.robot().gripper(GripperCommand::Open).map(|_| false),
+            Stage::Close(item) => {
+                let attempt = {
+                    let a = c.pick_attempts.entry(item.clone()).or_insert(0);
+                    *a += 1;
+                    *a
+                };
+                c.robot.grasp_started(item, attempt);
+                let r = c
+                    .robot()
+                    .gripper(GripperCommand::Close { force: GRIP_FORCE });
+                if r.is_ok() {
+                    self.after_close(c, item)?;
+                }
+                r.map(|_| false)
+            }
+            Stage::Release {
+                item,
+                at,
+                orientation,
+            } => {
+                let r = c.robot().gripper(GripperCommand::Open);
+                if r.is_ok() {
+                    self.after_release(c, item, at, *orientation)?;
+                }
+                r.map(|_| false)
+            }
+        };
+        r.map_err(|e| {
+            c.fail_driver(self.name, &e);
+            Status::Failure
+        })
+    }
+
+    /// After a close: the gripper must hold `item` (a slip is a failure; the item stays).
+    fn after_close(&self, c: &mut StoreCtx, item: &str) -> Result<(), Status> {
+        if c.held().as_deref() == Some(item) {
             return Ok(());
         }
         let _ = c.robot().gripper(GripperCommand::Open);
@@ -243,7 +260,8 @@ impl Staged {
         ))
     }
 
-    /// After an open: the item stands where it was released, and must be at `at`.
+    /// After an open: the item stands where it was released, on the side it was put down on,
+    /// and must be at `at`.
     fn after_release(
         &self,
         c: &mut StoreCtx,
@@ -253,24 +271,7 @@ impl Staged {
     ) -> Result<(), Status> {
         c.orientation.insert(item.to_string(), orientation);
         let size = c.size_now(item);
-        let finger = c.finger_world().ok();
-        match &mut c.backend {
-            Backend::Mock(m) => {
-                // the mock keeps axis-aligned boxes: re-add it with its new shape
-                if let Some(p) = m.item_position(item) {
-                    m.remove_item(item);
-                    m.add_item(item, p, size);
-                }
-            }
-            Backend::Remote(_) => {
-                if let Some(w) = finger {
-                    let v = w.translation.vector;
-                    c.tracked
-                        .insert(item.to_string(), [v.x, v.y, v.z - size[2] / 2.0]);
-                }
-                c.tracked_held = None;
-            }
-        }
+        c.robot.reshape_item(item, size);
         let now = c.item_location(item);
         if now.as_deref() != Some(at) {
             return Err(self.fail(
@@ -338,18 +339,12 @@ impl Staged {
         &self,
         c: &mut StoreCtx,
         item: &str,
-        base: &nalgebra::Isometry3<f64>,
-        poses: &[nalgebra::Isometry3<f64>],
+        base: &Isometry3<f64>,
+        poses: &[Isometry3<f64>],
         q: &Joints,
-    ) -> Result<Vec<Joints>, Status> {
-        ik_chain(base, poses, q).map_err(|e| {
-            self.fail(
-                c,
-                FailureKind::Skill,
-                format!("{} `{item}`: {e}", self.name),
-                Observation::default(),
-            )
-        })
+    ) -> Result<Vec<Joints>, NoStart> {
+        ik_chain(base, poses, q)
+            .map_err(|e| self.refuse(c, FailureKind::Skill, format!("{} `{item}`: {e}", self.name)))
     }
 
     fn halt(&mut self) {
@@ -360,16 +355,34 @@ impl Staged {
     }
 }
 
+/// Why a skill does not run stages: it ended at once (failed, with the diagnosis in the
+/// context, or had nothing to do), or the tree engine failed.
+enum NoStart {
+    Done(Status),
+    Error(BtError),
+}
+
+impl From<BtError> for NoStart {
+    fn from(e: BtError) -> Self {
+        NoStart::Error(e)
+    }
+}
+
 /// A store skill: it plans its stages when it starts; running and halting are the same for
 /// every skill (the stages run as the robot settles; a halt stops the robot).
 trait Skill {
     fn staged(&mut self) -> &mut Staged;
-    fn start(&mut self, ports: &Ports) -> Result<Status, BtError>;
+    /// The stages that carry out the skill with these ports, planned from the robot's state.
+    fn plan(&mut self, ports: &Ports) -> Result<Vec<Stage>, NoStart>;
 }
 
 impl<T: Skill> StatefulAction for T {
     fn on_start(&mut self, p: &Ports, _now: Duration) -> Result<Status, BtError> {
-        self.start(p)
+        match self.plan(p) {
+            Ok(stages) => self.staged().run(stages),
+            Err(NoStart::Done(status)) => Ok(status),
+            Err(NoStart::Error(e)) => Err(e),
+        }
     }
     fn on_running(&mut self, _p: &Ports, _now: Duration) -> Result<Status, BtError> {
         self.staged().step()
@@ -442,24 +455,18 @@ impl Skill for NavigateTo {
     fn staged(&mut self) -> &mut Staged {
         &mut self.s
     }
-    fn start(&mut self, p: &Ports) -> Result<Status, BtError> {
+    fn plan(&mut self, p: &Ports) -> Result<Vec<Stage>, NoStart> {
         let goal = port(p, "goal")?;
-        let path = {
-            let mut c = self.s.ctx.borrow_mut();
-            c.nav_goal = Some(goal.clone());
-            match base_path(&mut c, &goal) {
-                Ok(path) => path,
-                Err(e) => {
-                    return Ok(self.s.fail(
-                        &mut c,
-                        FailureKind::AisleBlocked,
-                        format!("NavigateTo: {e}"),
-                        Observation::default(),
-                    ))
-                }
-            }
-        };
-        self.s.run(vec![Stage::MoveJ(STOW), Stage::Base(path)])
+        let mut c = self.s.ctx.borrow_mut();
+        c.nav_goal = Some(goal.clone());
+        match base_path(&mut c, &goal) {
+            Ok(path) => Ok(vec![Stage::MoveJ(STOW), Stage::Base(path)]),
+            Err(e) => Err(self.s.refuse(
+                &mut c,
+                FailureKind::AisleBlocked,
+                format!("NavigateTo: {e}"),
+            )),
+        }
     }
 }
 
@@ -469,51 +476,56 @@ struct PickUp {
     s: Staged,
 }
 
+impl PickUp {
+    /// The item must be where the plan says, and the gripper empty.
+    fn check(&self, c: &mut StoreCtx, item: &str, at: &str) -> Result<(), NoStart> {
+        if c.held().is_some() {
+            let h = c.held();
+            return Err(self.s.refuse(
+                c,
+                FailureKind::Precondition,
+                format!("PickUp: the gripper already holds {h:?}"),
+            ));
+        }
+        let seen = c.item_location(item);
+        if seen.as_deref() == Some(at) {
+            return Ok(());
+        }
+        let mut obs = Observation::default();
+        obs.remove
+            .push(("item-at".into(), vec![item.to_string(), at.to_string()]));
+        if let Some(l) = &seen {
+            obs.add
+                .push(("item-at".into(), vec![item.to_string(), l.clone()]));
+        }
+        let detail = format!(
+            "PickUp: `{item}` is not at `{at}` (the robot sees it {})",
+            seen.map_or("nowhere".to_string(), |l| format!("at `{l}`"))
+        );
+        Err(NoStart::Done(self.s.fail(
+            c,
+            FailureKind::ItemNotFound,
+            detail,
+            obs,
+        )))
+    }
+}
+
 impl Skill for PickUp {
     fn staged(&mut self) -> &mut Staged {
         &mut self.s
     }
-    fn start(&mut self, p: &Ports) -> Result<Status, BtError> {
+    fn plan(&mut self, p: &Ports) -> Result<Vec<Stage>, NoStart> {
         let item = port(p, "item")?;
         let at = port(p, "at")?;
         let ctx = self.s.ctx.clone();
         let mut c = ctx.borrow_mut();
-        if c.held().is_some() {
-            let h = c.held();
-            return Ok(self.s.fail(
-                &mut c,
-                FailureKind::Precondition,
-                format!("PickUp: the gripper already holds {h:?}"),
-                Observation::default(),
-            ));
-        }
-        let seen = c.item_location(&item);
-        if seen.as_deref() != Some(at.as_str()) {
-            let mut obs = Observation::default();
-            obs.remove
-                .push(("item-at".into(), vec![item.clone(), at.clone()]));
-            if let Some(l) = &seen {
-                obs.add
-                    .push(("item-at".into(), vec![item.clone(), l.clone()]));
-            }
-            return Ok(self.s.fail(
-                &mut c,
-                FailureKind::ItemNotFound,
-                format!(
-                    "PickUp: `{item}` is not at `{at}` (the robot sees it {})",
-                    seen.map_or("nowhere".to_string(), |l| format!("at `{l}`"))
-                ),
-                obs,
-            ));
-        }
+        self.check(&mut c, &item, &at)?;
         let Some(bottom) = c.item_bottom(&item) else {
-            return Err(node_err("PickUp", format!("`{item}` has no position")));
+            return Err(node_err("PickUp", format!("`{item}` has no position")).into());
         };
         let size = c.size_now(&item);
-        let st = c
-            .robot()
-            .state()
-            .map_err(|e| node_err("PickUp", e.to_string()))?;
+        let st = self.s.state(&mut c)?;
         let dir = match c.world.row(&at) {
             Some(r) => [-r.facing[0], -r.facing[1]],
             None => approach_dir(&st.base, bottom),
@@ -525,16 +537,10 @@ impl Skill for PickUp {
         }
         let back = Vector3::new(-dir[0], -dir[1], 0.0) * PRE_GRASP;
         let up = Vector3::new(0.0, 0.0, LIFT);
-        let base = c
-            .arm_base_world()
-            .map_err(|e| node_err("PickUp", e.to_string()))?;
+        let base = self.s.arm_base(&mut c)?;
         let poses = [offset(&g, back), g, offset(&g, up), offset(&g, up + back)];
-        let qs = match self.s.chain(&mut c, &item, &base, &poses, &st.q) {
-            Ok(q) => q,
-            Err(status) => return Ok(status),
-        };
-        drop(c);
-        self.s.run(vec![
+        let qs = self.s.chain(&mut c, &item, &base, &poses, &st.q)?;
+        Ok(vec![
             Stage::Open,
             Stage::MoveJ(qs[0]),
             Stage::MoveJ(qs[1]),
@@ -551,111 +557,93 @@ struct PutDown {
     s: Staged,
 }
 
-impl Skill for PutDown {
-    fn staged(&mut self) -> &mut Staged {
-        &mut self.s
-    }
-    fn start(&mut self, p: &Ports) -> Result<Status, BtError> {
-        let item = port(p, "item")?;
-        let at = port(p, "at")?;
-        let ctx = self.s.ctx.clone();
-        let mut c = ctx.borrow_mut();
-        if c.held().as_deref() != Some(item.as_str()) {
-            let h = c.held();
-            return Ok(self.s.fail(
-                &mut c,
-                FailureKind::GraspSlip,
-                format!("PutDown: the gripper holds {h:?}, not `{item}`"),
-                Observation::default(),
-            ));
-        }
-        let st = c
-            .robot()
-            .state()
-            .map_err(|e| node_err("PutDown", e.to_string()))?;
-        let size = c.size_now(&item);
-        let (spot, dir) = if let Some(row) = c.world.row(&at).cloned() {
-            let occupied: Vec<[f64; 3]> = c
-                .world
-                .items
-                .iter()
-                .filter(|i| i.id != item)
-                .filter_map(|i| c.item_bottom(&i.id))
-                .collect();
+impl PutDown {
+    /// Where `item` goes down at `at`, and the horizontal approach direction.
+    fn spot(
+        &self,
+        c: &mut StoreCtx,
+        item: &str,
+        at: &str,
+        base: &BasePose,
+    ) -> Result<([f64; 3], [f64; 2]), NoStart> {
+        let occupied = c.bottoms_except(item);
+        if let Some(row) = c.world.row(at).cloned() {
             let free = row.slots.iter().find(|s| {
                 occupied.iter().all(|o| {
                     (o[2] - s[2]).abs() > 0.03
                         || (o[0] - s[0]).hypot(o[1] - s[1]) > row.slot_width * 0.6
                 })
             });
-            let Some(free) = free else {
-                return Ok(self.s.fail(
-                    &mut c,
+            return match free {
+                Some(free) => Ok((*free, [-row.facing[0], -row.facing[1]])),
+                None => Err(self.s.refuse(
+                    c,
                     FailureKind::Skill,
                     format!("PutDown: row `{at}` has no free slot"),
-                    Observation::default(),
-                ));
+                )),
             };
-            (*free, [-row.facing[0], -row.facing[1]])
-        } else if at == c.world.buffer_id {
-            // drop-off spots on the table in front of the base, 0.6 m out (clear of the
-            // UR5e's shoulder singularity), spread sideways
-            let t = c.world.buffer_table;
-            let b = st.base;
-            let u = approach_dir(&b, t);
-            let occupied: Vec<[f64; 3]> = c
-                .world
-                .items
-                .iter()
-                .filter(|i| i.id != item)
-                .filter_map(|i| c.item_bottom(&i.id))
-                .collect();
-            let spots = [0.55, 0.7].into_iter().flat_map(|out| {
-                (0..5).map(move |k| {
-                    let side = 0.1 * (k as f64 - 2.0);
-                    [
-                        b.x + u[0] * out - u[1] * side,
-                        b.y + u[1] * out + u[0] * side,
-                        t[2],
-                    ]
-                })
-            });
-            let free = spots.into_iter().find(|s| {
-                occupied
-                    .iter()
-                    .all(|o| (o[0] - s[0]).hypot(o[1] - s[1]) > 0.08)
-            });
-            let Some(spot) = free else {
-                return Ok(self.s.fail(
-                    &mut c,
-                    FailureKind::Skill,
-                    format!("PutDown: no free spot on the `{at}` table"),
-                    Observation::default(),
-                ));
-            };
-            (spot, approach_dir(&b, spot))
-        } else {
-            return Ok(self.s.fail(
-                &mut c,
+        }
+        if at != c.world.buffer_id {
+            return Err(self.s.refuse(
+                c,
                 FailureKind::Skill,
                 format!("PutDown: `{at}` is neither a row nor the buffer"),
-                Observation::default(),
             ));
-        };
+        }
+        match buffer_spot(base, c.world.buffer_table, &occupied) {
+            Some(spot) => Ok((spot, approach_dir(base, spot))),
+            None => Err(self.s.refuse(
+                c,
+                FailureKind::Skill,
+                format!("PutDown: no free spot on the `{at}` table"),
+            )),
+        }
+    }
+}
+
+/// A free drop-off spot on the buffer table `table` in front of the base at `b`: 0.55 or
+/// 0.7 m out (clear of the UR5e's shoulder singularity), spread sideways, 8 cm from every
+/// item in `occupied`.
+fn buffer_spot(b: &BasePose, table: [f64; 3], occupied: &[[f64; 3]]) -> Option<[f64; 3]> {
+    let u = approach_dir(b, table);
+    let mut spots = [0.55, 0.7].into_iter().flat_map(|out| {
+        (0..5).map(move |k| {
+            let side = 0.1 * (k as f64 - 2.0);
+            [
+                b.x + u[0] * out - u[1] * side,
+                b.y + u[1] * out + u[0] * side,
+                table[2],
+            ]
+        })
+    });
+    spots.find(|s| {
+        occupied
+            .iter()
+            .all(|o| (o[0] - s[0]).hypot(o[1] - s[1]) > 0.08)
+    })
+}
+
+impl Skill for PutDown {
+    fn staged(&mut self) -> &mut Staged {
+        &mut self.s
+    }
+    fn plan(&mut self, p: &Ports) -> Result<Vec<Stage>, NoStart> {
+        let item = port(p, "item")?;
+        let at = port(p, "at")?;
+        let ctx = self.s.ctx.clone();
+        let mut c = ctx.borrow_mut();
+        self.s.expect_held(&mut c, &item)?;
+        let st = self.s.state(&mut c)?;
+        let size = c.size_now(&item);
+        let (spot, dir) = self.spot(&mut c, &item, &at, &st.base)?;
         let g = grasp_pose([spot[0], spot[1], spot[2] + size[2] / 2.0 + HOVER], dir);
         let back = Vector3::new(-dir[0], -dir[1], 0.0) * PRE_GRASP;
         let up = Vector3::new(0.0, 0.0, LIFT);
-        let base = c
-            .arm_base_world()
-            .map_err(|e| node_err("PutDown", e.to_string()))?;
+        let base = self.s.arm_base(&mut c)?;
         let poses = [offset(&g, up + back), offset(&g, up), g, offset(&g, back)];
-        let qs = match self.s.chain(&mut c, &item, &base, &poses, &st.q) {
-            Ok(q) => q,
-            Err(status) => return Ok(status),
-        };
+        let qs = self.s.chain(&mut c, &item, &base, &poses, &st.q)?;
         let orientation = c.orientation(&item);
-        drop(c);
-        self.s.run(vec![
+        Ok(vec![
             Stage::MoveJ(qs[0]),
             Stage::MoveJ(qs[1]),
             Stage::MoveJ(qs[2]),
@@ -679,31 +667,19 @@ impl Skill for Realign {
     fn staged(&mut self) -> &mut Staged {
         &mut self.s
     }
-    fn start(&mut self, p: &Ports) -> Result<Status, BtError> {
+    fn plan(&mut self, p: &Ports) -> Result<Vec<Stage>, NoStart> {
         let item = port(p, "item")?;
         let ctx = self.s.ctx.clone();
         let mut c = ctx.borrow_mut();
-        if c.held().as_deref() != Some(item.as_str()) {
-            let h = c.held();
-            return Ok(self.s.fail(
-                &mut c,
-                FailureKind::GraspSlip,
-                format!("Realign: the gripper holds {h:?}, not `{item}`"),
-                Observation::default(),
-            ));
-        }
+        self.s.expect_held(&mut c, &item)?;
         if c.orientation(&item) == Orientation::Upright {
-            return Ok(Status::Success);
+            return Err(NoStart::Done(Status::Success));
         }
-        let st = c
-            .robot()
-            .state()
-            .map_err(|e| node_err("Realign", e.to_string()))?;
-        let base = c
-            .arm_base_world()
-            .map_err(|e| node_err("Realign", e.to_string()))?;
+        let st = self.s.state(&mut c)?;
+        let base = self.s.arm_base(&mut c)?;
         let tool_now = c
-            .finger_world()
+            .robot
+            .finger_pose()
             .map_err(|e| node_err("Realign", e.to_string()))?;
         // raise by half the height gained, then turn
         let [_, _, h_up] = c
@@ -718,13 +694,9 @@ impl Skill for Realign {
         // the fingers were vertical across the lying package: turning them back to horizontal
         // stands it up
         let turned = turn_about_tool(&raised, -std::f64::consts::FRAC_PI_2);
-        let qs = match self.s.chain(&mut c, &item, &base, &[raised, turned], &st.q) {
-            Ok(q) => q,
-            Err(status) => return Ok(status),
-        };
+        let qs = self.s.chain(&mut c, &item, &base, &[raised, turned], &st.q)?;
         c.orientation.insert(item.clone(), Orientation::Upright);
-        drop(c);
-        self.s.run(vec![Stage::MoveJ(qs[0]), Stage::MoveJ(qs[1])])
+        Ok(vec![Stage::MoveJ(qs[0]), Stage::MoveJ(qs[1])])
     }
 }
 

@@ -1,9 +1,13 @@
 //! The store as the skills know it, as plain data: what a run journal keeps after every change
 //! ([`StoreCtx::snapshot`]) and what a resumed run starts from ([`StoreCtx::restore`]), and the
 //! look a resumed run takes at what is uncertain ([`StoreSkills::reobserve`]).
+//!
+//! May depend on: drivers (the `Robot` and `ItemWorld` traits), scenario (`Orientation`),
+//! skills::{exec, motion}.
 
-use super::{Backend, StoreCtx, StoreSkills};
-use crate::drivers::{BasePose, GripperCommand, Joints, Robot};
+use super::{StoreCtx, StoreSkills};
+use crate::drivers::items::PlacedItem;
+use crate::drivers::{Joints, Robot};
 use crate::scenario::Orientation;
 use crate::skills::exec::Observation;
 use crate::skills::motion::nav::Cell;
@@ -93,11 +97,11 @@ impl StoreCtx {
         })
     }
 
-    /// Puts the skills (and, on the in-process mock, the robot and the store) into the state
-    /// of `snap`: items where they stood, the held one in the gripper, the base and the arm
-    /// where they were, the blocked cells known. On a remote robot the arm and the gripper
-    /// stay as the robot has them (see [`StoreSkills::reobserve`]); the base, which is
-    /// dead-reckoned, is set by whoever connects the robot.
+    /// Puts the skills and the robot's item world into the state of `snap`: items where they
+    /// stood, the held one in the gripper, the blocked cells known, the plan's progress. The
+    /// robot's base and arm are put where they were by whoever builds the robot (the mock is
+    /// placed there; a remote robot's dead-reckoned base is set, its arm and gripper stay as
+    /// the robot has them: see [`StoreSkills::reobserve`]).
     pub fn restore(&mut self, snap: &StoreSnapshot) {
         for (id, it) in &snap.items {
             self.orientation.insert(id.clone(), it.orientation);
@@ -108,46 +112,20 @@ impl StoreCtx {
         self.action_no = snap.action_no;
         self.pick_attempts = snap.pick_attempts.clone();
         self.nav_goal = snap.nav_goal.clone();
-        let sizes: BTreeMap<String, [f64; 3]> = snap
+        let items: Vec<PlacedItem> = snap
             .items
-            .keys()
-            .map(|id| (id.clone(), self.size_now(id)))
+            .iter()
+            .filter_map(|(id, it)| {
+                let b = it.bottom?;
+                let size = self.size_now(id);
+                Some(PlacedItem {
+                    id: id.clone(),
+                    centre: [b[0], b[1], b[2] + size[2] / 2.0],
+                    size,
+                })
+            })
             .collect();
-        match &mut self.backend {
-            Backend::Mock(m) => {
-                let names: Vec<String> = m.item_names().map(String::from).collect();
-                for n in names {
-                    m.remove_item(&n);
-                }
-                m.set_base(BasePose {
-                    x: snap.base[0],
-                    y: snap.base[1],
-                    theta: snap.base[2],
-                });
-                m.set_q(snap.q);
-                for (id, it) in &snap.items {
-                    if let (Some(b), Some(size)) = (it.bottom, sizes.get(id)) {
-                        m.add_item(id, [b[0], b[1], b[2] + size[2] / 2.0], *size);
-                    }
-                }
-                if snap.held.is_some() {
-                    // the held item stands at the fingers: closing grasps it again
-                    let _ = m.gripper(GripperCommand::Close { force: 40.0 });
-                    self.closes = 1;
-                } else {
-                    self.closes = 0;
-                }
-            }
-            Backend::Remote(_) => {
-                self.tracked = snap
-                    .items
-                    .iter()
-                    .filter(|(id, _)| snap.held.as_deref() != Some(id.as_str()))
-                    .filter_map(|(id, it)| it.bottom.map(|b| (id.clone(), b)))
-                    .collect();
-                self.tracked_held = snap.held.clone();
-            }
-        }
+        self.robot.set_items(&items, snap.held.as_deref());
     }
 }
 
@@ -178,8 +156,9 @@ pub fn stand_still(robot: &mut dyn Robot) -> Result<(), String> {
 
 impl StoreSkills {
     /// What a resumed run must re-learn before it plans: the robot is stopped, the gripper
-    /// is read from the robot (on a remote robot, an item closed on during `uncertain` is
-    /// held; one released is where the fingers opened), the base's location is read, and
+    /// is read from the robot (where the items are tracked, an item closed on during
+    /// `uncertain` is held, one released is where the fingers opened:
+    /// [`crate::drivers::items::ItemWorld::sync_held`]), the base's location is read, and
     /// every row that `uncertain` (actions that started after the last journaled state, as
     /// `(name arg ...)` argument lists) names is scanned.
     pub fn reobserve(&mut self, uncertain: &[Vec<String>]) -> Observation {
@@ -188,9 +167,8 @@ impl StoreSkills {
             if let Err(e) = stand_still(c.robot()) {
                 tracing::warn!(cause = %e, "resume: the robot does not stand still");
             }
-            if matches!(c.backend, Backend::Remote(_)) {
-                read_remote_gripper(&mut c, uncertain);
-            }
+            let candidates: Vec<String> = uncertain.iter().flatten().cloned().collect();
+            c.robot.sync_held(&candidates);
             let obs = c.reconcile();
             c.observations.extend(obs);
         }
@@ -209,35 +187,5 @@ impl StoreSkills {
             }
         }
         std::mem::take(&mut self.ctx.borrow_mut().observations)
-    }
-}
-
-/// On a remote robot the skills track the items: make the tracking agree with the gripper.
-fn read_remote_gripper(c: &mut StoreCtx, uncertain: &[Vec<String>]) {
-    let Ok(st) = c.robot().state() else { return };
-    let finger = c.finger_world().ok().map(|w| w.translation.vector);
-    let open = st.gripper.width > 0.04;
-    match (c.tracked_held.clone(), finger) {
-        (Some(h), Some(v)) if open => {
-            let size = c.size_now(&h);
-            tracing::info!(item = %h, "resume: the gripper is open; the item stands where it opened");
-            c.tracked.insert(h, [v.x, v.y, v.z - size[2] / 2.0]);
-            c.tracked_held = None;
-        }
-        (None, Some(v)) if !open => {
-            // an item of an unfinished action whose grasp point is at the closed fingers
-            let candidate = uncertain.iter().flatten().find(|id| {
-                c.item_bottom(id).is_some_and(|b| {
-                    let h = c.size_now(id)[2];
-                    (v - nalgebra::Vector3::new(b[0], b[1], b[2] + h / 2.0)).norm() < 0.02
-                })
-            });
-            if let Some(id) = candidate.cloned() {
-                tracing::info!(item = %id, "resume: the gripper is closed on an item");
-                c.tracked.remove(&id);
-                c.tracked_held = Some(id);
-            }
-        }
-        _ => {}
     }
 }
