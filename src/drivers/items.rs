@@ -119,7 +119,11 @@ impl<R: Robot> ItemTracker<R> {
     }
 
     /// The tracked item whose centre is within [`GRASP_TOLERANCE`] of `p`, among `ids`.
-    fn item_at<'a>(&self, p: Vector3<f64>, mut ids: impl Iterator<Item = &'a String>) -> Option<String> {
+    fn item_at<'a>(
+        &self,
+        p: Vector3<f64>,
+        mut ids: impl Iterator<Item = &'a String>,
+    ) -> Option<String> {
         ids.find(|id| {
             self.items
                 .get(*id)
@@ -152,10 +156,7 @@ impl<R: Robot> ItemTracker<R> {
 impl<R: Robot> ItemWorld for ItemTracker<R> {
     fn arm_base_pose(&mut self) -> Result<Isometry3<f64>, Error> {
         let b = self.robot.state()?.base;
-        Ok(Isometry3::new(
-            Vector3::new(b.x, b.y, 0.0),
-            Vector3::z() * b.theta,
-        ) * self.mount)
+        Ok(Isometry3::new(Vector3::new(b.x, b.y, 0.0), Vector3::z() * b.theta) * self.mount)
     }
 
     fn finger_pose(&mut self) -> Result<Isometry3<f64>, Error> {

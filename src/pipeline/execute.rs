@@ -29,9 +29,7 @@ use crate::skills::exec::{
     GroundFact, Interrupt, KnowledgeStore, Observation, ReplanRecord,
 };
 use crate::skills::store::geometry::{ARM_MOUNT, STOW, TOOL_LENGTH};
-use crate::skills::store::{
-    RowScan, Scanner, StoreCtx, StoreSkills, StoreSnapshot, TraceSample,
-};
+use crate::skills::store::{RowScan, Scanner, StoreCtx, StoreSkills, StoreSnapshot, TraceSample};
 use nalgebra::Isometry3;
 use std::cell::RefCell;
 use std::collections::{BTreeMap, BTreeSet};
@@ -321,14 +319,9 @@ pub fn execute(
         }
         None => (plan.clone(), None),
     };
-    let mut report = execute_with(
-        domain,
-        &mut knowledge,
-        &plan,
-        &mut skills,
-        &cfg,
-        &mut |e| forward_event(session, e, on_event),
-    )?;
+    let mut report = execute_with(domain, &mut knowledge, &plan, &mut skills, &cfg, &mut |e| {
+        forward_event(session, e, on_event)
+    })?;
     shift_report(session, &mut report);
     let notes = knowledge.knowledge.notes;
     let done = outcome(&ctx.borrow(), report, notes, resumed);
@@ -457,7 +450,11 @@ fn skills_on_robot(
 
 /// Where the robot starts: its base at `{robot}-start` and the arm stowed, or, on a resumed
 /// run, where the last checkpoint left them.
-fn start_pose(world: &World, robot_id: &str, snapshot: Option<&StoreSnapshot>) -> ([f64; 3], Joints) {
+fn start_pose(
+    world: &World,
+    robot_id: &str,
+    snapshot: Option<&StoreSnapshot>,
+) -> ([f64; 3], Joints) {
     match snapshot {
         Some(w) => (w.base, w.q),
         None => {

@@ -1,4 +1,6 @@
 //! Control nodes: sequences, fallbacks, parallel.
+//!
+//! May depend on: skills::bt (the node trait).
 
 use super::{reset_children, BtError, Node, NodeKind, NodeRef, NodeState, Status, TickCtx};
 
@@ -15,22 +17,83 @@ use super::{reset_children, BtError, Node, NodeKind, NodeRef, NodeState, Status,
 /// assert_eq!(tree.tick_once().unwrap(), Status::Running);
 /// assert_eq!(tree.tick_once().unwrap(), Status::Success);
 /// ```
-pub struct Sequence {
-    children: Vec<NodeRef>,
-    index: usize,
-    memory: bool,
-    all_skipped: bool,
-}
+pub struct Sequence(InOrder);
 
 impl Sequence {
     /// A sequence over `children`.
     pub fn new(children: Vec<NodeRef>) -> Self {
-        Sequence {
+        Sequence(InOrder::new(children, Status::Failure))
+    }
+}
+
+/// Shared body of [`Sequence`] and [`Fallback`]: children in order, a running one resumed on
+/// the next tick; the first child that ends with `stop_on` (`Failure` for a sequence,
+/// `Success` for a fallback) resets all (with `memory`, only from it on, keeping the index)
+/// and ends the node with it; all children past it end the node with the other outcome;
+/// all skipped, skipped.
+struct InOrder {
+    children: Vec<NodeRef>,
+    index: usize,
+    memory: bool,
+    all_skipped: bool,
+    stop_on: Status,
+}
+
+impl InOrder {
+    fn new(children: Vec<NodeRef>, stop_on: Status) -> Self {
+        InOrder {
             children,
             index: 0,
             memory: false,
             all_skipped: true,
+            stop_on,
         }
+    }
+
+    fn tick(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
+        if self.index == 0 {
+            self.all_skipped = true;
+        }
+        while self.index < self.children.len() {
+            let child = &self.children[self.index];
+            match child.tick(ctx)? {
+                Status::Running => {
+                    self.all_skipped = false;
+                    return Ok(Status::Running);
+                }
+                Status::Skipped => {
+                    self.index += 1;
+                }
+                s if s == self.stop_on => {
+                    if self.memory {
+                        // Halt from the stopping child on; keep the index to retry it.
+                        reset_children(&self.children[self.index..], ctx);
+                    } else {
+                        reset_children(&self.children, ctx);
+                        self.index = 0;
+                    }
+                    return Ok(s);
+                }
+                _ => {
+                    self.all_skipped = false;
+                    self.index += 1;
+                }
+            }
+        }
+        reset_children(&self.children, ctx);
+        self.index = 0;
+        Ok(if self.all_skipped && !self.children.is_empty() {
+            Status::Skipped
+        } else if self.stop_on == Status::Failure {
+            Status::Success
+        } else {
+            Status::Failure
+        })
+    }
+
+    fn halt(&mut self, ctx: &mut TickCtx<'_>) {
+        reset_children(&self.children, ctx);
+        self.index = 0;
     }
 }
 
@@ -56,7 +119,7 @@ impl SequenceWithMemory {
     /// A sequence with memory over `children`.
     pub fn new(children: Vec<NodeRef>) -> Self {
         let mut s = Sequence::new(children);
-        s.memory = true;
+        s.0.memory = true;
         SequenceWithMemory(s)
     }
 }
@@ -65,53 +128,14 @@ impl Node for Sequence {
     fn kind(&self) -> NodeKind {
         NodeKind::Control
     }
-
     fn tick(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
-        if self.index == 0 {
-            self.all_skipped = true;
-        }
-        while self.index < self.children.len() {
-            let child = &self.children[self.index];
-            match child.tick(ctx)? {
-                Status::Running => {
-                    self.all_skipped = false;
-                    return Ok(Status::Running);
-                }
-                Status::Failure => {
-                    if self.memory {
-                        // Halt from the failed child on; keep the index to retry it.
-                        reset_children(&self.children[self.index..], ctx);
-                    } else {
-                        reset_children(&self.children, ctx);
-                        self.index = 0;
-                    }
-                    return Ok(Status::Failure);
-                }
-                Status::Success => {
-                    self.all_skipped = false;
-                    self.index += 1;
-                }
-                Status::Skipped => {
-                    self.index += 1;
-                }
-            }
-        }
-        reset_children(&self.children, ctx);
-        self.index = 0;
-        Ok(if self.all_skipped && !self.children.is_empty() {
-            Status::Skipped
-        } else {
-            Status::Success
-        })
+        self.0.tick(ctx)
     }
-
     fn halt(&mut self, ctx: &mut TickCtx<'_>) {
-        reset_children(&self.children, ctx);
-        self.index = 0;
+        self.0.halt(ctx)
     }
-
     fn children(&self) -> Vec<NodeRef> {
-        self.children.clone()
+        self.0.children.clone()
     }
 }
 
@@ -126,7 +150,7 @@ impl Node for SequenceWithMemory {
         self.0.halt(ctx)
     }
     fn children(&self) -> Vec<NodeRef> {
-        self.0.children.clone()
+        self.0.children()
     }
 }
 
@@ -142,20 +166,12 @@ impl Node for SequenceWithMemory {
 /// let mut tree = Tree::new(root, Rc::new(ManualClock::default()));
 /// assert_eq!(tree.tick_once().unwrap(), Status::Success);
 /// ```
-pub struct Fallback {
-    children: Vec<NodeRef>,
-    index: usize,
-    all_skipped: bool,
-}
+pub struct Fallback(InOrder);
 
 impl Fallback {
     /// A fallback over `children`.
     pub fn new(children: Vec<NodeRef>) -> Self {
-        Fallback {
-            children,
-            index: 0,
-            all_skipped: true,
-        }
+        Fallback(InOrder::new(children, Status::Success))
     }
 }
 
@@ -163,48 +179,14 @@ impl Node for Fallback {
     fn kind(&self) -> NodeKind {
         NodeKind::Control
     }
-
     fn tick(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
-        if self.index == 0 {
-            self.all_skipped = true;
-        }
-        while self.index < self.children.len() {
-            let child = &self.children[self.index];
-            match child.tick(ctx)? {
-                Status::Running => {
-                    self.all_skipped = false;
-                    return Ok(Status::Running);
-                }
-                Status::Success => {
-                    reset_children(&self.children, ctx);
-                    self.index = 0;
-                    return Ok(Status::Success);
-                }
-                Status::Failure => {
-                    self.all_skipped = false;
-                    self.index += 1;
-                }
-                Status::Skipped => {
-                    self.index += 1;
-                }
-            }
-        }
-        reset_children(&self.children, ctx);
-        self.index = 0;
-        Ok(if self.all_skipped && !self.children.is_empty() {
-            Status::Skipped
-        } else {
-            Status::Failure
-        })
+        self.0.tick(ctx)
     }
-
     fn halt(&mut self, ctx: &mut TickCtx<'_>) {
-        reset_children(&self.children, ctx);
-        self.index = 0;
+        self.0.halt(ctx)
     }
-
     fn children(&self) -> Vec<NodeRef> {
-        self.children.clone()
+        self.0.children.clone()
     }
 }
 

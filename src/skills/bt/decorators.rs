@@ -1,4 +1,6 @@
 //! Decorators: one child, changed result or timing; and SubTree.
+//!
+//! May depend on: skills::bt (the node trait, ports).
 
 use super::{BtError, Node, NodeKind, NodeRef, PortType, Ports, Status, TickCtx};
 use std::time::Duration;
@@ -54,6 +56,40 @@ macro_rules! one_child {
     };
 }
 
+/// A decorator that maps the completed status of its one child (halting it then); Running
+/// and Skipped pass through unless the map changes them.
+macro_rules! status_decorator {
+    ($(#[$doc:meta])* $name:ident, $new_doc:literal, $map:expr) => {
+        $(#[$doc])*
+        pub struct $name {
+            child: NodeRef,
+        }
+
+        impl $name {
+            #[doc = $new_doc]
+            pub fn new(child: NodeRef) -> Self {
+                $name { child }
+            }
+        }
+
+        impl Node for $name {
+            one_child!();
+            fn tick(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
+                let s = self.child.tick(ctx)?;
+                if s.is_completed() {
+                    self.child.halt(ctx);
+                }
+                let map: fn(Status) -> Status = $map;
+                Ok(map(s))
+            }
+            fn halt(&mut self, ctx: &mut TickCtx<'_>) {
+                self.child.halt(ctx);
+            }
+        }
+    };
+}
+
+status_decorator!(
 /// Success ↔ Failure; Running and Skipped pass through.
 ///
 /// ```
@@ -63,35 +99,16 @@ macro_rules! one_child {
 /// let root = NodeRef::new(0, "I", "Inverter", "I", Box::new(Inverter::new(c)));
 /// assert_eq!(Tree::new(root, Rc::new(ManualClock::default())).tick_once().unwrap(), Status::Success);
 /// ```
-pub struct Inverter {
-    child: NodeRef,
-}
-
-impl Inverter {
-    /// Inverts `child`.
-    pub fn new(child: NodeRef) -> Self {
-        Inverter { child }
+    Inverter,
+    "Inverts `child`.",
+    |s| match s {
+        Status::Success => Status::Failure,
+        Status::Failure => Status::Success,
+        other => other,
     }
-}
+);
 
-impl Node for Inverter {
-    one_child!();
-    fn tick(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
-        let s = self.child.tick(ctx)?;
-        if s.is_completed() {
-            self.child.halt(ctx);
-        }
-        Ok(match s {
-            Status::Success => Status::Failure,
-            Status::Failure => Status::Success,
-            other => other,
-        })
-    }
-    fn halt(&mut self, ctx: &mut TickCtx<'_>) {
-        self.child.halt(ctx);
-    }
-}
-
+status_decorator!(
 /// Success or Failure of the child become Success.
 ///
 /// ```
@@ -101,34 +118,15 @@ impl Node for Inverter {
 /// let root = NodeRef::new(0, "F", "ForceSuccess", "F", Box::new(ForceSuccess::new(c)));
 /// assert_eq!(Tree::new(root, Rc::new(ManualClock::default())).tick_once().unwrap(), Status::Success);
 /// ```
-pub struct ForceSuccess {
-    child: NodeRef,
-}
-
-impl ForceSuccess {
-    /// Forces `child` to succeed.
-    pub fn new(child: NodeRef) -> Self {
-        ForceSuccess { child }
+    ForceSuccess,
+    "Forces `child` to succeed.",
+    |s| match s {
+        Status::Success | Status::Failure => Status::Success,
+        other => other,
     }
-}
+);
 
-impl Node for ForceSuccess {
-    one_child!();
-    fn tick(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
-        let s = self.child.tick(ctx)?;
-        if s.is_completed() {
-            self.child.halt(ctx);
-        }
-        Ok(match s {
-            Status::Success | Status::Failure => Status::Success,
-            other => other,
-        })
-    }
-    fn halt(&mut self, ctx: &mut TickCtx<'_>) {
-        self.child.halt(ctx);
-    }
-}
-
+status_decorator!(
 /// Success or Failure of the child become Failure.
 ///
 /// ```
@@ -138,33 +136,13 @@ impl Node for ForceSuccess {
 /// let root = NodeRef::new(0, "F", "ForceFailure", "F", Box::new(ForceFailure::new(c)));
 /// assert_eq!(Tree::new(root, Rc::new(ManualClock::default())).tick_once().unwrap(), Status::Failure);
 /// ```
-pub struct ForceFailure {
-    child: NodeRef,
-}
-
-impl ForceFailure {
-    /// Forces `child` to fail.
-    pub fn new(child: NodeRef) -> Self {
-        ForceFailure { child }
+    ForceFailure,
+    "Forces `child` to fail.",
+    |s| match s {
+        Status::Success | Status::Failure => Status::Failure,
+        other => other,
     }
-}
-
-impl Node for ForceFailure {
-    one_child!();
-    fn tick(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
-        let s = self.child.tick(ctx)?;
-        if s.is_completed() {
-            self.child.halt(ctx);
-        }
-        Ok(match s {
-            Status::Success | Status::Failure => Status::Failure,
-            other => other,
-        })
-    }
-    fn halt(&mut self, ctx: &mut TickCtx<'_>) {
-        self.child.halt(ctx);
-    }
-}
+);
 
 /// Retries a failing child up to `n` attempts in all (`-1`: forever). Between attempts it
 /// returns Running (one attempt per tick), so a retry loop never blocks a tick.

@@ -147,21 +147,30 @@ impl Factory {
     /// `AlwaysFailure`, `SetBlackboard`, `Sleep` and [`Scripted`] (`script="R,R,S"`).
     pub fn with_builtins() -> Self {
         let mut f = Self::new();
+        f.register_controls();
+        f.register_decorators();
+        f.register_leaves();
+        f
+    }
+
+    /// The built-in control nodes: the sequences, the fallbacks, `Parallel`.
+    fn register_controls(&mut self) {
+        let f = self;
         let ctl = |f: &mut Factory, id: &str, make: fn(Vec<NodeRef>) -> Box<dyn Node>| {
             f.register(
                 id,
                 Registration::new(NodeKind::Control, Some(&[]), move |a| Ok(make(a.children))),
             );
         };
-        ctl(&mut f, "Sequence", |c| Box::new(Sequence::new(c)));
-        ctl(&mut f, "SequenceWithMemory", |c| {
+        ctl(f, "Sequence", |c| Box::new(Sequence::new(c)));
+        ctl(f, "SequenceWithMemory", |c| {
             Box::new(SequenceWithMemory::new(c))
         });
-        ctl(&mut f, "ReactiveSequence", |c| {
+        ctl(f, "ReactiveSequence", |c| {
             Box::new(ReactiveSequence::new(c))
         });
-        ctl(&mut f, "Fallback", |c| Box::new(Fallback::new(c)));
-        ctl(&mut f, "ReactiveFallback", |c| {
+        ctl(f, "Fallback", |c| Box::new(Fallback::new(c)));
+        ctl(f, "ReactiveFallback", |c| {
             Box::new(ReactiveFallback::new(c))
         });
         f.register(
@@ -176,6 +185,11 @@ impl Factory {
                 },
             ),
         );
+    }
+
+    /// The built-in decorators.
+    fn register_decorators(&mut self) {
+        let f = self;
         let dec = |f: &mut Factory, id: &str, make: fn(NodeRef) -> Box<dyn Node>| {
             f.register(
                 id,
@@ -184,9 +198,9 @@ impl Factory {
                 }),
             );
         };
-        dec(&mut f, "Inverter", |c| Box::new(Inverter::new(c)));
-        dec(&mut f, "ForceSuccess", |c| Box::new(ForceSuccess::new(c)));
-        dec(&mut f, "ForceFailure", |c| Box::new(ForceFailure::new(c)));
+        dec(f, "Inverter", |c| Box::new(Inverter::new(c)));
+        dec(f, "ForceSuccess", |c| Box::new(ForceSuccess::new(c)));
+        dec(f, "ForceFailure", |c| Box::new(ForceFailure::new(c)));
         f.register(
             "RetryUntilSuccessful",
             Registration::new(NodeKind::Decorator, Some(&["num_attempts"]), |mut a| {
@@ -222,6 +236,12 @@ impl Factory {
                 Ok(Box::new(RunOnce::new(a.first_child()?, skip)))
             }),
         );
+    }
+
+    /// The built-in leaves: `AlwaysSuccess`, `AlwaysFailure`, `SetBlackboard`, `Sleep`,
+    /// `Scripted`.
+    fn register_leaves(&mut self) {
+        let f = self;
         f.register_sync_action("AlwaysSuccess", &[], |_| Ok(Status::Success));
         f.register_sync_action("AlwaysFailure", &[], |_| Ok(Status::Failure));
         f.register_sync_action("SetBlackboard", &["value", "output_key"], |p| {
@@ -255,7 +275,6 @@ impl Factory {
                 Ok(Box::new(Scripted::new(script)))
             }),
         );
-        f
     }
 
     /// Registers (or replaces) a node type.
@@ -470,58 +489,9 @@ impl Factory {
             })?;
         let substituted = self.subs.contains_key(&name) || self.subs.contains_key(&id);
 
-        let mut raw = BTreeMap::new();
-        let mut skip_if = None;
-        for (k, v, at) in &x.attrs {
-            match k.as_str() {
-                "name" => {}
-                "ID" if generic => {}
-                "_skipIf" => skip_if = Some(v.clone()),
-                k if k.starts_with('_') => {
-                    return Err(BtError::Invalid {
-                        at: at.clone(),
-                        message: format!("unsupported attribute `{k}` (only `_skipIf`)"),
-                    })
-                }
-                k => {
-                    if let (Some(ports), false) = (&reg.ports, substituted) {
-                        if !ports.iter().any(|p| p == k) {
-                            return Err(BtError::Invalid {
-                                at: at.clone(),
-                                message: format!(
-                                    "`{id}` has no port `{k}` (ports: {})",
-                                    if ports.is_empty() {
-                                        "none".to_string()
-                                    } else {
-                                        ports.join(", ")
-                                    }
-                                ),
-                            });
-                        }
-                    }
-                    raw.insert(k.to_string(), v.clone());
-                }
-            }
-        }
-
+        let (raw, skip_if) = attributes(x, &id, generic, reg, substituted)?;
         let n = x.children.len();
-        let ok = match reg.kind {
-            NodeKind::Action | NodeKind::SyncAction | NodeKind::Condition => n == 0 || substituted,
-            NodeKind::Decorator => n == 1,
-            NodeKind::Control => n >= 1,
-            NodeKind::SubTree => n == 0,
-        };
-        if !ok {
-            let want = match reg.kind {
-                NodeKind::Decorator => "exactly one child",
-                NodeKind::Control => "at least one child",
-                _ => "no children",
-            };
-            return Err(BtError::Invalid {
-                at: x.at.clone(),
-                message: format!("`{id}` takes {want}, found {n}"),
-            });
-        }
+        check_children(x, &id, reg.kind, substituted)?;
         let mut children = Vec::with_capacity(n);
         if !(substituted && reg.kind.is_leaf()) {
             for c in &x.children {
@@ -629,4 +599,74 @@ impl LocatedBool for bool {
             message: format!("_autoremap: {m}"),
         })
     }
+}
+
+/// A node's ports from its XML attributes (`name`, a generic node's `ID` and `_skipIf` aside),
+/// each checked against the declared ports (unless the node is substituted), and its
+/// `_skipIf` condition.
+fn attributes(
+    x: &XNode,
+    id: &str,
+    generic: bool,
+    reg: &Registration,
+    substituted: bool,
+) -> Result<(BTreeMap<String, String>, Option<String>), BtError> {
+    let mut raw = BTreeMap::new();
+    let mut skip_if = None;
+    for (k, v, at) in &x.attrs {
+        match k.as_str() {
+            "name" => {}
+            "ID" if generic => {}
+            "_skipIf" => skip_if = Some(v.clone()),
+            k if k.starts_with('_') => {
+                return Err(BtError::Invalid {
+                    at: at.clone(),
+                    message: format!("unsupported attribute `{k}` (only `_skipIf`)"),
+                })
+            }
+            k => {
+                if let (Some(ports), false) = (&reg.ports, substituted) {
+                    if !ports.iter().any(|p| p == k) {
+                        return Err(BtError::Invalid {
+                            at: at.clone(),
+                            message: format!(
+                                "`{id}` has no port `{k}` (ports: {})",
+                                if ports.is_empty() {
+                                    "none".to_string()
+                                } else {
+                                    ports.join(", ")
+                                }
+                            ),
+                        });
+                    }
+                }
+                raw.insert(k.to_string(), v.clone());
+            }
+        }
+    }
+    Ok((raw, skip_if))
+}
+
+/// The number of children must fit the node's kind (a substituted leaf keeps the children
+/// of what it stands in for).
+fn check_children(x: &XNode, id: &str, kind: NodeKind, substituted: bool) -> Result<(), BtError> {
+    let n = x.children.len();
+    let ok = match kind {
+        NodeKind::Action | NodeKind::SyncAction | NodeKind::Condition => n == 0 || substituted,
+        NodeKind::Decorator => n == 1,
+        NodeKind::Control => n >= 1,
+        NodeKind::SubTree => n == 0,
+    };
+    if ok {
+        return Ok(());
+    }
+    let want = match kind {
+        NodeKind::Decorator => "exactly one child",
+        NodeKind::Control => "at least one child",
+        _ => "no children",
+    };
+    Err(BtError::Invalid {
+        at: x.at.clone(),
+        message: format!("`{id}` takes {want}, found {n}"),
+    })
 }

@@ -1,4 +1,6 @@
 //! BehaviorTree.CPP v4 XML, read into an owned, located form.
+//!
+//! May depend on: skills::bt (errors, locations).
 
 use super::{BtError, Location};
 
@@ -89,30 +91,7 @@ pub(crate) fn parse(source: &str, text: &str) -> Result<XmlFile, BtError> {
     })?;
     let root = doc.root_element();
     let root_at = loc(&doc, source, root.range().start);
-    if root.tag_name().name() != "root" {
-        return Err(invalid(
-            root_at,
-            format!(
-                "the document element must be <root>, found <{}>",
-                root.tag_name().name()
-            ),
-        ));
-    }
-    match root.attribute("BTCPP_format") {
-        Some("4") => {}
-        Some(other) => {
-            return Err(invalid(
-                root_at,
-                format!("BTCPP_format=\"{other}\" is not supported (only \"4\")"),
-            ))
-        }
-        None => {
-            return Err(invalid(
-                root_at,
-                "<root> needs BTCPP_format=\"4\" (only BehaviorTree.CPP v4 XML is read)",
-            ))
-        }
-    }
+    check_root(root, &root_at)?;
     let mut trees = Vec::new();
     let bt_count = root
         .children()
@@ -136,29 +115,14 @@ pub(crate) fn parse(source: &str, text: &str) -> Result<XmlFile, BtError> {
         let at = loc(&doc, source, child.range().start);
         match child.tag_name().name() {
             "BehaviorTree" => {
-                let id = match child.attribute("ID") {
-                    Some(id) if !id.trim().is_empty() => id.to_string(),
-                    _ if bt_count == 1 => "MainTree".to_string(),
-                    _ => return Err(invalid(at, "<BehaviorTree> needs an ID attribute")),
-                };
-                let elems: Vec<_> = child.children().filter(|c| c.is_element()).collect();
-                if elems.len() != 1 {
+                let def = tree_def(&doc, source, child, at, bt_count == 1)?;
+                if trees.iter().any(|t: &TreeDef| t.id == def.id) {
                     return Err(invalid(
-                        at,
-                        format!(
-                            "<BehaviorTree ID=\"{id}\"> must have exactly one root node, found {}",
-                            elems.len()
-                        ),
+                        def.at,
+                        format!("tree `{}` is defined twice", def.id),
                     ));
                 }
-                if trees.iter().any(|t: &TreeDef| t.id == id) {
-                    return Err(invalid(at, format!("tree `{id}` is defined twice")));
-                }
-                trees.push(TreeDef {
-                    id,
-                    root: convert(&doc, source, elems[0]),
-                    at,
-                });
+                trees.push(def);
             }
             "TreeNodesModel" => {}
             "include" => {
@@ -181,5 +145,60 @@ pub(crate) fn parse(source: &str, text: &str) -> Result<XmlFile, BtError> {
     Ok(XmlFile {
         trees,
         main: root.attribute("main_tree_to_execute").map(str::to_string),
+    })
+}
+
+/// The document element must be `<root BTCPP_format="4">`.
+fn check_root(root: roxmltree::Node<'_, '_>, root_at: &Location) -> Result<(), BtError> {
+    if root.tag_name().name() != "root" {
+        return Err(invalid(
+            root_at.clone(),
+            format!(
+                "the document element must be <root>, found <{}>",
+                root.tag_name().name()
+            ),
+        ));
+    }
+    match root.attribute("BTCPP_format") {
+        Some("4") => Ok(()),
+        Some(other) => Err(invalid(
+            root_at.clone(),
+            format!("BTCPP_format=\"{other}\" is not supported (only \"4\")"),
+        )),
+        None => Err(invalid(
+            root_at.clone(),
+            "<root> needs BTCPP_format=\"4\" (only BehaviorTree.CPP v4 XML is read)",
+        )),
+    }
+}
+
+/// One `<BehaviorTree>` at `at`: its ID (`MainTree` when it is the only one and has none) and
+/// its one root node.
+fn tree_def(
+    doc: &roxmltree::Document<'_>,
+    source: &str,
+    child: roxmltree::Node<'_, '_>,
+    at: Location,
+    only: bool,
+) -> Result<TreeDef, BtError> {
+    let id = match child.attribute("ID") {
+        Some(id) if !id.trim().is_empty() => id.to_string(),
+        _ if only => "MainTree".to_string(),
+        _ => return Err(invalid(at, "<BehaviorTree> needs an ID attribute")),
+    };
+    let elems: Vec<_> = child.children().filter(|c| c.is_element()).collect();
+    if elems.len() != 1 {
+        return Err(invalid(
+            at,
+            format!(
+                "<BehaviorTree ID=\"{id}\"> must have exactly one root node, found {}",
+                elems.len()
+            ),
+        ));
+    }
+    Ok(TreeDef {
+        id,
+        root: convert(doc, source, elems[0]),
+        at,
     })
 }

@@ -25,6 +25,8 @@
 //! assert!(report.success, "{:?}", report.reason);
 //! assert_eq!(report.actions.len(), 4);
 //! ```
+//!
+//! May depend on: planner (the planner, `Simulator`, `Validator`), skills::bt.
 
 mod interrupt;
 mod library;
@@ -449,119 +451,191 @@ pub fn execute_with(
     cfg: &ExecConfig,
     on_event: &mut dyn FnMut(ExecEvent<'_>),
 ) -> Result<ExecutionReport, ExecError> {
-    let mut report = ExecutionReport {
-        success: false,
-        reason: None,
-        actions: Vec::new(),
-        failures: Vec::new(),
-        replans: Vec::new(),
-        observations: Vec::new(),
-        final_facts: Vec::new(),
-        interrupted: None,
+    let mut run = Executor {
+        domain,
+        kb,
+        skills,
+        cfg,
+        on_event,
+        report: ExecutionReport {
+            success: false,
+            reason: None,
+            actions: Vec::new(),
+            failures: Vec::new(),
+            replans: Vec::new(),
+            observations: Vec::new(),
+            final_facts: Vec::new(),
+            interrupted: None,
+        },
+        plan_no: 0,
     };
     let mut plan = plan.clone();
-    let mut plan_no = 0usize;
     loop {
-        let mut failed: Option<(usize, Diagnosis)> = None;
+        match run.run_plan(&plan)? {
+            StepEnd::Next => {
+                run.finish()?;
+                return Ok(run.report);
+            }
+            StepEnd::Stopped => return Ok(run.report),
+            StepEnd::Failed(index, diag) => match run.after_failure(&plan, index, diag)? {
+                Some(p) => plan = p,
+                None => return Ok(run.report),
+            },
+        }
+    }
+}
+
+/// How a step (or a whole plan) ended: on to the next, stopped (interrupted: the report is
+/// final), or failed at the plan's action `index` with a diagnosis.
+enum StepEnd {
+    Next,
+    Stopped,
+    Failed(usize, Diagnosis),
+}
+
+/// One execution under way: the plan's steps run one by one against the live knowledge;
+/// failures are handled by recovering and planning again.
+struct Executor<'a> {
+    domain: &'a Domain,
+    kb: &'a mut dyn KnowledgeStore,
+    skills: &'a mut dyn SkillSet,
+    cfg: &'a ExecConfig,
+    on_event: &'a mut dyn FnMut(ExecEvent<'_>),
+    report: ExecutionReport,
+    plan_no: usize,
+}
+
+impl Executor<'_> {
+    /// Runs `plan`'s steps in order until one does not end with [`StepEnd::Next`].
+    fn run_plan(&mut self, plan: &Plan) -> Result<StepEnd, ExecError> {
         for (index, step) in plan.steps.iter().enumerate() {
-            let _span = tracing::info_span!("action", plan = plan_no, index, %step).entered();
-            // The live knowledge, re-read before every action (observations change it).
-            let sim = Simulator::new(domain, &kb.problem())?;
-            let state = sim.initial_state();
-            if let Some(why) = skills.interrupted() {
-                interrupted(&mut report, why, &sim.true_atoms(&state));
-                return Ok(report);
-            }
-            on_event(ExecEvent::Started(step, plan_no));
-            let t0 = skills.time();
-            let end = match sim.check(&state, step) {
-                Err(unmet) => ActionEnd::Failed(
-                    Diagnosis {
-                        kind: FailureKind::Precondition,
-                        detail: unmet.to_string(),
-                        observation: Observation::default(),
-                    },
-                    0,
-                ),
-                Ok(()) => run_action(skills, step, cfg)?,
-            };
-            let (status, ticks) = match &end {
-                ActionEnd::Done(t) => ("success", *t),
-                ActionEnd::Failed(_, t) => ("failure", *t),
-                ActionEnd::Interrupted(_, t) => ("interrupted", *t),
-            };
-            report.actions.push(ActionRecord {
-                plan: plan_no,
-                index,
-                action: step.to_string(),
-                status: status.into(),
-                ticks,
-                duration_s: skills.time() - t0,
-                detail: match &end {
-                    ActionEnd::Done(_) => String::new(),
-                    ActionEnd::Failed(d, _) => d.detail.clone(),
-                    ActionEnd::Interrupted(why, _) => format!("interrupted by {why}"),
-                },
-            });
-            if let Some(a) = report.actions.last() {
-                on_event(ExecEvent::Action(a));
-            }
-            match end {
-                ActionEnd::Done(_) => {
-                    let next = sim
-                        .apply(&state, step)
-                        .map_err(|u| ExecError::Knowledge(u.to_string()))?;
-                    kb.set_facts(&sim.true_atoms(&next))?;
-                    let obs = skills.take_observations();
-                    if obs.is_empty() {
-                        continue;
-                    }
-                    report.observations.extend(obs.describe());
-                    kb.observe(&obs)?;
-                    let live = Simulator::new(domain, &kb.problem())?;
-                    let rest = Validator::validate_with(&live, &plan.steps[index + 1..]);
-                    if !rest.valid {
-                        failed = Some((
-                            index,
-                            Diagnosis {
-                                kind: FailureKind::ItemNotFound,
-                                detail: format!(
-                                    "what the robot saw invalidates the rest of the plan: {rest}"
-                                ),
-                                observation: Observation::default(),
-                            },
-                        ));
-                        break;
-                    }
-                }
-                ActionEnd::Failed(d, _) => {
-                    tracing::warn!(kind = ?d.kind, detail = %d.detail, "action failed");
-                    failed = Some((index, d));
-                    break;
-                }
-                ActionEnd::Interrupted(why, _) => {
-                    // the action's effects are not applied: what it did is uncertain
-                    interrupted(&mut report, why, &sim.true_atoms(&state));
-                    return Ok(report);
-                }
+            let _span = tracing::info_span!("action", plan = self.plan_no, index, %step).entered();
+            match self.run_step(plan, index, step)? {
+                StepEnd::Next => {}
+                end => return Ok(end),
             }
         }
-        let Some((index, diag)) = failed else {
-            let final_problem = kb.problem();
-            let sim = Simulator::new(domain, &final_problem)?;
-            let st = sim.initial_state();
-            report.final_facts = sorted_facts(&sim.true_atoms(&st));
-            let unmet = sim.unmet_goals(&st);
-            if unmet.is_empty() {
-                report.success = true;
-            } else {
-                report.reason = Some(format!("goal not reached: {}", unmet.join(", ")));
-            }
-            return Ok(report);
+        Ok(StepEnd::Next)
+    }
+
+    /// One step: checked against the live knowledge (re-read before every action:
+    /// observations change it), run as a tree, recorded; its effects applied on success.
+    fn run_step(
+        &mut self,
+        plan: &Plan,
+        index: usize,
+        step: &PlanStep,
+    ) -> Result<StepEnd, ExecError> {
+        let sim = Simulator::new(self.domain, &self.kb.problem())?;
+        let state = sim.initial_state();
+        if let Some(why) = self.skills.interrupted() {
+            interrupted(&mut self.report, why, &sim.true_atoms(&state));
+            return Ok(StepEnd::Stopped);
+        }
+        (self.on_event)(ExecEvent::Started(step, self.plan_no));
+        let t0 = self.skills.time();
+        let end = match sim.check(&state, step) {
+            Err(unmet) => ActionEnd::Failed(
+                Diagnosis {
+                    kind: FailureKind::Precondition,
+                    detail: unmet.to_string(),
+                    observation: Observation::default(),
+                },
+                0,
+            ),
+            Ok(()) => run_action(self.skills, step, self.cfg)?,
         };
-        kb.observe(&diag.observation)?;
-        report.failures.push(FailureRecord {
-            plan: plan_no,
+        self.record_action(index, step, &end, t0);
+        match end {
+            ActionEnd::Done(_) => {
+                let next = sim
+                    .apply(&state, step)
+                    .map_err(|u| ExecError::Knowledge(u.to_string()))?;
+                self.kb.set_facts(&sim.true_atoms(&next))?;
+                self.learn_after(plan, index)
+            }
+            ActionEnd::Failed(d, _) => {
+                tracing::warn!(kind = ?d.kind, detail = %d.detail, "action failed");
+                Ok(StepEnd::Failed(index, d))
+            }
+            ActionEnd::Interrupted(why, _) => {
+                // the action's effects are not applied: what it did is uncertain
+                interrupted(&mut self.report, why, &sim.true_atoms(&state));
+                Ok(StepEnd::Stopped)
+            }
+        }
+    }
+
+    fn record_action(&mut self, index: usize, step: &PlanStep, end: &ActionEnd, t0: f64) {
+        let (status, ticks, detail) = match end {
+            ActionEnd::Done(t) => ("success", *t, String::new()),
+            ActionEnd::Failed(d, t) => ("failure", *t, d.detail.clone()),
+            ActionEnd::Interrupted(why, t) => ("interrupted", *t, format!("interrupted by {why}")),
+        };
+        self.report.actions.push(ActionRecord {
+            plan: self.plan_no,
+            index,
+            action: step.to_string(),
+            status: status.into(),
+            ticks,
+            duration_s: self.skills.time() - t0,
+            detail,
+        });
+        if let Some(a) = self.report.actions.last() {
+            (self.on_event)(ExecEvent::Action(a));
+        }
+    }
+
+    /// After action `index` succeeded: what the skills observed is learnt, and the rest of the
+    /// plan must still hold on what the knowledge holds now.
+    fn learn_after(&mut self, plan: &Plan, index: usize) -> Result<StepEnd, ExecError> {
+        let obs = self.skills.take_observations();
+        if obs.is_empty() {
+            return Ok(StepEnd::Next);
+        }
+        self.report.observations.extend(obs.describe());
+        self.kb.observe(&obs)?;
+        let live = Simulator::new(self.domain, &self.kb.problem())?;
+        let rest = Validator::validate_with(&live, &plan.steps[index + 1..]);
+        if rest.valid {
+            return Ok(StepEnd::Next);
+        }
+        Ok(StepEnd::Failed(
+            index,
+            Diagnosis {
+                kind: FailureKind::ItemNotFound,
+                detail: format!("what the robot saw invalidates the rest of the plan: {rest}"),
+                observation: Observation::default(),
+            },
+        ))
+    }
+
+    /// The plan ran to its end: the final facts, and whether the goal holds.
+    fn finish(&mut self) -> Result<(), ExecError> {
+        let sim = Simulator::new(self.domain, &self.kb.problem())?;
+        let st = sim.initial_state();
+        self.report.final_facts = sorted_facts(&sim.true_atoms(&st));
+        let unmet = sim.unmet_goals(&st);
+        if unmet.is_empty() {
+            self.report.success = true;
+        } else {
+            self.report.reason = Some(format!("goal not reached: {}", unmet.join(", ")));
+        }
+        Ok(())
+    }
+
+    /// Action `index` of `plan` failed: the knowledge learns what the robot saw, the failure
+    /// is recorded, the robot recovers and a new plan is made from the live knowledge.
+    /// `None`: the run ends here (interrupted, out of replans, no recovery, no plan).
+    fn after_failure(
+        &mut self,
+        plan: &Plan,
+        index: usize,
+        diag: Diagnosis,
+    ) -> Result<Option<Plan>, ExecError> {
+        self.kb.observe(&diag.observation)?;
+        self.report.failures.push(FailureRecord {
+            plan: self.plan_no,
             index,
             action: plan
                 .steps
@@ -572,82 +646,76 @@ pub fn execute_with(
             detail: diag.detail.clone(),
             learnt: diag.observation.describe(),
         });
-        let failure_no = report.failures.len() - 1;
-        if let Some(f) = report.failures.last() {
-            on_event(ExecEvent::Failure(f));
+        let failure_no = self.report.failures.len() - 1;
+        if let Some(f) = self.report.failures.last() {
+            (self.on_event)(ExecEvent::Failure(f));
         }
-        let give_up = |report: &mut ExecutionReport, kb: &dyn KnowledgeStore, why: String| {
-            if let Ok(sim) = Simulator::new(domain, &kb.problem()) {
-                report.final_facts = sorted_facts(&sim.true_atoms(&sim.initial_state()));
-            }
-            report.reason = Some(why);
-        };
-        if let Some(why) = skills.interrupted() {
+        if let Some(why) = self.skills.interrupted() {
             // no recovery, no new plan: stop where the failure left the robot
-            let sim = Simulator::new(domain, &kb.problem())?;
-            interrupted(&mut report, why, &sim.true_atoms(&sim.initial_state()));
-            return Ok(report);
+            let sim = Simulator::new(self.domain, &self.kb.problem())?;
+            interrupted(&mut self.report, why, &sim.true_atoms(&sim.initial_state()));
+            return Ok(None);
         }
-        if report.replans.len() >= cfg.max_replans {
-            give_up(
-                &mut report,
-                kb,
-                format!(
-                    "gave up after {} replans; last failure: {}",
-                    cfg.max_replans, diag.detail
-                ),
-            );
-            return Ok(report);
+        if self.report.replans.len() >= self.cfg.max_replans {
+            self.give_up(format!(
+                "gave up after {} replans; last failure: {}",
+                self.cfg.max_replans, diag.detail
+            ));
+            return Ok(None);
         }
-        if !skills.recover(diag.kind)? {
-            give_up(
-                &mut report,
-                kb,
-                format!("the robot could not recover from {:?}", diag.kind),
-            );
-            return Ok(report);
+        if !self.skills.recover(diag.kind)? {
+            self.give_up(format!("the robot could not recover from {:?}", diag.kind));
+            return Ok(None);
         }
         // What the robot's own state says after recovery (gripper, base).
-        let obs = skills.take_observations();
+        let obs = self.skills.take_observations();
         if !obs.is_empty() {
-            report.observations.extend(obs.describe());
-            kb.observe(&obs)?;
+            self.report.observations.extend(obs.describe());
+            self.kb.observe(&obs)?;
         }
-        plan_no += 1;
-        let result = replan(domain, kb, &cfg.planner)?;
-        match result.outcome {
-            PlanOutcome::Found(p) => {
-                tracing::info!(plan = plan_no, steps = p.steps.len(), "replanned");
-                report.replans.push(ReplanRecord {
-                    plan: plan_no,
-                    after_failure: failure_no,
-                    steps: p.steps.iter().map(|s| s.to_string()).collect(),
-                    cost: p.cost,
-                    found: true,
-                    search: result.stats,
-                });
-                if let Some(r) = report.replans.last() {
-                    on_event(ExecEvent::Replan(r));
+        self.plan_no += 1;
+        self.replan(failure_no)
+    }
+
+    /// A new plan after failure `failure_no`, recorded (`None`: none found; the run ends).
+    fn replan(&mut self, failure_no: usize) -> Result<Option<Plan>, ExecError> {
+        let result = replan(self.domain, &mut *self.kb, &self.cfg.planner)?;
+        let found = match result.outcome {
+            PlanOutcome::Found(p) => Some(p),
+            PlanOutcome::Unsolvable | PlanOutcome::LimitReached => None,
+        };
+        if let Some(p) = &found {
+            tracing::info!(plan = self.plan_no, steps = p.steps.len(), "replanned");
+        }
+        self.report.replans.push(ReplanRecord {
+            plan: self.plan_no,
+            after_failure: failure_no,
+            steps: found
+                .iter()
+                .flat_map(|p| &p.steps)
+                .map(|s| s.to_string())
+                .collect(),
+            cost: found.as_ref().map_or(0.0, |p| p.cost),
+            found: found.is_some(),
+            search: result.stats,
+        });
+        match &found {
+            Some(_) => {
+                if let Some(r) = self.report.replans.last() {
+                    (self.on_event)(ExecEvent::Replan(r));
                 }
-                plan = p;
             }
-            PlanOutcome::Unsolvable | PlanOutcome::LimitReached => {
-                report.replans.push(ReplanRecord {
-                    plan: plan_no,
-                    after_failure: failure_no,
-                    steps: Vec::new(),
-                    cost: 0.0,
-                    found: false,
-                    search: result.stats,
-                });
-                give_up(
-                    &mut report,
-                    kb,
-                    "no plan from the live knowledge after the failure".into(),
-                );
-                return Ok(report);
-            }
+            None => self.give_up("no plan from the live knowledge after the failure".into()),
         }
+        Ok(found)
+    }
+
+    /// Ends the run unsuccessfully for `why`, with the facts as they stand.
+    fn give_up(&mut self, why: String) {
+        if let Ok(sim) = Simulator::new(self.domain, &self.kb.problem()) {
+            self.report.final_facts = sorted_facts(&sim.true_atoms(&sim.initial_state()));
+        }
+        self.report.reason = Some(why);
     }
 }
 

@@ -322,9 +322,7 @@ impl StoreCtx {
     }
 
     fn location_of_base(&self, st: &RobotState) -> Option<String> {
-        let near = |l: &Location| {
-            (l.stand[0] - st.base.x).hypot(l.stand[1] - st.base.y) < 0.15
-        };
+        let near = |l: &Location| (l.stand[0] - st.base.x).hypot(l.stand[1] - st.base.y) < 0.15;
         if let Some(g) = self
             .nav_goal
             .as_ref()

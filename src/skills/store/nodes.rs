@@ -100,7 +100,9 @@ impl Staged {
 
     /// The robot's state; unreadable, a node error.
     fn state(&self, c: &mut StoreCtx) -> Result<RobotState, BtError> {
-        c.robot().state().map_err(|e| node_err(self.name, e.to_string()))
+        c.robot()
+            .state()
+            .map_err(|e| node_err(self.name, e.to_string()))
     }
 
     /// The arm's base frame in the world; unknown, a node error.
@@ -343,8 +345,13 @@ impl Staged {
         poses: &[Isometry3<f64>],
         q: &Joints,
     ) -> Result<Vec<Joints>, NoStart> {
-        ik_chain(base, poses, q)
-            .map_err(|e| self.refuse(c, FailureKind::Skill, format!("{} `{item}`: {e}", self.name)))
+        ik_chain(base, poses, q).map_err(|e| {
+            self.refuse(
+                c,
+                FailureKind::Skill,
+                format!("{} `{item}`: {e}", self.name),
+            )
+        })
     }
 
     fn halt(&mut self) {
@@ -694,7 +701,9 @@ impl Skill for Realign {
         // the fingers were vertical across the lying package: turning them back to horizontal
         // stands it up
         let turned = turn_about_tool(&raised, -std::f64::consts::FRAC_PI_2);
-        let qs = self.s.chain(&mut c, &item, &base, &[raised, turned], &st.q)?;
+        let qs = self
+            .s
+            .chain(&mut c, &item, &base, &[raised, turned], &st.q)?;
         c.orientation.insert(item.clone(), Orientation::Upright);
         Ok(vec![Stage::MoveJ(qs[0]), Stage::MoveJ(qs[1])])
     }
@@ -756,33 +765,37 @@ pub(super) fn scan_row(ctx: &Shared, row: &str) -> Result<Status, BtError> {
 /// Registers `NavigateTo`, `PickUp`, `PutDown`, `Realign` and `ScanRow` on `factory`, all on
 /// the shared context.
 pub fn register_store_nodes(factory: &mut Factory, ctx: &Shared) {
-    let c = ctx.clone();
-    factory.register_stateful("NavigateTo", &["robot", "from", "goal"], move |_| {
-        Ok(NavigateTo {
-            s: Staged::new(c.clone(), "NavigateTo"),
-        })
+    register_skill(
+        factory,
+        ctx,
+        "NavigateTo",
+        &["robot", "from", "goal"],
+        |s| NavigateTo { s },
+    );
+    register_skill(factory, ctx, "PickUp", &["robot", "item", "at"], |s| {
+        PickUp { s }
     });
-    let c = ctx.clone();
-    factory.register_stateful("PickUp", &["robot", "item", "at"], move |_| {
-        Ok(PickUp {
-            s: Staged::new(c.clone(), "PickUp"),
-        })
+    register_skill(factory, ctx, "PutDown", &["robot", "item", "at"], |s| {
+        PutDown { s }
     });
-    let c = ctx.clone();
-    factory.register_stateful("PutDown", &["robot", "item", "at"], move |_| {
-        Ok(PutDown {
-            s: Staged::new(c.clone(), "PutDown"),
-        })
-    });
-    let c = ctx.clone();
-    factory.register_stateful("Realign", &["robot", "item", "at"], move |_| {
-        Ok(Realign {
-            s: Staged::new(c.clone(), "Realign"),
-        })
+    register_skill(factory, ctx, "Realign", &["robot", "item", "at"], |s| {
+        Realign { s }
     });
     let c = ctx.clone();
     factory.register_sync_action("ScanRow", &["robot", "row"], move |p| {
         let row = p.get::<String>("row")?;
         scan_row(&c, &row)
     });
+}
+
+/// Registers skill `id` with `ports`: every instance a fresh [`Staged`] on the shared context.
+fn register_skill<S: Skill + 'static>(
+    factory: &mut Factory,
+    ctx: &Shared,
+    id: &'static str,
+    ports: &[&str],
+    make: fn(Staged) -> S,
+) {
+    let c = ctx.clone();
+    factory.register_stateful(id, ports, move |_| Ok(make(Staged::new(c.clone(), id))));
 }
