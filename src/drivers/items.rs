@@ -262,3 +262,145 @@ impl<R: Robot> Robot for ItemTracker<R> {
         self.robot.link_retry_delay()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::drivers::mock::MockRobot;
+
+    /// A tracker over a bare mock (it knows no items), with the mock's TCP as the finger point.
+    fn tracker(faults: &[Fault]) -> ItemTracker<MockRobot> {
+        ItemTracker::new(
+            MockRobot::new(),
+            Isometry3::translation(0.0, 0.0, 0.5),
+            Isometry3::identity(),
+        )
+        .with_faults(faults)
+    }
+
+    fn fingers(t: &mut ItemTracker<MockRobot>) -> [f64; 3] {
+        let v = t.finger_pose().unwrap().translation.vector;
+        [v.x, v.y, v.z]
+    }
+
+    #[test]
+    fn frames_agree_with_the_mock() {
+        let mut t = tracker(&[]);
+        let mut q = t.state().unwrap().q;
+        q[0] += 0.4;
+        t.inner().set_q(q);
+        let want = t.inner().tcp_world_iso().translation.vector;
+        let got = fingers(&mut t);
+        assert!(
+            (want - Vector3::from(got)).norm() < 1e-9,
+            "{want:?} {got:?}"
+        );
+    }
+
+    #[test]
+    fn grasps_at_the_fingers_and_leaves_the_item_where_they_open() {
+        let mut t = tracker(&[]);
+        let f = fingers(&mut t);
+        let soap = PlacedItem {
+            id: "soap".into(),
+            centre: [f[0] + 0.01, f[1], f[2]],
+            size: [0.05; 3],
+        };
+        let far = PlacedItem {
+            id: "far".into(),
+            centre: [f[0] + 0.5, f[1], f[2]],
+            size: [0.05; 3],
+        };
+        t.set_items(&[soap, far], None);
+        t.gripper(GripperCommand::Close { force: 10.0 }).unwrap();
+        assert_eq!(t.held_item().as_deref(), Some("soap"));
+        assert_eq!(
+            t.item_centre("soap"),
+            None,
+            "a held item moves with the fingers"
+        );
+        t.move_base(
+            &[BasePose {
+                x: 1.0,
+                y: 0.0,
+                theta: 0.0,
+            }],
+            1.0,
+        )
+        .unwrap();
+        crate::drivers::wait_until_settled(
+            &mut t,
+            Duration::from_secs(10),
+            Duration::from_millis(10),
+        )
+        .unwrap();
+        t.gripper(GripperCommand::Open).unwrap();
+        assert_eq!(t.held_item(), None);
+        let c = t.item_centre("soap").unwrap();
+        assert!(
+            (c[0] - (f[0] + 1.0)).abs() < 1e-9 && (c[2] - f[2]).abs() < 1e-9,
+            "{c:?}"
+        );
+        // closing on nothing grasps nothing
+        t.inner().set_base(BasePose::default());
+        t.gripper(GripperCommand::Close { force: 10.0 }).unwrap();
+        assert_eq!(t.held_item(), None);
+    }
+
+    #[test]
+    fn applies_the_world_faults_only() {
+        let faults = [
+            Fault::ItemTaken {
+                item: "soap".into(),
+                action: 2,
+            },
+            Fault::BlockedCell {
+                cell: (1, 2),
+                from_action: 3,
+            },
+            Fault::GraspSlip {
+                item: "soap".into(),
+                attempt: 1,
+            },
+        ];
+        let mut t = tracker(&faults);
+        assert_eq!(t.faults.len(), 2, "the grasp slip needs a simulated robot");
+        let f = fingers(&mut t);
+        t.set_items(
+            &[PlacedItem {
+                id: "soap".into(),
+                centre: f,
+                size: [0.05; 3],
+            }],
+            None,
+        );
+        t.action_started(1);
+        t.grasp_started("soap", 1);
+        assert!(t.item_centre("soap").is_some());
+        t.action_started(2);
+        assert!(t.item_centre("soap").is_none());
+        assert!(!t.cell_blocked((1, 2), 2) && t.cell_blocked((1, 2), 3));
+    }
+
+    #[test]
+    fn a_resumed_run_reads_the_gripper() {
+        let mut t = tracker(&[]);
+        let f = fingers(&mut t);
+        let soap = PlacedItem {
+            id: "soap".into(),
+            centre: f,
+            size: [0.05; 3],
+        };
+        t.set_items(std::slice::from_ref(&soap), Some("soap"));
+        // the gripper is open: the item stands at the fingers
+        t.sync_held(&[]);
+        assert_eq!(t.held_item(), None);
+        assert_eq!(t.item_centre("soap"), Some(f));
+        // closed on a candidate's grasp point: held
+        t.inner()
+            .gripper(GripperCommand::Close { force: 10.0 })
+            .unwrap();
+        t.sync_held(&["robot".into(), "soap".into()]);
+        assert_eq!(t.held_item().as_deref(), Some("soap"));
+    }
+}

@@ -950,4 +950,69 @@ mod tests {
         r.wait(Duration::from_millis(200)).unwrap();
         assert!(r.state().unwrap().gripper.holding.is_none());
     }
+
+    #[test]
+    fn plan_action_faults_fire_when_their_action_starts() {
+        let mut r = MockRobot::new().with_faults(&[
+            Fault::ItemTaken {
+                item: "soap".into(),
+                action: 2,
+            },
+            Fault::ProtectiveStopInAction {
+                action: 2,
+                after: 0.5,
+            },
+            Fault::BlockedCell {
+                cell: (4, 1),
+                from_action: 2,
+            },
+        ]);
+        r.add_item("soap", [9.0, 0.0, 0.0], [0.05, 0.05, 0.1]);
+        r.action_started(1);
+        assert!(r.item_position("soap").is_some() && !r.cell_blocked((4, 1), 1));
+        r.action_started(2);
+        assert!(r.item_position("soap").is_none() && r.cell_blocked((4, 1), 2));
+        r.wait(Duration::from_millis(400)).unwrap();
+        assert_eq!(r.state().unwrap().safety_mode, SafetyMode::Normal);
+        r.wait(Duration::from_millis(200)).unwrap();
+        assert_eq!(r.state().unwrap().safety_mode, SafetyMode::ProtectiveStop);
+    }
+
+    #[test]
+    fn the_link_drops_at_its_time_for_its_calls() {
+        let mut r = MockRobot::new().with_faults(&[Fault::DisconnectAt {
+            time: 0.05,
+            calls: 2,
+        }]);
+        r.wait(Duration::from_millis(60)).unwrap();
+        assert!(matches!(
+            r.wait(Duration::from_millis(10)),
+            Err(Error::Disconnected { .. })
+        ));
+        assert!(
+            r.held_item().is_none() && r.state().is_ok(),
+            "two calls failed"
+        );
+        r.wait(Duration::from_millis(10)).unwrap();
+    }
+
+    #[test]
+    fn items_set_with_one_held_are_grasped_where_they_stand() {
+        let mut r = MockRobot::new();
+        r.add_item("old", [5.0, 0.0, 0.0], [0.05, 0.05, 0.1]);
+        let tcp = r.tcp_world();
+        r.set_items(
+            &[PlacedItem {
+                id: "soap".into(),
+                centre: tcp,
+                size: [0.05, 0.05, 0.1],
+            }],
+            Some("soap"),
+        );
+        assert_eq!(r.item_position("old"), None);
+        assert_eq!(r.held_item().as_deref(), Some("soap"));
+        assert!(r.commands().is_empty(), "not recorded");
+        r.reshape_item("soap", [0.1, 0.05, 0.05]);
+        assert_eq!(r.item_position("soap"), Some(tcp));
+    }
 }

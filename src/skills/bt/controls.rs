@@ -113,46 +113,40 @@ impl InOrder {
 /// assert_eq!(tree.tick_once().unwrap(), Status::Success);
 /// assert_eq!(a_ticks.ticks(), 1);
 /// ```
-pub struct SequenceWithMemory(Sequence);
+pub struct SequenceWithMemory(InOrder);
 
 impl SequenceWithMemory {
     /// A sequence with memory over `children`.
     pub fn new(children: Vec<NodeRef>) -> Self {
-        let mut s = Sequence::new(children);
-        s.0.memory = true;
+        let mut s = InOrder::new(children, Status::Failure);
+        s.memory = true;
         SequenceWithMemory(s)
     }
 }
 
-impl Node for Sequence {
-    fn kind(&self) -> NodeKind {
-        NodeKind::Control
-    }
-    fn tick(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
-        self.0.tick(ctx)
-    }
-    fn halt(&mut self, ctx: &mut TickCtx<'_>) {
-        self.0.halt(ctx)
-    }
-    fn children(&self) -> Vec<NodeRef> {
-        self.0.children.clone()
-    }
+/// The [`Node`] of a control whose body is an [`InOrder`].
+macro_rules! in_order_node {
+    ($name:ident) => {
+        impl Node for $name {
+            fn kind(&self) -> NodeKind {
+                NodeKind::Control
+            }
+            fn tick(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
+                self.0.tick(ctx)
+            }
+            fn halt(&mut self, ctx: &mut TickCtx<'_>) {
+                self.0.halt(ctx)
+            }
+            fn children(&self) -> Vec<NodeRef> {
+                self.0.children.clone()
+            }
+        }
+    };
 }
 
-impl Node for SequenceWithMemory {
-    fn kind(&self) -> NodeKind {
-        NodeKind::Control
-    }
-    fn tick(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
-        self.0.tick(ctx)
-    }
-    fn halt(&mut self, ctx: &mut TickCtx<'_>) {
-        self.0.halt(ctx)
-    }
-    fn children(&self) -> Vec<NodeRef> {
-        self.0.children()
-    }
-}
+in_order_node!(Sequence);
+
+in_order_node!(SequenceWithMemory);
 
 /// Ticks children in order; a running child is halted and restarted only if something before
 /// it changes. The first failure resets all and fails; all successes succeed.
@@ -175,20 +169,7 @@ impl Fallback {
     }
 }
 
-impl Node for Fallback {
-    fn kind(&self) -> NodeKind {
-        NodeKind::Control
-    }
-    fn tick(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
-        self.0.tick(ctx)
-    }
-    fn halt(&mut self, ctx: &mut TickCtx<'_>) {
-        self.0.halt(ctx)
-    }
-    fn children(&self) -> Vec<NodeRef> {
-        self.0.children.clone()
-    }
-}
+in_order_node!(Fallback);
 
 /// Shared body of the reactive nodes: every tick starts at the first child; `stop_on` is the
 /// status that ends the node early (`Failure` for a sequence, `Success` for a fallback).

@@ -376,26 +376,31 @@ impl From<BtError> for NoStart {
 }
 
 /// A store skill: it plans its stages when it starts; running and halting are the same for
-/// every skill (the stages run as the robot settles; a halt stops the robot).
+/// every skill (the stages run as the robot settles; a halt stops the robot: [`SkillNode`]).
 trait Skill {
-    fn staged(&mut self) -> &mut Staged;
     /// The stages that carry out the skill with these ports, planned from the robot's state.
-    fn plan(&mut self, ports: &Ports) -> Result<Vec<Stage>, NoStart>;
+    fn plan(&self, s: &Staged, ports: &Ports) -> Result<Vec<Stage>, NoStart>;
 }
 
-impl<T: Skill> StatefulAction for T {
+/// A skill as a tree node: its plan run as [`Staged`] stages.
+struct SkillNode<K> {
+    skill: K,
+    s: Staged,
+}
+
+impl<K: Skill> StatefulAction for SkillNode<K> {
     fn on_start(&mut self, p: &Ports, _now: Duration) -> Result<Status, BtError> {
-        match self.plan(p) {
-            Ok(stages) => self.staged().run(stages),
+        match self.skill.plan(&self.s, p) {
+            Ok(stages) => self.s.run(stages),
             Err(NoStart::Done(status)) => Ok(status),
             Err(NoStart::Error(e)) => Err(e),
         }
     }
     fn on_running(&mut self, _p: &Ports, _now: Duration) -> Result<Status, BtError> {
-        self.staged().step()
+        self.s.step()
     }
     fn on_halted(&mut self, _p: &Ports) {
-        self.staged().halt()
+        self.s.halt()
     }
 }
 
@@ -454,21 +459,17 @@ fn approach_dir(b: &BasePose, p: [f64; 3]) -> [f64; 2] {
 
 /// NavigateTo(goal): stow the arm, drive the base along a planned path to the goal's stand
 /// point; an obstacle met on the way stops the base (AisleBlocked) and is remembered.
-struct NavigateTo {
-    s: Staged,
-}
+#[derive(Clone, Copy)]
+struct NavigateTo;
 
 impl Skill for NavigateTo {
-    fn staged(&mut self) -> &mut Staged {
-        &mut self.s
-    }
-    fn plan(&mut self, p: &Ports) -> Result<Vec<Stage>, NoStart> {
+    fn plan(&self, s: &Staged, p: &Ports) -> Result<Vec<Stage>, NoStart> {
         let goal = port(p, "goal")?;
-        let mut c = self.s.ctx.borrow_mut();
+        let mut c = s.ctx.borrow_mut();
         c.nav_goal = Some(goal.clone());
         match base_path(&mut c, &goal) {
             Ok(path) => Ok(vec![Stage::MoveJ(STOW), Stage::Base(path)]),
-            Err(e) => Err(self.s.refuse(
+            Err(e) => Err(s.refuse(
                 &mut c,
                 FailureKind::AisleBlocked,
                 format!("NavigateTo: {e}"),
@@ -479,16 +480,15 @@ impl Skill for NavigateTo {
 
 /// PickUp(item, at): look that the item is there, front grasp with pre-grasp, close, lift,
 /// retreat.
-struct PickUp {
-    s: Staged,
-}
+#[derive(Clone, Copy)]
+struct PickUp;
 
 impl PickUp {
     /// The item must be where the plan says, and the gripper empty.
-    fn check(&self, c: &mut StoreCtx, item: &str, at: &str) -> Result<(), NoStart> {
+    fn check(s: &Staged, c: &mut StoreCtx, item: &str, at: &str) -> Result<(), NoStart> {
         if c.held().is_some() {
             let h = c.held();
-            return Err(self.s.refuse(
+            return Err(s.refuse(
                 c,
                 FailureKind::Precondition,
                 format!("PickUp: the gripper already holds {h:?}"),
@@ -509,7 +509,7 @@ impl PickUp {
             "PickUp: `{item}` is not at `{at}` (the robot sees it {})",
             seen.map_or("nowhere".to_string(), |l| format!("at `{l}`"))
         );
-        Err(NoStart::Done(self.s.fail(
+        Err(NoStart::Done(s.fail(
             c,
             FailureKind::ItemNotFound,
             detail,
@@ -519,20 +519,16 @@ impl PickUp {
 }
 
 impl Skill for PickUp {
-    fn staged(&mut self) -> &mut Staged {
-        &mut self.s
-    }
-    fn plan(&mut self, p: &Ports) -> Result<Vec<Stage>, NoStart> {
+    fn plan(&self, s: &Staged, p: &Ports) -> Result<Vec<Stage>, NoStart> {
         let item = port(p, "item")?;
         let at = port(p, "at")?;
-        let ctx = self.s.ctx.clone();
-        let mut c = ctx.borrow_mut();
-        self.check(&mut c, &item, &at)?;
+        let mut c = s.ctx.borrow_mut();
+        Self::check(s, &mut c, &item, &at)?;
         let Some(bottom) = c.item_bottom(&item) else {
             return Err(node_err("PickUp", format!("`{item}` has no position")).into());
         };
         let size = c.size_now(&item);
-        let st = self.s.state(&mut c)?;
+        let st = s.state(&mut c)?;
         let dir = match c.world.row(&at) {
             Some(r) => [-r.facing[0], -r.facing[1]],
             None => approach_dir(&st.base, bottom),
@@ -544,9 +540,9 @@ impl Skill for PickUp {
         }
         let back = Vector3::new(-dir[0], -dir[1], 0.0) * PRE_GRASP;
         let up = Vector3::new(0.0, 0.0, LIFT);
-        let base = self.s.arm_base(&mut c)?;
+        let base = s.arm_base(&mut c)?;
         let poses = [offset(&g, back), g, offset(&g, up), offset(&g, up + back)];
-        let qs = self.s.chain(&mut c, &item, &base, &poses, &st.q)?;
+        let qs = s.chain(&mut c, &item, &base, &poses, &st.q)?;
         Ok(vec![
             Stage::Open,
             Stage::MoveJ(qs[0]),
@@ -560,14 +556,13 @@ impl Skill for PickUp {
 
 /// PutDown(item, at): into the first free slot of a row (or a free spot on the buffer table),
 /// upright, from above-behind, release, retreat.
-struct PutDown {
-    s: Staged,
-}
+#[derive(Clone, Copy)]
+struct PutDown;
 
 impl PutDown {
     /// Where `item` goes down at `at`, and the horizontal approach direction.
     fn spot(
-        &self,
+        s: &Staged,
         c: &mut StoreCtx,
         item: &str,
         at: &str,
@@ -575,15 +570,15 @@ impl PutDown {
     ) -> Result<([f64; 3], [f64; 2]), NoStart> {
         let occupied = c.bottoms_except(item);
         if let Some(row) = c.world.row(at).cloned() {
-            let free = row.slots.iter().find(|s| {
+            let free = row.slots.iter().find(|slot| {
                 occupied.iter().all(|o| {
-                    (o[2] - s[2]).abs() > 0.03
-                        || (o[0] - s[0]).hypot(o[1] - s[1]) > row.slot_width * 0.6
+                    (o[2] - slot[2]).abs() > 0.03
+                        || (o[0] - slot[0]).hypot(o[1] - slot[1]) > row.slot_width * 0.6
                 })
             });
             return match free {
                 Some(free) => Ok((*free, [-row.facing[0], -row.facing[1]])),
-                None => Err(self.s.refuse(
+                None => Err(s.refuse(
                     c,
                     FailureKind::Skill,
                     format!("PutDown: row `{at}` has no free slot"),
@@ -591,7 +586,7 @@ impl PutDown {
             };
         }
         if at != c.world.buffer_id {
-            return Err(self.s.refuse(
+            return Err(s.refuse(
                 c,
                 FailureKind::Skill,
                 format!("PutDown: `{at}` is neither a row nor the buffer"),
@@ -599,7 +594,7 @@ impl PutDown {
         }
         match buffer_spot(base, c.world.buffer_table, &occupied) {
             Some(spot) => Ok((spot, approach_dir(base, spot))),
-            None => Err(self.s.refuse(
+            None => Err(s.refuse(
                 c,
                 FailureKind::Skill,
                 format!("PutDown: no free spot on the `{at}` table"),
@@ -631,24 +626,20 @@ fn buffer_spot(b: &BasePose, table: [f64; 3], occupied: &[[f64; 3]]) -> Option<[
 }
 
 impl Skill for PutDown {
-    fn staged(&mut self) -> &mut Staged {
-        &mut self.s
-    }
-    fn plan(&mut self, p: &Ports) -> Result<Vec<Stage>, NoStart> {
+    fn plan(&self, s: &Staged, p: &Ports) -> Result<Vec<Stage>, NoStart> {
         let item = port(p, "item")?;
         let at = port(p, "at")?;
-        let ctx = self.s.ctx.clone();
-        let mut c = ctx.borrow_mut();
-        self.s.expect_held(&mut c, &item)?;
-        let st = self.s.state(&mut c)?;
+        let mut c = s.ctx.borrow_mut();
+        s.expect_held(&mut c, &item)?;
+        let st = s.state(&mut c)?;
         let size = c.size_now(&item);
-        let (spot, dir) = self.spot(&mut c, &item, &at, &st.base)?;
+        let (spot, dir) = Self::spot(s, &mut c, &item, &at, &st.base)?;
         let g = grasp_pose([spot[0], spot[1], spot[2] + size[2] / 2.0 + HOVER], dir);
         let back = Vector3::new(-dir[0], -dir[1], 0.0) * PRE_GRASP;
         let up = Vector3::new(0.0, 0.0, LIFT);
-        let base = self.s.arm_base(&mut c)?;
+        let base = s.arm_base(&mut c)?;
         let poses = [offset(&g, up + back), offset(&g, up), g, offset(&g, back)];
-        let qs = self.s.chain(&mut c, &item, &base, &poses, &st.q)?;
+        let qs = s.chain(&mut c, &item, &base, &poses, &st.q)?;
         let orientation = c.orientation(&item);
         Ok(vec![
             Stage::MoveJ(qs[0]),
@@ -666,24 +657,19 @@ impl Skill for PutDown {
 
 /// Realign(item): with a lying package in the gripper (grasped with the fingers vertical),
 /// raise it and turn the wrist back a quarter turn about the approach axis, so it stands up.
-struct Realign {
-    s: Staged,
-}
+#[derive(Clone, Copy)]
+struct Realign;
 
 impl Skill for Realign {
-    fn staged(&mut self) -> &mut Staged {
-        &mut self.s
-    }
-    fn plan(&mut self, p: &Ports) -> Result<Vec<Stage>, NoStart> {
+    fn plan(&self, s: &Staged, p: &Ports) -> Result<Vec<Stage>, NoStart> {
         let item = port(p, "item")?;
-        let ctx = self.s.ctx.clone();
-        let mut c = ctx.borrow_mut();
-        self.s.expect_held(&mut c, &item)?;
+        let mut c = s.ctx.borrow_mut();
+        s.expect_held(&mut c, &item)?;
         if c.orientation(&item) == Orientation::Upright {
             return Err(NoStart::Done(Status::Success));
         }
-        let st = self.s.state(&mut c)?;
-        let base = self.s.arm_base(&mut c)?;
+        let st = s.state(&mut c)?;
+        let base = s.arm_base(&mut c)?;
         let tool_now = c
             .robot
             .finger_pose()
@@ -701,9 +687,7 @@ impl Skill for Realign {
         // the fingers were vertical across the lying package: turning them back to horizontal
         // stands it up
         let turned = turn_about_tool(&raised, -std::f64::consts::FRAC_PI_2);
-        let qs = self
-            .s
-            .chain(&mut c, &item, &base, &[raised, turned], &st.q)?;
+        let qs = s.chain(&mut c, &item, &base, &[raised, turned], &st.q)?;
         c.orientation.insert(item.clone(), Orientation::Upright);
         Ok(vec![Stage::MoveJ(qs[0]), Stage::MoveJ(qs[1])])
     }
@@ -770,17 +754,11 @@ pub fn register_store_nodes(factory: &mut Factory, ctx: &Shared) {
         ctx,
         "NavigateTo",
         &["robot", "from", "goal"],
-        |s| NavigateTo { s },
+        NavigateTo,
     );
-    register_skill(factory, ctx, "PickUp", &["robot", "item", "at"], |s| {
-        PickUp { s }
-    });
-    register_skill(factory, ctx, "PutDown", &["robot", "item", "at"], |s| {
-        PutDown { s }
-    });
-    register_skill(factory, ctx, "Realign", &["robot", "item", "at"], |s| {
-        Realign { s }
-    });
+    register_skill(factory, ctx, "PickUp", &["robot", "item", "at"], PickUp);
+    register_skill(factory, ctx, "PutDown", &["robot", "item", "at"], PutDown);
+    register_skill(factory, ctx, "Realign", &["robot", "item", "at"], Realign);
     let c = ctx.clone();
     factory.register_sync_action("ScanRow", &["robot", "row"], move |p| {
         let row = p.get::<String>("row")?;
@@ -788,14 +766,20 @@ pub fn register_store_nodes(factory: &mut Factory, ctx: &Shared) {
     });
 }
 
-/// Registers skill `id` with `ports`: every instance a fresh [`Staged`] on the shared context.
-fn register_skill<S: Skill + 'static>(
+/// Registers `skill` as node `id` with `ports`: every instance fresh stages on the shared
+/// context.
+fn register_skill<K: Skill + Copy + 'static>(
     factory: &mut Factory,
     ctx: &Shared,
     id: &'static str,
     ports: &[&str],
-    make: fn(Staged) -> S,
+    skill: K,
 ) {
     let c = ctx.clone();
-    factory.register_stateful(id, ports, move |_| Ok(make(Staged::new(c.clone(), id))));
+    factory.register_stateful(id, ports, move |_| {
+        Ok(SkillNode {
+            skill,
+            s: Staged::new(c.clone(), id),
+        })
+    });
 }
