@@ -278,6 +278,15 @@ mod tests {
         .with_faults(faults)
     }
 
+    /// A 5 cm cube named `id` centred at `centre`.
+    fn cube(id: &str, centre: [f64; 3]) -> PlacedItem {
+        PlacedItem {
+            id: id.into(),
+            centre,
+            size: [0.05; 3],
+        }
+    }
+
     fn fingers(t: &mut ItemTracker<MockRobot>) -> [f64; 3] {
         let v = t.finger_pose().unwrap().translation.vector;
         [v.x, v.y, v.z]
@@ -319,15 +328,11 @@ mod tests {
             None,
             "a held item moves with the fingers"
         );
-        t.move_base(
-            &[BasePose {
-                x: 1.0,
-                y: 0.0,
-                theta: 0.0,
-            }],
-            1.0,
-        )
-        .unwrap();
+        let to = BasePose {
+            x: 1.0,
+            ..BasePose::default()
+        };
+        t.move_base(&[to], 1.0).unwrap();
         crate::drivers::wait_until_settled(
             &mut t,
             Duration::from_secs(10),
@@ -366,14 +371,7 @@ mod tests {
         let mut t = tracker(&faults);
         assert_eq!(t.faults.len(), 2, "the grasp slip needs a simulated robot");
         let f = fingers(&mut t);
-        t.set_items(
-            &[PlacedItem {
-                id: "soap".into(),
-                centre: f,
-                size: [0.05; 3],
-            }],
-            None,
-        );
+        t.set_items(&[cube("soap", f)], None);
         t.action_started(1);
         t.grasp_started("soap", 1);
         assert!(t.item_centre("soap").is_some());
@@ -386,11 +384,7 @@ mod tests {
     fn a_resumed_run_reads_the_gripper() {
         let mut t = tracker(&[]);
         let f = fingers(&mut t);
-        let soap = PlacedItem {
-            id: "soap".into(),
-            centre: f,
-            size: [0.05; 3],
-        };
+        let soap = cube("soap", f);
         t.set_items(std::slice::from_ref(&soap), Some("soap"));
         // the gripper is open: the item stands at the fingers
         t.sync_held(&[]);

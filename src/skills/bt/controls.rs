@@ -124,8 +124,8 @@ impl SequenceWithMemory {
     }
 }
 
-/// The [`Node`] of a control whose body is an [`InOrder`].
-macro_rules! in_order_node {
+/// The [`Node`] of a control whose body (an [`InOrder`], a [`Reactive`]) is its one field.
+macro_rules! control_node {
     ($name:ident) => {
         impl Node for $name {
             fn kind(&self) -> NodeKind {
@@ -144,9 +144,9 @@ macro_rules! in_order_node {
     };
 }
 
-in_order_node!(Sequence);
+control_node!(Sequence);
 
-in_order_node!(SequenceWithMemory);
+control_node!(SequenceWithMemory);
 
 /// Ticks children in order; a running child is halted and restarted only if something before
 /// it changes. The first failure resets all and fails; all successes succeed.
@@ -169,7 +169,7 @@ impl Fallback {
     }
 }
 
-in_order_node!(Fallback);
+control_node!(Fallback);
 
 /// Shared body of the reactive nodes: every tick starts at the first child; `stop_on` is the
 /// status that ends the node early (`Failure` for a sequence, `Success` for a fallback).
@@ -185,7 +185,15 @@ struct Reactive {
 }
 
 impl Reactive {
+    /// A tick; a logic error names the node.
     fn tick(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
+        self.tick_children(ctx).map_err(|e| match e {
+            BtError::Logic(m) => BtError::Logic(format!("[{}] {m}", self.name)),
+            other => other,
+        })
+    }
+
+    fn tick_children(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
         let mut all_skipped = true;
         for i in 0..self.children.len() {
             let pending = match self.running {
@@ -310,29 +318,8 @@ impl ReactiveFallback {
     }
 }
 
-macro_rules! reactive_node {
-    ($t:ty) => {
-        impl Node for $t {
-            fn kind(&self) -> NodeKind {
-                NodeKind::Control
-            }
-            fn tick(&mut self, ctx: &mut TickCtx<'_>) -> Result<Status, BtError> {
-                self.0.tick(ctx).map_err(|e| match e {
-                    BtError::Logic(m) => BtError::Logic(format!("[{}] {m}", self.0.name)),
-                    other => other,
-                })
-            }
-            fn halt(&mut self, ctx: &mut TickCtx<'_>) {
-                self.0.halt(ctx)
-            }
-            fn children(&self) -> Vec<NodeRef> {
-                self.0.children.clone()
-            }
-        }
-    };
-}
-reactive_node!(ReactiveSequence);
-reactive_node!(ReactiveFallback);
+control_node!(ReactiveSequence);
+control_node!(ReactiveFallback);
 
 /// Ticks all children every tick (those not finished yet); succeeds when `success_count`
 /// children succeeded, fails when `failure_count` failed or success became impossible.

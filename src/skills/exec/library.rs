@@ -19,7 +19,8 @@ use std::time::Duration;
 /// - `move`: NavigateTo the target location.
 /// - `pick-up`: PickUp (the grasp stages). A failed grasp is not retried inside the tree: the
 ///   executor learns what the robot sees and replans, so the report shows every failure.
-/// - `put-down`: PutDown, then a ScanRow of the location that confirms the row.
+/// - `put-down`: `place-and-confirm`: PutDown, then a ScanRow of the location that confirms
+///   the row (every action that puts an item down ends so).
 /// - `restock` / `realign` / `regroup`: the other anomaly types' skills.
 pub const ACTION_TREES: &str = r#"<root BTCPP_format="4">
   <BehaviorTree ID="move">
@@ -28,33 +29,33 @@ pub const ACTION_TREES: &str = r#"<root BTCPP_format="4">
   <BehaviorTree ID="pick-up">
     <PickUp name="pick" robot="{r}" item="{i}" at="{l}"/>
   </BehaviorTree>
-  <BehaviorTree ID="put-down">
+  <BehaviorTree ID="place-and-confirm">
     <Sequence>
       <PutDown name="place" robot="{r}" item="{i}" at="{l}"/>
       <ScanRow name="confirm" robot="{r}" row="{l}"/>
     </Sequence>
   </BehaviorTree>
+  <BehaviorTree ID="put-down">
+    <SubTree ID="place-and-confirm" _autoremap="true"/>
+  </BehaviorTree>
   <BehaviorTree ID="restock">
     <Sequence>
       <PickUp name="pick" robot="{r}" item="{i}" at="{from}"/>
       <NavigateTo name="navigate" robot="{r}" from="{from}" goal="{to}"/>
-      <PutDown name="place" robot="{r}" item="{i}" at="{to}"/>
-      <ScanRow name="confirm" robot="{r}" row="{to}"/>
+      <SubTree ID="place-and-confirm" _autoremap="true" l="{to}"/>
     </Sequence>
   </BehaviorTree>
   <BehaviorTree ID="realign">
     <Sequence>
       <PickUp name="pick" robot="{r}" item="{i}" at="{l}"/>
       <Realign name="turn" robot="{r}" item="{i}" at="{l}"/>
-      <PutDown name="place" robot="{r}" item="{i}" at="{l}"/>
-      <ScanRow name="confirm" robot="{r}" row="{l}"/>
+      <SubTree ID="place-and-confirm" _autoremap="true"/>
     </Sequence>
   </BehaviorTree>
   <BehaviorTree ID="regroup">
     <Sequence>
       <PickUp name="pick" robot="{r}" item="{i}" at="{l}"/>
-      <PutDown name="place" robot="{r}" item="{i}" at="{l}"/>
-      <ScanRow name="confirm" robot="{r}" row="{l}"/>
+      <SubTree ID="place-and-confirm" _autoremap="true"/>
     </Sequence>
   </BehaviorTree>
 </root>
@@ -396,5 +397,94 @@ impl SkillSet for ScriptedSkills {
     fn recover(&mut self, kind: FailureKind) -> Result<bool, ExecError> {
         self.recovered.push(kind);
         Ok(!self.unrecoverable.contains(&kind))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every action tree with recording stand-ins for the skill nodes: `(action, node, place)`
+    /// for each node ticked, the place being its `at` / `goal` / `row` port.
+    fn ticked(action: &str, args: &[(&str, &str)]) -> Vec<(String, String)> {
+        let seen: Rc<RefCell<Vec<(String, String)>>> = Rc::default();
+        let mut f = Factory::with_builtins();
+        for (id, place) in [
+            ("NavigateTo", "goal"),
+            ("PickUp", "at"),
+            ("PutDown", "at"),
+            ("Realign", "at"),
+            ("ScanRow", "row"),
+        ] {
+            let seen = seen.clone();
+            let ports: &[&str] = match id {
+                "NavigateTo" => &["robot", "from", "goal"],
+                "ScanRow" => &["robot", "row"],
+                _ => &["robot", "item", "at"],
+            };
+            f.register_sync_action(id, ports, move |p| {
+                seen.borrow_mut()
+                    .push((id.to_string(), p.get::<String>(place)?));
+                Ok(Status::Success)
+            });
+        }
+        f.register_xml("ACTION_TREES", ACTION_TREES).unwrap();
+        let bb = Blackboard::new();
+        for (k, v) in args {
+            bb.set_named(k, v.to_string());
+        }
+        let mut tree = f
+            .create_tree(action, bb, Rc::new(ManualClock::default()))
+            .unwrap();
+        assert_eq!(tree.tick_once().unwrap(), Status::Success, "{action}");
+        let v = seen.borrow().clone();
+        v
+    }
+
+    fn nodes(v: &[(&str, &str)]) -> Vec<(String, String)> {
+        v.iter()
+            .map(|(a, b)| (a.to_string(), b.to_string()))
+            .collect()
+    }
+
+    #[test]
+    fn every_put_down_places_and_confirms_at_its_location() {
+        let rli = [("r", "robot"), ("i", "m1"), ("l", "row-a")];
+        assert_eq!(
+            ticked("put-down", &rli),
+            nodes(&[("PutDown", "row-a"), ("ScanRow", "row-a")])
+        );
+        assert_eq!(
+            ticked("realign", &rli),
+            nodes(&[
+                ("PickUp", "row-a"),
+                ("Realign", "row-a"),
+                ("PutDown", "row-a"),
+                ("ScanRow", "row-a")
+            ])
+        );
+        assert_eq!(
+            ticked("regroup", &rli),
+            nodes(&[
+                ("PickUp", "row-a"),
+                ("PutDown", "row-a"),
+                ("ScanRow", "row-a")
+            ])
+        );
+        let restock = [
+            ("r", "robot"),
+            ("i", "m1"),
+            ("from", "back"),
+            ("to", "row-b"),
+        ];
+        assert_eq!(
+            ticked("restock", &restock),
+            nodes(&[
+                ("PickUp", "back"),
+                ("NavigateTo", "row-b"),
+                ("PutDown", "row-b"),
+                ("ScanRow", "row-b")
+            ])
+        );
     }
 }
