@@ -51,8 +51,9 @@ pub enum Fault {
         /// Seconds into it.
         after: f64,
     },
-    /// Grasp attempt `attempt` at `item`: the gripper closes on nothing even with the item
-    /// between the fingers.
+    /// Grasp attempt `attempt` at `item` (as the skills announce it through
+    /// [`super::items::ItemWorld::grasp_started`]): the gripper closes on nothing even with the
+    /// item between the fingers.
     GraspSlip {
         /// The item.
         item: String,

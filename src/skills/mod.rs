@@ -4,8 +4,13 @@
 //! grasp stages, collision checks, base navigation), the skills that map PDDL actions to
 //! subtrees, plan execution with monitoring against the knowledge base, and replanning.
 //!
-//! May depend on: planner (plans, `Simulator`), kb, perception, drivers, scenario (store
-//! geometry for the [`store`] skills).
+//! The skills see the robot only through [`crate::drivers::Robot`] and
+//! [`crate::drivers::items::ItemWorld`] (what a simulation or item tracking answers), so they
+//! run unchanged on every backend; faults are injected below them, in the drivers.
+//!
+//! May depend on: planner (plans, `Simulator`), kinematics, math, drivers (the `Robot` and
+//! `ItemWorld` traits and their data types only, never a backend), scenario (only the store
+//! geometry: `World`, `Orientation`, `Location`; never the YAML types).
 
 pub mod bt;
 pub mod exec;

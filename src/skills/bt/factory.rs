@@ -1,4 +1,6 @@
 //! The node registry and the tree builder (from BT.CPP v4 XML).
+//!
+//! May depend on: skills::bt (the nodes, the blackboard, the XML reader).
 
 use super::xml::{self, TreeDef, XNode};
 use super::{

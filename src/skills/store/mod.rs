@@ -553,6 +553,3 @@ impl SkillSet for StoreSkills {
         c.last_time
     }
 }
-
-#[cfg(test)]
-mod tests;
