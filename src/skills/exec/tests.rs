@@ -22,6 +22,19 @@ fn fact(p: &str, a: &[&str]) -> GroundFact {
     (p.to_string(), a.iter().map(|s| s.to_string()).collect())
 }
 
+/// Scripted skills whose first attempt at `action` fails with `kind`, the knowledge learning
+/// `observation`.
+fn failing_once(action: &str, kind: FailureKind, observation: Observation) -> ScriptedSkills {
+    let mut s = ScriptedSkills::default();
+    s.faults = vec![ScriptedFault {
+        action: action.into(),
+        attempt: 1,
+        kind,
+        observation,
+    }];
+    s
+}
+
 #[test]
 fn plan_runs_and_effects_reach_the_knowledge() {
     let (d, mut kb, plan) = setup();
@@ -44,16 +57,11 @@ fn plan_runs_and_effects_reach_the_knowledge() {
 #[test]
 fn grasp_slip_is_reported_and_replanned() {
     let (d, mut kb, plan) = setup();
-    let mut skills = {
-        let mut s = ScriptedSkills::default();
-        s.faults = vec![ScriptedFault {
-            action: "(pick-up r m1 row-b)".into(),
-            attempt: 1,
-            kind: FailureKind::GraspSlip,
-            observation: Observation::default(),
-        }];
-        s
-    };
+    let mut skills = failing_once(
+        "(pick-up r m1 row-b)",
+        FailureKind::GraspSlip,
+        Observation::default(),
+    );
     let r = execute(&d, &mut kb, &plan, &mut skills, &ExecConfig::default()).unwrap();
     assert!(r.success, "{:?}", r.reason);
     assert_eq!(r.failures.len(), 1);
@@ -75,19 +83,14 @@ fn grasp_slip_is_reported_and_replanned() {
 #[test]
 fn item_not_where_the_kb_says_updates_the_kb_and_replans() {
     let (d, mut kb, plan) = setup();
-    let mut skills = {
-        let mut s = ScriptedSkills::default();
-        s.faults = vec![ScriptedFault {
-            action: "(pick-up r m1 row-b)".into(),
-            attempt: 1,
-            kind: FailureKind::ItemNotFound,
-            observation: Observation {
-                remove: vec![fact("item-at", &["m1", "row-b"])],
-                add: vec![fact("item-at", &["m1", "buffer"])],
-            },
-        }];
-        s
-    };
+    let mut skills = failing_once(
+        "(pick-up r m1 row-b)",
+        FailureKind::ItemNotFound,
+        Observation {
+            remove: vec![fact("item-at", &["m1", "row-b"])],
+            add: vec![fact("item-at", &["m1", "buffer"])],
+        },
+    );
     let r = execute(&d, &mut kb, &plan, &mut skills, &ExecConfig::default()).unwrap();
     assert!(r.success, "{:?}", r.reason);
     assert_eq!(
@@ -176,17 +179,12 @@ fn replanning_stops_at_the_configured_count() {
 #[test]
 fn an_unrecoverable_robot_ends_the_run() {
     let (d, mut kb, plan) = setup();
-    let mut skills = {
-        let mut s = ScriptedSkills::default();
-        s.faults = vec![ScriptedFault {
-            action: "(move r start row-b)".into(),
-            attempt: 1,
-            kind: FailureKind::ConnectionLost,
-            observation: Observation::default(),
-        }];
-        s.unrecoverable = vec![FailureKind::ConnectionLost];
-        s
-    };
+    let mut skills = failing_once(
+        "(move r start row-b)",
+        FailureKind::ConnectionLost,
+        Observation::default(),
+    );
+    skills.unrecoverable = vec![FailureKind::ConnectionLost];
     let r = execute(&d, &mut kb, &plan, &mut skills, &ExecConfig::default()).unwrap();
     assert!(!r.success);
     assert!(r.replans.is_empty());
@@ -209,16 +207,11 @@ fn a_precondition_the_kb_refutes_is_a_failure_before_anything_runs() {
 fn same_run_twice_gives_the_same_report() {
     let run = || {
         let (d, mut kb, plan) = setup();
-        let mut skills = {
-            let mut s = ScriptedSkills::default();
-            s.faults = vec![ScriptedFault {
-                action: "(pick-up r m1 row-b)".into(),
-                attempt: 1,
-                kind: FailureKind::GraspSlip,
-                observation: Observation::default(),
-            }];
-            s
-        };
+        let mut skills = failing_once(
+            "(pick-up r m1 row-b)",
+            FailureKind::GraspSlip,
+            Observation::default(),
+        );
         let r = execute(&d, &mut kb, &plan, &mut skills, &ExecConfig::default()).unwrap();
         serde_json::to_string(&r).unwrap()
     };
