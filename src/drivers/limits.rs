@@ -20,8 +20,11 @@
 //! assert!(robot.move_j(&[0.0, -1.5, 1.5, -1.5, -1.5, 0.0], 1.0, 1.0).is_ok());
 //! ```
 
+use super::faults::Cell;
+use super::items::{ItemWorld, PlacedItem};
 use super::{BasePose, Error, GripperCommand, Joints, Robot, RobotState};
 use crate::kinematics::{JointLimits, KinematicsError};
+use nalgebra::Isometry3;
 use std::time::Duration;
 
 /// Every value of `values` (a pose, a velocity vector) must be finite; the first that is not
@@ -145,6 +148,43 @@ impl<R: Robot> Robot for Limited<R> {
     }
     fn recover(&mut self) -> Result<(), Error> {
         self.inner.recover()
+    }
+    fn link_retry_delay(&self) -> Duration {
+        self.inner.link_retry_delay()
+    }
+}
+
+/// A limited simulation still answers what only it knows (the items), unchanged.
+impl<R: Robot + ItemWorld> ItemWorld for Limited<R> {
+    fn arm_base_pose(&mut self) -> Result<Isometry3<f64>, Error> {
+        self.inner.arm_base_pose()
+    }
+    fn finger_pose(&mut self) -> Result<Isometry3<f64>, Error> {
+        self.inner.finger_pose()
+    }
+    fn item_centre(&self, id: &str) -> Option<[f64; 3]> {
+        self.inner.item_centre(id)
+    }
+    fn held_item(&mut self) -> Option<String> {
+        self.inner.held_item()
+    }
+    fn set_items(&mut self, items: &[PlacedItem], held: Option<&str>) {
+        self.inner.set_items(items, held)
+    }
+    fn reshape_item(&mut self, id: &str, size: [f64; 3]) {
+        self.inner.reshape_item(id, size)
+    }
+    fn action_started(&mut self, action: usize) {
+        self.inner.action_started(action)
+    }
+    fn grasp_started(&mut self, item: &str, attempt: usize) {
+        self.inner.grasp_started(item, attempt)
+    }
+    fn cell_blocked(&self, cell: Cell, action: usize) -> bool {
+        self.inner.cell_blocked(cell, action)
+    }
+    fn sync_held(&mut self, candidates: &[String]) {
+        self.inner.sync_held(candidates)
     }
 }
 

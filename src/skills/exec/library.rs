@@ -1,4 +1,7 @@
-//! The one place that maps PDDL actions to behaviour trees, and the [`SkillSet`]s built on it.
+//! The one place that maps PDDL actions to behaviour trees ([`ACTION_TREES`], [`ActionTrees`]),
+//! and the [`SkillSet`]s built on it ([`BtSkills`], [`ScriptedSkills`]).
+//!
+//! May depend on: skills::bt, planner (the domain, plan steps).
 
 use super::{Diagnosis, ExecError, FailureKind, Observation, Outcome, SkillSet};
 use crate::planner::ast::Domain;
@@ -16,7 +19,8 @@ use std::time::Duration;
 /// - `move`: NavigateTo the target location.
 /// - `pick-up`: PickUp (the grasp stages). A failed grasp is not retried inside the tree: the
 ///   executor learns what the robot sees and replans, so the report shows every failure.
-/// - `put-down`: PutDown, then a ScanRow of the location that confirms the row.
+/// - `put-down`: `place-and-confirm`: PutDown, then a ScanRow of the location that confirms
+///   the row (every action that puts an item down ends so).
 /// - `restock` / `realign` / `regroup`: the other anomaly types' skills.
 pub const ACTION_TREES: &str = r#"<root BTCPP_format="4">
   <BehaviorTree ID="move">
@@ -25,33 +29,33 @@ pub const ACTION_TREES: &str = r#"<root BTCPP_format="4">
   <BehaviorTree ID="pick-up">
     <PickUp name="pick" robot="{r}" item="{i}" at="{l}"/>
   </BehaviorTree>
-  <BehaviorTree ID="put-down">
+  <BehaviorTree ID="place-and-confirm">
     <Sequence>
       <PutDown name="place" robot="{r}" item="{i}" at="{l}"/>
       <ScanRow name="confirm" robot="{r}" row="{l}"/>
     </Sequence>
   </BehaviorTree>
+  <BehaviorTree ID="put-down">
+    <SubTree ID="place-and-confirm" _autoremap="true"/>
+  </BehaviorTree>
   <BehaviorTree ID="restock">
     <Sequence>
       <PickUp name="pick" robot="{r}" item="{i}" at="{from}"/>
       <NavigateTo name="navigate" robot="{r}" from="{from}" goal="{to}"/>
-      <PutDown name="place" robot="{r}" item="{i}" at="{to}"/>
-      <ScanRow name="confirm" robot="{r}" row="{to}"/>
+      <SubTree ID="place-and-confirm" _autoremap="true" l="{to}"/>
     </Sequence>
   </BehaviorTree>
   <BehaviorTree ID="realign">
     <Sequence>
       <PickUp name="pick" robot="{r}" item="{i}" at="{l}"/>
       <Realign name="turn" robot="{r}" item="{i}" at="{l}"/>
-      <PutDown name="place" robot="{r}" item="{i}" at="{l}"/>
-      <ScanRow name="confirm" robot="{r}" row="{l}"/>
+      <SubTree ID="place-and-confirm" _autoremap="true"/>
     </Sequence>
   </BehaviorTree>
   <BehaviorTree ID="regroup">
     <Sequence>
       <PickUp name="pick" robot="{r}" item="{i}" at="{l}"/>
-      <PutDown name="place" robot="{r}" item="{i}" at="{l}"/>
-      <ScanRow name="confirm" robot="{r}" row="{l}"/>
+      <SubTree ID="place-and-confirm" _autoremap="true"/>
     </Sequence>
   </BehaviorTree>
 </root>
@@ -64,29 +68,22 @@ type AdvanceFn = Box<dyn FnMut() -> Result<(), String>>;
 type DiagnoseFn = Box<dyn FnMut(&PlanStep, Outcome<'_>) -> Diagnosis>;
 type RecoverFn = Box<dyn FnMut(FailureKind) -> Result<bool, ExecError>>;
 
-/// A [`SkillSet`] over a factory in which the skill nodes are registered: it builds the
-/// action's tree from [`ACTION_TREES`] with the arguments on the blackboard, advances the
-/// injected clock between ticks, and hands diagnosis and recovery to the caller's hooks.
-pub struct BtSkills {
+/// The trees of a domain's actions: [`ACTION_TREES`] on a factory in which the skill nodes are
+/// registered, each tree's blackboard holding the action's arguments under its PDDL parameter
+/// names, on an injected clock.
+pub struct ActionTrees {
     factory: Factory,
     params: BTreeMap<String, Vec<String>>,
     clock: Rc<ManualClock>,
-    dt: Duration,
-    advance: AdvanceFn,
-    diagnose: DiagnoseFn,
-    recover: RecoverFn,
-    observations: Rc<RefCell<Observation>>,
 }
 
-impl BtSkills {
-    /// Skills over `factory` (skill nodes registered) for `domain`'s actions. `observations`
-    /// is where skill nodes (ScanRow) put what they saw.
+impl ActionTrees {
+    /// [`ACTION_TREES`] on `factory` (skill nodes registered) for `domain`'s actions, every
+    /// tree on `clock`.
     pub fn new(
         mut factory: Factory,
         domain: &Domain,
         clock: Rc<ManualClock>,
-        dt: Duration,
-        observations: Rc<RefCell<Observation>>,
     ) -> Result<Self, ExecError> {
         factory.register_xml("ACTION_TREES", ACTION_TREES)?;
         let params = domain
@@ -99,10 +96,81 @@ impl BtSkills {
                 )
             })
             .collect();
-        Ok(BtSkills {
+        Ok(ActionTrees {
             factory,
             params,
             clock,
+        })
+    }
+
+    /// Whether `step` has a tree: an action of the domain with a subtree in [`ACTION_TREES`].
+    pub fn check(&self, step: &PlanStep) -> Result<(), ExecError> {
+        self.params_of(step).map(drop)
+    }
+
+    fn params_of(&self, step: &PlanStep) -> Result<&[String], ExecError> {
+        let params = self
+            .params
+            .get(&step.action)
+            .ok_or_else(|| ExecError::NoSkill {
+                action: step.action.clone(),
+                reason: "not an action of the domain".into(),
+            })?;
+        if !self.factory.tree_ids().contains(&step.action) {
+            return Err(ExecError::NoSkill {
+                action: step.action.clone(),
+                reason: "no subtree in ACTION_TREES".into(),
+            });
+        }
+        Ok(params)
+    }
+
+    /// The tree of `step`, its arguments on a fresh blackboard.
+    pub fn tree(&self, step: &PlanStep) -> Result<Tree, ExecError> {
+        let params = self.params_of(step)?;
+        let bb = Blackboard::new();
+        for (p, a) in params.iter().zip(&step.args) {
+            bb.set_named(p, a.clone());
+        }
+        let clock: Rc<dyn crate::skills::bt::Clock> = self.clock.clone();
+        Ok(self.factory.create_tree(&step.action, bb, clock)?)
+    }
+
+    /// Lets `dt` pass on the trees' clock.
+    pub fn advance(&self, dt: Duration) {
+        self.clock.advance(dt);
+    }
+
+    /// The factory (to add substitutions, e.g. for injected faults).
+    pub fn factory_mut(&mut self) -> &mut Factory {
+        &mut self.factory
+    }
+}
+
+/// A [`SkillSet`] over a factory in which the skill nodes are registered: it builds the
+/// action's tree from [`ACTION_TREES`] with the arguments on the blackboard, advances the
+/// injected clock between ticks, and hands diagnosis and recovery to the caller's hooks.
+pub struct BtSkills {
+    trees: ActionTrees,
+    dt: Duration,
+    advance: AdvanceFn,
+    diagnose: DiagnoseFn,
+    recover: RecoverFn,
+    observations: Rc<RefCell<Observation>>,
+}
+
+impl BtSkills {
+    /// Skills over `factory` (skill nodes registered) for `domain`'s actions. `observations`
+    /// is where skill nodes (ScanRow) put what they saw.
+    pub fn new(
+        factory: Factory,
+        domain: &Domain,
+        clock: Rc<ManualClock>,
+        dt: Duration,
+        observations: Rc<RefCell<Observation>>,
+    ) -> Result<Self, ExecError> {
+        Ok(BtSkills {
+            trees: ActionTrees::new(factory, domain, clock)?,
             dt,
             advance: Box::new(|| Ok(())),
             diagnose: Box::new(|_, o| default_diagnosis(o)),
@@ -137,7 +205,7 @@ impl BtSkills {
 
     /// The factory (to add substitutions, e.g. for injected faults).
     pub fn factory_mut(&mut self) -> &mut Factory {
-        &mut self.factory
+        self.trees.factory_mut()
     }
 }
 
@@ -181,29 +249,11 @@ pub fn failed_nodes(t: &Tree) -> String {
 
 impl SkillSet for BtSkills {
     fn tree(&mut self, step: &PlanStep) -> Result<Tree, ExecError> {
-        let params = self
-            .params
-            .get(&step.action)
-            .ok_or_else(|| ExecError::NoSkill {
-                action: step.action.clone(),
-                reason: "not an action of the domain".into(),
-            })?;
-        if !self.factory.tree_ids().contains(&step.action) {
-            return Err(ExecError::NoSkill {
-                action: step.action.clone(),
-                reason: "no subtree in ACTION_TREES".into(),
-            });
-        }
-        let bb = Blackboard::new();
-        for (p, a) in params.iter().zip(&step.args) {
-            bb.set_named(p, a.clone());
-        }
-        let clock: Rc<dyn crate::skills::bt::Clock> = self.clock.clone();
-        Ok(self.factory.create_tree(&step.action, bb, clock)?)
+        self.trees.tree(step)
     }
 
     fn advance(&mut self) -> Result<(), String> {
-        self.clock.advance(self.dt);
+        self.trees.advance(self.dt);
         (self.advance)()
     }
 
@@ -347,5 +397,94 @@ impl SkillSet for ScriptedSkills {
     fn recover(&mut self, kind: FailureKind) -> Result<bool, ExecError> {
         self.recovered.push(kind);
         Ok(!self.unrecoverable.contains(&kind))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every action tree with recording stand-ins for the skill nodes: `(action, node, place)`
+    /// for each node ticked, the place being its `at` / `goal` / `row` port.
+    fn ticked(action: &str, args: &[(&str, &str)]) -> Vec<(String, String)> {
+        let seen: Rc<RefCell<Vec<(String, String)>>> = Rc::default();
+        let mut f = Factory::with_builtins();
+        for (id, place) in [
+            ("NavigateTo", "goal"),
+            ("PickUp", "at"),
+            ("PutDown", "at"),
+            ("Realign", "at"),
+            ("ScanRow", "row"),
+        ] {
+            let seen = seen.clone();
+            let ports: &[&str] = match id {
+                "NavigateTo" => &["robot", "from", "goal"],
+                "ScanRow" => &["robot", "row"],
+                _ => &["robot", "item", "at"],
+            };
+            f.register_sync_action(id, ports, move |p| {
+                seen.borrow_mut()
+                    .push((id.to_string(), p.get::<String>(place)?));
+                Ok(Status::Success)
+            });
+        }
+        f.register_xml("ACTION_TREES", ACTION_TREES).unwrap();
+        let bb = Blackboard::new();
+        for (k, v) in args {
+            bb.set_named(k, v.to_string());
+        }
+        let mut tree = f
+            .create_tree(action, bb, Rc::new(ManualClock::default()))
+            .unwrap();
+        assert_eq!(tree.tick_once().unwrap(), Status::Success, "{action}");
+        let v = seen.borrow().clone();
+        v
+    }
+
+    fn nodes(v: &[(&str, &str)]) -> Vec<(String, String)> {
+        v.iter()
+            .map(|(a, b)| (a.to_string(), b.to_string()))
+            .collect()
+    }
+
+    #[test]
+    fn every_put_down_places_and_confirms_at_its_location() {
+        let rli = [("r", "robot"), ("i", "m1"), ("l", "row-a")];
+        assert_eq!(
+            ticked("put-down", &rli),
+            nodes(&[("PutDown", "row-a"), ("ScanRow", "row-a")])
+        );
+        assert_eq!(
+            ticked("realign", &rli),
+            nodes(&[
+                ("PickUp", "row-a"),
+                ("Realign", "row-a"),
+                ("PutDown", "row-a"),
+                ("ScanRow", "row-a")
+            ])
+        );
+        assert_eq!(
+            ticked("regroup", &rli),
+            nodes(&[
+                ("PickUp", "row-a"),
+                ("PutDown", "row-a"),
+                ("ScanRow", "row-a")
+            ])
+        );
+        let restock = [
+            ("r", "robot"),
+            ("i", "m1"),
+            ("from", "back"),
+            ("to", "row-b"),
+        ];
+        assert_eq!(
+            ticked("restock", &restock),
+            nodes(&[
+                ("PickUp", "back"),
+                ("NavigateTo", "row-b"),
+                ("PutDown", "row-b"),
+                ("ScanRow", "row-b")
+            ])
+        );
     }
 }

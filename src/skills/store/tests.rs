@@ -1,1 +1,0 @@
-//! Tests of the store skills on the kinematic mock.
