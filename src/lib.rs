@@ -28,7 +28,7 @@
 //! | [`kb`] | the typed knowledge base, checked against a PDDL domain; PDDL problem emission | planner |
 //! | [`kinematics`] | the one UR5e model: DH, FK, analytic and numeric IK, joint limits | math |
 //! | [`drivers`] | the `Robot` trait and its decorators and backends (in-process mock, RTDE, ur_rtde), `mock-ur` | kinematics, math, signals |
-//! | [`skills`] | the behaviour-tree engine, skills on `dyn Robot`, motion, plan execution and replanning | planner, kb, perception, kinematics, drivers, math, world |
+//! | [`skills`] | the behaviour-tree engine, skills on `dyn Robot`, motion, plan execution and replanning | planner, kinematics, drivers, math, world |
 //! | [`report`] | the run's [`report::Report`] (report.json), report.html, rerun (feature) | world, perception, planner, skills |
 //! | [`pipeline`] | `shelfbot run`: the stages joined into one run, the journal and resumption | world, scenario, perception, kb, planner, kinematics, drivers, skills, report, signals |
 

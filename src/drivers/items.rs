@@ -8,7 +8,8 @@
 //! ([`super::mock::MockRobot`]) answers it from its simulation. Skills hold a
 //! [`WorldRobot`]: a [`Robot`] together with its [`ItemWorld`].
 //!
-//! May depend on: drivers (the `Robot` trait, [`super::faults`]), kinematics (the UR pose format).
+//! May depend on: drivers (the `Robot` trait, [`super::faults`]), kinematics, math (the UR pose
+//! format).
 
 use super::faults::{self, Cell, Fault};
 use super::{BasePose, Error, GripperCommand, Joints, Robot, RobotState};

@@ -9,7 +9,7 @@
 //! builds one whose motions complete at once, for behaviour-tree and execution tests.
 //!
 //! May depend on: drivers (the `Robot` trait, [`super::sim`], [`super::faults`],
-//! [`super::items`]), kinematics (pose conversion).
+//! [`super::items`]), kinematics, math (pose conversion).
 //!
 //! ```
 //! use shelfbot::drivers::{mock::MockRobot, Robot, GripperCommand, wait_until_settled};

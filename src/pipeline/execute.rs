@@ -7,8 +7,8 @@
 //! applies the faults about the world only), placed at the robot's start.
 //!
 //! May depend on: skills (exec, store), drivers (the backends, the item tracker, faults),
-//! perception (ScanRow's look), planner, kb, scenario, and the pipeline's journal, knowledge
-//! and resume.
+//! perception (ScanRow's look), planner, kb, scenario, world, report (the executed-action
+//! record), and the pipeline's journal, knowledge and resume.
 
 use super::journal::{self, Checkpoint, Entry};
 use super::knowledge::StoreKnowledge;

@@ -9,8 +9,8 @@
 //! run unchanged on every backend; faults are injected below them, in the drivers.
 //!
 //! May depend on: planner (plans, `Simulator`), kinematics, math, drivers (the `Robot` and
-//! `ItemWorld` traits and their data types only, never a backend), scenario (only the store
-//! geometry: `World`, `Orientation`, `Location`; never the YAML types).
+//! `ItemWorld` traits and their data types only, never a backend), world (the store geometry:
+//! `World`, `Orientation`, `Location`; never the scenario's YAML types).
 
 pub mod bt;
 pub mod exec;

@@ -13,7 +13,7 @@
 //! wait out a dropped connection).
 //!
 //! May depend on: drivers (the `Robot` and `ItemWorld` traits), skills::{bt, exec, motion},
-//! scenario (store geometry: `World`, `Orientation`, `Location`), planner (plan steps, the
+//! world (store geometry: `World`, `Orientation`, `Location`), planner (plan steps, the
 //! domain).
 
 pub mod geometry;

@@ -3,7 +3,7 @@
 //! as the robot settles, and stops the robot when halted. The nodes see the robot only
 //! through [`crate::drivers::Robot`] and [`crate::drivers::items::ItemWorld`].
 //!
-//! May depend on: drivers (the traits), skills::{bt, exec, motion}, scenario (store geometry:
+//! May depend on: drivers (the traits), skills::{bt, exec, motion}, world (store geometry:
 //! `Orientation`).
 
 use super::geometry::{

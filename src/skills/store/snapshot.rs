@@ -2,7 +2,7 @@
 //! ([`StoreCtx::snapshot`]) and what a resumed run starts from ([`StoreCtx::restore`]), and the
 //! look a resumed run takes at what is uncertain ([`StoreSkills::reobserve`]).
 //!
-//! May depend on: drivers (the `Robot` and `ItemWorld` traits), scenario (`Orientation`),
+//! May depend on: drivers (the `Robot` and `ItemWorld` traits), world (`Orientation`),
 //! skills::{exec, motion}.
 
 use super::{StoreCtx, StoreSkills};
