@@ -16,8 +16,9 @@ pub struct RunArgs {
     /// Where to write `report.json` (default `out/<scenario name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// The robot: `mock` (the in-process kinematic mock, honours `faults:`), or
-    /// `rtde://HOST[:PORT]` (a UR controller or `shelfbot mock-ur` over RTDE).
+    /// The robot: `mock` (the in-process kinematic mock, honours every `faults:` entry), or
+    /// `rtde://HOST[:PORT]` (a UR controller or `shelfbot mock-ur` over RTDE; only the world
+    /// faults, `blocked-cell` and `missing-item`, apply there).
     #[arg(long, default_value = "mock")]
     pub driver: String,
     /// Also log the run to a rerun recording (`.rrd`; needs the `rerun` cargo feature).

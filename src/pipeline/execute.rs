@@ -43,7 +43,8 @@ use std::time::Duration;
 /// Which robot the skills drive.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub enum DriverSpec {
-    /// The in-process kinematic mock (deterministic, simulated time; honours `faults:`).
+    /// The in-process kinematic mock (deterministic, simulated time; honours every `faults:`
+    /// entry; over RTDE only the world faults apply).
     #[default]
     Mock,
     /// A UR controller (or `shelfbot mock-ur`) over RTDE, with these ports.
