@@ -38,8 +38,6 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::rc::Rc;
 use std::time::Duration;
 
-/// One executed plan action (the executor's record).
-
 /// Which robot the skills drive.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub enum DriverSpec {
