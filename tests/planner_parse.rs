@@ -254,3 +254,44 @@ fn retail_domain_and_example_check_clean() {
     );
     assert!(diags.iter().all(|d| d.is_warning()), "{diags:?}");
 }
+
+/// A type declared twice with other parents (IPC domains do this) gets both parents, as in
+/// Fast Downward's translator and VAL, with a warning naming both places; objects of it fit
+/// parameters of either parent.
+#[test]
+fn a_type_declared_twice_gets_both_parents_with_a_warning() {
+    let domain = "(define (domain twice) (:requirements :strips :typing)
+  (:types area - object
+          area crate - surface
+          surface)
+  (:predicates (on ?c - crate ?s - surface) (clear ?s - surface))
+  (:action put :parameters (?c - crate ?a - area)
+    :precondition (clear ?a) :effect (and (on ?c ?a) (not (clear ?a)))))";
+    let problem = "(define (problem p) (:domain twice) (:objects c1 - crate a1 - area)
+  (:init (clear a1)) (:goal (on c1 a1)))";
+    let diags = check_files(domain, "t.pddl", Some((problem, "p.pddl")));
+    let twice: Vec<_> = diags
+        .iter()
+        .filter(|d| d.message().contains("declared twice"))
+        .collect();
+    assert_eq!(twice.len(), 1, "{diags:?}");
+    assert!(twice[0].is_warning(), "{}", twice[0]);
+    assert_eq!((twice[0].line(), twice[0].column()), (3, 11));
+    assert!(
+        twice[0].message().contains("`object`, `surface`"),
+        "{}",
+        twice[0]
+    );
+    assert!(diags.iter().all(|d| d.is_warning()), "{diags:?}");
+    // `a1 - area` is a `surface` through the second declaration: the goal is reachable
+    let d = parse_domain(domain, "t.pddl").unwrap();
+    let p = parse_problem(problem, "p.pddl").unwrap();
+    let outcome = shelfbot::planner::Planner::new(shelfbot::planner::PlannerConfig::default())
+        .plan(&d, &p)
+        .unwrap();
+    assert!(
+        matches!(outcome.outcome, shelfbot::planner::PlanOutcome::Found(_)),
+        "{:?}",
+        outcome.outcome
+    );
+}

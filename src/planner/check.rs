@@ -134,13 +134,23 @@ impl<'d> Checker<'d> {
             c.diags
                 .push(Diag::new(span, format!("type `{t}` is its own ancestor")));
         }
+        // A type declared again (with other parents) gets all of them, as in Fast Downward's
+        // translator and VAL: sloppy, not meaningless, so a warning.
         let mut seen_types: HashMap<&str, Span> = HashMap::new();
         for t in &d.types {
             if let Some(prev) = seen_types.insert(&t.name.name, t.name.span) {
+                let parents = c
+                    .types
+                    .parents
+                    .get(&t.name.name)
+                    .map_or_else(String::new, |ps| ps.join("`, `"));
                 c.diags.push(
-                    Diag::new(
+                    Diag::warning(
                         t.name.span,
-                        format!("type `{}` is declared twice", t.name.name),
+                        format!(
+                            "type `{}` is declared twice; it gets every parent named (`{parents}`)",
+                            t.name.name
+                        ),
                     )
                     .label(prev, "first declared here"),
                 );
