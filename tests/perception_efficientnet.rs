@@ -1,10 +1,12 @@
-//! EfficientNet-Lite0 in burn against the numpy reference of
-//! `scripts/convert_efficientnet_lite0.py` (features within 1e-3 on the fixture crops, the
-//! expected ImageNet class in the top 5 of each iconic photo).
+//! EfficientNet-Lite0, both implementations (the direct one `shelfbot run` uses and burn's),
+//! against the numpy reference of `scripts/convert_efficientnet_lite0.py` (features within
+//! 1e-3 on the fixture crops, the expected ImageNet class in the top 5 of each iconic photo).
 
 use std::path::Path;
 
-use shelfbot::perception::efficientnet::{EfficientNetLite0, LiteEncoder, FEATURES, WEIGHTS_FILE};
+use shelfbot::perception::efficientnet::{
+    EfficientNetLite0, Lite0Direct, Lite0Impl, LiteEncoder, FEATURES, WEIGHTS_FILE,
+};
 use shelfbot::perception::{ConceptEncoder, PerceptionError};
 
 fn fixtures() -> (Vec<image::RgbImage>, serde_json::Value) {
@@ -25,16 +27,12 @@ fn fixtures() -> (Vec<image::RgbImage>, serde_json::Value) {
     (crops, reference)
 }
 
-#[test]
-fn features_match_the_numpy_reference_and_top5_is_sensible() {
-    let net = EfficientNetLite0::load(&Path::new("models").join(WEIGHTS_FILE)).unwrap();
-    let (crops, reference) = fixtures();
-    assert!(crops.len() >= 3);
-    let feats = net.features(&crops).unwrap();
-    let logits = net.logits(&crops).unwrap();
+/// Features and logits of one implementation against the reference.
+fn check_against_reference(feats: &[Vec<f32>], logits: &[Vec<f32>], reference: &serde_json::Value) {
+    assert_eq!(feats.len(), reference["crops"].as_array().unwrap().len());
     for ((f, l), r) in feats
         .iter()
-        .zip(&logits)
+        .zip(logits)
         .zip(reference["crops"].as_array().unwrap())
     {
         let want: Vec<f64> = r["features"]
@@ -71,6 +69,54 @@ fn features_match_the_numpy_reference_and_top5_is_sensible() {
             order[0], ref_top5[0],
             "{name}: top-1 differs from the reference"
         );
+    }
+}
+
+#[test]
+fn features_match_the_numpy_reference_and_top5_is_sensible() {
+    let net = EfficientNetLite0::load(&Path::new("models").join(WEIGHTS_FILE)).unwrap();
+    let (crops, reference) = fixtures();
+    assert!(crops.len() >= 3);
+    let feats = net.features(&crops).unwrap();
+    let logits = net.logits(&crops).unwrap();
+    check_against_reference(&feats, &logits, &reference);
+}
+
+#[test]
+fn the_direct_forward_matches_the_numpy_reference_in_any_batch_size() {
+    let net = Lite0Direct::load(&Path::new("models").join(WEIGHTS_FILE)).unwrap();
+    let (crops, reference) = fixtures();
+    assert!(crops.len() >= 3);
+    let logits = net.logits(&crops).unwrap();
+    for batch in [1, 3, 8] {
+        let feats = net.features(&crops, batch).unwrap();
+        check_against_reference(&feats, &logits, &reference);
+    }
+    // A crop that is not square, or two sizes in one call, is an error, not a panic.
+    let odd = image::RgbImage::new(40, 50);
+    assert!(net.features(&[odd], 8).is_err());
+    let small = image::RgbImage::new(64, 64);
+    assert!(net.features(&[crops[0].clone(), small], 8).is_err());
+}
+
+#[test]
+fn both_implementations_give_the_same_embeddings_at_the_pipeline_size() {
+    let (crops, _) = fixtures();
+    let models = Path::new("models");
+    let direct = LiteEncoder::load(models, 160).unwrap();
+    assert_eq!(direct.implementation(), Lite0Impl::Direct);
+    let burn = LiteEncoder::load_with(models, 160, Lite0Impl::Burn, 2).unwrap();
+    let (a, b) = (direct.encode(&crops).unwrap(), burn.encode(&crops).unwrap());
+    assert_eq!(a.len(), crops.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.colour, y.colour);
+        let diff = x
+            .content
+            .iter()
+            .zip(&y.content)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0f32, f32::max);
+        assert!(diff < 1e-4, "unit-norm content differs by {diff}");
     }
 }
 
