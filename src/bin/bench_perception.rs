@@ -14,7 +14,8 @@
 //!
 //! The crops are 64x96 procedural packages (resized to the encoder's input inside `encode`,
 //! which is timed too); each encoder gets one warm-up call, then the best of three timed calls
-//! over all crops is reported, for `encode` (every concept slice) and for
+//! over all crops is reported (and crops per CPU-second over the three, a figure that the
+//! machine's other load changes less than wall time), for `encode` (every concept slice) and for
 //! `encode_concept(Colour)` (only what the colour rule needs: the ViT-CM(-DWT) colour path
 //! skips the content encoders).
 
@@ -159,13 +160,34 @@ fn configs(a: &Args) -> Vec<Config> {
     out
 }
 
+/// This process's CPU time (user + system, all threads) in seconds, from `/proc/self/stat`
+/// (0 where it cannot be read).
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // fields after the `(comm)`: state is field 3, utime 14 and stime 15 (clock ticks, 100/s)
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<f64> = rest
+        .split_whitespace()
+        .skip(11)
+        .take(2)
+        .filter_map(|v| v.parse().ok())
+        .collect();
+    f.iter().sum::<f64>() / 100.0
+}
+
+/// One timing: best wall time of three passes, and the CPU seconds of all three.
+struct Timing {
+    wall: f64,
+    cpu: f64,
+}
+
 /// Best of three timed passes over `crops`, `batch` crops per call, after one warm-up call.
 fn time(
     enc: &dyn ConceptEncoder,
     crops: &[image::RgbImage],
     batch: usize,
     colour_only: bool,
-) -> anyhow::Result<f64> {
+) -> anyhow::Result<Timing> {
     let run = |c: &[image::RgbImage]| {
         if colour_only {
             enc.encode_concept(c, Concept::Colour)
@@ -174,6 +196,7 @@ fn time(
         }
     };
     run(&crops[..crops.len().min(batch)])?;
+    let cpu0 = cpu_seconds();
     let mut best = f64::MAX;
     for _ in 0..3 {
         let t = Instant::now();
@@ -188,7 +211,10 @@ fn time(
             e.len()
         );
     }
-    Ok(best)
+    Ok(Timing {
+        wall: best,
+        cpu: (cpu_seconds() - cpu0) / 3.0,
+    })
 }
 
 fn load_average() -> String {
@@ -207,13 +233,14 @@ fn main() -> anyhow::Result<()> {
         std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "unset".into()),
         load_average()
     );
-    println!("| encoder | crops | all concepts: best of 3 (s) | crops/s | colour only: best of 3 (s) | crops/s | vs burn |");
-    println!("|---|---|---|---|---|---|---|");
+    println!("| encoder | crops | all concepts: best of 3 (s) | crops/s | crops per CPU-s | colour only: best of 3 (s) | crops/s | vs burn |");
+    println!("|---|---|---|---|---|---|---|---|");
     let mut burn_speed = std::collections::HashMap::new();
     for c in configs(&a) {
         let all = time(c.encoder.as_ref(), &crops, a.batch, false)?;
         let colour = time(c.encoder.as_ref(), &crops, a.batch, true)?;
-        let speed = crops.len() as f64 / all;
+        let n = crops.len() as f64;
+        let speed = n / all.wall;
         let ratio = match c.lite {
             Some((size, Lite0Impl::Burn, fw)) => {
                 burn_speed.insert((size, fw), speed);
@@ -225,10 +252,12 @@ fn main() -> anyhow::Result<()> {
             None => "-".into(),
         };
         println!(
-            "| {} | {} | {all:.3} | {speed:.0} | {colour:.3} | {:.0} | {ratio} |",
+            "| {} | {n} | {:.3} | {speed:.0} | {:.0} | {:.3} | {:.0} | {ratio} |",
             c.label,
-            crops.len(),
-            crops.len() as f64 / colour
+            all.wall,
+            n / all.cpu.max(1e-9),
+            colour.wall,
+            n / colour.wall
         );
     }
     println!("load average after: {}", load_average());

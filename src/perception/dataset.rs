@@ -20,9 +20,8 @@ use std::path::{Path, PathBuf};
 use image::RgbImage;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::encoder::prepare_crop;
+use super::encoder::{load_rgb, prepare_crop};
 use super::error::PerceptionError;
-use super::shelf::load_rgb;
 
 /// One labelled photo.
 #[derive(Debug, Clone, PartialEq)]

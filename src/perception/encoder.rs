@@ -1,5 +1,7 @@
 //! The `ConceptEncoder` trait: product crops in, embeddings with named concept slices out.
 
+use std::path::Path;
+
 use image::{imageops::FilterType, RgbImage};
 use serde::{Deserialize, Serialize};
 
@@ -139,4 +141,20 @@ pub fn prepare_crop(img: &RgbImage, size: u32) -> Result<RgbImage, PerceptionErr
         size,
         FilterType::Triangle,
     ))
+}
+
+/// Opens an image file as RGB, with the path in the error.
+pub fn load_rgb(path: &Path) -> Result<RgbImage, PerceptionError> {
+    let img = image::open(path).map_err(|e| PerceptionError::ImageRead {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let rgb = img.to_rgb8();
+    if rgb.width() == 0 || rgb.height() == 0 {
+        return Err(PerceptionError::EmptyImage {
+            width: rgb.width(),
+            height: rgb.height(),
+        });
+    }
+    Ok(rgb)
 }

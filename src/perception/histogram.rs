@@ -140,6 +140,12 @@ impl Default for JointHistogram {
 }
 
 impl JointHistogram {
+    /// The colour slice of one crop alone (resized to 64x64 first, as in `encode`), without
+    /// the content histogram.
+    pub fn colour_of(&self, crop: &RgbImage) -> Result<Vec<f32>, PerceptionError> {
+        Ok(self.colour(&prepare_crop(crop, 64)?))
+    }
+
     fn colour(&self, img: &RgbImage) -> Vec<f32> {
         let bins = self.bins.clamp(1, 32);
         let mut h = vec![0f32; bins * bins * bins];

@@ -158,6 +158,35 @@ pub fn rows_from_mask(mask: &[bool], w: usize, h: usize, min_side: u32) -> Vec<V
     if w == 0 || h == 0 || mask.len() != w * h {
         return Vec::new();
     }
+    let mut rows = Vec::new();
+    for (y0, y1) in row_bands(mask, w, h, min_side) {
+        let min_area = (min_side * min_side / 2) as usize;
+        let mut boxes: Vec<(usize, usize, usize, usize)> = band_components(mask, w, y0, y1)
+            .into_iter()
+            .filter(|c| c.4 >= min_area)
+            .map(|c| (c.0, c.1, c.2, c.3))
+            .collect();
+        boxes.sort_by_key(|b| b.0);
+        let row: Vec<BBox> = merge_overlapping(boxes)
+            .into_iter()
+            .map(|(x0, y0, x1, y1)| BBox {
+                x: x0 as u32,
+                y: y0 as u32,
+                w: (x1 - x0 + 1) as u32,
+                h: (y1 - y0 + 1) as u32,
+            })
+            .filter(|b| b.w >= min_side && b.h >= min_side)
+            .collect();
+        if !row.is_empty() {
+            rows.push(row);
+        }
+    }
+    rows
+}
+
+/// Horizontal bands `[y0, y1)` of at least `min_side` pixel rows, each with at least
+/// `max(3, w / 50)` foreground pixels.
+fn row_bands(mask: &[bool], w: usize, h: usize, min_side: u32) -> Vec<(usize, usize)> {
     let min_count = (w / 50).max(3);
     let counts: Vec<usize> = (0..h)
         .map(|y| mask[y * w..(y + 1) * w].iter().filter(|&&m| m).count())
@@ -177,83 +206,76 @@ pub fn rows_from_mask(mask: &[bool], w: usize, h: usize, min_side: u32) -> Vec<V
             y += 1;
         }
     }
-    let mut rows = Vec::new();
-    for (y0, y1) in bands {
-        let bh = y1 - y0;
-        let idx = |x: usize, y: usize| (y - y0) * w + x;
-        let mut parent: Vec<usize> = (0..w * bh).collect();
-        for y in y0..y1 {
-            for x in 0..w {
-                if !mask[y * w + x] {
-                    continue;
+    bands
+}
+
+/// The 8-connected components of a band's foreground as `(x0, y0, x1, y1, area)`
+/// (inclusive corners), in no particular order.
+fn band_components(
+    mask: &[bool],
+    w: usize,
+    y0: usize,
+    y1: usize,
+) -> Vec<(usize, usize, usize, usize, usize)> {
+    let idx = |x: usize, y: usize| (y - y0) * w + x;
+    let mut parent: Vec<usize> = (0..w * (y1 - y0)).collect();
+    for y in y0..y1 {
+        for x in 0..w {
+            if !mask[y * w + x] {
+                continue;
+            }
+            let i = idx(x, y);
+            let join = |j: usize, parent: &mut Vec<usize>| {
+                let (a, b) = (find(parent, i), find(parent, j));
+                if a != b {
+                    parent[a.max(b)] = a.min(b);
                 }
-                let i = idx(x, y);
-                let join = |j: usize, parent: &mut Vec<usize>| {
-                    let (a, b) = (find(parent, i), find(parent, j));
-                    if a != b {
-                        parent[a.max(b)] = a.min(b);
+            };
+            if x > 0 && mask[y * w + x - 1] {
+                join(idx(x - 1, y), &mut parent);
+            }
+            if y > y0 {
+                for dx in [-1i64, 0, 1] {
+                    let nx = x as i64 + dx;
+                    if nx >= 0 && (nx as usize) < w && mask[(y - 1) * w + nx as usize] {
+                        join(idx(nx as usize, y - 1), &mut parent);
                     }
-                };
-                if x > 0 && mask[y * w + x - 1] {
-                    join(idx(x - 1, y), &mut parent);
-                }
-                if y > y0 {
-                    for dx in [-1i64, 0, 1] {
-                        let nx = x as i64 + dx;
-                        if nx >= 0 && (nx as usize) < w && mask[(y - 1) * w + nx as usize] {
-                            join(idx(nx as usize, y - 1), &mut parent);
-                        }
-                    }
                 }
             }
-        }
-        // Component boxes: (x0, y0, x1, y1, area).
-        let mut comps: std::collections::HashMap<usize, (usize, usize, usize, usize, usize)> =
-            std::collections::HashMap::new();
-        for y in y0..y1 {
-            for x in 0..w {
-                if mask[y * w + x] {
-                    let r = find(&mut parent, idx(x, y));
-                    let e = comps.entry(r).or_insert((x, y, x, y, 0));
-                    e.0 = e.0.min(x);
-                    e.1 = e.1.min(y);
-                    e.2 = e.2.max(x);
-                    e.3 = e.3.max(y);
-                    e.4 += 1;
-                }
-            }
-        }
-        let min_area = (min_side * min_side / 2) as usize;
-        let mut boxes: Vec<(usize, usize, usize, usize)> = comps
-            .values()
-            .filter(|c| c.4 >= min_area)
-            .map(|c| (c.0, c.1, c.2, c.3))
-            .collect();
-        boxes.sort_by_key(|b| b.0);
-        let mut merged: Vec<(usize, usize, usize, usize)> = Vec::new();
-        for b in boxes {
-            match merged.last_mut() {
-                Some(m) if b.0 <= m.2 + 2 => {
-                    m.1 = m.1.min(b.1);
-                    m.2 = m.2.max(b.2);
-                    m.3 = m.3.max(b.3);
-                }
-                _ => merged.push(b),
-            }
-        }
-        let row: Vec<BBox> = merged
-            .into_iter()
-            .map(|(x0, y0, x1, y1)| BBox {
-                x: x0 as u32,
-                y: y0 as u32,
-                w: (x1 - x0 + 1) as u32,
-                h: (y1 - y0 + 1) as u32,
-            })
-            .filter(|b| b.w >= min_side && b.h >= min_side)
-            .collect();
-        if !row.is_empty() {
-            rows.push(row);
         }
     }
-    rows
+    let mut comps: std::collections::HashMap<usize, (usize, usize, usize, usize, usize)> =
+        std::collections::HashMap::new();
+    for y in y0..y1 {
+        for x in 0..w {
+            if mask[y * w + x] {
+                let r = find(&mut parent, idx(x, y));
+                let e = comps.entry(r).or_insert((x, y, x, y, 0));
+                e.0 = e.0.min(x);
+                e.1 = e.1.min(y);
+                e.2 = e.2.max(x);
+                e.3 = e.3.max(y);
+                e.4 += 1;
+            }
+        }
+    }
+    comps.into_values().collect()
+}
+
+/// Boxes sorted by left edge, merged where one starts at most 2 px after the previous ends.
+fn merge_overlapping(
+    boxes: Vec<(usize, usize, usize, usize)>,
+) -> Vec<(usize, usize, usize, usize)> {
+    let mut merged: Vec<(usize, usize, usize, usize)> = Vec::new();
+    for b in boxes {
+        match merged.last_mut() {
+            Some(m) if b.0 <= m.2 + 2 => {
+                m.1 = m.1.min(b.1);
+                m.2 = m.2.max(b.2);
+                m.3 = m.3.max(b.3);
+            }
+            _ => merged.push(b),
+        }
+    }
+    merged
 }

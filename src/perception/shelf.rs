@@ -3,7 +3,7 @@
 //! noise, and returns the image with its ground-truth boxes.
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use image::{imageops::FilterType, Rgb, RgbImage};
 use rand::{Rng, SeedableRng};
@@ -11,6 +11,8 @@ use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
 use super::dataset::Dataset;
+/// Re-exported from [`super::encoder`], where it lives (so `dataset` need not use `shelf`).
+pub use super::encoder::load_rgb;
 use super::error::PerceptionError;
 
 /// An axis-aligned box in pixels.
@@ -291,17 +293,7 @@ pub fn render_shelf(spec: &ShelfSpec) -> Result<RenderedShelf, PerceptionError> 
             "item_size {iw}x{ih}: each side must be 8..=2048"
         )));
     }
-    if spec.rows.is_empty() {
-        return Err(PerceptionError::Spec(
-            "a shelf needs at least one row".into(),
-        ));
-    }
-    if !(0.0..=64.0).contains(&spec.noise) {
-        return Err(PerceptionError::Spec(format!(
-            "noise {} outside 0..=64",
-            spec.noise
-        )));
-    }
+    check_rows_and_noise(spec.rows.len(), spec.noise)?;
     let mut rng = Pcg64::seed_from_u64(spec.seed);
     let max_slots = spec
         .rows
@@ -314,19 +306,13 @@ pub fn render_shelf(spec: &ShelfSpec) -> Result<RenderedShelf, PerceptionError> 
     let width = 2 * MARGIN + max_slots * (iw + jitter + GAP);
     let row_h = TOP_GAP + ih + BOARD;
     let height = MARGIN + spec.rows.len() as u32 * row_h + MARGIN;
-    let mut img = RgbImage::from_fn(width, height, |_, y| {
-        Rgb(mix(WALL, [150, 150, 150], 0.08 * y as f32 / height as f32))
-    });
+    let mut img = wall(width, height);
     let mut cache = PhotoCache::default();
     let mut rows = Vec::with_capacity(spec.rows.len());
     for (r, row) in spec.rows.iter().enumerate() {
         let top = MARGIN + r as u32 * row_h;
         let board_y = top + TOP_GAP + ih;
-        for y in board_y..board_y + BOARD {
-            for x in 0..width {
-                img.put_pixel(x, y, Rgb(BOARD_COLOUR));
-            }
-        }
+        draw_board(&mut img, board_y);
         let mut x = MARGIN;
         let mut gt = RowGt::default();
         for slot in &row.slots {
@@ -334,14 +320,7 @@ pub fn render_shelf(spec: &ShelfSpec) -> Result<RenderedShelf, PerceptionError> 
             let h = ih - rng.random_range(0..=(ih / 10).max(1));
             let y = board_y - h;
             let sprite = sprite(&slot.appearance, w, h, spec.seed, &mut cache)?;
-            let gain = 1.0 + 0.06 * (rng.random::<f32>() - 0.5);
-            for (sx, sy, p) in sprite.enumerate_pixels() {
-                if p.0 == WALL {
-                    continue; // procedural transparency
-                }
-                let q = p.0.map(|c| (f32::from(c) * gain).clamp(0.0, 255.0) as u8);
-                img.put_pixel(x + sx, y + sy, Rgb(q));
-            }
+            blit(&mut img, &sprite, (x, y), rng.random::<f32>());
             gt.boxes.push(BoxGt {
                 item_id: slot.item_id.clone(),
                 bbox: BBox { x, y, w, h },
@@ -352,22 +331,6 @@ pub fn render_shelf(spec: &ShelfSpec) -> Result<RenderedShelf, PerceptionError> 
     }
     light(&mut img, &mut rng, spec.noise);
     Ok(RenderedShelf { image: img, rows })
-}
-
-/// Opens an image file as RGB, with the path in the error.
-pub fn load_rgb(path: &Path) -> Result<RgbImage, PerceptionError> {
-    let img = image::open(path).map_err(|e| PerceptionError::ImageRead {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
-    let rgb = img.to_rgb8();
-    if rgb.width() == 0 || rgb.height() == 0 {
-        return Err(PerceptionError::EmptyImage {
-            width: rgb.width(),
-            height: rgb.height(),
-        });
-    }
-    Ok(rgb)
 }
 
 /// One product placed in a slot of a [`ShelfLayout`].
@@ -476,111 +439,40 @@ pub struct RenderedLayout {
 /// assert!(boxes[1].1.bbox.w > boxes[1].1.bbox.h); // lying
 /// ```
 pub fn render_layout(layout: &ShelfLayout) -> Result<RenderedLayout, PerceptionError> {
-    if layout.rows.is_empty() {
-        return Err(PerceptionError::Spec(
-            "a shelf needs at least one row".into(),
-        ));
-    }
-    if !(0.0..=64.0).contains(&layout.noise) {
-        return Err(PerceptionError::Spec(format!(
-            "noise {} outside 0..=64",
-            layout.noise
-        )));
-    }
-    let items = || layout.rows.iter().flat_map(|r| r.slots.iter().flatten());
-    for it in items() {
-        let [w, h] = it.size;
-        if !(8..=1024).contains(&w) || !(8..=1024).contains(&h) {
-            return Err(PerceptionError::Spec(format!(
-                "item {} size {w}x{h}: each side must be 8..=1024",
-                it.item_id
-            )));
-        }
-    }
+    check_layout(layout)?;
     let mut rng = Pcg64::seed_from_u64(layout.seed);
-    let max_extent = items()
-        .map(|it| it.size[0].max(it.size[1]) + it.size[0] / 10 + 1)
-        .max()
-        .unwrap_or(8);
-    let pitch = layout.min_pitch.max(max_extent + GAP);
-    let max_slots = layout
-        .rows
-        .iter()
-        .map(|r| r.slots.len())
-        .max()
-        .unwrap_or(0)
-        .max(1) as u32;
-    let width = 2 * MARGIN + max_slots * pitch;
-    // Each row is as tall as its tallest standing item (or the tallest item overall when empty).
-    let tallest = items().map(|it| it.size[1]).max().unwrap_or(8);
-    let row_space: Vec<u32> = layout
-        .rows
-        .iter()
-        .map(|r| {
-            r.slots
-                .iter()
-                .flatten()
-                .map(|it| if it.lying { it.size[0] } else { it.size[1] })
-                .max()
-                .unwrap_or(tallest)
-        })
-        .collect();
-    let height = MARGIN + row_space.iter().map(|h| TOP_GAP + h + BOARD).sum::<u32>() + MARGIN;
-    let mut img = RgbImage::from_fn(width, height, |_, y| {
-        Rgb(mix(WALL, [150, 150, 150], 0.08 * y as f32 / height as f32))
+    let frame = Frame::of(layout);
+    let mut img = RgbImage::from_fn(frame.width, frame.height, |_, y| {
+        Rgb(mix(
+            WALL,
+            [150, 150, 150],
+            0.08 * y as f32 / frame.height as f32,
+        ))
     });
     let mut cache = PhotoCache::default();
     let mut geometry = Vec::with_capacity(layout.rows.len());
     let mut ground_truth = Vec::with_capacity(layout.rows.len());
     let mut top = MARGIN;
-    for (row, space) in layout.rows.iter().zip(&row_space) {
+    for (row, space) in layout.rows.iter().zip(&frame.row_space) {
         let board_y = top + TOP_GAP + space;
-        let board = Rgb(BOARD_COLOUR);
-        for y in board_y..board_y + BOARD {
-            for x in 0..width {
-                img.put_pixel(x, y, board);
-            }
-        }
+        draw_board(&mut img, board_y);
         let mut gt = Vec::new();
         for (s, slot) in row.slots.iter().enumerate() {
             let Some(it) = slot else { continue };
-            let [iw, ih] = it.size;
-            let jitter = (iw / 10).max(1);
-            let w = iw - jitter / 2 + rng.random_range(0..=jitter);
-            let h = ih - rng.random_range(0..=(ih / 10).max(1));
-            let dx: i64 = rng.random_range(-(i64::from(GAP) / 3)..=i64::from(GAP) / 3);
-            let upright = sprite(&it.appearance, w, h, layout.seed, &mut cache)?;
-            let sprite = if it.lying {
-                image::imageops::rotate90(&upright)
-            } else {
-                upright
+            let place = Placement {
+                slot: s,
+                board_y,
+                frame: &frame,
+                seed: layout.seed,
             };
-            let (sw, sh) = sprite.dimensions();
-            let centre = i64::from(MARGIN) + s as i64 * i64::from(pitch) + i64::from(pitch) / 2;
-            let x = (centre - i64::from(sw) / 2 + dx).clamp(0, i64::from(width - sw)) as u32;
-            let y = board_y - sh;
-            let gain = 1.0 + 0.06 * (rng.random::<f32>() - 0.5);
-            for (sx, sy, p) in sprite.enumerate_pixels() {
-                if p.0 == WALL {
-                    continue; // procedural transparency
-                }
-                let q = p.0.map(|c| (f32::from(c) * gain).clamp(0.0, 255.0) as u8);
-                img.put_pixel(x + sx, y + sy, Rgb(q));
-            }
-            gt.push((
-                s,
-                BoxGt {
-                    item_id: it.item_id.clone(),
-                    bbox: BBox { x, y, w: sw, h: sh },
-                },
-            ));
+            gt.push((s, draw_item(&mut img, it, &place, &mut rng, &mut cache)?));
         }
         geometry.push(RowGeometry {
             top,
             board_y,
             board_h: BOARD,
             x0: MARGIN,
-            pitch,
+            pitch: frame.pitch,
             slots: row.slots.len(),
         });
         ground_truth.push(gt);
@@ -592,6 +484,154 @@ pub fn render_layout(layout: &ShelfLayout) -> Result<RenderedLayout, PerceptionE
         rows: geometry,
         ground_truth,
     })
+}
+
+/// A layout's rows, noise and item sizes in range, or the error naming what is not.
+fn check_layout(layout: &ShelfLayout) -> Result<(), PerceptionError> {
+    check_rows_and_noise(layout.rows.len(), layout.noise)?;
+    for it in layout.rows.iter().flat_map(|r| r.slots.iter().flatten()) {
+        let [w, h] = it.size;
+        if !(8..=1024).contains(&w) || !(8..=1024).contains(&h) {
+            return Err(PerceptionError::Spec(format!(
+                "item {} size {w}x{h}: each side must be 8..=1024",
+                it.item_id
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The image frame of a layout: slot pitch, image size, each row's space above its board.
+struct Frame {
+    pitch: u32,
+    width: u32,
+    height: u32,
+    row_space: Vec<u32>,
+}
+
+impl Frame {
+    fn of(layout: &ShelfLayout) -> Self {
+        let items = || layout.rows.iter().flat_map(|r| r.slots.iter().flatten());
+        let max_extent = items()
+            .map(|it| it.size[0].max(it.size[1]) + it.size[0] / 10 + 1)
+            .max()
+            .unwrap_or(8);
+        let pitch = layout.min_pitch.max(max_extent + GAP);
+        let max_slots = layout
+            .rows
+            .iter()
+            .map(|r| r.slots.len())
+            .max()
+            .unwrap_or(0)
+            .max(1) as u32;
+        let width = 2 * MARGIN + max_slots * pitch;
+        // Each row is as tall as its tallest standing item (or the tallest item overall when
+        // empty).
+        let tallest = items().map(|it| it.size[1]).max().unwrap_or(8);
+        let row_space: Vec<u32> = layout
+            .rows
+            .iter()
+            .map(|r| {
+                r.slots
+                    .iter()
+                    .flatten()
+                    .map(|it| if it.lying { it.size[0] } else { it.size[1] })
+                    .max()
+                    .unwrap_or(tallest)
+            })
+            .collect();
+        let height = MARGIN + row_space.iter().map(|h| TOP_GAP + h + BOARD).sum::<u32>() + MARGIN;
+        Frame {
+            pitch,
+            width,
+            height,
+            row_space,
+        }
+    }
+}
+
+/// Where one item goes: its slot on the row whose board starts at `board_y`.
+struct Placement<'a> {
+    slot: usize,
+    board_y: u32,
+    frame: &'a Frame,
+    seed: u64,
+}
+
+/// Draws one item standing on its board at its slot's centre (size and position jittered,
+/// a lighting gain), rotated when lying; returns its box.
+fn draw_item(
+    img: &mut RgbImage,
+    it: &PlacedItem,
+    place: &Placement<'_>,
+    rng: &mut Pcg64,
+    cache: &mut PhotoCache,
+) -> Result<BoxGt, PerceptionError> {
+    let [iw, ih] = it.size;
+    let jitter = (iw / 10).max(1);
+    let w = iw - jitter / 2 + rng.random_range(0..=jitter);
+    let h = ih - rng.random_range(0..=(ih / 10).max(1));
+    let dx: i64 = rng.random_range(-(i64::from(GAP) / 3)..=i64::from(GAP) / 3);
+    let upright = sprite(&it.appearance, w, h, place.seed, cache)?;
+    let sprite = if it.lying {
+        image::imageops::rotate90(&upright)
+    } else {
+        upright
+    };
+    let (sw, sh) = sprite.dimensions();
+    let pitch = i64::from(place.frame.pitch);
+    let centre = i64::from(MARGIN) + place.slot as i64 * pitch + pitch / 2;
+    let x = (centre - i64::from(sw) / 2 + dx).clamp(0, i64::from(place.frame.width - sw)) as u32;
+    let y = place.board_y - sh;
+    blit(img, &sprite, (x, y), rng.random::<f32>());
+    Ok(BoxGt {
+        item_id: it.item_id.clone(),
+        bbox: BBox { x, y, w: sw, h: sh },
+    })
+}
+
+/// The empty wall behind the shelves, a little darker towards the floor.
+fn wall(width: u32, height: u32) -> RgbImage {
+    RgbImage::from_fn(width, height, |_, y| {
+        Rgb(mix(WALL, [150, 150, 150], 0.08 * y as f32 / height as f32))
+    })
+}
+
+/// A board across the whole image from pixel row `board_y`.
+fn draw_board(img: &mut RgbImage, board_y: u32) {
+    for y in board_y..board_y + BOARD {
+        for x in 0..img.width() {
+            img.put_pixel(x, y, Rgb(BOARD_COLOUR));
+        }
+    }
+}
+
+/// Pastes a sprite with its top-left at `(x, y)`, its wall-coloured pixels left out
+/// (procedural transparency), at the lighting gain `1 + 0.06 (u - 0.5)` for `u` in 0..1.
+fn blit(img: &mut RgbImage, sprite: &RgbImage, (x, y): (u32, u32), u: f32) {
+    let gain = 1.0 + 0.06 * (u - 0.5);
+    for (sx, sy, p) in sprite.enumerate_pixels() {
+        if p.0 == WALL {
+            continue;
+        }
+        let q = p.0.map(|c| (f32::from(c) * gain).clamp(0.0, 255.0) as u8);
+        img.put_pixel(x + sx, y + sy, Rgb(q));
+    }
+}
+
+/// At least one row, and noise in 0..=64.
+fn check_rows_and_noise(rows: usize, noise: f32) -> Result<(), PerceptionError> {
+    if rows == 0 {
+        return Err(PerceptionError::Spec(
+            "a shelf needs at least one row".into(),
+        ));
+    }
+    if !(0.0..=64.0).contains(&noise) {
+        return Err(PerceptionError::Spec(format!(
+            "noise {noise} outside 0..=64"
+        )));
+    }
+    Ok(())
 }
 
 /// Lighting: a soft left-to-right gain and per-pixel Gaussian noise (row slices, so the loop is

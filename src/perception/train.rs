@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::optim::{AdamConfig, GradientsParams};
-use burn::tensor::Device;
+use burn::tensor::{Device, Tensor};
 use image::{Rgb, RgbImage};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
@@ -80,23 +80,11 @@ pub fn train_on_crops(
     let mut optim = AdamConfig::new().init();
     let mut rng = Pcg64::seed_from_u64(opts.seed);
     let batch = opts.batch.clamp(1, crops.len());
-    let per_epoch = crops.len().div_ceil(batch);
-    let mut total = per_epoch * opts.epochs.max(1);
+    let mut total = crops.len().div_ceil(batch) * opts.epochs.max(1);
     if let Some(m) = opts.max_steps {
         total = total.min(m);
     }
-    let pb = if opts.progress {
-        let pb = ProgressBar::new(total as u64);
-        pb.set_style(
-            ProgressStyle::with_template(
-                "training {bar:30} {pos}/{len} steps  {msg}  ({elapsed} / eta {eta})",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        pb
-    } else {
-        ProgressBar::hidden()
-    };
+    let pb = progress_bar(total, opts.progress);
     let mut losses = Vec::with_capacity(total);
     let mut order: Vec<usize> = (0..crops.len()).collect();
     let mut step = 0;
@@ -115,25 +103,9 @@ pub fn train_on_crops(
                 device: device.clone(),
             };
             let b = m.batch(&imgs, &flips);
-            let phase = if config.kind == ModelKind::VitAe || step % 2 == 0 {
-                Phase::Colour
-            } else {
-                Phase::Content
-            };
+            let phase = phase_of(config.kind, step);
             let loss = m.loss(&b, phase);
-            let value = loss
-                .clone()
-                .into_data()
-                .try_to_vec::<f32>()
-                .map_err(|e| PerceptionError::Model(format!("loss readback: {e:?}")))?
-                .first()
-                .copied()
-                .unwrap_or(f32::NAN);
-            if !value.is_finite() {
-                return Err(PerceptionError::Model(format!(
-                    "loss diverged at step {step}"
-                )));
-            }
+            let value = finite_value(&loss, step)?;
             let grads = GradientsParams::from_grads(loss.backward(), &m.net);
             net = optim.step(opts.lr, m.net, grads);
             losses.push(LossPoint {
@@ -163,6 +135,48 @@ pub fn train_on_crops(
         },
         losses,
     ))
+}
+
+/// The training progress bar (hidden unless `show`).
+fn progress_bar(total: usize, show: bool) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(total as u64);
+    pb.set_style(
+        ProgressStyle::with_template(
+            "training {bar:30} {pos}/{len} steps  {msg}  ({elapsed} / eta {eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb
+}
+
+/// Colour steps on even steps (every step for ViT-AE), content steps on odd ones.
+fn phase_of(kind: ModelKind, step: usize) -> Phase {
+    if kind == ModelKind::VitAe || step % 2 == 0 {
+        Phase::Colour
+    } else {
+        Phase::Content
+    }
+}
+
+/// A loss tensor's value; an error if it cannot be read or is not finite.
+fn finite_value(loss: &Tensor<1>, step: usize) -> Result<f32, PerceptionError> {
+    let value = loss
+        .clone()
+        .into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| PerceptionError::Model(format!("loss readback: {e:?}")))?
+        .first()
+        .copied()
+        .unwrap_or(f32::NAN);
+    if !value.is_finite() {
+        return Err(PerceptionError::Model(format!(
+            "loss diverged at step {step}"
+        )));
+    }
+    Ok(value)
 }
 
 /// What `shelfbot perception train` did.

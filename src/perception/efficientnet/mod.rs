@@ -155,6 +155,11 @@ impl LiteEncoder {
             }
         }
     }
+
+    /// The colour slices (joint histograms) of crops, over rayon's threads.
+    fn colours(&self, crops: &[RgbImage]) -> Result<Vec<Vec<f32>>, PerceptionError> {
+        crops.par_iter().map(|c| self.colour.colour_of(c)).collect()
+    }
 }
 
 impl ConceptEncoder for LiteEncoder {
@@ -177,14 +182,11 @@ impl ConceptEncoder for LiteEncoder {
                 f.into_iter().map(|x| x * s).collect()
             })
             .collect();
-        let colour = self.colour.encode(crops)?;
+        let colour = self.colours(crops)?;
         Ok(colour
             .into_iter()
             .zip(content)
-            .map(|(c, content)| ConceptEmbedding {
-                colour: c.colour,
-                content,
-            })
+            .map(|(colour, content)| ConceptEmbedding { colour, content })
             .collect())
     }
 
@@ -198,11 +200,10 @@ impl ConceptEncoder for LiteEncoder {
             return self.encode(crops);
         }
         Ok(self
-            .colour
-            .encode_concept(crops, Concept::Colour)?
+            .colours(crops)?
             .into_iter()
-            .map(|c| ConceptEmbedding {
-                colour: c.colour,
+            .map(|colour| ConceptEmbedding {
+                colour,
                 content: Vec::new(),
             })
             .collect())
