@@ -2,10 +2,12 @@
 //! [`super::scene::pipeline_rule`]): a box that does not stand like its row (misaligned), a row
 //! whose items form two appearance clusters (rearranged), and where a flagged item belongs
 //! (the nearest row centroid). All of them work on detected boxes and embeddings only.
+//!
+//! May depend on: (inside perception) outlier, shelf; external crates kodama, serde.
 
 use serde::Serialize;
 
-use super::outlier::{quantile_sorted, Metric};
+use super::outlier::{distance_matrices, quantile_sorted, Metric};
 use super::shelf::BBox;
 
 /// A box is misaligned when its aspect ratio (w/h) is more than this factor above or below the
@@ -153,16 +155,7 @@ pub fn two_clusters(embeddings: &[Vec<f32>], metric: Metric) -> Option<TwoCluste
     {
         return None;
     }
-    let mut d = vec![vec![0.0f64; n]; n];
-    let mut condensed = Vec::with_capacity(n * (n - 1) / 2);
-    for i in 0..n {
-        for j in (i + 1)..n {
-            let v = metric.distance(&embeddings[i], &embeddings[j]);
-            d[i][j] = v;
-            d[j][i] = v;
-            condensed.push(v);
-        }
-    }
+    let (d, mut condensed) = distance_matrices(embeddings, metric);
     let dend = kodama::linkage(&mut condensed, n, kodama::Method::Average);
     let steps = dend.steps();
     let mut members: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();

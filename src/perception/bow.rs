@@ -16,7 +16,10 @@
 //!    sqrt 2).
 //!
 //! [`BowEncoder`] wraps a [`VitEncoder`] and a codebook as the encoders `vit-cm-bow` and
-//! `vit-cm-dwt-bow` (content slice unchanged). May depend on: the ViT encoder, rand.
+//! `vit-cm-dwt-bow` (content slice unchanged).
+//!
+//! May depend on: (inside perception) encoder, error, vit; external crates image, rand,
+//! rand_pcg, serde, serde_json.
 
 use std::path::{Path, PathBuf};
 

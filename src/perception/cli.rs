@@ -1,4 +1,8 @@
 //! `shelfbot perception train | eval | detect | render`.
+//!
+//! May depend on: (inside perception) mod.rs, bow, config, dataset, detect, detector, encoder,
+//! error, eval, outlier, scan, scene, shelf, train, vit; external crates anyhow, clap, image,
+//! rand, rand_pcg, serde.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -13,7 +17,9 @@ use serde::{Deserialize, Serialize};
 use super::bow::{codebook_path, ColourCodebook};
 use super::config::{PerceptionConfig, CALIBRATION_FILE};
 use super::dataset::{load_crops_centre, Dataset};
-use super::detect::{localised_rows, row_result, ItemBox, Localisation, RowResult, Rule, RuleKind};
+use super::detect::{
+    item_boxes, localised_rows, row_result, ItemBox, Localisation, RowResult, Rule, RuleKind,
+};
 use super::detector::Detector;
 use super::encoder::{Concept, ConceptEmbedding, ConceptEncoder};
 use super::error::PerceptionError;
@@ -1126,20 +1132,7 @@ fn render(a: &RenderArgs) -> anyhow::Result<u8> {
         .save(&a.out)
         .with_context(|| format!("writing {}", a.out.display()))?;
     if let Some(g) = &a.gt {
-        let rows: Vec<Vec<ItemBox>> = shelf
-            .rows
-            .iter()
-            .map(|r| {
-                r.boxes
-                    .iter()
-                    .map(|b| ItemBox {
-                        id: b.item_id.clone(),
-                        bbox: b.bbox,
-                    })
-                    .collect()
-            })
-            .collect();
-        std::fs::write(g, serde_json::to_string_pretty(&rows)?)
+        std::fs::write(g, serde_json::to_string_pretty(&item_boxes(&shelf.rows))?)
             .with_context(|| format!("writing {}", g.display()))?;
     }
     println!("wrote {}", a.out.display());

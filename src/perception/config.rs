@@ -10,13 +10,16 @@
 //!
 //! The pipeline's file is compiled in: the pipeline reads no threshold at run time, and no
 //! evaluation re-calibrates it.
+//!
+//! May depend on: (inside perception) encoder, error, outlier, rule, mod.rs; external crates
+//! serde_json.
 
 use std::path::PathBuf;
 
-use super::detect::{Rule, RuleKind};
 use super::encoder::{Concept, ConceptEncoder};
 use super::error::PerceptionError;
 use super::outlier::{GlobalStat, Metric};
+use super::rule::{Rule, RuleKind};
 
 /// The calibration file's name in the models folder.
 pub const CALIBRATION_FILE: &str = "perception-calibration.json";
@@ -95,7 +98,7 @@ impl PerceptionConfig {
         let threshold = frozen_threshold(&key).unwrap_or(f64::INFINITY);
         PerceptionConfig {
             encoder: PIPELINE_ENCODER.into(),
-            models: super::scene::default_models_dir(),
+            models: default_models_dir(),
             rule: Rule {
                 kind: RuleKind::Global {
                     stat: PIPELINE_STAT,
@@ -131,6 +134,11 @@ impl PerceptionConfig {
     pub fn load_encoder(&self) -> Result<Box<dyn ConceptEncoder>, PerceptionError> {
         super::load_encoder(&self.encoder, &self.models)
     }
+}
+
+/// The committed weights folder of this crate.
+pub fn default_models_dir() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"))
 }
 
 #[cfg(test)]

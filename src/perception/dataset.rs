@@ -12,6 +12,8 @@
 //! 0, 1, 2, ...; image number `i` is *held out* when `i % 3 == 2`. `train-fit` (the other two
 //! thirds) is what encoders are trained on; `train-holdout` (whole photos never seen in
 //! training) is the tuning split for the decision rule. Nothing depends on image content.
+//!
+//! May depend on: (inside perception) encoder, error; external crates image, indicatif.
 
 use std::collections::HashMap;
 use std::io::{Read, Write};

@@ -1,98 +1,21 @@
 //! Row-wise anomaly detection on a shelf image: localise, crop, encode, apply the outlier rule.
+//!
+//! May depend on: (inside perception) detector, encoder, error, localise, onnx_detect, outlier,
+//! rule, scan, shelf; external crates image, serde, tracing.
 
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
-use super::encoder::{check_nonempty, Concept, ConceptEmbedding, ConceptEncoder};
+use super::encoder::{check_nonempty, ConceptEncoder};
 use super::error::PerceptionError;
 use super::localise::{classical_detect, ClassicalParams};
 #[cfg(feature = "onnx")]
 use super::onnx_detect::OnnxDetector;
-use super::outlier::{
-    agglomerative, boxplot_whisker, global_threshold, knn_ratio_floor, median_ratio, row_sums,
-    GlobalStat, Linkage, Metric, OutlierError, OutlierReport,
-};
+use super::outlier::OutlierReport;
+pub use super::rule::{Rule, RuleKind};
 use super::scan::{scan, AssignedBoxes, Boxes, RowPerception, ShelfRow};
+pub use super::shelf::crop;
 use super::shelf::{BBox, RowGt};
-
-/// Which outlier algorithm.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RuleKind {
-    /// Row-wise sum of pairwise distances, boxplot rule (the paper's best).
-    Boxplot,
-    /// Median distance to the others, top item flagged above `whisker` x the row median
-    /// (shelfbot's rule; `whisker` is the ratio).
-    MedianRatio,
-    /// Mean distance to the nearest half of the others, top item flagged above `whisker` x
-    /// the row median (shelfbot's k-NN rule; `whisker` is the ratio).
-    KnnRatio,
-    /// One global distance threshold (`whisker` is the threshold, in distance units): the
-    /// top item is flagged when its score ([`super::outlier::global_scores`]) exceeds it.
-    Global {
-        /// Nearest-neighbour, k-NN or mean distance to the row.
-        stat: GlobalStat,
-    },
-    /// Agglomerative clustering, minority cluster.
-    Agglomerative {
-        /// Linkage.
-        linkage: Linkage,
-    },
-}
-
-/// A decision rule: algorithm, distance, concept slice, whisker and flag limit.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Rule {
-    /// Algorithm.
-    pub kind: RuleKind,
-    /// Distance.
-    pub metric: Metric,
-    /// Which concept slice of the embeddings.
-    pub concept: Concept,
-    /// Boxplot whisker (1.5 = Tukey/paper); calibrated values come from `perception eval`.
-    pub whisker: f64,
-    /// Keep at most this many flags (highest scores first); `None` keeps all.
-    pub max_flags: Option<usize>,
-    /// Noise floor of the k-NN ratio rule ([`super::outlier::knn_ratio_floor`]): the row's
-    /// median score counts as at least this distance. 0 (the default) keeps the rule
-    /// scale-free; the other rules ignore it.
-    #[serde(default)]
-    pub floor: f64,
-}
-
-impl Default for Rule {
-    /// The paper's rule: colour features, Euclidean, boxplot at 1.5 IQR, all flags kept.
-    fn default() -> Self {
-        Rule {
-            kind: RuleKind::Boxplot,
-            metric: Metric::Euclidean,
-            concept: Concept::Colour,
-            whisker: 1.5,
-            max_flags: None,
-            floor: 0.0,
-        }
-    }
-}
-
-impl Rule {
-    /// Applies the rule to one row's embeddings.
-    pub fn apply(&self, row: &[ConceptEmbedding]) -> Result<OutlierReport, OutlierError> {
-        let v: Vec<Vec<f32>> = row.iter().map(|e| e.slice(self.concept)).collect();
-        let mut r = match self.kind {
-            RuleKind::Boxplot => boxplot_whisker(&row_sums(&v, self.metric)?, self.whisker)?,
-            RuleKind::MedianRatio => median_ratio(&v, self.metric, self.whisker)?,
-            RuleKind::KnnRatio => knn_ratio_floor(&v, self.metric, self.whisker, self.floor)?,
-            RuleKind::Global { stat } => global_threshold(&v, self.metric, stat, self.whisker)?,
-            RuleKind::Agglomerative { linkage } => {
-                agglomerative(&v, self.metric, linkage, self.whisker)?
-            }
-        };
-        if let Some(m) = self.max_flags {
-            r.flagged.truncate(m);
-        }
-        Ok(r)
-    }
-}
 
 /// A box with an id (ground truth ids, or `r{row}s{slot}` for detected boxes).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -164,20 +87,23 @@ impl Localisation {
 
     /// Ground truth from a rendered shelf.
     pub fn from_rows(rows: &[RowGt]) -> Self {
-        Localisation::GroundTruth(
-            rows.iter()
-                .map(|r| {
-                    r.boxes
-                        .iter()
-                        .map(|b| ItemBox {
-                            id: b.item_id.clone(),
-                            bbox: b.bbox,
-                        })
-                        .collect()
-                })
-                .collect(),
-        )
+        Localisation::GroundTruth(item_boxes(rows))
     }
+}
+
+/// A rendered shelf's ground-truth boxes as [`ItemBox`]es, row by row.
+pub fn item_boxes(rows: &[RowGt]) -> Vec<Vec<ItemBox>> {
+    rows.iter()
+        .map(|r| {
+            r.boxes
+                .iter()
+                .map(|b| ItemBox {
+                    id: b.item_id.clone(),
+                    bbox: b.bbox,
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// One item's verdict.
@@ -233,29 +159,6 @@ impl RowResult {
             .filter_map(|&i| self.items.get(i).map(|it| it.id.as_str()))
             .collect()
     }
-}
-
-/// Crops `bbox` out of `img`, checking it lies inside.
-pub fn crop(img: &RgbImage, bbox: &BBox, index: usize) -> Result<RgbImage, PerceptionError> {
-    let inside = bbox.w > 0
-        && bbox.h > 0
-        && bbox.x.checked_add(bbox.w).is_some_and(|r| r <= img.width())
-        && bbox
-            .y
-            .checked_add(bbox.h)
-            .is_some_and(|b| b <= img.height());
-    if !inside {
-        return Err(PerceptionError::BadBox {
-            index,
-            x: bbox.x,
-            y: bbox.y,
-            w: bbox.w,
-            h: bbox.h,
-            width: img.width(),
-            height: img.height(),
-        });
-    }
-    Ok(image::imageops::crop_imm(img, bbox.x, bbox.y, bbox.w, bbox.h).to_image())
 }
 
 /// Detected boxes with ids `r{row}s{slot}`.

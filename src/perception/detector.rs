@@ -4,6 +4,9 @@
 //! from `--detector`. It exists in every build; the `onnx` choice needs the `onnx` cargo
 //! feature and says so in its error when the feature is off, so a command line or a caller
 //! does not change with the build.
+//!
+//! May depend on: (inside perception) error, localise, onnx_detect, shelf; external crates
+//! image.
 
 use std::path::{Path, PathBuf};
 

@@ -13,6 +13,8 @@
 //! `(LH, HL, HH)` order is PyWavelets' `(cH, cV, cD)`. The transform is orthonormal, so an L2
 //! loss on the image equals the L2 loss on the bands. Values are checked against PyWavelets in
 //! `tests/perception_dwt.rs` (fixture written by `scripts/perception_dwt_fixture.py`).
+//!
+//! May depend on: (inside perception) error; external crates none.
 
 use super::error::PerceptionError;
 

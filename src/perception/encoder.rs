@@ -1,4 +1,6 @@
 //! The `ConceptEncoder` trait: product crops in, embeddings with named concept slices out.
+//!
+//! May depend on: (inside perception) error; external crates image, serde.
 
 use std::path::Path;
 
@@ -94,6 +96,50 @@ impl ConceptEmbedding {
 }
 
 /// Crops in, one [`ConceptEmbedding`] per crop out, in order.
+///
+/// A minimal encoder (the mean colour as the colour concept, the crop's aspect ratio as the
+/// content), used through the trait as the rules use every encoder:
+///
+/// ```
+/// use image::{Rgb, RgbImage};
+/// use shelfbot::perception::{Concept, ConceptEmbedding, ConceptEncoder, PerceptionError};
+///
+/// struct MeanColour;
+///
+/// impl ConceptEncoder for MeanColour {
+///     fn name(&self) -> &str {
+///         "mean-colour"
+///     }
+///     fn encode(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
+///         crops
+///             .iter()
+///             .map(|c| {
+///                 shelfbot::perception::encoder::check_nonempty(c)?;
+///                 let n = (c.width() * c.height()) as f32;
+///                 let mut mean = [0f32; 3];
+///                 for p in c.pixels() {
+///                     for (m, v) in mean.iter_mut().zip(p.0) {
+///                         *m += f32::from(v) / 255.0 / n;
+///                     }
+///                 }
+///                 Ok(ConceptEmbedding {
+///                     colour: mean.to_vec(),
+///                     content: vec![c.width() as f32 / c.height() as f32],
+///                 })
+///             })
+///             .collect()
+///     }
+/// }
+///
+/// let enc: Box<dyn ConceptEncoder> = Box::new(MeanColour);
+/// let red = RgbImage::from_pixel(4, 8, Rgb([255, 0, 0]));
+/// let e = enc.encode(&[red])?;
+/// assert_eq!(e[0].slice(Concept::Colour), vec![1.0, 0.0, 0.0]);
+/// assert_eq!(e[0].slice(Concept::Content), vec![0.5]);
+/// assert_eq!(enc.input_size(), 64); // the default
+/// assert!(enc.encode(&[RgbImage::new(0, 0)]).is_err());
+/// # Ok::<(), PerceptionError>(())
+/// ```
 pub trait ConceptEncoder: Send + Sync {
     /// Short name for tables and logs, e.g. `colour-histogram`, `vit-cm-dwt`.
     fn name(&self) -> &str;

@@ -1,4 +1,6 @@
 //! The perception error type.
+//!
+//! May depend on: (inside perception) outlier; external crates thiserror.
 
 use std::path::PathBuf;
 use thiserror::Error;

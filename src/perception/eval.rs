@@ -16,6 +16,9 @@
 //! the JSON; `eval --calibration FILE` applies them unchanged on another split. The two ratio
 //! rules (median ratio, k-NN ratio) are calibrated the same way on [`ratio_grid`] (1.00, 1.05, ...,
 //! 5.00, then steps of 0.25 up to 50).
+//!
+//! May depend on: (inside perception) dataset, detect, encoder, error, outlier; external crates
+//! indicatif, rand, rand_pcg, serde.
 
 use std::collections::{BTreeMap, HashMap};
 
@@ -240,14 +243,20 @@ pub fn calibrate_whisker(
             0.0
         });
     }
-    for &w in &WHISKER_GRID {
-        let fa = ratios.iter().filter(|&&r| r > w * (1.0 + 1e-12)).count() as f64
-            / ratios.len().max(1) as f64;
+    Ok(smallest_passing(&WHISKER_GRID, &ratios, target, 1e-12))
+}
+
+/// The smallest value `g` of `grid` for which at most a `target` fraction of `stats` exceed
+/// `g * (1 + tol)` (the grid's last value when none does).
+fn smallest_passing(grid: &[f64], stats: &[f64], target: f64, tol: f64) -> f64 {
+    for &g in grid {
+        let fa = stats.iter().filter(|&&x| x > g * (1.0 + tol)).count() as f64
+            / stats.len().max(1) as f64;
         if fa <= target {
-            return Ok(w);
+            return g;
         }
     }
-    Ok(WHISKER_GRID[WHISKER_GRID.len() - 1])
+    grid.last().copied().unwrap_or(0.0)
 }
 
 /// The smallest ratio on [`ratio_grid`] for which the median-ratio rule keeps
@@ -291,15 +300,7 @@ fn calibrate_statistic(
         let v = set_slices(embeddings, s, concept);
         stats.push(statistic(&v)?);
     }
-    let grid = ratio_grid();
-    for &r in &grid {
-        let fa = stats.iter().filter(|&&x| x > r * (1.0 + 1e-6)).count() as f64
-            / stats.len().max(1) as f64;
-        if fa <= target {
-            return Ok(r);
-        }
-    }
-    Ok(grid[grid.len() - 1])
+    Ok(smallest_passing(&ratio_grid(), &stats, target, 1e-6))
 }
 
 /// The threshold of the global rule with statistic `stat` for which at most a `target`

@@ -6,6 +6,8 @@
 //! - [`JointHistogram`] (`joint-histogram`): one histogram over RGB cells (8 x 8 x 8 by
 //!   default), stored as the square roots of the bin fractions, so that the Euclidean distance
 //!   of two embeddings is the Hellinger distance of their histograms (times sqrt 2).
+//!
+//! May depend on: (inside perception) encoder, error; external crates image.
 
 use image::RgbImage;
 

@@ -10,6 +10,8 @@
 //! 5. Products = 8-connected foreground components inside a shelf row, small ones dropped,
 //!    components that overlap horizontally merged (a photo with wall-coloured parts stays one
 //!    box).
+//!
+//! May depend on: (inside perception) encoder, error, shelf; external crates image.
 
 use image::RgbImage;
 

@@ -2,12 +2,16 @@
 //!
 //! Owns shelf rendering, product localisation (classical, and ONNX with the `onnx` feature;
 //! [`Detector`] picks one by name), the `ConceptEncoder` trait and its encoders (colour
-//! histograms, ViT-AE, ViT-CM, ViT-CM-DWT, and the colour-word pooling of [`bow`]), the Haar
-//! DWT, the outlier rules (row-wise pairwise-distance sum + boxplot rule, agglomerative
-//! clustering, shelfbot's ratio rules) and evaluation.
+//! histograms, ViT-AE, ViT-CM, ViT-CM-DWT, the colour-word pooling of [`bow`], and the
+//! ImageNet-pretrained EfficientNet-Lite0 of [`efficientnet`]), the Haar DWT, the outlier
+//! rules (row-wise pairwise-distance sum + boxplot rule, agglomerative clustering, shelfbot's
+//! ratio and global-threshold rules; [`rule::Rule`] picks one), the one shelf scan
+//! ([`scan::scan`]), the anomaly types, the pipeline's frozen configuration ([`config`]) and
+//! evaluation.
 //!
-//! May depend on: image and ML crates only. It reports what it found in its own types
-//! (rows, boxes, per-item scores, the flagged item); the pipeline turns those into KB facts.
+//! May depend on: no other module of the crate (image and ML crates only). It reports what it
+//! found in its own types (rows, boxes, per-item scores, the flagged item); the pipeline turns
+//! those into KB facts. Every file below states the files and crates it may use.
 //!
 //! The pipeline's entry points:
 //! - [`shelf::render_shelf`]: a [`shelf::ShelfSpec`] (rows of slots with item ids and
@@ -35,6 +39,7 @@ pub mod localise;
 #[cfg(feature = "onnx")]
 pub mod onnx_detect;
 pub mod outlier;
+pub mod rule;
 pub mod scan;
 pub mod scene;
 pub mod shelf;

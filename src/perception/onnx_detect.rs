@@ -11,6 +11,9 @@
 //! convs (16 channels, ReLU, sigmoid) trained by `scripts/make_onnx_detector.py` on shelves
 //! rendered by shelfbot (see `models/README.md`). Any ONNX model with that input and output
 //! contract can replace it.
+//!
+//! May depend on: (inside perception) encoder, error, localise, shelf; external crates image,
+//! tract_onnx.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};

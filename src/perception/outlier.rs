@@ -3,6 +3,9 @@
 //!
 //! Quartiles use linear interpolation between order statistics (the "type 7" method, as
 //! NumPy's default `np.percentile` and R's default `quantile`).
+//!
+//! May depend on: (inside perception) no other perception file; external crates kodama, serde,
+//! thiserror.
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -525,16 +528,7 @@ pub fn agglomerative(
         });
     }
     check(embeddings)?;
-    let mut dist = vec![vec![0.0f64; n]; n];
-    let mut condensed = Vec::with_capacity(n * (n - 1) / 2);
-    for i in 0..n {
-        for j in (i + 1)..n {
-            let d = metric.distance(&embeddings[i], &embeddings[j]);
-            dist[i][j] = d;
-            dist[j][i] = d;
-            condensed.push(d);
-        }
-    }
+    let (dist, mut condensed) = distance_matrices(embeddings, metric);
     let method = match linkage {
         Linkage::Single => kodama::Method::Single,
         Linkage::Complete => kodama::Method::Complete,
@@ -594,6 +588,26 @@ pub fn agglomerative(
         threshold,
         flagged,
     })
+}
+
+/// The full `n x n` distance matrix of `embeddings` and its condensed upper triangle (row by
+/// row, as kodama's `linkage` takes it).
+pub(crate) fn distance_matrices(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let n = embeddings.len();
+    let mut dist = vec![vec![0.0f64; n]; n];
+    let mut condensed = Vec::with_capacity(n * n.saturating_sub(1) / 2);
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let d = metric.distance(&embeddings[i], &embeddings[j]);
+            dist[i][j] = d;
+            dist[j][i] = d;
+            condensed.push(d);
+        }
+    }
+    (dist, condensed)
 }
 
 #[cfg(test)]

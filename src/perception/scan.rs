@@ -17,6 +17,9 @@
 //! `belongs_to` is the other row whose unflagged items' centroid is nearest the flagged item's
 //! embedding, when that distance is within 4 times that row's spread and below the distance to
 //! its own row's centroid (for a misaligned item: any row, its own included).
+//!
+//! May depend on: (inside perception) anomaly_types, detector, encoder, error, outlier, rule,
+//! shelf; external crates image, serde, tracing.
 
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
@@ -25,12 +28,12 @@ use super::anomaly_types::{
     aspect, centroid, dist_to, is_misaligned, median, two_clusters, TwoClusters, BELONGS_RATIO,
     MISALIGNED_FACTOR, REARRANGED_RATIO,
 };
-use super::detect::{crop, Rule};
 use super::detector::Detector;
 use super::encoder::{check_nonempty, ConceptEmbedding, ConceptEncoder};
 use super::error::PerceptionError;
 use super::outlier::OutlierReport;
-use super::shelf::{BBox, RowGeometry};
+use super::rule::Rule;
+use super::shelf::{crop, BBox, RowGeometry};
 
 /// The four anomaly types of the paper.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]

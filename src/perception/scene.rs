@@ -1,4 +1,7 @@
 //! The pipeline's entry point: render a scenario's shelf rows and detect on that image.
+//!
+//! May depend on: (inside perception) mod.rs, config, detect, error, shelf; external crates
+//! image, tracing.
 
 use std::path::PathBuf;
 
@@ -63,10 +66,8 @@ pub const PIPELINE_RATIO: f64 = 2.30;
 /// distances are pixel noise (0.02-0.08), do.
 pub const PIPELINE_FLOOR: f64 = 0.1;
 
-/// The committed weights folder of this crate.
-pub fn default_models_dir() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"))
-}
+/// The committed weights folder of this crate (it lives in [`super::config`]).
+pub use super::config::default_models_dir;
 
 /// The rule the pipeline uses: [`super::config::PerceptionConfig::pipeline`]'s (the pretrained
 /// EfficientNet-Lite0 content with half-weighted joint colour histogram, one global k-NN
@@ -130,17 +131,12 @@ pub fn perceive_scene(
                 .iter()
                 .map(|it| SlotSpec {
                     item_id: it.id.clone(),
-                    appearance: match (&it.class, &opts.data) {
-                        (Some(class), Some(root)) => Appearance::Dataset {
-                            root: root.clone(),
-                            class: class.clone(),
-                            variant: None,
-                        },
-                        _ => Appearance::Procedural {
-                            group: it.group.clone(),
-                            colour: it.colour,
-                        },
-                    },
+                    appearance: Appearance::photo_or_drawn(
+                        it.class.as_deref(),
+                        opts.data.as_deref(),
+                        &it.group,
+                        it.colour,
+                    ),
                 })
                 .collect(),
         })

@@ -1,6 +1,9 @@
 //! Shelf images for scenarios: a renderer that composes rows of products (procedural packages,
 //! or photos from a Grocery-Store-style dataset) on a wall with shelf boards, under lighting
 //! noise, and returns the image with its ground-truth boxes.
+//!
+//! May depend on: (inside perception) dataset, encoder, error; external crates image, rand,
+//! rand_pcg, serde.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -76,6 +79,35 @@ pub enum Appearance {
         #[serde(default)]
         variant: Option<u64>,
     },
+}
+
+impl Appearance {
+    /// A photo of `class` from the dataset at `data` when both are given, else the drawn
+    /// package of `group` in `colour` (the rule every scene renderer uses).
+    ///
+    /// ```
+    /// use shelfbot::perception::Appearance;
+    /// let a = Appearance::photo_or_drawn(None, Some(std::path::Path::new("d")), "juice", [1, 2, 3]);
+    /// assert!(matches!(a, Appearance::Procedural { .. }));
+    /// ```
+    pub fn photo_or_drawn(
+        class: Option<&str>,
+        data: Option<&std::path::Path>,
+        group: &str,
+        colour: [u8; 3],
+    ) -> Self {
+        match (class, data) {
+            (Some(class), Some(root)) => Appearance::Dataset {
+                root: root.to_path_buf(),
+                class: class.to_string(),
+                variant: None,
+            },
+            _ => Appearance::Procedural {
+                group: group.to_string(),
+                colour,
+            },
+        }
+    }
 }
 
 /// One slot: the item's id and appearance; `None` appearance is an empty slot.
@@ -632,6 +664,29 @@ fn check_rows_and_noise(rows: usize, noise: f32) -> Result<(), PerceptionError> 
         )));
     }
     Ok(())
+}
+
+/// Crops `bbox` out of `img`, checking it lies inside.
+pub fn crop(img: &RgbImage, bbox: &BBox, index: usize) -> Result<RgbImage, PerceptionError> {
+    let inside = bbox.w > 0
+        && bbox.h > 0
+        && bbox.x.checked_add(bbox.w).is_some_and(|r| r <= img.width())
+        && bbox
+            .y
+            .checked_add(bbox.h)
+            .is_some_and(|b| b <= img.height());
+    if !inside {
+        return Err(PerceptionError::BadBox {
+            index,
+            x: bbox.x,
+            y: bbox.y,
+            w: bbox.w,
+            h: bbox.h,
+            width: img.width(),
+            height: img.height(),
+        });
+    }
+    Ok(image::imageops::crop_imm(img, bbox.x, bbox.y, bbox.w, bbox.h).to_image())
 }
 
 /// Lighting: a soft left-to-right gain and per-pixel Gaussian noise (row slices, so the loop is

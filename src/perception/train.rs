@@ -1,4 +1,7 @@
 //! Training the ViT encoders: alternating colour/content steps, Adam, MSE; loss CSV and PNG.
+//!
+//! May depend on: (inside perception) dataset, error, vit; external crates burn, image,
+//! indicatif, rand, rand_pcg, serde, tracing.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -154,7 +157,7 @@ fn progress_bar(total: usize, show: bool) -> ProgressBar {
 
 /// Colour steps on even steps (every step for ViT-AE), content steps on odd ones.
 fn phase_of(kind: ModelKind, step: usize) -> Phase {
-    if kind == ModelKind::VitAe || step % 2 == 0 {
+    if kind == ModelKind::VitAe || step.is_multiple_of(2) {
         Phase::Colour
     } else {
         Phase::Content

@@ -22,6 +22,9 @@
 //! Concept slices: colour = the mean over patches of `[f_R, f_G, f_B]` (colour encoders have
 //! no position embedding, so their tokens are position-free); content = all content tokens
 //! flattened (position matters for shape).
+//!
+//! May depend on: (inside perception) encoder, error; external crates burn, image, serde,
+//! serde_json.
 
 use std::path::Path;
 
@@ -236,29 +239,14 @@ impl VitModel {
         let mut rgb = vec![0f32; b * n * 3 * p * p];
         let mut gray = vec![0f32; b * n * p * p];
         let pp = p * p;
-        for (bi, img) in crops.iter().enumerate() {
-            let fl = flip.get(bi).copied().unwrap_or(false);
-            let raw = img.as_raw();
-            if raw.len() != s * s * 3 {
-                continue; // not at the model size: left black (callers resize first)
-            }
-            for y in 0..s {
-                let row = &raw[y * s * 3..(y + 1) * s * 3];
-                let (ty, oy) = (y / p, (y % p) * p);
-                for x in 0..s {
-                    let sx = if fl { s - 1 - x } else { x };
-                    let r = f32::from(row[3 * sx]) / 255.0;
-                    let gg = f32::from(row[3 * sx + 1]) / 255.0;
-                    let b = f32::from(row[3 * sx + 2]) / 255.0;
-                    let base = (bi * n + ty * g + x / p) * 3 * pp + oy + x % p;
-                    rgb[base] = r;
-                    rgb[base + pp] = gg;
-                    rgb[base + 2 * pp] = b;
-                    gray[(bi * n + ty * g + x / p) * pp + oy + x % p] =
-                        0.299 * r + 0.587 * gg + 0.114 * b;
-                }
-            }
-        }
+        self.patch_pixels(crops, flip, |patch, off, px| {
+            let [r, gg, b] = px.map(|v| f32::from(v) / 255.0);
+            let base = patch * 3 * pp + off;
+            rgb[base] = r;
+            rgb[base + pp] = gg;
+            rgb[base + 2 * pp] = b;
+            gray[patch * pp + off] = 0.299 * r + 0.587 * gg + 0.114 * b;
+        });
         let input: Vec<f32> = rgb.iter().map(|v| (v - 0.5) * 4.0).collect();
         let dev = &self.device;
         Batch {
@@ -364,24 +352,46 @@ impl VitModel {
         let pp = p * p;
         let b = crops.len();
         let mut input = vec![-2f32; b * n * 3 * pp];
+        self.patch_pixels(crops, &[], |patch, off, px| {
+            let base = patch * 3 * pp + off;
+            for (c, &v) in px.iter().enumerate() {
+                // (v / 255 - 0.5) * 4
+                input[base + c * pp] = f32::from(v) * (4.0 / 255.0) - 2.0;
+            }
+        });
+        Tensor::from_data(TensorData::new(input, [b, n, 3 * pp]), &self.device)
+    }
+
+    /// Calls `f(patch, offset, rgb)` for every pixel of every crop at the model size (others
+    /// are skipped: callers resize first): `patch` is the batch-wide patch index
+    /// (`crop * N + patch row * G + patch column`), `offset` the pixel's place inside its
+    /// patch (row-major). A crop whose `flip` entry is true is read mirrored left to right.
+    fn patch_pixels(
+        &self,
+        crops: &[RgbImage],
+        flip: &[bool],
+        mut f: impl FnMut(usize, usize, [u8; 3]),
+    ) {
+        let p = self.config.patch;
+        let s = self.config.size;
+        let g = s / p;
+        let n = g * g;
         for (bi, img) in crops.iter().enumerate() {
+            let fl = flip.get(bi).copied().unwrap_or(false);
             let raw = img.as_raw();
             if raw.len() != s * s * 3 {
-                continue; // not at the model size: left black (callers resize first)
+                continue; // not at the model size: left black
             }
             for y in 0..s {
                 let row = &raw[y * s * 3..(y + 1) * s * 3];
                 let (ty, oy) = (y / p, (y % p) * p);
-                for (x, px) in row.chunks_exact(3).enumerate() {
-                    let base = (bi * n + ty * g + x / p) * 3 * pp + oy + x % p;
-                    for (c, &v) in px.iter().enumerate() {
-                        // (v / 255 - 0.5) * 4
-                        input[base + c * pp] = f32::from(v) * (4.0 / 255.0) - 2.0;
-                    }
+                for x in 0..s {
+                    let sx = if fl { s - 1 - x } else { x };
+                    let px = [row[3 * sx], row[3 * sx + 1], row[3 * sx + 2]];
+                    f(bi * n + ty * g + x / p, oy + x % p, px);
                 }
             }
         }
-        Tensor::from_data(TensorData::new(input, [b, n, 3 * pp]), &self.device)
     }
 
     /// The colour tokens only: for each crop, its `N` patch tokens `[f_R, f_G, f_B]` (`N x

@@ -12,6 +12,9 @@
 //! 128`, any square size (224 px is the ImageNet size; [`LiteEncoder`] picks its own).
 //!
 //! The features are the 1280 pooled head activations.
+//!
+//! May depend on: (inside perception) efficientnet::weights, error; external crates burn,
+//! image.
 
 use std::path::Path;
 

@@ -10,8 +10,8 @@
 //! stacked along the pixel axis, so the products of a batch are one call each; crops are split
 //! into batches over rayon's pool (`RAYON_NUM_THREADS`).
 //!
-//! May depend on: `perception::efficientnet::weights`, `perception::error`; external crates
-//! gemm, rayon, image.
+//! May depend on: (inside perception) efficientnet::weights, error; external crates gemm,
+//! image, rayon.
 
 use std::path::Path;
 
@@ -229,12 +229,12 @@ impl Depthwise {
                 }
                 c0 += LANES;
             }
-            for ch in c0..c {
+            for (ch, v) in o.iter_mut().enumerate().skip(c0) {
                 let mut acc = self.b[ch];
                 for &(r, io, wo) in taps {
                     acc += g.inputs[r].1[io + ch] * self.w[wo + ch];
                 }
-                o[ch] = acc.clamp(0.0, 6.0);
+                *v = acc.clamp(0.0, 6.0);
             }
         }
     }

@@ -14,12 +14,12 @@
 //!
 //! Owns the encoder [`LiteEncoder`] and its two implementations of the same network over the
 //! same file: [`Lite0Direct`] (`direct`: channels last, sgemm for the 1x1 convolutions, hand
-//! depthwise loops; the default, several times faster) and [`EfficientNetLite0`] (`burn_net`:
+//! depthwise loops; the default, 2-2.5x faster in `bench_perception`) and [`EfficientNetLite0`] (`burn_net`:
 //! burn's `flex` backend, the first implementation, kept as the reference peer of the
 //! benchmark and the tests). `weights` holds the layer table and the file reader both use.
 //!
-//! May depend on: `perception::encoder`, `perception::histogram`, `perception::error`;
-//! external crates burn, gemm, rayon, image, serde_json.
+//! May depend on: (inside perception) encoder, error, histogram, and its own files burn_net,
+//! direct, weights; external crates image, rayon.
 
 mod burn_net;
 mod direct;
@@ -76,8 +76,8 @@ impl Lite0Impl {
 
 #[derive(Debug, Clone)]
 enum Net {
-    Direct(Lite0Direct),
-    Burn(EfficientNetLite0),
+    Direct(Box<Lite0Direct>),
+    Burn(Box<EfficientNetLite0>),
 }
 
 /// Crops per forward pass of [`Lite0Direct`] by default (one shelf row is 8 items).
@@ -114,8 +114,8 @@ impl LiteEncoder {
         }
         let path = models.join(WEIGHTS_FILE);
         let net = match imp {
-            Lite0Impl::Direct => Net::Direct(Lite0Direct::load(&path)?),
-            Lite0Impl::Burn => Net::Burn(EfficientNetLite0::load(&path)?),
+            Lite0Impl::Direct => Net::Direct(Box::new(Lite0Direct::load(&path)?)),
+            Lite0Impl::Burn => Net::Burn(Box::new(EfficientNetLite0::load(&path)?)),
         };
         Ok(LiteEncoder {
             net,

@@ -5,8 +5,7 @@
 //! checked take of one layer's weight and bias. TensorFlow `SAME` padding ([`same_pad`]) is
 //! here too: both implementations pad alike.
 //!
-//! May depend on: `perception::error`; external crates burn (only its `f16` type),
-//! serde_json.
+//! May depend on: (inside perception) error; external crates burn, serde_json.
 
 use std::collections::BTreeMap;
 use std::path::Path;
