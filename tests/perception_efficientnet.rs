@@ -84,9 +84,8 @@ fn features_match_the_numpy_reference_and_top5_is_sensible() {
 
 #[test]
 fn the_direct_forward_matches_the_numpy_reference_in_any_batch_size() {
-    let net = Lite0Direct::load(&Path::new("models").join(WEIGHTS_FILE)).unwrap();
     let (crops, reference) = fixtures();
-    assert!(crops.len() >= 3);
+    let net = Lite0Direct::load(&Path::new("models").join(WEIGHTS_FILE)).unwrap();
     let logits = net.logits(&crops).unwrap();
     for batch in [1, 3, 8] {
         let feats = net.features(&crops, batch).unwrap();
@@ -110,12 +109,10 @@ fn both_implementations_give_the_same_embeddings_at_the_pipeline_size() {
     assert_eq!(a.len(), crops.len());
     for (x, y) in a.iter().zip(&b) {
         assert_eq!(x.colour, y.colour);
-        let diff = x
-            .content
-            .iter()
-            .zip(&y.content)
-            .map(|(p, q)| (p - q).abs())
-            .fold(0f32, f32::max);
+        let mut diff = 0f32;
+        for (p, q) in x.content.iter().zip(&y.content) {
+            diff = diff.max((p - q).abs());
+        }
         assert!(diff < 1e-4, "unit-norm content differs by {diff}");
     }
 }

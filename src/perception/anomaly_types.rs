@@ -7,7 +7,7 @@
 
 use serde::Serialize;
 
-use super::outlier::{distance_matrices, quantile_sorted, Metric};
+use super::outlier::{cluster_members, distance_matrices, quantile_sorted, Metric};
 use super::shelf::BBox;
 
 /// A box is misaligned when its aspect ratio (w/h) is more than this factor above or below the
@@ -158,12 +158,7 @@ pub fn two_clusters(embeddings: &[Vec<f32>], metric: Metric) -> Option<TwoCluste
     let (d, mut condensed) = distance_matrices(embeddings, metric);
     let dend = kodama::linkage(&mut condensed, n, kodama::Method::Average);
     let steps = dend.steps();
-    let mut members: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
-    for s in steps {
-        let mut m = members.get(s.cluster1).cloned().unwrap_or_default();
-        m.extend(members.get(s.cluster2).cloned().unwrap_or_default());
-        members.push(m);
-    }
+    let members = cluster_members(steps, n);
     let last = steps.last()?;
     let mut a = members.get(last.cluster1).cloned().unwrap_or_default();
     let mut b = members.get(last.cluster2).cloned().unwrap_or_default();

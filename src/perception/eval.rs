@@ -226,23 +226,21 @@ pub fn calibrate_whisker(
     target: f64,
 ) -> Result<f64, PerceptionError> {
     // max over rows of (top score - Q3) / IQR decides the flag at each whisker.
-    let mut ratios = Vec::with_capacity(clean.len());
-    for s in clean {
-        let v = set_slices(embeddings, s, concept);
-        let mut sums = row_sums(&v, metric)?;
+    let ratios = clean_statistics(embeddings, clean, concept, |v| {
+        let mut sums = row_sums(v, metric)?;
         sums.sort_by(f64::total_cmp);
         let q1 = quantile_sorted(&sums, 0.25);
         let q3 = quantile_sorted(&sums, 0.75);
         let top = sums.last().copied().unwrap_or(0.0);
         let iqr = q3 - q1;
-        ratios.push(if iqr > 0.0 {
+        Ok(if iqr > 0.0 {
             (top - q3) / iqr
         } else if top > q3 {
             f64::INFINITY
         } else {
             0.0
-        });
-    }
+        })
+    })?;
     Ok(smallest_passing(&WHISKER_GRID, &ratios, target, 1e-12))
 }
 
@@ -295,12 +293,22 @@ fn calibrate_statistic(
     target: f64,
     statistic: impl Fn(&[Vec<f32>]) -> Result<f64, super::outlier::OutlierError>,
 ) -> Result<f64, PerceptionError> {
+    let stats = clean_statistics(embeddings, clean, concept, statistic)?;
+    Ok(smallest_passing(&ratio_grid(), &stats, target, 1e-6))
+}
+
+/// `statistic` of every clean row's slices.
+fn clean_statistics(
+    embeddings: &[ConceptEmbedding],
+    clean: &[EvalSet],
+    concept: Concept,
+    statistic: impl Fn(&[Vec<f32>]) -> Result<f64, super::outlier::OutlierError>,
+) -> Result<Vec<f64>, PerceptionError> {
     let mut stats = Vec::with_capacity(clean.len());
     for s in clean {
-        let v = set_slices(embeddings, s, concept);
-        stats.push(statistic(&v)?);
+        stats.push(statistic(&set_slices(embeddings, s, concept))?);
     }
-    Ok(smallest_passing(&ratio_grid(), &stats, target, 1e-6))
+    Ok(stats)
 }
 
 /// The threshold of the global rule with statistic `stat` for which at most a `target`
@@ -315,11 +323,9 @@ pub fn calibrate_global(
     stat: GlobalStat,
     target: f64,
 ) -> Result<f64, PerceptionError> {
-    let mut stats = Vec::with_capacity(clean.len());
-    for s in clean {
-        let v = set_slices(embeddings, s, concept);
-        stats.push(global_statistic(&v, metric, stat)?);
-    }
+    let mut stats = clean_statistics(embeddings, clean, concept, |v| {
+        global_statistic(v, metric, stat)
+    })?;
     stats.sort_by(|a, b| b.total_cmp(a));
     let allowed = ((target.clamp(0.0, 1.0) * stats.len() as f64) + 1e-9).floor() as usize;
     Ok(stats.get(allowed).copied().unwrap_or(0.0) * (1.0 + 1e-9))
@@ -556,8 +562,17 @@ pub fn format_table(results: &[ConfigResult]) -> String {
         let q = find(&m, c, "median-ratio-calibrated");
         let kn = find(&m, c, "knn-ratio-calibrated");
         let pct = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.1} %"));
+        // a calibrated rule's four cells: its whisker or ratio, other, same, false alarms
+        let calibrated = |r: Option<&ConfigResult>, w: String| {
+            format!(
+                "{w} | {} | {} | {}",
+                pct(r.map(|r| r.other_coarse.success_pct())),
+                pct(r.map(|r| r.same_coarse.success_pct())),
+                pct(r.map(|r| r.clean.flagged_pct()))
+            )
+        };
         s.push_str(&format!(
-            "| {m} ({}) | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {m} ({}) | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             c.name(),
             pct(a.map(|r| r.other_coarse.success_pct())),
             pct(b.map(|r| r.other_coarse.success_pct())),
@@ -566,18 +581,15 @@ pub fn format_table(results: &[ConfigResult]) -> String {
             pct(b.map(|r| r.same_coarse.top1_pct())),
             pct(a.map(|r| r.clean.flagged_pct())),
             pct(b.map(|r| r.clean.flagged_pct())),
-            k.map_or("-".to_string(), |r| format!("{}", r.whisker)),
-            pct(k.map(|r| r.other_coarse.success_pct())),
-            pct(k.map(|r| r.same_coarse.success_pct())),
-            pct(k.map(|r| r.clean.flagged_pct())),
-            q.map_or("-".to_string(), |r| format!("{:.2}", r.whisker)),
-            pct(q.map(|r| r.other_coarse.success_pct())),
-            pct(q.map(|r| r.same_coarse.success_pct())),
-            pct(q.map(|r| r.clean.flagged_pct())),
-            kn.map_or("-".to_string(), |r| format!("{:.2}", r.whisker)),
-            pct(kn.map(|r| r.other_coarse.success_pct())),
-            pct(kn.map(|r| r.same_coarse.success_pct())),
-            pct(kn.map(|r| r.clean.flagged_pct())),
+            calibrated(k, k.map_or("-".to_string(), |r| format!("{}", r.whisker))),
+            calibrated(
+                q,
+                q.map_or("-".to_string(), |r| format!("{:.2}", r.whisker))
+            ),
+            calibrated(
+                kn,
+                kn.map_or("-".to_string(), |r| format!("{:.2}", r.whisker))
+            ),
         ));
     }
     s

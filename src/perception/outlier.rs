@@ -537,13 +537,7 @@ pub fn agglomerative(
     };
     let dend = kodama::linkage(&mut condensed, n, method);
     let steps = dend.steps();
-    // Members of every cluster label (observations 0..n, step k creates label n + k).
-    let mut members: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
-    for s in steps {
-        let mut m = members.get(s.cluster1).cloned().unwrap_or_default();
-        m.extend(members.get(s.cluster2).cloned().unwrap_or_default());
-        members.push(m);
-    }
+    let members = cluster_members(steps, n);
     let (a, b) = steps
         .last()
         .map(|s| (s.cluster1, s.cluster2))
@@ -588,6 +582,18 @@ pub fn agglomerative(
         threshold,
         flagged,
     })
+}
+
+/// The members of every cluster label of a dendrogram over `n` observations (labels 0..n are
+/// the observations, merge step k creates label n + k).
+pub(crate) fn cluster_members(steps: &[kodama::Step<f64>], n: usize) -> Vec<Vec<usize>> {
+    let mut members: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
+    for s in steps {
+        let mut m = members.get(s.cluster1).cloned().unwrap_or_default();
+        m.extend(members.get(s.cluster2).cloned().unwrap_or_default());
+        members.push(m);
+    }
+    members
 }
 
 /// The full `n x n` distance matrix of `embeddings` and its condensed upper triangle (row by

@@ -327,13 +327,7 @@ pub fn render_shelf(spec: &ShelfSpec) -> Result<RenderedShelf, PerceptionError> 
     }
     check_rows_and_noise(spec.rows.len(), spec.noise)?;
     let mut rng = Pcg64::seed_from_u64(spec.seed);
-    let max_slots = spec
-        .rows
-        .iter()
-        .map(|r| r.slots.len())
-        .max()
-        .unwrap_or(0)
-        .max(1) as u32;
+    let max_slots = widest(spec.rows.iter().map(|r| r.slots.len()));
     let jitter = (iw / 10).max(1);
     let width = 2 * MARGIN + max_slots * (iw + jitter + GAP);
     let row_h = TOP_GAP + ih + BOARD;
@@ -549,13 +543,7 @@ impl Frame {
             .max()
             .unwrap_or(8);
         let pitch = layout.min_pitch.max(max_extent + GAP);
-        let max_slots = layout
-            .rows
-            .iter()
-            .map(|r| r.slots.len())
-            .max()
-            .unwrap_or(0)
-            .max(1) as u32;
+        let max_slots = widest(layout.rows.iter().map(|r| r.slots.len()));
         let width = 2 * MARGIN + max_slots * pitch;
         // Each row is as tall as its tallest standing item (or the tallest item overall when
         // empty).
@@ -620,6 +608,11 @@ fn draw_item(
         item_id: it.item_id.clone(),
         bbox: BBox { x, y, w: sw, h: sh },
     })
+}
+
+/// The most slots of any row (at least 1).
+fn widest(slots_per_row: impl Iterator<Item = usize>) -> u32 {
+    slots_per_row.max().unwrap_or(0).max(1) as u32
 }
 
 /// The empty wall behind the shelves, a little darker towards the floor.

@@ -34,7 +34,7 @@ pub use burn_net::EfficientNetLite0;
 pub use direct::Lite0Direct;
 pub use weights::{CLASSES, FEATURES, WEIGHTS_FILE};
 
-use super::encoder::{prepare_crop, Concept, ConceptEmbedding, ConceptEncoder};
+use super::encoder::{prepare_crop, ConceptEmbedding, ConceptEncoder};
 use super::error::PerceptionError;
 use super::histogram::JointHistogram;
 
@@ -187,25 +187,6 @@ impl ConceptEncoder for LiteEncoder {
             .into_iter()
             .zip(content)
             .map(|(colour, content)| ConceptEmbedding { colour, content })
-            .collect())
-    }
-
-    /// The colour slice needs no network: only the joint histogram is computed.
-    fn encode_concept(
-        &self,
-        crops: &[RgbImage],
-        concept: Concept,
-    ) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
-        if concept != Concept::Colour {
-            return self.encode(crops);
-        }
-        Ok(self
-            .colours(crops)?
-            .into_iter()
-            .map(|colour| ConceptEmbedding {
-                colour,
-                content: Vec::new(),
-            })
             .collect())
     }
 }
