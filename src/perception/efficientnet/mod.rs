@@ -14,9 +14,10 @@
 //!
 //! Owns the encoder [`LiteEncoder`] and its two implementations of the same network over the
 //! same file: [`Lite0Direct`] (`direct`: channels last, sgemm for the 1x1 convolutions, hand
-//! depthwise loops; the default, 2-2.5x faster in `bench_perception`) and [`EfficientNetLite0`] (`burn_net`:
-//! burn's `flex` backend, the first implementation, kept as the reference peer of the
-//! benchmark and the tests). `weights` holds the layer table and the file reader both use.
+//! depthwise loops; the default, 1.8-2.5x faster at 160 px in `bench_perception`) and
+//! [`EfficientNetLite0`] (`burn_net`: burn's `flex` backend, the first implementation, kept as
+//! the reference peer of the benchmark and the tests). `weights` holds the layer table and the
+//! file reader both use.
 //!
 //! May depend on: (inside perception) encoder, error, histogram, and its own files burn_net,
 //! direct, weights; external crates image, rayon.
