@@ -6,6 +6,8 @@
 //! - [`JointHistogram`] (`joint-histogram`): one histogram over RGB cells (8 x 8 x 8 by
 //!   default), stored as the square roots of the bin fractions, so that the Euclidean distance
 //!   of two embeddings is the Hellinger distance of their histograms (times sqrt 2).
+//!
+//! May depend on: (inside perception) encoder, error; external crates image.
 
 use image::RgbImage;
 
@@ -140,6 +142,12 @@ impl Default for JointHistogram {
 }
 
 impl JointHistogram {
+    /// The colour slice of one crop alone (resized to 64x64 first, as in `encode`), without
+    /// the content histogram.
+    pub fn colour_of(&self, crop: &RgbImage) -> Result<Vec<f32>, PerceptionError> {
+        Ok(self.colour(&prepare_crop(crop, 64)?))
+    }
+
     fn colour(&self, img: &RgbImage) -> Vec<f32> {
         let bins = self.bins.clamp(1, 32);
         let mut h = vec![0f32; bins * bins * bins];

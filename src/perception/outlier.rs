@@ -3,6 +3,9 @@
 //!
 //! Quartiles use linear interpolation between order statistics (the "type 7" method, as
 //! NumPy's default `np.percentile` and R's default `quantile`).
+//!
+//! May depend on: (inside perception) no other perception file; external crates kodama, serde,
+//! thiserror.
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -525,16 +528,7 @@ pub fn agglomerative(
         });
     }
     check(embeddings)?;
-    let mut dist = vec![vec![0.0f64; n]; n];
-    let mut condensed = Vec::with_capacity(n * (n - 1) / 2);
-    for i in 0..n {
-        for j in (i + 1)..n {
-            let d = metric.distance(&embeddings[i], &embeddings[j]);
-            dist[i][j] = d;
-            dist[j][i] = d;
-            condensed.push(d);
-        }
-    }
+    let (dist, mut condensed) = distance_matrices(embeddings, metric);
     let method = match linkage {
         Linkage::Single => kodama::Method::Single,
         Linkage::Complete => kodama::Method::Complete,
@@ -543,13 +537,7 @@ pub fn agglomerative(
     };
     let dend = kodama::linkage(&mut condensed, n, method);
     let steps = dend.steps();
-    // Members of every cluster label (observations 0..n, step k creates label n + k).
-    let mut members: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
-    for s in steps {
-        let mut m = members.get(s.cluster1).cloned().unwrap_or_default();
-        m.extend(members.get(s.cluster2).cloned().unwrap_or_default());
-        members.push(m);
-    }
+    let members = cluster_members(steps, n);
     let (a, b) = steps
         .last()
         .map(|s| (s.cluster1, s.cluster2))
@@ -594,6 +582,38 @@ pub fn agglomerative(
         threshold,
         flagged,
     })
+}
+
+/// The members of every cluster label of a dendrogram over `n` observations (labels 0..n are
+/// the observations, merge step k creates label n + k).
+pub(crate) fn cluster_members(steps: &[kodama::Step<f64>], n: usize) -> Vec<Vec<usize>> {
+    let mut members: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
+    for s in steps {
+        let mut m = members.get(s.cluster1).cloned().unwrap_or_default();
+        m.extend(members.get(s.cluster2).cloned().unwrap_or_default());
+        members.push(m);
+    }
+    members
+}
+
+/// The full `n x n` distance matrix of `embeddings` and its condensed upper triangle (row by
+/// row, as kodama's `linkage` takes it).
+pub(crate) fn distance_matrices(
+    embeddings: &[Vec<f32>],
+    metric: Metric,
+) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let n = embeddings.len();
+    let mut dist = vec![vec![0.0f64; n]; n];
+    let mut condensed = Vec::with_capacity(n * n.saturating_sub(1) / 2);
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let d = metric.distance(&embeddings[i], &embeddings[j]);
+            dist[i][j] = d;
+            dist[j][i] = d;
+            condensed.push(d);
+        }
+    }
+    (dist, condensed)
 }
 
 #[cfg(test)]
