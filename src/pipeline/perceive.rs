@@ -140,17 +140,9 @@ fn layout(scenario: &Scenario, order: &[usize], opts: &PerceiveOptions, data: bo
                     if !it.present {
                         return None;
                     }
-                    let appearance = match (&it.class, &opts.data) {
-                        (Some(class), Some(root)) if data => Appearance::Dataset {
-                            root: root.clone(),
-                            class: class.clone(),
-                            variant: None,
-                        },
-                        _ => Appearance::Procedural {
-                            group: it.group.clone(),
-                            colour: it.colour,
-                        },
-                    };
+                    let root = opts.data.as_deref().filter(|_| data);
+                    let appearance =
+                        Appearance::photo_or_drawn(it.class.as_deref(), root, &it.group, it.colour);
                     Some(PlacedItem {
                         item_id: it.id.clone(),
                         appearance,
