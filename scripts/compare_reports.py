@@ -3,7 +3,9 @@
 (folders written by scripts/scenario_reports.sh) with NEW's, timestamps aside.
 On the mock everything but wall-clock fields must match (trace included, to 1e-9);
 over RTDE (real time) the plan, the executed actions (status, not timing), failures,
-replans, observations, anomalies, corrections and the final store state (expect) must match."""
+replans, observations, anomalies, corrections and the final store state (expect) must match.
+`--tol R`: numbers equal within relative tolerance R (default: to 9 decimals), for a change
+that is meant to move floating-point rounding only (e.g. another summation order)."""
 import json, sys, os
 TIMING = {'translate_ms','search_ms','peak_memory_kb','at_ms','time_ms','stages_ms'}
 RT_ONLY = {'ticks','duration_s','trace','detail','interrupted','resumed'}
@@ -25,9 +27,15 @@ def diff(a, b, path, out):
     elif isinstance(a, list):
         if len(a) != len(b): out.append(f"{path}: length {len(a)} != {len(b)}")
         for i, (x, y) in enumerate(zip(a, b)): diff(x, y, f"{path}[{i}]", out)
+    elif isinstance(a, float) and TOL and abs(a - b) <= TOL * max(abs(a), abs(b), 1e-12):
+        return
     elif a != b:
         out.append(f"{path}: {a!r} != {b!r}")
-base, new = sys.argv[1], sys.argv[2]
+args = sys.argv[1:]
+TOL = 0.0
+if '--tol' in args:
+    k = args.index('--tol'); TOL = float(args[k + 1]); del args[k:k + 2]
+base, new = args[0], args[1]
 bad = 0
 for drv in ('mock', 'rtde'):
     d = os.path.join(base, drv)
