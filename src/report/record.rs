@@ -196,7 +196,7 @@ pub struct Perception {
     /// The rendered shelf image perception worked on.
     #[serde(skip)]
     pub image: Option<RgbImage>,
-    /// The rows as [`scan`] got them (image order: geometry and records), so that the same
+    /// The rows as [`crate::perception::scan::scan`] got them (image order: geometry and records), so that the same
     /// image can be scanned again (`perception detect --rows`).
     #[serde(skip)]
     pub scanned: Vec<ShelfRow>,
