@@ -229,7 +229,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<u8> {
     let report = super::run(&scenario, &options, &mut |e| progress.on(e));
     progress.bar.finish_and_clear();
     let report = report?;
-    let (path, html) = write_outputs(args, &out, &report, &scenario)?;
+    let (path, html) = write_outputs(&out, &report, &scenario)?;
+    #[cfg(feature = "rerun")]
+    if let Some(rrd) = &args.rerun {
+        write_rerun(rrd, &out, &report, &scenario)?;
+    }
     print_outcome(args, &out, &report, &path, &html)
 }
 
@@ -251,10 +255,9 @@ fn resume_from(
     Ok(r)
 }
 
-/// Writes `report.json`, `shelf.png`, `report.html` (and the rerun recording when asked) into
-/// `out`; returns the paths of the JSON and the HTML.
+/// Writes `report.json`, `shelf.png` and `report.html` into `out`; returns the paths of the
+/// JSON and the HTML.
 fn write_outputs(
-    args: &RunArgs,
     out: &Path,
     report: &super::Report,
     scenario: &Scenario,
@@ -271,16 +274,22 @@ fn write_outputs(
     }
     let html = crate::report::write(out, report, &scenario.world, &scenario.spec.description)
         .with_context(|| format!("writing {}", out.join("report.html").display()))?;
-    #[cfg(feature = "rerun")]
-    if let Some(rrd) = &args.rerun {
-        let png = std::fs::read(out.join("shelf.png")).ok();
-        crate::report::rerun_log::write_rrd(rrd, report, &scenario.world, png.as_deref())
-            .map_err(|e| anyhow::anyhow!("writing {}: {e}", rrd.display()))?;
-        println!("rerun recording: {}", rrd.display());
-    }
-    #[cfg(not(feature = "rerun"))]
-    let _ = args;
     Ok((path, html))
+}
+
+/// Writes the run to the rerun recording `rrd`, with the shelf image written into `out`.
+#[cfg(feature = "rerun")]
+fn write_rerun(
+    rrd: &Path,
+    out: &Path,
+    report: &super::Report,
+    scenario: &Scenario,
+) -> anyhow::Result<()> {
+    let png = std::fs::read(out.join("shelf.png")).ok();
+    crate::report::rerun_log::write_rrd(rrd, report, &scenario.world, png.as_deref())
+        .map_err(|e| anyhow::anyhow!("writing {}: {e}", rrd.display()))?;
+    println!("rerun recording: {}", rrd.display());
+    Ok(())
 }
 
 /// Prints the notes, the `expect:` checks and the outcome; returns the exit code.
