@@ -5,9 +5,12 @@
 use std::path::Path;
 
 use shelfbot::perception::efficientnet::{
-    EfficientNetLite0, Lite0Direct, Lite0Impl, LiteEncoder, FEATURES, WEIGHTS_FILE,
+    ContentCentre, EfficientNetLite0, Lite0Direct, Lite0Impl, LiteEncoder, DEFAULT_BATCH, FEATURES,
+    WEIGHTS_FILE,
 };
-use shelfbot::perception::{ConceptEncoder, PerceptionError};
+use shelfbot::perception::{Concept, ConceptEncoder, PerceptionError};
+
+mod common;
 
 fn fixtures() -> (Vec<image::RgbImage>, serde_json::Value) {
     let dir = Path::new("tests/fixtures/efficientnet");
@@ -138,4 +141,108 @@ fn the_encoder_batches_any_crop_size_and_rejects_empty_crops() {
     ));
     assert!(LiteEncoder::load(Path::new("models"), 16).is_err());
     assert!(LiteEncoder::load(Path::new("no-such-folder"), 96).is_err());
+}
+
+#[test]
+fn the_committed_centre_covers_every_size_the_encoder_is_used_at() {
+    let c = ContentCentre::load(Path::new("models")).unwrap();
+    assert_eq!(c.split, "train-fit");
+    assert!(c.crops > 1000, "{} crops", c.crops);
+    for size in [64, 96, 128, 160, 224] {
+        let v = c.for_size(size).unwrap();
+        assert_eq!(v.len(), FEATURES);
+        assert!(v.iter().all(|x| x.is_finite() && *x >= 0.0));
+        assert!(v.iter().any(|x| *x > 0.0), "{size} px: an all-zero centre");
+    }
+    assert_ne!(c.for_size(64).unwrap(), c.for_size(160).unwrap());
+    assert!(c.for_size(200).is_err());
+    let enc = shelfbot::perception::config::PerceptionConfig::pipeline()
+        .load_encoder()
+        .unwrap();
+    assert_eq!(enc.name(), "efficientnet-lite0");
+}
+
+/// Shelf crops of GroZi products: (product, crop) in product order, `per` crops each.
+fn grozi_crops(products: usize, per: usize) -> Option<Vec<(usize, image::RgbImage)>> {
+    let dir = common::shared_data("SHELFBOT_GROZI_DATA", "grozi/products")?;
+    let mut folders: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_dir())
+        .collect();
+    folders.sort();
+    let mut out = Vec::new();
+    for (i, f) in folders.iter().take(products).enumerate() {
+        let mut files: Vec<_> = std::fs::read_dir(f)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        files.sort();
+        for p in files.iter().take(per) {
+            out.push((i, image::open(p).unwrap().to_rgb8()));
+        }
+    }
+    Some(out)
+}
+
+/// A global threshold at the 95th percentile of same-product nearest-neighbour distances
+/// (`both` slice, as the pipeline's rule sees it): the share of crops whose nearest crop of
+/// another product lies beyond it. 5 crops per product, like the facings of one shelf row.
+fn recall_at_a_global_threshold(
+    enc: &LiteEncoder,
+    images: &[image::RgbImage],
+    labels: &[usize],
+) -> f64 {
+    let e: Vec<Vec<f32>> = enc
+        .encode(images)
+        .unwrap()
+        .iter()
+        .map(|e| e.slice(Concept::Both))
+        .collect();
+    let d = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y) * (x - y))
+            .sum::<f32>()
+            .sqrt()
+    };
+    let (mut same, mut other) = (Vec::new(), Vec::new());
+    for i in 0..e.len() {
+        let (mut s, mut o) = (f32::INFINITY, f32::INFINITY);
+        for j in (0..e.len()).filter(|&j| j != i) {
+            let x = d(&e[i], &e[j]);
+            if labels[i] == labels[j] {
+                s = s.min(x);
+            } else {
+                o = o.min(x);
+            }
+        }
+        same.push(s);
+        other.push(o);
+    }
+    same.sort_by(f32::total_cmp);
+    let t = same[(0.95 * same.len() as f64) as usize];
+    other.iter().filter(|&&o| o > t).count() as f64 / other.len() as f64
+}
+
+#[test]
+fn centring_lets_one_threshold_separate_more_products() {
+    let Some(crops) = grozi_crops(12, 5) else {
+        return;
+    };
+    let images: Vec<_> = crops.iter().map(|(_, c)| c.clone()).collect();
+    let labels: Vec<usize> = crops.iter().map(|(l, _)| *l).collect();
+    let models = Path::new("models");
+    let centred = LiteEncoder::load(models, 160).unwrap();
+    let raw = LiteEncoder::load_uncentred(models, 160, Lite0Impl::Direct, DEFAULT_BATCH).unwrap();
+    assert!(centred.is_centred() && !raw.is_centred());
+    let c = recall_at_a_global_threshold(&centred, &images, &labels);
+    let r = recall_at_a_global_threshold(&raw, &images, &labels);
+    eprintln!(
+        "other product beyond the 95th percentile of facings: centred {c:.3}, uncentred {r:.3}"
+    );
+    assert!(
+        c > r,
+        "centred {c} does not separate more than uncentred {r}"
+    );
 }

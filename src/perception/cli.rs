@@ -1,6 +1,6 @@
-//! `shelfbot perception train | eval | detect | render`.
+//! `shelfbot perception train | eval | detect | render | codebook | fit-centre`.
 //!
-//! May depend on: (inside perception) mod.rs, bow, config, dataset, detect, detector, encoder,
+//! May depend on: (inside perception) mod.rs, bow, config, dataset, detect, detector, efficientnet, encoder,
 //! error, eval, outlier, scan, scene, shelf, train, vit; external crates anyhow, clap, image,
 //! rand, rand_pcg, serde.
 
@@ -50,6 +50,79 @@ pub enum PerceptionCommand {
     /// Fit the colour codebook of a trained ViT-CM(-DWT) (k-means of its colour tokens, no
     /// labels), the `vit-cm-bow` / `vit-cm-dwt-bow` encoders' pooling.
     Codebook(CodebookArgs),
+    /// Fit the content centre of `efficientnet-lite0` (the mean of its power-normalised
+    /// features over a split's photos, no labels), per input size.
+    FitCentre(FitCentreArgs),
+}
+
+/// `perception fit-centre`.
+#[derive(Debug, Args)]
+pub struct FitCentreArgs {
+    /// Dataset folder (Grocery Store or class-per-folder layout).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Split whose photos are averaged.
+    #[arg(long, default_value = "train-fit")]
+    pub split: String,
+    /// Input sizes to fit, comma-separated.
+    #[arg(long, default_value = "64,96,128,160,224")]
+    pub sizes: String,
+    /// Folder with `efficientnet-lite0.safetensors`.
+    #[arg(long, default_value = "models")]
+    pub models: PathBuf,
+    /// Where to write (default: `<models>/efficientnet-lite0-centre.json`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+fn fit_centre(a: &FitCentreArgs) -> anyhow::Result<u8> {
+    use super::efficientnet::{ContentCentre, Lite0Impl, LiteEncoder, CENTRE_FILE, DEFAULT_BATCH};
+    let sizes = a
+        .sizes
+        .split(',')
+        .map(|s| s.trim().parse::<u32>())
+        .collect::<Result<Vec<_>, _>>()
+        .with_context(|| format!("--sizes `{}`: comma-separated pixel sizes", a.sizes))?;
+    let ds = Dataset::open(&a.data)?;
+    let entries = ds.split(&a.split)?;
+    anyhow::ensure!(!entries.is_empty(), "split `{}` is empty", a.split);
+    let mut features = BTreeMap::new();
+    for &size in &sizes {
+        let enc = LiteEncoder::load_uncentred(&a.models, size, Lite0Impl::Direct, DEFAULT_BATCH)?;
+        let crops = load_crops_centre(&entries, size, 1.0)?;
+        let pb = embed_bar(crops.len(), &format!("efficientnet-lite0 {size} px"));
+        let mut fs = Vec::with_capacity(crops.len());
+        for chunk in crops.chunks(64) {
+            fs.extend(enc.features(chunk)?);
+            pb.inc(chunk.len() as u64);
+        }
+        pb.finish_and_clear();
+        features.insert(size, fs);
+    }
+    let data = a
+        .data
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    let about = format!(
+        "efficientnet-lite0 content centre: the mean of sqrt(unit(features)) over the {} photos \
+         of `{data}` split `{}`, no labels; made by `shelfbot perception fit-centre --data {} \
+         --split {} --sizes {}`",
+        entries.len(),
+        a.split,
+        a.data.display(),
+        a.split,
+        a.sizes
+    );
+    let centre = ContentCentre::fit(&features, &data, &a.split, &about)?;
+    let out = a.out.clone().unwrap_or_else(|| a.models.join(CENTRE_FILE));
+    centre.save(&out)?;
+    println!(
+        "content centre of {} photos at {} px; wrote {}",
+        centre.crops,
+        a.sizes,
+        out.display()
+    );
+    Ok(0)
 }
 
 /// `perception codebook`.
@@ -358,6 +431,10 @@ pub struct EvalJson {
     pub calibration: BTreeMap<String, f64>,
     /// Split the whiskers were tuned on.
     pub calibrated_on: Option<String>,
+    /// The false-alarm rate the whiskers were tuned for (`--calibrate-fa`; `null` in a file
+    /// that only reports frozen thresholds).
+    #[serde(default)]
+    pub false_alarm_target: Option<f64>,
     /// Noise floor of the k-NN ratio rule (`--floor`).
     #[serde(default)]
     pub floor: f64,
@@ -593,7 +670,9 @@ fn dump_embeddings(
 fn table_concepts(name: &str) -> Vec<Concept> {
     match name {
         "vit-ae" => vec![Concept::Both],
-        "efficientnet-lite0" => vec![Concept::Content, Concept::Both, Concept::Mixed],
+        "efficientnet-lite0" | "efficientnet-lite0-uncentred" => {
+            vec![Concept::Content, Concept::Both, Concept::Mixed]
+        }
         _ => Concept::ALL.to_vec(),
     }
 }
@@ -801,6 +880,7 @@ fn eval(a: &EvalArgs) -> anyhow::Result<u8> {
             metric,
             calibration,
             calibrated_on,
+            false_alarm_target: a.calibrate_fa,
             floor: a.floor,
             results: scored.results,
             results_in_split: scored.in_split,
@@ -1147,5 +1227,6 @@ pub fn run(cmd: &PerceptionCommand) -> anyhow::Result<u8> {
         PerceptionCommand::Detect(a) => detect(a),
         PerceptionCommand::Render(a) => render(a),
         PerceptionCommand::Codebook(a) => codebook(a),
+        PerceptionCommand::FitCentre(a) => fit_centre(a),
     }
 }

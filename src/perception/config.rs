@@ -5,8 +5,10 @@
 //! - `models/perception-calibration.json`: tuned on the Grocery Store photos' `train-holdout`
 //!   (every encoder and rule of the table; `perception eval`'s default frozen file);
 //! - `models/perception-calibration-grozi.json`: tuned on the GroZi shelf crops' `train-holdout`
-//!   (a third of each shared product's crops): **the pipeline's threshold**, since the robot
-//!   looks at shelves, whose facings vary much less than hand-held photos.
+//!   (a third of each shared product's crops) for <= 4 % false alarms: **the pipeline's
+//!   threshold**, since the robot looks at shelves, whose facings vary much less than hand-held
+//!   photos. 4 %, not 5 %, is the margin for products whose facings vary more than the tuning
+//!   products' (measured over random splits of the products, `docs/perception.md`).
 //!
 //! The pipeline's file is compiled in: the pipeline reads no threshold at run time, and no
 //! evaluation re-calibrates it.

@@ -64,6 +64,7 @@ pub const ENCODERS: &[&str] = &[
     "vit-cm-bow",
     "vit-cm-dwt-bow",
     "efficientnet-lite0",
+    "efficientnet-lite0-uncentred",
 ];
 
 /// A loaded encoder shared by every caller in this process (the pipeline's row scans load the
@@ -100,12 +101,21 @@ pub fn load_encoder_sized(
         ("efficientnet-lite0", Some(s)) => {
             Ok(Box::new(efficientnet::LiteEncoder::load(models, s)?))
         }
+        ("efficientnet-lite0-uncentred", Some(s)) => {
+            Ok(Box::new(efficientnet::LiteEncoder::load_uncentred(
+                models,
+                s,
+                efficientnet::Lite0Impl::Direct,
+                efficientnet::DEFAULT_BATCH,
+            )?))
+        }
         _ => load_encoder(name, models),
     }
 }
 
 /// An encoder by name: `colour-histogram` or `joint-histogram` (no weights);
-/// `efficientnet-lite0` (`models/efficientnet-lite0.safetensors`, see [`efficientnet`]);
+/// `efficientnet-lite0` (`models/efficientnet-lite0.safetensors` and its content centre, see
+/// [`efficientnet`]; `efficientnet-lite0-uncentred`: the same without the centre);
 /// `vit-cm-bow` / `vit-cm-dwt-bow` (the ViT's weights and `models/<vit>.codebook.json`, see
 /// [`bow`]); or `vit-ae` / `vit-cm` / `vit-cm-dwt`
 /// loaded from `models/<name>.safetensors`.
@@ -123,6 +133,9 @@ pub fn load_encoder(
             models,
             efficientnet::DEFAULT_SIZE,
         )?)),
+        "efficientnet-lite0-uncentred" => {
+            load_encoder_sized(name, models, Some(efficientnet::DEFAULT_SIZE))
+        }
         "vit-cm-bow" | "vit-cm-dwt-bow" => Ok(Box::new(bow::BowEncoder::load(
             models,
             name.trim_end_matches("-bow"),

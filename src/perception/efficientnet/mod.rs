@@ -19,10 +19,14 @@
 //! the reference peer of the benchmark and the tests). `weights` holds the layer table and the
 //! file reader both use.
 //!
+//! The content concept is the features power-normalised and centred (`centre`: the mean of a
+//! collection of crops, fitted without labels and committed), see [`ContentCentre`].
+//!
 //! May depend on: (inside perception) encoder, error, histogram, and its own files burn_net,
-//! direct, weights; external crates image, rayon.
+//! centre, direct, weights; external crates image, rayon, serde, serde_json.
 
 mod burn_net;
+mod centre;
 mod direct;
 mod weights;
 
@@ -32,6 +36,7 @@ use image::RgbImage;
 use rayon::prelude::*;
 
 pub use burn_net::EfficientNetLite0;
+pub use centre::{centred_content, power_normalise, ContentCentre, CENTRE_FILE};
 pub use direct::Lite0Direct;
 pub use weights::{CLASSES, FEATURES, WEIGHTS_FILE};
 
@@ -44,11 +49,14 @@ use super::histogram::JointHistogram;
 pub const DEFAULT_SIZE: u32 = 160;
 
 /// The pretrained concept encoder `efficientnet-lite0`: content = the 1280 EfficientNet-Lite0
-/// features of the crop resized to `size` px; colour = the joint RGB histogram
-/// ([`JointHistogram`], 512 square-rooted cell fractions).
+/// features of the crop resized to `size` px, power-normalised and centred
+/// ([`centred_content`] with the committed [`ContentCentre`] of that size); colour = the joint
+/// RGB histogram ([`JointHistogram`], 512 square-rooted cell fractions).
 #[derive(Debug, Clone)]
 pub struct LiteEncoder {
     net: Net,
+    /// The content centre of this input size (`None`: unit features, uncentred).
+    centre: Option<Vec<f32>>,
     colour: JointHistogram,
     size: u32,
     batch: usize,
@@ -85,7 +93,8 @@ enum Net {
 pub const DEFAULT_BATCH: usize = 8;
 
 impl LiteEncoder {
-    /// Loads `models/efficientnet-lite0.safetensors` from `models`; `size` is the input side.
+    /// Loads `models/efficientnet-lite0.safetensors` and the content centre of `size` px
+    /// (`models/efficientnet-lite0-centre.json`) from `models`; `size` is the input side.
     ///
     /// ```
     /// use shelfbot::perception::efficientnet::LiteEncoder;
@@ -108,6 +117,26 @@ impl LiteEncoder {
         imp: Lite0Impl,
         batch: usize,
     ) -> Result<Self, PerceptionError> {
+        let mut enc = Self::load_uncentred(models, size, imp, batch)?;
+        enc.centre = Some(ContentCentre::load(models)?.for_size(size)?.to_vec());
+        Ok(enc)
+    }
+
+    /// [`LiteEncoder::load_with`] without the content centre: content = the unit features
+    /// (what `perception fit-centre` averages, and the comparison row of the docs).
+    ///
+    /// ```
+    /// use shelfbot::perception::efficientnet::{Lite0Impl, LiteEncoder};
+    /// let enc = LiteEncoder::load_uncentred(std::path::Path::new("models"), 64, Lite0Impl::Direct, 8)?;
+    /// assert!(!enc.is_centred());
+    /// # Ok::<(), shelfbot::perception::PerceptionError>(())
+    /// ```
+    pub fn load_uncentred(
+        models: &Path,
+        size: u32,
+        imp: Lite0Impl,
+        batch: usize,
+    ) -> Result<Self, PerceptionError> {
         if size < 32 {
             return Err(PerceptionError::Model(format!(
                 "EfficientNet-Lite0 input size {size} px: need at least 32"
@@ -120,10 +149,16 @@ impl LiteEncoder {
         };
         Ok(LiteEncoder {
             net,
+            centre: None,
             colour: JointHistogram::default(),
             size,
             batch: batch.max(1),
         })
+    }
+
+    /// Whether the content is centred ([`LiteEncoder::load`]) or the unit features.
+    pub fn is_centred(&self) -> bool {
+        self.centre.is_some()
     }
 
     /// Input side in pixels.
@@ -165,22 +200,30 @@ impl LiteEncoder {
 
 impl ConceptEncoder for LiteEncoder {
     fn name(&self) -> &str {
-        "efficientnet-lite0"
+        if self.centre.is_some() {
+            "efficientnet-lite0"
+        } else {
+            "efficientnet-lite0-uncentred"
+        }
     }
 
     fn input_size(&self) -> u32 {
         self.size
     }
 
-    /// Content: the features at unit L2 norm (Euclidean distance then orders as cosine).
+    /// Content: the features power-normalised and centred, at unit L2 norm (Euclidean
+    /// distance then orders as cosine); uncentred, the unit features.
     fn encode(&self, crops: &[RgbImage]) -> Result<Vec<ConceptEmbedding>, PerceptionError> {
         let content: Vec<Vec<f32>> = self
             .features(crops)?
             .into_iter()
-            .map(|f| {
-                let n = f.iter().map(|x| x * x).sum::<f32>().sqrt();
-                let s = if n > 0.0 { 1.0 / n } else { 0.0 };
-                f.into_iter().map(|x| x * s).collect()
+            .map(|f| match &self.centre {
+                Some(c) => centred_content(&f, c),
+                None => {
+                    let n = f.iter().map(|x| x * x).sum::<f32>().sqrt();
+                    let s = if n > 0.0 { 1.0 / n } else { 0.0 };
+                    f.into_iter().map(|x| x * s).collect()
+                }
             })
             .collect();
         let colour = self.colours(crops)?;
