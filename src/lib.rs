@@ -29,8 +29,9 @@
 //! | [`kinematics`] | the one UR5e model: DH, FK, analytic and numeric IK, joint limits | math |
 //! | [`drivers`] | the `Robot` trait and its decorators and backends (in-process mock, RTDE, ur_rtde), `mock-ur` | kinematics, math, signals |
 //! | [`skills`] | the behaviour-tree engine, skills on `dyn Robot`, motion, plan execution and replanning | planner, kinematics, drivers, math, world |
+//! | [`package`] | anomaly-type packages (domain.pddl, trees/, anomalies.yaml): loading, checks with locations, goal templates | planner, perception, skills |
 //! | [`report`] | the run's [`report::Report`] (report.json), report.html, rerun (feature) | world, perception, planner, skills |
-//! | [`pipeline`] | `shelfbot run`: the stages joined into one run, the journal and resumption | world, scenario, perception, kb, planner, kinematics, drivers, skills, report, signals |
+//! | [`pipeline`] | `shelfbot run`: the stages joined into one run, the journal and resumption | world, scenario, perception, kb, planner, kinematics, drivers, skills, package, report, signals |
 
 #![warn(missing_docs)]
 
@@ -38,6 +39,7 @@ pub mod drivers;
 pub mod kb;
 pub mod kinematics;
 pub mod math;
+pub mod package;
 pub mod perception;
 pub mod pipeline;
 pub mod planner;

@@ -56,10 +56,21 @@ pub fn aspect(b: &BBox) -> f64 {
 /// assert!(!is_misaligned(0.5, 0.47));
 /// ```
 pub fn is_misaligned(aspect: f64, reference: f64) -> bool {
+    is_misaligned_by(aspect, reference, MISALIGNED_FACTOR)
+}
+
+/// [`is_misaligned`] with another factor (a package's `aspect-outlier: { factor: .. }`).
+///
+/// ```
+/// use shelfbot::perception::anomaly_types::is_misaligned_by;
+/// assert!(is_misaligned_by(0.8, 0.47, 1.5));
+/// assert!(!is_misaligned_by(0.8, 0.47, 2.0));
+/// ```
+pub fn is_misaligned_by(aspect: f64, reference: f64, factor: f64) -> bool {
     if !(aspect.is_finite() && reference.is_finite()) || aspect <= 0.0 || reference <= 0.0 {
         return false;
     }
-    aspect > MISALIGNED_FACTOR * reference || aspect * MISALIGNED_FACTOR < reference
+    aspect > factor * reference || aspect * factor < reference
 }
 
 /// The mean of vectors of equal length (`None` when empty).
@@ -104,7 +115,13 @@ impl TwoClusters {
     /// Whether the split is a rearranged row: the smaller cluster has at least
     /// [`REARRANGED_MIN_ITEMS`] items and the ratio exceeds [`REARRANGED_RATIO`].
     pub fn is_rearranged(&self) -> bool {
-        self.minority.len() >= REARRANGED_MIN_ITEMS && self.ratio > REARRANGED_RATIO
+        self.is_rearranged_by(REARRANGED_RATIO, REARRANGED_MIN_ITEMS)
+    }
+
+    /// [`is_rearranged`](Self::is_rearranged) with other limits (a package's
+    /// `two-clusters: { ratio: .., min-items: .. }`).
+    pub fn is_rearranged_by(&self, ratio: f64, min_items: usize) -> bool {
+        self.minority.len() >= min_items && self.ratio > ratio
     }
 }
 

@@ -13,7 +13,7 @@ use super::localise::{classical_detect, ClassicalParams};
 use super::onnx_detect::OnnxDetector;
 use super::outlier::OutlierReport;
 pub use super::rule::{Rule, RuleKind};
-use super::scan::{scan, AssignedBoxes, Boxes, RowPerception, ShelfRow};
+use super::scan::{paper_detections, scan, AssignedBoxes, Boxes, RowPerception, ShelfRow};
 pub use super::shelf::crop;
 use super::shelf::{BBox, RowGt};
 
@@ -254,7 +254,7 @@ pub fn detect_row_anomalies(
     rule: &Rule,
 ) -> Result<Vec<RowResult>, PerceptionError> {
     let (rows, given) = localised_rows(image, localisation)?;
-    let seen = scan(image, &rows, Boxes::Given(&given), encoder, rule)?;
+    let seen = scan(image, &rows, Boxes::Given(&given), encoder, rule, &paper_detections())?;
     tracing::debug!(anomalies = seen.anomalies.len(), "image scanned");
     Ok(seen
         .rows

@@ -25,8 +25,8 @@ use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
 use super::anomaly_types::{
-    aspect, centroid, dist_to, is_misaligned, median, two_clusters, TwoClusters, BELONGS_RATIO,
-    MISALIGNED_FACTOR, REARRANGED_RATIO,
+    aspect, centroid, dist_to, is_misaligned_by, median, two_clusters, TwoClusters, BELONGS_RATIO,
+    MISALIGNED_FACTOR, REARRANGED_MIN_ITEMS, REARRANGED_RATIO,
 };
 use super::detector::Detector;
 use super::encoder::{check_nonempty, ConceptEmbedding, ConceptEncoder};
@@ -35,29 +35,177 @@ use super::outlier::OutlierReport;
 use super::rule::Rule;
 use super::shelf::{crop, BBox, RowGeometry};
 
-/// The four anomaly types of the paper.
+/// The detection rules of perception's library. A package's `anomalies.yaml` names the
+/// anomaly type each rule reports (see [`Detection`]); the rules themselves live here.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum AnomalyKind {
-    /// A product among another product's facings (the out-of-context product).
-    Misplaced,
-    /// A row with no product left on it.
-    OutOfStock,
-    /// A product that does not stand like the row's majority (fallen over, turned).
-    Misaligned,
-    /// A row holding two or more products in comparable numbers (shuffled rows): every item
-    /// not of the row's majority (by count) is flagged.
-    Rearranged,
+pub enum DetectionRule {
+    /// A product whose appearance is an outlier in its row (the concept outlier [`Rule`]).
+    AppearanceOutlier,
+    /// A row on which no product is detected (slot 0, no item).
+    EmptyRow,
+    /// A box that does not stand like the row's majority (width/height outlier).
+    AspectOutlier,
+    /// A row whose items form two appearance clusters in comparable numbers: every item of
+    /// the minority is flagged.
+    TwoClusters,
+    /// A run of at least `min_empty` empty slots between two detected products of a row.
+    Gaps,
+}
+
+/// A detection rule with its parameters, as a package's `anomalies.yaml` writes it
+/// (`rule: empty-row`, `rule: { aspect-outlier: { factor: 1.5 } }`).
+///
+/// ```
+/// use shelfbot::perception::scan::{DetectionRule, RuleSpec};
+/// let r: RuleSpec = serde_saphyr::from_str("{ gaps: { min-empty: 2 } }").unwrap();
+/// assert_eq!(r, RuleSpec::Gaps { min_empty: 2 });
+/// assert_eq!(r.rule(), DetectionRule::Gaps);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", rename_all_fields = "kebab-case", deny_unknown_fields)]
+pub enum RuleSpec {
+    /// [`DetectionRule::AppearanceOutlier`] (its statistic is the run's concept [`Rule`]).
+    AppearanceOutlier,
+    /// [`DetectionRule::EmptyRow`].
+    EmptyRow,
+    /// [`DetectionRule::AspectOutlier`].
+    AspectOutlier {
+        /// How many times wider or narrower than the row's median (default 1.5).
+        #[serde(default = "default_factor")]
+        factor: f64,
+    },
+    /// [`DetectionRule::TwoClusters`].
+    TwoClusters {
+        /// Between/within distance ratio above which a row is rearranged (default 2.7).
+        #[serde(default = "default_ratio")]
+        ratio: f64,
+        /// Items the smaller cluster needs at least (default 2).
+        #[serde(default = "default_min_items")]
+        min_items: usize,
+    },
+    /// [`DetectionRule::Gaps`].
+    Gaps {
+        /// Empty slots in a row between two products that make a gap (at least 1).
+        min_empty: usize,
+    },
+}
+
+fn default_factor() -> f64 {
+    MISALIGNED_FACTOR
+}
+fn default_ratio() -> f64 {
+    REARRANGED_RATIO
+}
+fn default_min_items() -> usize {
+    REARRANGED_MIN_ITEMS
+}
+
+impl RuleSpec {
+    /// Which rule.
+    pub fn rule(&self) -> DetectionRule {
+        match self {
+            RuleSpec::AppearanceOutlier => DetectionRule::AppearanceOutlier,
+            RuleSpec::EmptyRow => DetectionRule::EmptyRow,
+            RuleSpec::AspectOutlier { .. } => DetectionRule::AspectOutlier,
+            RuleSpec::TwoClusters { .. } => DetectionRule::TwoClusters,
+            RuleSpec::Gaps { .. } => DetectionRule::Gaps,
+        }
+    }
+
+    /// What is wrong with the parameters, if anything.
+    pub fn invalid(&self) -> Option<String> {
+        match *self {
+            RuleSpec::AspectOutlier { factor } if !(factor.is_finite() && factor > 1.0) => {
+                Some(format!("aspect-outlier: factor {factor} must be a number above 1"))
+            }
+            RuleSpec::TwoClusters { ratio, min_items } if !(ratio.is_finite() && ratio > 0.0) || min_items < 1 => {
+                Some(format!("two-clusters: ratio {ratio} must be above 0 and min-items {min_items} at least 1"))
+            }
+            RuleSpec::Gaps { min_empty: 0 } => Some("gaps: min-empty must be at least 1".into()),
+            _ => None,
+        }
+    }
+}
+
+/// One anomaly type as perception sees it: the rule that finds it and the name it reports.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Detection {
+    /// The anomaly type's name (`misplaced`, `gap`, ...): [`Anomaly::kind`].
+    pub name: String,
+    /// The rule and its parameters.
+    pub rule: RuleSpec,
+}
+
+impl Detection {
+    /// A detection.
+    pub fn new(name: &str, rule: RuleSpec) -> Self {
+        Detection {
+            name: name.to_string(),
+            rule,
+        }
+    }
+}
+
+/// The Co-AD paper's four anomaly types, under the names the built-in package
+/// (`domains/store/anomalies.yaml`) gives them: what `perception detect` and the
+/// perception tests report. `shelfbot run` takes its detections from the scenario's package.
+pub fn paper_detections() -> Vec<Detection> {
+    vec![
+        Detection::new("misplaced", RuleSpec::AppearanceOutlier),
+        Detection::new("out-of-stock", RuleSpec::EmptyRow),
+        Detection::new("misaligned", RuleSpec::AspectOutlier { factor: MISALIGNED_FACTOR }),
+        Detection::new(
+            "rearranged",
+            RuleSpec::TwoClusters {
+                ratio: REARRANGED_RATIO,
+                min_items: REARRANGED_MIN_ITEMS,
+            },
+        ),
+    ]
+}
+
+/// The detections of a scan, by rule.
+#[derive(Debug, Clone, Default)]
+struct Rules {
+    names: std::collections::BTreeMap<DetectionRule, String>,
+    factor: Option<f64>,
+    clusters: Option<(f64, usize)>,
+    gaps: Option<usize>,
+}
+
+impl Rules {
+    fn new(ds: &[Detection]) -> Self {
+        let mut r = Rules::default();
+        for d in ds {
+            r.names.entry(d.rule.rule()).or_insert_with(|| d.name.clone());
+            match d.rule {
+                RuleSpec::AspectOutlier { factor } => r.factor = r.factor.or(Some(factor)),
+                RuleSpec::TwoClusters { ratio, min_items } => {
+                    r.clusters = r.clusters.or(Some((ratio, min_items)))
+                }
+                RuleSpec::Gaps { min_empty } => r.gaps = r.gaps.or(Some(min_empty.max(1))),
+                RuleSpec::AppearanceOutlier | RuleSpec::EmptyRow => {}
+            }
+        }
+        r
+    }
+    fn has(&self, rule: DetectionRule) -> bool {
+        self.names.contains_key(&rule)
+    }
+    fn name(&self, rule: DetectionRule) -> String {
+        self.names.get(&rule).cloned().unwrap_or_default()
+    }
 }
 
 /// One anomaly perception found.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Anomaly {
-    /// Which type.
-    pub kind: AnomalyKind,
+    /// Which type (the name its package gives it, e.g. `misplaced`).
+    pub kind: String,
     /// The row it was found in.
     pub row: String,
-    /// Slot index in that row (out-of-stock: 0).
+    /// Slot index in that row (out-of-stock: 0; a gap: its first empty slot).
     pub slot: usize,
     /// The flagged item (`None` for out-of-stock: a vacant row has none).
     pub item: Option<String>,
@@ -67,6 +215,9 @@ pub struct Anomaly {
     pub belongs_to: Option<String>,
     /// Why it was flagged, in words (for the report).
     pub reason: String,
+    /// How many empty slots a gap covers (`None` for every other rule).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub empty_slots: Option<usize>,
 }
 
 /// One product box perception found, mapped to a slot.
@@ -82,8 +233,12 @@ pub struct DetectedItem {
     pub aspect: f64,
     /// The concept outlier rule's score (0 when the row was not judged).
     pub score: f64,
-    /// The anomaly it was flagged as, if any.
-    pub flagged: Option<AnomalyKind>,
+    /// The anomaly type it was flagged as, if any.
+    pub flagged: Option<String>,
+    /// Whether it stands like its row (not flagged by the aspect-outlier rule; not
+    /// serialised).
+    #[serde(skip)]
+    pub upright: bool,
     /// The rule's concept slice of its embedding (not serialised).
     #[serde(skip)]
     pub embedding: Vec<f32>,
@@ -153,7 +308,7 @@ struct Det {
     misaligned: bool,
     emb: Vec<f32>,
     score: f64,
-    flagged: Option<AnomalyKind>,
+    flagged: Option<DetectionRule>,
 }
 
 /// Per row: the concept rule's report (or why not), the two-cluster split, the aspect
@@ -171,7 +326,7 @@ struct Judged {
 /// Errors: an empty image, a box outside the image, a detector or encoder failure.
 ///
 /// ```
-/// use shelfbot::perception::scan::{scan, Boxes, ShelfRow};
+/// use shelfbot::perception::scan::{paper_detections, scan, Boxes, ShelfRow};
 /// use shelfbot::perception::{BBox, JointHistogram, Rule};
 /// // Three grey packages and a red one on a white shelf, boxes given.
 /// let mut img = image::RgbImage::from_pixel(200, 60, image::Rgb([255, 255, 255]));
@@ -184,7 +339,7 @@ struct Judged {
 /// }
 /// let rows = [ShelfRow { id: "r".into(), geometry: None, records: vec![Some("a".into()); 4] }];
 /// let rule = Rule { max_flags: Some(1), ..Rule::default() };
-/// let seen = scan(&img, &rows, Boxes::Given(&[boxes]), &JointHistogram::default(), &rule)?;
+/// let seen = scan(&img, &rows, Boxes::Given(&[boxes]), &JointHistogram::default(), &rule, &paper_detections())?;
 /// assert_eq!(seen.anomalies.len(), 1);
 /// assert_eq!(seen.anomalies[0].slot, 2);
 /// # Ok::<(), shelfbot::perception::PerceptionError>(())
@@ -195,18 +350,23 @@ pub fn scan(
     boxes: Boxes<'_>,
     encoder: &dyn ConceptEncoder,
     rule: &Rule,
+    detections: &[Detection],
 ) -> Result<ShelfObservation, PerceptionError> {
     check_nonempty(image)?;
+    let rules = Rules::new(detections);
     let assigned = match boxes {
         Boxes::Detect(d) => assign_boxes(rows, d.detect(image)?.into_iter().flatten()),
         Boxes::Given(b) => b.to_vec(),
     };
-    let mut dets = detections(rows, assigned);
-    let refs = mark_misaligned(&mut dets);
+    let mut dets = dets_of(rows, assigned);
+    let refs = mark_misaligned(&mut dets, rules.factor);
     let embeddings = embed(image, &mut dets, encoder, rule)?;
     let mut judged = judge_rows(&mut dets, &embeddings, rule, refs);
-    flag_rows(&mut dets, &mut judged);
-    let (rows_out, anomalies) = report(rows, &dets, &judged);
+    flag_rows(&mut dets, &mut judged, &rules);
+    let (rows_out, mut anomalies) = report(rows, &dets, &judged, &rules);
+    if let Some(k) = rules.gaps {
+        anomalies = with_gaps(anomalies, rows, &dets, k, &rules.name(DetectionRule::Gaps));
+    }
     Ok(ShelfObservation {
         rows: rows_out,
         anomalies,
@@ -241,7 +401,7 @@ pub fn assign_boxes(
     per_row
 }
 
-fn detections(rows: &[ShelfRow], assigned: Vec<Vec<(usize, BBox)>>) -> Vec<Vec<Det>> {
+fn dets_of(rows: &[ShelfRow], assigned: Vec<Vec<(usize, BBox)>>) -> Vec<Vec<Det>> {
     rows.iter()
         .zip(assigned.into_iter().chain(std::iter::repeat_with(Vec::new)))
         .map(|(row, mut boxes)| {
@@ -263,9 +423,9 @@ fn detections(rows: &[ShelfRow], assigned: Vec<Vec<(usize, BBox)>>) -> Vec<Vec<D
         .collect()
 }
 
-/// Misaligned: aspect ratio against the row's median (the shelf's for short rows). Returns
-/// each row's reference aspect.
-fn mark_misaligned(dets: &mut [Vec<Det>]) -> Vec<f64> {
+/// Misaligned (when the aspect-outlier rule runs, with its `factor`): aspect ratio against the
+/// row's median (the shelf's for short rows). Returns each row's reference aspect.
+fn mark_misaligned(dets: &mut [Vec<Det>], factor: Option<f64>) -> Vec<f64> {
     let all: Vec<f64> = dets.iter().flatten().map(|d| d.aspect).collect();
     let shelf_median = median(&all);
     let mut refs = Vec::with_capacity(dets.len());
@@ -276,9 +436,9 @@ fn mark_misaligned(dets: &mut [Vec<Det>]) -> Vec<f64> {
         } else {
             shelf_median
         };
-        if let Some(m) = reference {
+        if let (Some(m), Some(f)) = (reference, factor) {
             for d in row.iter_mut() {
-                d.misaligned = is_misaligned(d.aspect, m);
+                d.misaligned = is_misaligned_by(d.aspect, m, f);
             }
         }
         refs.push(reference.unwrap_or(0.0));
@@ -376,28 +536,32 @@ fn judge_rows(
     out
 }
 
-/// Flags: misaligned, then misplaced (it needs no other row), then rearranged (its ties look
-/// at the other rows' centroids without the misplaced items).
-fn flag_rows(dets: &mut [Vec<Det>], judged: &mut [Judged]) {
+/// Flags of the rules that run: misaligned, then misplaced (it needs no other row), then
+/// rearranged (its ties look at the other rows' centroids without the misplaced items).
+fn flag_rows(dets: &mut [Vec<Det>], judged: &mut [Judged], rules: &Rules) {
+    let appearance = rules.has(DetectionRule::AppearanceOutlier);
     for (row, j) in dets.iter_mut().zip(judged.iter()) {
         for d in row.iter_mut().filter(|d| d.misaligned) {
-            d.flagged = Some(AnomalyKind::Misaligned);
+            d.flagged = Some(DetectionRule::AspectOutlier);
         }
-        if let Some(r) = &j.report {
+        if let Some(r) = j.report.as_ref().filter(|_| appearance) {
             for &k in &r.flagged {
                 if let Some(d) = row.get_mut(k) {
                     if d.flagged.is_none() {
-                        d.flagged = Some(AnomalyKind::Misplaced);
+                        d.flagged = Some(DetectionRule::AppearanceOutlier);
                     }
                 }
             }
         }
     }
+    let Some((ratio, min_items)) = rules.clusters else {
+        return;
+    };
     for ri in 0..dets.len() {
         let Some(mut split) = judged[ri].split.clone() else {
             continue;
         };
-        if !split.is_rearranged() {
+        if !split.is_rearranged_by(ratio, min_items) {
             continue;
         }
         if split.minority.len() == split.majority.len() {
@@ -424,14 +588,14 @@ fn flag_rows(dets: &mut [Vec<Det>], judged: &mut [Judged]) {
             judged[ri].split = Some(split.clone());
         }
         for d in dets[ri].iter_mut() {
-            if d.flagged == Some(AnomalyKind::Misplaced) {
+            if d.flagged == Some(DetectionRule::AppearanceOutlier) {
                 d.flagged = None;
             }
         }
         for &k in &split.minority {
             if let Some(d) = dets[ri].get_mut(k) {
                 if d.flagged.is_none() {
-                    d.flagged = Some(AnomalyKind::Rearranged);
+                    d.flagged = Some(DetectionRule::TwoClusters);
                 }
             }
         }
@@ -443,13 +607,13 @@ fn flag_rows(dets: &mut [Vec<Det>], judged: &mut [Judged]) {
 fn belongs(
     d: &Det,
     ri: usize,
-    kind: AnomalyKind,
+    kind: DetectionRule,
     cents: &[Option<(Vec<f64>, f64)>],
     floor: f64,
 ) -> Option<(usize, f64, f64)> {
     let own = cents[ri].as_ref().map(|(c, _)| dist_to(&d.emb, c));
     (0..cents.len())
-        .filter(|&o| o != ri || kind == AnomalyKind::Misaligned)
+        .filter(|&o| o != ri || kind == DetectionRule::AspectOutlier)
         .filter_map(|o| {
             let (c, spread) = cents[o].as_ref()?;
             let dd = dist_to(&d.emb, c);
@@ -461,33 +625,39 @@ fn belongs(
 }
 
 /// Why an item was flagged, in words.
-fn reason(d: &Det, kind: AnomalyKind, row: &str, j: &Judged, place: &str) -> String {
+fn reason(d: &Det, kind: DetectionRule, row: &str, j: &Judged, rules: &Rules, place: &str) -> String {
     let name = d
         .item
         .clone()
         .unwrap_or_else(|| "an unlisted product".into());
     match kind {
-        AnomalyKind::Misaligned => format!(
+        DetectionRule::AspectOutlier => format!(
             "{name} in slot {} is {}x{} px (w/h {:.2}), the row's median w/h is {:.2} \
-             (limit x{MISALIGNED_FACTOR:.1}): not standing like its row{place}",
-            d.slot, d.bbox.w, d.bbox.h, d.aspect, j.reference,
+             (limit x{:.1}): not standing like its row{place}",
+            d.slot,
+            d.bbox.w,
+            d.bbox.h,
+            d.aspect,
+            j.reference,
+            rules.factor.unwrap_or(MISALIGNED_FACTOR),
         ),
-        AnomalyKind::Misplaced => format!(
+        DetectionRule::AppearanceOutlier => format!(
             "{name}'s appearance is an outlier in row {row} (score {:.3} > threshold {:.3}){place}",
             d.score,
             j.report.as_ref().map_or(0.0, |r| r.threshold)
         ),
-        AnomalyKind::Rearranged => {
+        DetectionRule::TwoClusters => {
             let s = j.split.as_ref();
             format!(
                 "row {row} splits into two appearance clusters ({} + {} items, between/within \
-                 distance {:.1} > {REARRANGED_RATIO:.1}); {name} is in the minority{place}",
+                 distance {:.1} > {:.1}); {name} is in the minority{place}",
                 s.map_or(0, |s| s.majority.len()),
                 s.map_or(0, |s| s.minority.len()),
                 s.map_or(0.0, |s| s.ratio),
+                rules.clusters.map_or(REARRANGED_RATIO, |c| c.0),
             )
         }
-        AnomalyKind::OutOfStock => String::new(),
+        DetectionRule::EmptyRow | DetectionRule::Gaps => String::new(),
     }
 }
 
@@ -496,6 +666,7 @@ fn report(
     rows: &[ShelfRow],
     dets: &[Vec<Det>],
     judged: &[Judged],
+    rules: &Rules,
 ) -> (Vec<RowPerception>, Vec<Anomaly>) {
     let cents: Vec<Option<(Vec<f64>, f64)>> = dets.iter().map(|r| row_centroid(r)).collect();
     let spreads: Vec<f64> = cents
@@ -509,10 +680,10 @@ fn report(
     let mut rows_out = Vec::with_capacity(rows.len());
     for (ri, (row, row_dets)) in rows.iter().zip(dets).enumerate() {
         let j = &judged[ri];
-        if row_dets.is_empty() {
+        if row_dets.is_empty() && rules.has(DetectionRule::EmptyRow) {
             let listed = row.records.iter().flatten().count();
             anomalies.push(Anomaly {
-                kind: AnomalyKind::OutOfStock,
+                kind: rules.name(DetectionRule::EmptyRow),
                 row: row.id.clone(),
                 slot: 0,
                 item: None,
@@ -523,6 +694,7 @@ fn report(
                     row.id,
                     row.records.len()
                 ),
+                empty_slots: None,
             });
         }
         for d in row_dets {
@@ -536,17 +708,18 @@ fn report(
                 None => "; no row's items are close enough".into(),
             };
             anomalies.push(Anomaly {
-                kind,
+                kind: rules.name(kind),
                 row: row.id.clone(),
                 slot: d.slot,
                 item: d.item.clone(),
                 score: match kind {
-                    AnomalyKind::Misaligned => d.aspect / j.reference.max(1e-9),
-                    AnomalyKind::Rearranged => j.split.as_ref().map_or(0.0, |s| s.ratio),
+                    DetectionRule::AspectOutlier => d.aspect / j.reference.max(1e-9),
+                    DetectionRule::TwoClusters => j.split.as_ref().map_or(0.0, |s| s.ratio),
                     _ => d.score,
                 },
                 belongs_to: b.map(|(o, _, _)| rows[o].id.clone()),
-                reason: reason(d, kind, &row.id, j, &place),
+                reason: reason(d, kind, &row.id, j, rules, &place),
+                empty_slots: None,
             });
         }
         rows_out.push(RowPerception {
@@ -562,7 +735,8 @@ fn report(
                     bbox: d.bbox,
                     aspect: d.aspect,
                     score: d.score,
-                    flagged: d.flagged,
+                    flagged: d.flagged.map(|k| rules.name(k)),
+                    upright: d.flagged != Some(DetectionRule::AspectOutlier),
                     embedding: d.emb.clone(),
                 })
                 .collect(),
@@ -596,4 +770,50 @@ fn union(a: &BBox, b: &BBox) -> BBox {
         w: x1 - x0,
         h: y1 - y0,
     }
+}
+
+/// The gaps rule: every run of at least `k` slots without a detected box between two
+/// detected products of a row, one anomaly per run (its first slot, no item, the run's length
+/// as score and `empty_slots`), after the row's other anomalies.
+fn with_gaps(
+    anomalies: Vec<Anomaly>,
+    rows: &[ShelfRow],
+    dets: &[Vec<Det>],
+    k: usize,
+    name: &str,
+) -> Vec<Anomaly> {
+    let mut by_row: Vec<Vec<Anomaly>> = vec![Vec::new(); rows.len()];
+    let mut rest = Vec::new();
+    for a in anomalies {
+        match rows.iter().position(|r| r.id == a.row) {
+            Some(i) => by_row[i].push(a),
+            None => rest.push(a),
+        }
+    }
+    for (ri, (row, row_dets)) in rows.iter().zip(dets).enumerate() {
+        for w in row_dets.windows(2) {
+            let (a, b) = (w[0].slot, w[1].slot);
+            let empty = b.saturating_sub(a + 1);
+            if empty < k {
+                continue;
+            }
+            by_row[ri].push(Anomaly {
+                kind: name.to_string(),
+                row: row.id.clone(),
+                slot: a + 1,
+                item: None,
+                score: empty as f64,
+                belongs_to: None,
+                reason: format!(
+                    "row {}: slots {}-{} are empty between two products ({empty} >= {k} empty \
+                     slots)",
+                    row.id,
+                    a + 1,
+                    b - 1
+                ),
+                empty_slots: Some(empty),
+            });
+        }
+    }
+    by_row.into_iter().flatten().chain(rest).collect()
 }

@@ -95,10 +95,7 @@ fn print_event(e: &Event) {
             "   anomaly: {} in {} ({}, slot {}, score {:.3}){}",
             a.item.as_deref().unwrap_or("vacant row"),
             a.row,
-            serde_json::to_value(a.kind)
-                .ok()
-                .and_then(|v| v.as_str().map(String::from))
-                .unwrap_or_default(),
+            a.kind,
             a.slot,
             a.score,
             a.belongs_to
@@ -397,21 +394,20 @@ fn stop_command(driver: &super::DriverSpec) -> impl FnOnce() + Send + 'static {
 /// Runs `kb`; returns the process exit code.
 pub fn kb(args: &KbArgs) -> anyhow::Result<u8> {
     let scenario = Scenario::load(&args.scenario)?;
-    let domain_path = scenario.domain_path();
-    let text = std::fs::read_to_string(&domain_path)
-        .with_context(|| format!("reading {}", domain_path.display()))?;
-    let domain = crate::planner::parse_domain(&text, &domain_path.display().to_string())?;
+    let package = super::scenario_package(&scenario)?;
+    let domain = &package.domain;
     let opts = super::perceive::PerceiveOptions {
         detector: prepared_detector(&args.localise)?,
+        detections: package.detections(),
         ..Default::default()
     };
     let perception = super::perceive::perceive_or_report(&scenario, &opts);
-    let mut kb = super::knowledge::store_kb(&domain, &scenario)?;
-    super::knowledge::add_goal(&mut kb, &scenario, &perception)?;
+    let mut kb = super::knowledge::store_kb(domain, &scenario)?;
+    super::knowledge::add_goal(&mut kb, &scenario, &perception, &package)?;
     let name = scenario.spec.name.replace(['_', ' '], "-");
     if args.emit_problem && args.relevant {
         use crate::skills::exec::KnowledgeStore;
-        let knowledge = super::knowledge::StoreKnowledge::new(kb, &domain, &scenario, &name);
+        let knowledge = super::knowledge::StoreKnowledge::new(kb, domain, &scenario, &name);
         print!("{}", crate::planner::print_problem(&knowledge.problem()));
     } else if args.emit_problem {
         print!("{}", kb.emit_problem(&name));

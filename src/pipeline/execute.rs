@@ -6,7 +6,8 @@
 //! driver faults ([`driver_faults`]), or a UR over RTDE with the items tracked around it (it
 //! applies the faults about the world only), placed at the robot's start.
 //!
-//! May depend on: skills (exec, store), drivers (the backends, the item tracker, faults),
+//! May depend on: skills (exec, store), package (the trees, the detections), drivers (the
+//! backends, the item tracker, faults),
 //! perception (ScanRow's look), planner, kb, scenario, world, report (the executed-action
 //! record), and the pipeline's journal, knowledge and resume.
 
@@ -20,6 +21,7 @@ use crate::drivers::limits::Limited;
 use crate::drivers::mock::MockRobot;
 use crate::drivers::native::{RtdeConfig, RtdeRobot};
 use crate::drivers::{BasePose, Joints};
+use crate::package::Package;
 use crate::perception::Detector;
 use crate::planner::ast::Domain;
 use crate::planner::{Plan, PlannerConfig};
@@ -290,12 +292,13 @@ pub fn execute(
     plan: &Plan,
     driver: &DriverSpec,
     planner: &PlannerConfig,
+    package: &Package,
     detector: &Detector,
     session: Session<'_>,
     on_event: &mut dyn FnMut(&Event),
 ) -> Result<Execution, PipelineError> {
-    let scanner = row_scanner(scenario, detector);
-    let (ctx, mut skills) = skills_on_robot(scenario, domain, driver, scanner, session)?;
+    let scanner = row_scanner(scenario, package, detector);
+    let (ctx, mut skills) = skills_on_robot(scenario, package, driver, scanner, session)?;
     let mut knowledge = Journaled {
         knowledge,
         ctx: ctx.clone(),
@@ -351,7 +354,7 @@ fn forward_event(session: Session<'_>, e: ExecEvent<'_>, on_event: &mut dyn FnMu
 /// and the row's boxes are detected (presence per slot, upright or lying). Only the scanned row
 /// is rendered and looked at (the camera sees one row), so a scan costs what the row holds,
 /// not what the store holds.
-fn row_scanner(scenario: &Scenario, detector: &Detector) -> Scanner {
+fn row_scanner(scenario: &Scenario, package: &Package, detector: &Detector) -> Scanner {
     let mut seen_from = Scenario {
         path: scenario.path.clone(),
         spec: scenario.spec.clone(),
@@ -360,6 +363,7 @@ fn row_scanner(scenario: &Scenario, detector: &Detector) -> Scanner {
     seen_from.spec.shelves.clear();
     seen_from.spec.items.clear();
     let detector = detector.clone();
+    let detections = package.detections();
     Box::new(move |world: &World, row: &str| {
         let view = world
             .row_view(row)
@@ -373,6 +377,7 @@ fn row_scanner(scenario: &Scenario, detector: &Detector) -> Scanner {
         // weights are loaded once per process)
         let opts = super::perceive::PerceiveOptions {
             detector: detector.clone(),
+            detections: detections.clone(),
             ..Default::default()
         };
         let r = super::perceive::perceive_row(&now, row, &opts).map_err(|e| e.to_string())?;
@@ -380,13 +385,7 @@ fn row_scanner(scenario: &Scenario, detector: &Detector) -> Scanner {
             seen: r
                 .boxes
                 .iter()
-                .map(|b| {
-                    (
-                        b.slot,
-                        b.item.clone(),
-                        b.flagged != Some(super::AnomalyKind::Misaligned),
-                    )
-                })
+                .map(|b| (b.slot, b.item.clone(), b.upright))
                 .collect(),
         })
     })
@@ -423,7 +422,7 @@ fn outcome(
 /// are put into the state of the last checkpoint.
 fn skills_on_robot(
     scenario: &Scenario,
-    domain: &Domain,
+    package: &Package,
     driver: &DriverSpec,
     scanner: Scanner,
     session: Session<'_>,
@@ -441,7 +440,7 @@ fn skills_on_robot(
     if let Some(w) = snapshot {
         ctx.borrow_mut().restore(w);
     }
-    let mut skills = StoreSkills::new(ctx.clone(), domain, TICK)?;
+    let mut skills = StoreSkills::new(ctx.clone(), &package.domain, &package.trees, TICK)?;
     if let Some(i) = session.interrupt {
         skills = skills.with_interrupt(i.clone());
     }

@@ -4,9 +4,11 @@
 //! buffer, its start), which product group each row is meant for, where every item stands.
 //! What perception adds: which items are out of context and where each one belongs.
 
-use super::perceive::{Anomaly, AnomalyKind};
+use super::perceive::Anomaly;
 use crate::kb::{Fact, KbError, KnowledgeBase};
-use crate::planner::ast::{Domain, Problem};
+use crate::package::{AnomalyType, Binding, Package};
+use crate::perception::scan::DetectionRule;
+use crate::planner::ast::{Atom, Domain, Problem};
 use crate::report::{Correction, Perception};
 use crate::scenario::{Policy, Scenario};
 use crate::skills::exec::{ExecError, GroundFact, KnowledgeStore, Observation};
@@ -139,32 +141,44 @@ fn refresh_free(kb: &mut KnowledgeBase, scenario: &Scenario) -> Result<(), KbErr
     Ok(())
 }
 
-/// Decides where each flagged item goes and writes the goal into the KB.
+/// Writes the goal of every anomaly into the KB from its type's goal template (the
+/// scenario's package): the variables bound from the anomaly (`?item`, `?row`, `?home-row`,
+/// `?stock`, see [`crate::package::VARIABLES`]), the type's `retract` facts removed first.
+/// An anomaly of a type the package does not know is left alone. Returns the corrections, in
+/// anomaly order.
 pub fn add_goal(
     kb: &mut KnowledgeBase,
     scenario: &Scenario,
     perception: &Perception,
+    package: &Package,
 ) -> Result<Vec<Correction>, KbError> {
     let mut goals = Goals {
         kb,
         scenario,
         buffer: scenario.world.buffer_id.clone(),
-        free: free_slots(scenario, perception),
+        free: free_slots(scenario, perception, package),
         restocking: Vec::new(),
         corrections: Vec::new(),
     };
     for a in &perception.anomalies {
-        match a.kind {
-            AnomalyKind::OutOfStock => goals.restock(a)?,
-            AnomalyKind::Misaligned => goals.realign(a)?,
-            AnomalyKind::Misplaced | AnomalyKind::Rearranged => goals.relocate(a)?,
+        if let Some(t) = package.anomaly_type(&a.kind) {
+            goals.apply(t, a)?;
         }
     }
     Ok(goals.corrections)
 }
 
+/// Whether anomalies of `t` send their item elsewhere (its template names `?home-row`).
+fn moves_item(t: Option<&AnomalyType>) -> bool {
+    t.is_some_and(|t| t.uses("home-row"))
+}
+
 /// Free slots per row, counting the flagged items that leave a row as room there.
-fn free_slots(scenario: &Scenario, perception: &Perception) -> BTreeMap<String, usize> {
+fn free_slots(
+    scenario: &Scenario,
+    perception: &Perception,
+    package: &Package,
+) -> BTreeMap<String, usize> {
     scenario
         .world
         .rows
@@ -173,10 +187,7 @@ fn free_slots(scenario: &Scenario, perception: &Perception) -> BTreeMap<String, 
             let leaving = perception
                 .anomalies
                 .iter()
-                .filter(|a| {
-                    a.row == r.id
-                        && matches!(a.kind, AnomalyKind::Misplaced | AnomalyKind::Rearranged)
-                })
+                .filter(|a| a.row == r.id && moves_item(package.anomaly_type(&a.kind)))
                 .count();
             (
                 r.id.clone(),
@@ -186,8 +197,7 @@ fn free_slots(scenario: &Scenario, perception: &Perception) -> BTreeMap<String, 
         .collect()
 }
 
-/// The goal being written: one method per kind of anomaly, each adding its goal facts and
-/// its corrections.
+/// The goal being written: each anomaly's template bound and added, with its corrections.
 struct Goals<'a> {
     kb: &'a mut KnowledgeBase,
     scenario: &'a Scenario,
@@ -209,16 +219,53 @@ impl Goals<'_> {
         });
     }
 
-    /// An out-of-stock row: restock its group from the backroom inventory (what the records
-    /// say stands at the buffer), up to the row's slots.
-    fn restock(&mut self, a: &Anomaly) -> Result<(), KbError> {
+    fn add(&mut self, atoms: &[Atom], b: &Binding) -> Result<(), KbError> {
+        for (p, args) in atoms.iter().filter_map(|a| b.fact(a)) {
+            self.kb.add_goal(Fact::new(&p, args.iter().map(String::as_str)), true)?;
+        }
+        Ok(())
+    }
+
+    /// One anomaly: its retracted facts removed, its template bound and added.
+    fn apply(&mut self, t: &AnomalyType, a: &Anomaly) -> Result<(), KbError> {
+        if t.uses("stock") {
+            return self.restock(t, a);
+        }
+        let item = a.item.clone().unwrap_or_default();
+        if t.uses("item") && a.item.is_none() {
+            return Ok(());
+        }
+        let mut b = Binding::new().with("row", &a.row).with("item", &item);
+        for (p, args) in t.retract.iter().filter_map(|x| b.fact(x)) {
+            self.kb.remove_fact(&Fact::new(&p, args.iter().map(String::as_str)));
+        }
+        let (to, why) = if t.uses("home-row") {
+            self.home_row(t, a)
+        } else {
+            let group = self.group(&a.row).unwrap_or_default();
+            (a.row.clone(), t.reason_for(&a.row, &item, &group))
+        };
+        b = b.with("home-row", &to);
+        self.add(&t.goal, &b)?;
+        self.correction(&item, &a.row, &to, why);
+        Ok(())
+    }
+
+    fn group(&self, row: &str) -> Option<String> {
+        self.scenario.world.row(row).and_then(|r| r.group.clone())
+    }
+
+    /// A `?stock` template: written once per backroom item of the row's group (what the
+    /// records say stands at the buffer), up to the empty slots the anomaly covers.
+    fn restock(&mut self, t: &AnomalyType, a: &Anomaly) -> Result<(), KbError> {
         let world = &self.scenario.world;
         let buffer = self.buffer.clone();
-        let Some(group) = world.row(&a.row).and_then(|r| r.group.clone()) else {
-            let why = format!(
-                "row {} is out of stock, and no group is known for it",
-                a.row
-            );
+        let what = match t.reason_for(&a.row, "", "") {
+            w if w.is_empty() => format!("row {} has empty slots", a.row),
+            w => w,
+        };
+        let Some(group) = self.group(&a.row) else {
+            let why = format!("{what}, and no group is known for it");
             self.correction("", &buffer, &a.row, why);
             return Ok(());
         };
@@ -232,48 +279,33 @@ impl Goals<'_> {
             .map(|i| i.value.clone())
             .filter(|i| world.item(i).is_some_and(|w| w.group == group))
             .filter(|i| !self.restocking.contains(i))
-            .take(slots)
+            .take(a.empty_slots.unwrap_or(slots))
             .collect();
         if stock.is_empty() {
-            let why = format!(
-                "row {} is out of stock and the backroom has no {group}",
-                a.row
-            );
+            let why = format!("{what} and the backroom has no {group}");
             self.correction("", &buffer, &a.row, why);
         }
         for i in stock {
-            self.kb
-                .add_goal(Fact::new("item-at", [i.as_str(), a.row.as_str()]), true)?;
-            let why = format!(
-                "row {} is out of stock: restock {group} from the backroom",
-                a.row
-            );
+            let b = Binding::new().with("row", &a.row).with("stock", &i);
+            for (p, args) in t.retract.iter().filter_map(|x| b.fact(x)) {
+                self.kb.remove_fact(&Fact::new(&p, args.iter().map(String::as_str)));
+            }
+            self.add(&t.goal, &b)?;
+            let why = format!("{what}: restock {group} from the backroom");
             self.correction(&i, &buffer, &a.row, why);
             self.restocking.push(i);
         }
         Ok(())
     }
 
-    /// A fallen item: stand it up where it is.
-    fn realign(&mut self, a: &Anomaly) -> Result<(), KbError> {
-        let Some(item) = &a.item else { return Ok(()) };
-        self.kb.remove_fact(&Fact::new("aligned", [item.as_str()]));
-        self.kb
-            .add_goal(Fact::new("aligned", [item.as_str()]), true)?;
-        self.kb
-            .add_goal(Fact::new("item-at", [item.as_str(), a.row.as_str()]), true)?;
-        let why = "it does not stand like the row's other items: stand it up".to_string();
-        self.correction(item, &a.row, &a.row, why);
-        Ok(())
-    }
-
-    /// A misplaced (or shuffled) item: to the row it looks like when that row has room (or
-    /// is being regrouped), else to the buffer.
-    fn relocate(&mut self, a: &Anomaly) -> Result<(), KbError> {
-        let Some(item) = &a.item else { return Ok(()) };
+    /// Where a stray (misplaced or shuffled) item goes: to the row it looks like when that row
+    /// has room (or, for a shuffled row found by the two-clusters rule, is being regrouped),
+    /// else to the buffer. Returns the place and why.
+    fn home_row(&mut self, t: &AnomalyType, a: &Anomaly) -> (String, String) {
         let world = &self.scenario.world;
         let buffer = self.buffer.clone();
-        let (to, reason) = match (self.scenario.spec.goal.policy, &a.belongs_to) {
+        let regroup = t.rule.rule() == DetectionRule::TwoClusters;
+        match (self.scenario.spec.goal.policy, &a.belongs_to) {
             (Policy::GroupRow, Some(row)) if self.free.get(row).copied().unwrap_or(0) > 0 => {
                 if let Some(n) = self.free.get_mut(row) {
                     *n -= 1;
@@ -281,8 +313,7 @@ impl Goals<'_> {
                 (row.clone(), format!("it looks like the items of row {row}"))
             }
             (Policy::GroupRow, Some(row))
-                if a.kind == AnomalyKind::Rearranged
-                    && world.row(row).is_some_and(|r| !r.slots.is_empty()) =>
+                if regroup && world.row(row).is_some_and(|r| !r.slots.is_empty()) =>
             {
                 // shuffled rows: the items leaving that row make room
                 (
@@ -296,11 +327,7 @@ impl Goals<'_> {
             ),
             (Policy::GroupRow, None) => (buffer, "it looks like no row's items".to_string()),
             (Policy::Buffer, _) => (buffer, "policy: buffer".to_string()),
-        };
-        self.kb
-            .add_goal(Fact::new("item-at", [item.as_str(), to.as_str()]), true)?;
-        self.correction(item, &a.row, &to, reason);
-        Ok(())
+        }
     }
 }
 

@@ -5,7 +5,7 @@
 //! `expect:` and produces the [`Report`] written to `report.json`.
 //!
 //! May depend on: world, scenario, perception, kb, planner, kinematics, drivers, skills,
-//! report, signals (it is the top of the crate).
+//! package, report, signals (it is the top of the crate).
 // Errors are rare and carry their full context (names, types, positions) for the user.
 #![allow(clippy::result_large_err)]
 
@@ -20,7 +20,7 @@ pub use crate::report::{
     Correction, ExecutedAction, ExpectResult, Perception, PlanningRecord, Report, Resumed,
 };
 pub use execute::{DriverSpec, Execution};
-pub use perceive::{Anomaly, AnomalyKind};
+pub use perceive::{Anomaly, DetectionRule};
 pub use resume::{ResumeError, ResumePoint};
 
 use crate::skills::exec::{FailureRecord, ReplanRecord};
@@ -52,6 +52,9 @@ pub enum PipelineError {
     /// The planner refused the task.
     #[error(transparent)]
     Planner(#[from] crate::planner::PlannerError),
+    /// The scenario's anomaly-type package is wrong (every problem, located).
+    #[error("package: {0}")]
+    Package(#[from] crate::package::PackageError),
     /// The scenario's facts do not fit the domain.
     #[error("knowledge base: {0}")]
     Kb(#[from] crate::kb::KbError),
@@ -195,13 +198,15 @@ fn run_stages(
         .clone()
         .unwrap_or_else(|| planner_config(&scenario.spec.planning));
     let budget_s = planner.timeout.map_or(0.0, |t| t.as_secs_f64());
+    let package = scenario_package(scenario)?;
 
     let s = stages.start("perception", on_event);
-    let perception = perception_stage(scenario, options, on_event);
+    let perception = perception_stage(scenario, &package, options, on_event);
     stages.finish(s, on_event);
 
     let s = stages.start("knowledge", on_event);
-    let (domain, mut kb, corrections, problem_name) = knowledge_stage(scenario, &perception)?;
+    let (mut kb, corrections, problem_name) = knowledge_stage(scenario, &package, &perception)?;
+    let domain = package.domain.clone();
     for c in &corrections {
         on_event(&Event::Correction(c.clone()));
     }
@@ -232,6 +237,7 @@ fn run_stages(
         &plan,
         &options.driver,
         &planner,
+        &package,
         &options.detector,
         execute::Session {
             interrupt: Some(&options.interrupt),
@@ -254,9 +260,17 @@ fn run_stages(
     Ok(executed_report(report, scenario, &plan, execution))
 }
 
-/// Perception of the scenario's shelves, each anomaly reported as an event.
+/// The scenario's anomaly-type package: the folder its `domain:` names, or the built-in one.
+pub fn scenario_package(scenario: &Scenario) -> Result<crate::package::Package, PipelineError> {
+    let domain = scenario.spec.domain.as_deref();
+    Ok(crate::package::Package::for_scenario(&scenario.path, domain)?)
+}
+
+/// Perception of the scenario's shelves for the package's anomaly types, each anomaly
+/// reported as an event.
 fn perception_stage(
     scenario: &Scenario,
+    package: &crate::package::Package,
     options: &RunOptions,
     on_event: &mut dyn FnMut(&Event),
 ) -> Perception {
@@ -264,6 +278,7 @@ fn perception_stage(
         scenario,
         &perceive::PerceiveOptions {
             detector: options.detector.clone(),
+            detections: package.detections(),
             ..Default::default()
         },
     );
@@ -385,30 +400,17 @@ impl Stages {
     }
 }
 
-/// The domain, the knowledge base with its goal, the corrections and the problem's name.
+/// The knowledge base with its goal (the package's templates), the corrections and the
+/// problem's name.
 fn knowledge_stage(
     scenario: &Scenario,
+    package: &crate::package::Package,
     perception: &Perception,
-) -> Result<
-    (
-        planner::ast::Domain,
-        crate::kb::KnowledgeBase,
-        Vec<Correction>,
-        String,
-    ),
-    PipelineError,
-> {
-    let domain_path = scenario.domain_path();
-    let domain_text =
-        std::fs::read_to_string(&domain_path).map_err(|source| PipelineError::Io {
-            path: domain_path.display().to_string(),
-            source,
-        })?;
-    let domain = planner::parse_domain(&domain_text, &domain_path.display().to_string())?;
-    let mut kb = knowledge::store_kb(&domain, scenario)?;
-    let corrections = knowledge::add_goal(&mut kb, scenario, perception)?;
+) -> Result<(crate::kb::KnowledgeBase, Vec<Correction>, String), PipelineError> {
+    let mut kb = knowledge::store_kb(&package.domain, scenario)?;
+    let corrections = knowledge::add_goal(&mut kb, scenario, perception, package)?;
     let problem_name = scenario.spec.name.replace(['_', ' '], "-");
-    Ok((domain, kb, corrections, problem_name))
+    Ok((kb, corrections, problem_name))
 }
 
 /// What the planning stage produced.

@@ -9,7 +9,8 @@
 //! and the row geometry a calibrated camera would know.
 //!
 //! The image and the rows' geometry go to the one perception path,
-//! [`crate::perception::scan::scan`] (the four anomaly rules, `belongs_to`, per-item scores);
+//! [`crate::perception::scan::scan`] (the detection rules the package names, `belongs_to`,
+//! per-item scores);
 //! this module only turns a scenario into that image and geometry.
 
 use std::path::PathBuf;
@@ -24,7 +25,8 @@ pub use crate::report::Perception;
 use crate::scenario::Scenario;
 use crate::world::Orientation;
 
-pub use crate::perception::scan::{Anomaly, AnomalyKind, DetectedItem, RowPerception};
+pub use crate::perception::scan::{Anomaly, DetectedItem, DetectionRule, RowPerception};
+use crate::perception::scan::{paper_detections, Detection};
 
 /// Pixels per metre of the rendered shelf (a 0.07 m wide carton is 45 px wide).
 pub const PX_PER_M: f64 = 640.0;
@@ -47,6 +49,10 @@ pub struct PerceiveOptions {
     pub noise: f32,
     /// Render seed; `None` uses the scenario's seed.
     pub seed: Option<u64>,
+    /// The anomaly types to look for, each a rule of perception's library under the type's
+    /// name (a run takes them from its package, [`crate::package::Package::detections`];
+    /// default: the paper's four, as the built-in package names them).
+    pub detections: Vec<Detection>,
 }
 
 impl Default for PerceiveOptions {
@@ -60,6 +66,7 @@ impl Default for PerceiveOptions {
             rule: pipeline_rule(),
             noise: 3.0,
             seed: None,
+            detections: paper_detections(),
         }
     }
 }
@@ -255,6 +262,7 @@ fn perceive_rows(
         Boxes::Detect(&opts.detector),
         encoder.as_ref(),
         &opts.rule,
+        &opts.detections,
     )?;
     // Back to the scenario's row order.
     let world_pos = |id: &str| scenario.world.rows.iter().position(|r| r.id == id);

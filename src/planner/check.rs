@@ -462,6 +462,22 @@ fn domain_checker(d: &Domain) -> Checker<'_> {
     c
 }
 
+/// The meaning errors of a condition on its own (a goal template) against `d`, its free
+/// variables typed by `scope`.
+pub(crate) fn condition_errors(d: &Domain, c: &Condition, scope: &[(String, TypeRef)]) -> Vec<Diag> {
+    let mut ch = Checker::new(d);
+    let before = ch.diags.len();
+    for (_, t) in scope {
+        ch.check_type(t);
+    }
+    ch.cond(c, scope);
+    ch.diags
+        .split_off(before)
+        .into_iter()
+        .filter(|d| d.severity == Severity::Error)
+        .collect()
+}
+
 /// All meaning errors of a domain, in source order.
 pub(crate) fn domain_errors(d: &Domain) -> Vec<Diag> {
     let mut diags: Vec<Diag> = domain_checker(d)

@@ -78,6 +78,37 @@ pub fn parse_domain(source: &str, file: &str) -> Result<ast::Domain, PddlError> 
     Ok(d)
 }
 
+/// Parses one PDDL condition (a goal template of an anomaly-type package) with the planner's
+/// own parser and checks it against `domain`, its free variables typed by `vars` (name
+/// without `?`, type): every error, located in `file` (line and column within `source`).
+///
+/// ```
+/// use shelfbot::planner::{parse_condition, parse_domain};
+/// let d = parse_domain("(define (domain d) (:types item) (:predicates (ok ?i - item)))", "d.pddl").unwrap();
+/// assert!(parse_condition(&d, "(ok ?item)", "t", &[("item", "item")]).is_ok());
+/// let e = parse_condition(&d, "(and (ok ?item)\n (okk ?item))", "t", &[("item", "item")]).unwrap_err();
+/// assert_eq!(e[0].to_string(), "t:2:3: error: undeclared predicate `okk`");
+/// ```
+pub fn parse_condition(
+    domain: &ast::Domain,
+    source: &str,
+    file: &str,
+    vars: &[(&str, &str)],
+) -> Result<ast::Condition, Vec<PddlError>> {
+    let sf = SourceFile::new(file, source);
+    let c = parse::condition_text(source).map_err(|e| vec![e.into_public(&sf)])?;
+    let scope: Vec<(String, ast::TypeRef)> = vars
+        .iter()
+        .map(|(n, t)| (n.to_ascii_lowercase(), ast::TypeRef::Named(ast::Ident::new(*t))))
+        .collect();
+    let errors = check::condition_errors(domain, &c, &scope);
+    if errors.is_empty() {
+        Ok(c)
+    } else {
+        Err(errors.into_iter().map(|e| e.into_public(&sf)).collect())
+    }
+}
+
 /// Parses a problem (syntax only; [`check_problem`] checks it against a domain).
 ///
 /// # Examples

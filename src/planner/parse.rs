@@ -595,6 +595,23 @@ fn section_head<'b, 'a>(sx: &'b Sx<'a>) -> R<(Cur<'b, 'a>, String, Span)> {
 }
 
 /// Parses a domain's syntax (no meaning checks).
+/// One condition on its own (a goal template): exactly one S-expression.
+pub(crate) fn condition_text(src: &str) -> R<Condition> {
+    let top = read_sexprs(src)?;
+    match top.as_slice() {
+        [one] => condition(one),
+        [] => Err(Diag::expected(
+            Span::new(src.len(), src.len()),
+            "a condition `(...)`",
+            "nothing",
+        )),
+        [_, second, ..] => Err(Diag::new(
+            second.span(),
+            "expected one condition, found a second one",
+        )),
+    }
+}
+
 pub(crate) fn domain(src: &str) -> R<Domain> {
     let top = read_sexprs(src)?;
     let (mut c, dname) = header(&top, "domain")?;

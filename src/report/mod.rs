@@ -146,14 +146,11 @@ fn perception_section(h: &mut String, report: &Report, shelf_png: Option<&[u8]>)
     );
     h.push_str("<table id=\"anomalies\"><tr><th>kind</th><th>row</th><th>slot</th><th>item</th><th>score</th><th>belongs to</th><th>why</th></tr>");
     for a in &report.anomalies {
-        let kind = serde_json::to_value(a.kind)
-            .ok()
-            .and_then(|v| v.as_str().map(String::from))
-            .unwrap_or_default();
+        let kind = &a.kind;
         let _ = write!(
             h,
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{}</td><td>{}</td></tr>",
-            escape(&kind),
+            escape(kind),
             escape(&a.row),
             a.slot,
             escape(a.item.as_deref().unwrap_or("-")),

@@ -158,13 +158,6 @@ impl Scenario {
         })
     }
 
-    /// The PDDL domain file this scenario plans with.
-    pub fn domain_path(&self) -> PathBuf {
-        match &self.spec.domain {
-            Some(d) => self.path.parent().unwrap_or_else(|| Path::new(".")).join(d),
-            None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("domains/store.pddl"),
-        }
-    }
 }
 
 fn invalid<T>(path: &Path, id: &serde_saphyr::Spanned<T>, message: String) -> ScenarioError {

@@ -18,8 +18,10 @@ pub struct ScenarioFile {
     /// What the scenario shows.
     #[serde(default)]
     pub description: String,
-    /// The PDDL domain, relative to the scenario file (default: the built-in retail domain).
-    #[serde(default)]
+    /// The anomaly-type package (a folder with domain.pddl, trees/ and anomalies.yaml),
+    /// relative to the scenario file (default: the built-in store package, `domains/store/`,
+    /// compiled into the binary). `package:` is another name for it.
+    #[serde(default, alias = "package")]
     pub domain: Option<String>,
     /// Seed for everything random in the run (appearance noise, rendering).
     #[serde(default)]

@@ -379,6 +379,37 @@ impl Factory {
         Ok(())
     }
 
+    /// Registers several XML files (`(source, text)`) whose trees may use each other's
+    /// subtrees, in whatever order they resolve: every file that fails once the others are in
+    /// gives its error, with its index in `files` (in file order); the files that load stay
+    /// registered.
+    ///
+    /// ```
+    /// use shelfbot::skills::bt::Factory;
+    /// let mut f = Factory::with_builtins();
+    /// let uses = r#"<root BTCPP_format="4"><BehaviorTree ID="a"><SubTree ID="b"/></BehaviorTree></root>"#;
+    /// let used = r#"<root BTCPP_format="4"><BehaviorTree ID="b"><AlwaysSuccess/></BehaviorTree></root>"#;
+    /// assert!(f.register_xml_files(&[("a.xml", uses), ("b.xml", used)]).is_empty());
+    /// assert_eq!(f.tree_ids(), ["a", "b"]);
+    /// ```
+    pub fn register_xml_files(&mut self, files: &[(&str, &str)]) -> Vec<(usize, BtError)> {
+        let mut left: Vec<usize> = (0..files.len()).collect();
+        loop {
+            let before = left.len();
+            let mut errors = Vec::new();
+            left.retain(|&i| match self.register_xml(files[i].0, files[i].1) {
+                Ok(()) => false,
+                Err(e) => {
+                    errors.push((i, e));
+                    true
+                }
+            });
+            if left.is_empty() || left.len() == before {
+                return errors;
+            }
+        }
+    }
+
     /// The IDs of the registered trees, sorted.
     pub fn tree_ids(&self) -> Vec<String> {
         self.trees.keys().cloned().collect()

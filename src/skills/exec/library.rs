@@ -1,4 +1,4 @@
-//! The one place that maps PDDL actions to behaviour trees ([`ACTION_TREES`], [`ActionTrees`]),
+//! The one place that maps PDDL actions to behaviour trees ([`ActionTrees`], over a package's tree files),
 //! and the [`SkillSet`]s built on it ([`BtSkills`], [`ScriptedSkills`]).
 //!
 //! May depend on: skills::bt, planner (the domain, plan steps).
@@ -13,64 +13,39 @@ use std::collections::BTreeMap;
 use std::rc::Rc;
 use std::time::Duration;
 
-/// The subtree of every PDDL action (BT.CPP v4 XML). Each tree's blackboard holds the action's
-/// arguments under its PDDL parameter names (`r`, `from`, `to`, `i`, `l`, ...).
-///
-/// - `move`: NavigateTo the target location.
-/// - `pick-up`: PickUp (the grasp stages). A failed grasp is not retried inside the tree: the
-///   executor learns what the robot sees and replans, so the report shows every failure.
-/// - `put-down`: `place-and-confirm`: PutDown, then a ScanRow of the location that confirms
-///   the row (every action that puts an item down ends so).
-/// - `restock` / `realign` / `regroup`: the other anomaly types' skills.
-pub const ACTION_TREES: &str = r#"<root BTCPP_format="4">
+/// The trees of [`ScriptedSkills`] (BT.CPP v4 XML) for the actions of
+/// [`super::TEST_DOMAIN`] (`move`, `pick-up`, `put-down`): a test fixture, as the domain is. A
+/// store run takes its trees from its anomaly-type package (`domains/store/trees/`).
+pub const TEST_TREES: &str = r#"<root BTCPP_format="4">
   <BehaviorTree ID="move">
     <NavigateTo name="navigate" robot="{r}" from="{from}" goal="{to}"/>
   </BehaviorTree>
   <BehaviorTree ID="pick-up">
     <PickUp name="pick" robot="{r}" item="{i}" at="{l}"/>
   </BehaviorTree>
-  <BehaviorTree ID="place-and-confirm">
+  <BehaviorTree ID="put-down">
     <Sequence>
       <PutDown name="place" robot="{r}" item="{i}" at="{l}"/>
       <ScanRow name="confirm" robot="{r}" row="{l}"/>
     </Sequence>
   </BehaviorTree>
-  <BehaviorTree ID="put-down">
-    <SubTree ID="place-and-confirm" _autoremap="true"/>
-  </BehaviorTree>
-  <BehaviorTree ID="restock">
-    <Sequence>
-      <PickUp name="pick" robot="{r}" item="{i}" at="{from}"/>
-      <NavigateTo name="navigate" robot="{r}" from="{from}" goal="{to}"/>
-      <SubTree ID="place-and-confirm" _autoremap="true" l="{to}"/>
-    </Sequence>
-  </BehaviorTree>
-  <BehaviorTree ID="realign">
-    <Sequence>
-      <PickUp name="pick" robot="{r}" item="{i}" at="{l}"/>
-      <Realign name="turn" robot="{r}" item="{i}" at="{l}"/>
-      <SubTree ID="place-and-confirm" _autoremap="true"/>
-    </Sequence>
-  </BehaviorTree>
-  <BehaviorTree ID="regroup">
-    <Sequence>
-      <PickUp name="pick" robot="{r}" item="{i}" at="{l}"/>
-      <SubTree ID="place-and-confirm" _autoremap="true"/>
-    </Sequence>
-  </BehaviorTree>
 </root>
 "#;
 
-/// The skill node IDs [`ACTION_TREES`] uses; a [`BtSkills`] factory must register them all.
-pub const SKILL_NODES: &[&str] = &["NavigateTo", "PickUp", "PutDown", "ScanRow", "Realign"];
+/// The skill node IDs [`TEST_TREES`] uses (scripted in [`ScriptedSkills`]).
+const TEST_NODES: &[&str] = &["NavigateTo", "PickUp", "PutDown", "ScanRow"];
+
+/// A package's tree files: `(source name, BT.CPP v4 XML text)`, one per action (and any
+/// shared subtrees).
+pub type TreeFiles = [(String, String)];
 
 type AdvanceFn = Box<dyn FnMut() -> Result<(), String>>;
 type DiagnoseFn = Box<dyn FnMut(&PlanStep, Outcome<'_>) -> Diagnosis>;
 type RecoverFn = Box<dyn FnMut(FailureKind) -> Result<bool, ExecError>>;
 
-/// The trees of a domain's actions: [`ACTION_TREES`] on a factory in which the skill nodes are
-/// registered, each tree's blackboard holding the action's arguments under its PDDL parameter
-/// names, on an injected clock.
+/// The trees of a domain's actions: a package's tree files on a factory in which the skill
+/// nodes are registered, each tree's blackboard holding the action's arguments under its PDDL
+/// parameter names (`{r}`, `{i}`, `{l}`, ...), on an injected clock.
 pub struct ActionTrees {
     factory: Factory,
     params: BTreeMap<String, Vec<String>>,
@@ -78,14 +53,21 @@ pub struct ActionTrees {
 }
 
 impl ActionTrees {
-    /// [`ACTION_TREES`] on `factory` (skill nodes registered) for `domain`'s actions, every
-    /// tree on `clock`.
+    /// `trees` on `factory` (skill nodes registered) for `domain`'s actions, every tree on
+    /// `clock`. The first tree file that does not load is the error.
     pub fn new(
         mut factory: Factory,
         domain: &Domain,
+        trees: &TreeFiles,
         clock: Rc<ManualClock>,
     ) -> Result<Self, ExecError> {
-        factory.register_xml("ACTION_TREES", ACTION_TREES)?;
+        let files: Vec<(&str, &str)> = trees
+            .iter()
+            .map(|(n, t)| (n.as_str(), t.as_str()))
+            .collect();
+        if let Some((_, e)) = factory.register_xml_files(&files).into_iter().next() {
+            return Err(e.into());
+        }
         let params = domain
             .actions
             .iter()
@@ -103,7 +85,7 @@ impl ActionTrees {
         })
     }
 
-    /// Whether `step` has a tree: an action of the domain with a subtree in [`ACTION_TREES`].
+    /// Whether `step` has a tree: an action of the domain with a tree of its name.
     pub fn check(&self, step: &PlanStep) -> Result<(), ExecError> {
         self.params_of(step).map(drop)
     }
@@ -119,7 +101,7 @@ impl ActionTrees {
         if !self.factory.tree_ids().contains(&step.action) {
             return Err(ExecError::NoSkill {
                 action: step.action.clone(),
-                reason: "no subtree in ACTION_TREES".into(),
+                reason: "no tree of that name in the package".into(),
             });
         }
         Ok(params)
@@ -148,7 +130,7 @@ impl ActionTrees {
 }
 
 /// A [`SkillSet`] over a factory in which the skill nodes are registered: it builds the
-/// action's tree from [`ACTION_TREES`] with the arguments on the blackboard, advances the
+/// action's tree from the package's trees with the arguments on the blackboard, advances the
 /// injected clock between ticks, and hands diagnosis and recovery to the caller's hooks.
 pub struct BtSkills {
     trees: ActionTrees,
@@ -160,17 +142,18 @@ pub struct BtSkills {
 }
 
 impl BtSkills {
-    /// Skills over `factory` (skill nodes registered) for `domain`'s actions. `observations`
-    /// is where skill nodes (ScanRow) put what they saw.
+    /// Skills over `factory` (skill nodes registered) for `domain`'s actions, their trees from
+    /// `trees`. `observations` is where skill nodes (ScanRow) put what they saw.
     pub fn new(
         factory: Factory,
         domain: &Domain,
+        trees: &TreeFiles,
         clock: Rc<ManualClock>,
         dt: Duration,
         observations: Rc<RefCell<Observation>>,
     ) -> Result<Self, ExecError> {
         Ok(BtSkills {
-            trees: ActionTrees::new(factory, domain, clock)?,
+            trees: ActionTrees::new(factory, domain, trees, clock)?,
             dt,
             advance: Box::new(|| Ok(())),
             diagnose: Box::new(|_, o| default_diagnosis(o)),
@@ -284,8 +267,8 @@ pub struct ScriptedFault {
     pub observation: Observation,
 }
 
-/// A [`SkillSet`] whose skill nodes are [`Scripted`] (each runs for two ticks and succeeds),
-/// with scripted faults and scripted ScanRow results: the executor's logic without a robot.
+/// A [`SkillSet`] over [`TEST_TREES`] whose skill nodes are [`Scripted`] (each runs for two
+/// ticks and succeeds), with scripted faults and scripted ScanRow results: the executor's logic without a robot.
 #[derive(Default)]
 pub struct ScriptedSkills {
     /// Faults to inject.
@@ -304,7 +287,7 @@ pub struct ScriptedSkills {
 impl ScriptedSkills {
     fn factory(fail: bool) -> Factory {
         let mut f = Factory::with_builtins();
-        for id in SKILL_NODES {
+        for id in TEST_NODES {
             let script = if fail {
                 vec![Status::Running, Status::Failure]
             } else {
@@ -337,7 +320,7 @@ impl SkillSet for ScriptedSkills {
         let mut factory = Self::factory(false);
         if self.active.is_some() {
             // Every skill node of this action fails (RetryUntilSuccessful included).
-            for id in SKILL_NODES {
+            for id in TEST_NODES {
                 factory.substitute(
                     id,
                     Registration::new(NodeKind::Action, None, |_| {
@@ -346,11 +329,10 @@ impl SkillSet for ScriptedSkills {
                 );
             }
         }
-        factory.register_xml("ACTION_TREES", ACTION_TREES)?;
+        factory.register_xml("TEST_TREES", TEST_TREES)?;
         let bb = Blackboard::new();
         let names: &[&str] = match step.action.as_str() {
             "move" => &["r", "from", "to"],
-            "restock" => &["r", "i", "from", "to"],
             _ => &["r", "i", "l"],
         };
         for (p, a) in names.iter().zip(&step.args) {
@@ -366,7 +348,7 @@ impl SkillSet for ScriptedSkills {
         if !factory.tree_ids().contains(&step.action) {
             return Err(ExecError::NoSkill {
                 action: step.action.clone(),
-                reason: "no subtree in ACTION_TREES".into(),
+                reason: "no tree of that name in TEST_TREES".into(),
             });
         }
         Ok(factory.create_tree(&step.action, bb, Rc::new(ManualClock::default()))?)
@@ -400,91 +382,3 @@ impl SkillSet for ScriptedSkills {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Every action tree with recording stand-ins for the skill nodes: `(action, node, place)`
-    /// for each node ticked, the place being its `at` / `goal` / `row` port.
-    fn ticked(action: &str, args: &[(&str, &str)]) -> Vec<(String, String)> {
-        let seen: Rc<RefCell<Vec<(String, String)>>> = Rc::default();
-        let mut f = Factory::with_builtins();
-        for (id, place) in [
-            ("NavigateTo", "goal"),
-            ("PickUp", "at"),
-            ("PutDown", "at"),
-            ("Realign", "at"),
-            ("ScanRow", "row"),
-        ] {
-            let seen = seen.clone();
-            let ports: &[&str] = match id {
-                "NavigateTo" => &["robot", "from", "goal"],
-                "ScanRow" => &["robot", "row"],
-                _ => &["robot", "item", "at"],
-            };
-            f.register_sync_action(id, ports, move |p| {
-                seen.borrow_mut()
-                    .push((id.to_string(), p.get::<String>(place)?));
-                Ok(Status::Success)
-            });
-        }
-        f.register_xml("ACTION_TREES", ACTION_TREES).unwrap();
-        let bb = Blackboard::new();
-        for (k, v) in args {
-            bb.set_named(k, v.to_string());
-        }
-        let mut tree = f
-            .create_tree(action, bb, Rc::new(ManualClock::default()))
-            .unwrap();
-        assert_eq!(tree.tick_once().unwrap(), Status::Success, "{action}");
-        let v = seen.borrow().clone();
-        v
-    }
-
-    fn nodes(v: &[(&str, &str)]) -> Vec<(String, String)> {
-        v.iter()
-            .map(|(a, b)| (a.to_string(), b.to_string()))
-            .collect()
-    }
-
-    #[test]
-    fn every_put_down_places_and_confirms_at_its_location() {
-        let rli = [("r", "robot"), ("i", "m1"), ("l", "row-a")];
-        assert_eq!(
-            ticked("put-down", &rli),
-            nodes(&[("PutDown", "row-a"), ("ScanRow", "row-a")])
-        );
-        assert_eq!(
-            ticked("realign", &rli),
-            nodes(&[
-                ("PickUp", "row-a"),
-                ("Realign", "row-a"),
-                ("PutDown", "row-a"),
-                ("ScanRow", "row-a")
-            ])
-        );
-        assert_eq!(
-            ticked("regroup", &rli),
-            nodes(&[
-                ("PickUp", "row-a"),
-                ("PutDown", "row-a"),
-                ("ScanRow", "row-a")
-            ])
-        );
-        let restock = [
-            ("r", "robot"),
-            ("i", "m1"),
-            ("from", "back"),
-            ("to", "row-b"),
-        ];
-        assert_eq!(
-            ticked("restock", &restock),
-            nodes(&[
-                ("PickUp", "back"),
-                ("NavigateTo", "row-b"),
-                ("PutDown", "row-b"),
-                ("ScanRow", "row-b")
-            ])
-        );
-    }
-}

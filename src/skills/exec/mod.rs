@@ -33,7 +33,7 @@ mod library;
 
 pub use interrupt::Interrupt;
 pub use library::{
-    default_diagnosis, failed_nodes, ActionTrees, BtSkills, ScriptedSkills, ACTION_TREES,
+    default_diagnosis, failed_nodes, ActionTrees, BtSkills, ScriptedSkills, TreeFiles, TEST_TREES,
 };
 
 use crate::planner::ast::{Atom, Domain, Ident, InitEntry, Problem, Term};

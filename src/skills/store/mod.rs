@@ -6,8 +6,8 @@
 //! tell: where the items are, which one the gripper holds), so they run unchanged on the
 //! in-process kinematic mock, the native RTDE client or ur_rtde (the last two with the items
 //! tracked by [`crate::drivers::items::ItemTracker`]). [`StoreSkills`] is the [`SkillSet`] the
-//! executor ([`super::exec`]) drives: it builds each action's tree from
-//! [`super::exec::ACTION_TREES`], lets simulated (or real) time pass between ticks, tells the
+//! executor ([`super::exec`]) drives: it builds each action's tree from the run's package
+//! (its `trees/<action>.xml`), lets simulated (or real) time pass between ticks, tells the
 //! world which plan action starts (the faults counted in actions fire there, in the world, not
 //! here), explains failures from what the robot sees, and recovers (unlock a protective stop,
 //! wait out a dropped connection).
@@ -20,7 +20,7 @@ pub mod geometry;
 mod nodes;
 mod snapshot;
 
-pub use nodes::register_store_nodes;
+pub use nodes::{register_store_nodes, register_store_stand_ins, STORE_NODES};
 pub use snapshot::{stand_still, ItemSnapshot, StoreSnapshot, STILL_QD, STILL_TIMEOUT, STOP_DECEL};
 
 use super::bt::Tree;
@@ -388,7 +388,7 @@ fn present_items(world: &World) -> Vec<PlacedItem> {
         .collect()
 }
 
-/// The [`SkillSet`] of a store run: trees from [`super::exec::ACTION_TREES`] over the store
+/// The [`SkillSet`] of a store run: the package's trees over the store
 /// nodes, the robot stepped between ticks, failures diagnosed from what the robot sees.
 pub struct StoreSkills {
     ctx: Shared,
@@ -398,17 +398,19 @@ pub struct StoreSkills {
 }
 
 impl StoreSkills {
-    /// Skills for `domain`'s actions on the shared context, ticking every `dt`.
+    /// Skills for `domain`'s actions on the shared context, their trees from `trees` (a
+    /// package's tree files), ticking every `dt`.
     pub fn new(
         ctx: Shared,
         domain: &crate::planner::ast::Domain,
+        trees: &super::exec::TreeFiles,
         dt: Duration,
     ) -> Result<Self, ExecError> {
         let mut factory = super::bt::Factory::with_builtins();
         register_store_nodes(&mut factory, &ctx);
         Ok(StoreSkills {
             ctx,
-            trees: ActionTrees::new(factory, domain, Default::default())?,
+            trees: ActionTrees::new(factory, domain, trees, Default::default())?,
             dt,
             interrupt: None,
         })

@@ -746,37 +746,69 @@ pub(super) fn scan_row(ctx: &Shared, row: &str) -> Result<Status, BtError> {
     Ok(Status::Success)
 }
 
-/// Registers `NavigateTo`, `PickUp`, `PutDown`, `Realign` and `ScanRow` on `factory`, all on
-/// the shared context.
+/// The store's skill nodes and their ports: what [`register_store_nodes`] registers, and
+/// what a package's trees may use (`shelfbot check-package` checks them against it).
+pub const STORE_NODES: &[(&str, &[&str])] = &[
+    ("NavigateTo", &["robot", "from", "goal"]),
+    ("PickUp", &["robot", "item", "at"]),
+    ("PutDown", &["robot", "item", "at"]),
+    ("Realign", &["robot", "item", "at"]),
+    ("ScanRow", &["robot", "row"]),
+];
+
+/// The ports of store node `id` (none for an unknown one).
+fn ports(id: &str) -> &'static [&'static str] {
+    STORE_NODES
+        .iter()
+        .find(|(n, _)| *n == id)
+        .map_or(&[], |(_, p)| *p)
+}
+
+/// Registers `NavigateTo`, `PickUp`, `PutDown`, `Realign` and `ScanRow` ([`STORE_NODES`]) on
+/// `factory`, all on the shared context.
 pub fn register_store_nodes(factory: &mut Factory, ctx: &Shared) {
-    register_skill(
-        factory,
-        ctx,
-        "NavigateTo",
-        &["robot", "from", "goal"],
-        NavigateTo,
-    );
-    register_skill(factory, ctx, "PickUp", &["robot", "item", "at"], PickUp);
-    register_skill(factory, ctx, "PutDown", &["robot", "item", "at"], PutDown);
-    register_skill(factory, ctx, "Realign", &["robot", "item", "at"], Realign);
+    register_skill(factory, ctx, "NavigateTo", NavigateTo);
+    register_skill(factory, ctx, "PickUp", PickUp);
+    register_skill(factory, ctx, "PutDown", PutDown);
+    register_skill(factory, ctx, "Realign", Realign);
     let c = ctx.clone();
-    factory.register_sync_action("ScanRow", &["robot", "row"], move |p| {
+    factory.register_sync_action("ScanRow", ports("ScanRow"), move |p| {
         let row = p.get::<String>("row")?;
         scan_row(&c, &row)
     });
 }
 
-/// Registers `skill` as node `id` with `ports`: every instance fresh stages on the shared
+/// Registers stand-ins for the [`STORE_NODES`] (same IDs and ports, each succeeding after
+/// one running tick): a factory that builds the store's trees without a robot, for checks.
+///
+/// ```
+/// use shelfbot::skills::bt::Factory;
+/// let mut f = Factory::with_builtins();
+/// shelfbot::skills::store::register_store_stand_ins(&mut f);
+/// assert!(f.is_registered("PickUp"));
+/// ```
+pub fn register_store_stand_ins(factory: &mut Factory) {
+    use crate::skills::bt::{testing::Scripted, NodeKind, Registration};
+    for (id, ports) in STORE_NODES {
+        factory.register(
+            id,
+            Registration::new(NodeKind::Action, Some(ports), |_| {
+                Ok(Box::new(Scripted::new([Status::Running, Status::Success])))
+            }),
+        );
+    }
+}
+
+/// Registers `skill` as node `id` with its [`STORE_NODES`] ports: every instance fresh stages on the shared
 /// context.
 fn register_skill<K: Skill + Copy + 'static>(
     factory: &mut Factory,
     ctx: &Shared,
     id: &'static str,
-    ports: &[&str],
     skill: K,
 ) {
     let c = ctx.clone();
-    factory.register_stateful(id, ports, move |_| {
+    factory.register_stateful(id, ports(id), move |_| {
         Ok(SkillNode {
             skill,
             s: Staged::new(c.clone(), id),

@@ -1,10 +1,11 @@
 ; shelfbot store domain: a mobile manipulator keeps a store's shelves in order.
 ;
-; One domain covers the four anomaly types of Co-AD (the pipeline writes the goal):
+; One domain covers the anomaly types of anomalies.yaml (its goal templates write the goal):
 ;   misplaced      (item-at ?i ?row-of-its-group) or (item-at ?i ?buffer)
 ;   out-of-stock   (item-at ?stock ?vacant-row) for stock items from the backroom buffer
 ;   misalignment   (aligned ?i): `realign` stands a fallen item up where it is
 ;   rearrangement  (item-at ?i ?row-of-its-group) for every item of a shuffled row
+;   gap            (item-at ?stock ?row) for stock items, one per empty slot of the gap
 ;
 ; Navigation is a `move` (a goto) between the points that matter: shelf rows, the buffer
 ; (backroom) and the robot's start point, with the travel distance as the action cost
