@@ -70,12 +70,12 @@ done
 "$BIN" kb "$tmp/store.yaml" --emit-problem >"$tmp/store-full.pddl"
 "$BIN" kb "$tmp/store.yaml" --emit-problem --relevant >"$tmp/store-relevant.pddl"
 n=$((n + 1))
-if ! "$BIN" plan domains/store.pddl "$tmp/store-relevant.pddl" --search anytime --timeout 5 \
+if ! "$BIN" plan domains/store/domain.pddl "$tmp/store-relevant.pddl" --search anytime --timeout 5 \
     --plan-file "$tmp/store.plan" >/dev/null 2>&1; then
   echo "no plan: generated store"; fail=1
-elif ! "$BIN" validate domains/store.pddl "$tmp/store-full.pddl" "$tmp/store.plan" >/dev/null; then
+elif ! "$BIN" validate domains/store/domain.pddl "$tmp/store-full.pddl" "$tmp/store.plan" >/dev/null; then
   echo "INVALID (shelfbot validate): generated store on the whole store"; fail=1
-elif ! "$PYVAL" domains/store.pddl "$tmp/store-full.pddl" "$tmp/store.plan" >"$tmp/pyval.out" 2>&1; then
+elif ! "$PYVAL" domains/store/domain.pddl "$tmp/store-full.pddl" "$tmp/store.plan" >"$tmp/pyval.out" 2>&1; then
   echo "INVALID (pyval): generated store on the whole store"; cat "$tmp/pyval.out"; fail=1
 else
   echo "ok: generated store (4 shelves, 4 anomalies), anytime plan on the whole store"

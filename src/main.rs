@@ -1,7 +1,7 @@
 //! The `shelfbot` command line: one binary, one subcommand per stage.
 
 use clap::{Parser, Subcommand};
-use shelfbot::{drivers, perception, pipeline, planner, scenario, skills};
+use shelfbot::{drivers, package, perception, pipeline, planner, scenario, skills};
 use std::process::ExitCode;
 
 /// shelfbot: keep a retail store in order with a mobile manipulator.
@@ -26,6 +26,9 @@ enum Command {
     Kb(pipeline::cli::KbArgs),
     /// Check a PDDL domain (and problem): errors and warnings with file:line:col.
     Check(planner::cli::CheckArgs),
+    /// Check an anomaly-type package (domain.pddl, trees/, anomalies.yaml): every problem
+    /// with file:line:col; exit 0 when valid, 1 otherwise.
+    CheckPackage(package::cli::CheckPackageArgs),
     /// Plan for a PDDL domain and problem.
     Plan(planner::cli::PlanArgs),
     /// Validate a plan against a domain and problem.
@@ -56,6 +59,7 @@ fn main() -> ExitCode {
         Command::Kb(a) => pipeline::cli::kb(a),
         Command::Scenario(c) => scenario::cli::run(c),
         Command::Check(a) => planner::cli::check(a),
+        Command::CheckPackage(a) => package::cli::check_package(a),
         Command::Plan(a) => planner::cli::plan(a),
         Command::Validate(a) => planner::cli::validate(a),
         Command::Perception(c) => perception::cli::run(c),

@@ -3,7 +3,7 @@
 //! item; a clean shelf gives nothing; moving the misplaced item moves the flag; runs are
 //! deterministic.
 
-use shelfbot::pipeline::perceive::{perceive, AnomalyKind, Perception};
+use shelfbot::pipeline::perceive::{perceive, Perception};
 use shelfbot::scenario::Scenario;
 use std::path::Path;
 
@@ -23,23 +23,18 @@ fn perceive_text(text: &str) -> Perception {
 }
 
 /// `(kind, row, slot, item)` of every anomaly, sorted.
-fn found(p: &Perception) -> Vec<(AnomalyKind, String, usize, Option<String>)> {
+fn found(p: &Perception) -> Vec<(String, String, usize, Option<String>)> {
     let mut v: Vec<_> = p
         .anomalies
         .iter()
-        .map(|a| (a.kind, a.row.clone(), a.slot, a.item.clone()))
+        .map(|a| (a.kind.clone(), a.row.clone(), a.slot, a.item.clone()))
         .collect();
     v.sort();
     v
 }
 
-fn one(
-    kind: AnomalyKind,
-    row: &str,
-    slot: usize,
-    item: &str,
-) -> (AnomalyKind, String, usize, Option<String>) {
-    (kind, row.into(), slot, Some(item.into()))
+fn one(kind: &str, row: &str, slot: usize, item: &str) -> (String, String, usize, Option<String>) {
+    (kind.into(), row.into(), slot, Some(item.into()))
 }
 
 /// Moves items to the backroom stock (so that the scenario stays valid when rows lose them).
@@ -55,7 +50,7 @@ fn misplaced_item_is_found_and_belongs_to_the_milk_row() {
     let p = perceive_text(&base());
     assert_eq!(
         found(&p),
-        vec![one(AnomalyKind::Misplaced, "a-top", 3, "m1")]
+        vec![one("misplaced", "a-top", 3, "m1")]
     );
     let a = &p.anomalies[0];
     assert_eq!(a.belongs_to.as_deref(), Some("a-bottom"), "{}", a.reason);
@@ -96,8 +91,8 @@ fn moving_the_misplaced_item_moves_the_flag() {
     assert_eq!(
         found(&p),
         vec![
-            one(AnomalyKind::Misplaced, "a-bottom", 6, "j4"),
-            one(AnomalyKind::Misplaced, "a-top", 1, "m7"),
+            one("misplaced", "a-bottom", 6, "j4"),
+            one("misplaced", "a-top", 1, "m7"),
         ]
     );
     for a in &p.anomalies {
@@ -119,11 +114,11 @@ fn an_empty_row_is_out_of_stock() {
     let p = perceive_text(&text);
     let f = found(&p);
     assert!(
-        f.contains(&(AnomalyKind::OutOfStock, "a-bottom".into(), 0, None)),
+        f.contains(&("out-of-stock".into(), "a-bottom".into(), 0, None)),
         "{f:?}"
     );
     assert!(
-        f.contains(&one(AnomalyKind::Misplaced, "a-top", 3, "m1")),
+        f.contains(&one("misplaced", "a-top", 3, "m1")),
         "{f:?}"
     );
     assert_eq!(f.len(), 2, "{f:?}");
@@ -148,7 +143,7 @@ fn a_row_whose_items_are_all_missing_is_out_of_stock() {
     assert!(p
         .anomalies
         .iter()
-        .any(|a| a.kind == AnomalyKind::OutOfStock && a.row == "a-bottom"));
+        .any(|a| a.kind == "out-of-stock" && a.row == "a-bottom"));
 }
 
 #[test]
@@ -161,8 +156,8 @@ fn a_lying_item_is_misaligned_and_not_misplaced() {
     assert_eq!(
         found(&p),
         vec![
-            one(AnomalyKind::Misplaced, "a-top", 3, "m1"),
-            one(AnomalyKind::Misaligned, "a-top", 5, "j5"),
+            one("misplaced", "a-top", 3, "m1"),
+            one("misaligned", "a-top", 5, "j5"),
         ],
         "{:#?}",
         p.anomalies
@@ -185,7 +180,7 @@ fn a_lying_misplaced_item_is_reported_once_as_misaligned() {
     let p = perceive_text(&text);
     assert_eq!(
         found(&p),
-        vec![one(AnomalyKind::Misaligned, "a-top", 3, "m1")]
+        vec![one("misaligned", "a-top", 3, "m1")]
     );
     // Its upright crop still looks like the milk row.
     assert_eq!(p.anomalies[0].belongs_to.as_deref(), Some("a-bottom"));
@@ -204,10 +199,10 @@ fn two_shuffled_rows_are_rearranged() {
     assert_eq!(
         found(&p),
         vec![
-            one(AnomalyKind::Rearranged, "a-top", 1, "m2"),
-            one(AnomalyKind::Rearranged, "a-top", 3, "m3"),
-            one(AnomalyKind::Rearranged, "a-top", 5, "m4"),
-            one(AnomalyKind::Rearranged, "a-top", 7, "m5"),
+            one("rearranged", "a-top", 1, "m2"),
+            one("rearranged", "a-top", 3, "m3"),
+            one("rearranged", "a-top", 5, "m4"),
+            one("rearranged", "a-top", 7, "m5"),
         ],
         "{:#?}",
         p.anomalies
@@ -227,10 +222,10 @@ fn a_minority_of_two_is_rearranged_not_misplaced() {
     assert_eq!(
         found(&p),
         vec![
-            one(AnomalyKind::Rearranged, "a-bottom", 3, "j5"),
-            one(AnomalyKind::Rearranged, "a-bottom", 6, "j6"),
-            one(AnomalyKind::Rearranged, "a-top", 3, "m1"),
-            one(AnomalyKind::Rearranged, "a-top", 5, "m7"),
+            one("rearranged", "a-bottom", 3, "j5"),
+            one("rearranged", "a-bottom", 6, "j6"),
+            one("rearranged", "a-top", 3, "m1"),
+            one("rearranged", "a-top", 5, "m7"),
         ],
         "{:#?}",
         p.anomalies

@@ -33,11 +33,11 @@ fn store_task(anomalies: usize, seed: u64) -> (ast::Domain, ast::Problem, ast::P
     .generate()
     .unwrap();
     let s = shelfbot::scenario::Scenario::from_str(&yaml, "store.yaml".as_ref()).unwrap();
-    let text = std::fs::read_to_string("domains/store.pddl").unwrap();
-    let domain = parse_domain(&text, "store.pddl").unwrap();
+    let package = shelfbot::package::Package::builtin().unwrap();
+    let domain = package.domain.clone();
     let perception = shelfbot::pipeline::perceive::perceive(&s);
     let mut kb = shelfbot::pipeline::knowledge::store_kb(&domain, &s).unwrap();
-    shelfbot::pipeline::knowledge::add_goal(&mut kb, &s, &perception).unwrap();
+    shelfbot::pipeline::knowledge::add_goal(&mut kb, &s, &perception, &package).unwrap();
     let full = kb.to_problem("full");
     let k = shelfbot::pipeline::knowledge::StoreKnowledge::new(kb, &domain, &s, "reduced");
     (domain, k.problem(), full)
@@ -184,7 +184,7 @@ fn the_cli_prints_each_improvement_and_writes_the_best_plan() {
     let plan = dir.path().join("plan.txt");
     let out = Command::cargo_bin("shelfbot")
         .unwrap()
-        .args(["plan", "domains/store.pddl"])
+        .args(["plan", "domains/store/domain.pddl"])
         .arg(&pf)
         .args(["--search", "anytime", "--timeout", "20", "--plan-file"])
         .arg(&plan)
@@ -211,7 +211,7 @@ fn the_cli_prints_each_improvement_and_writes_the_best_plan() {
     );
     let v = Command::cargo_bin("shelfbot")
         .unwrap()
-        .args(["validate", "domains/store.pddl"])
+        .args(["validate", "domains/store/domain.pddl"])
         .arg(&ff)
         .arg(&plan)
         .output()

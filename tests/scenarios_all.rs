@@ -89,10 +89,10 @@ fn the_anytime_plan_of_every_scenario_is_optimal() {
     use shelfbot::planner::{PlanOutcome, Planner, PlannerConfig};
     for path in scenario_files() {
         let (s, r) = run(&path);
-        let text = std::fs::read_to_string(s.domain_path()).unwrap();
-        let domain = shelfbot::planner::parse_domain(&text, "store.pddl").unwrap();
+        let package = pipeline::scenario_package(&s).unwrap();
+        let domain = package.domain.clone();
         let mut kb = pipeline::knowledge::store_kb(&domain, &s).unwrap();
-        pipeline::knowledge::add_goal(&mut kb, &s, &r.perception).unwrap();
+        pipeline::knowledge::add_goal(&mut kb, &s, &r.perception, &package).unwrap();
         let full = kb.to_problem("optimal");
         let opt = Planner::new(PlannerConfig::astar("lmcut"))
             .plan(&domain, &full)

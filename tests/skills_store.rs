@@ -8,7 +8,7 @@ use shelfbot::drivers::faults::Fault;
 use shelfbot::drivers::items::{ItemTracker, WorldRobot};
 use shelfbot::drivers::mock::MockRobot;
 use shelfbot::drivers::BasePose;
-use shelfbot::planner::{parse_domain, PlanStep};
+use shelfbot::planner::PlanStep;
 use shelfbot::scenario::Scenario;
 use shelfbot::skills::bt::Status;
 use shelfbot::skills::exec::{Diagnosis, FailureKind, Outcome, SkillSet};
@@ -59,14 +59,14 @@ fn run(
     steps: &[&str],
 ) -> (Option<Diagnosis>, Shared) {
     let s = Scenario::load(scenario).unwrap();
-    let text = std::fs::read_to_string("domains/store.pddl").unwrap();
-    let domain = parse_domain(&text, "store.pddl").unwrap();
+    let package = shelfbot::package::Package::builtin().unwrap();
+    let domain = package.domain.clone();
     let ctx: Shared = Rc::new(RefCell::new(StoreCtx::new(
         s.world.clone(),
         "robot",
         robot(&s.world, tracked, faults),
     )));
-    let mut skills = StoreSkills::new(ctx.clone(), &domain, Duration::from_millis(10)).unwrap();
+    let mut skills = StoreSkills::new(ctx.clone(), &domain, &package.trees, Duration::from_millis(10)).unwrap();
     for step in steps {
         let words: Vec<&str> = step.split_whitespace().collect();
         let step = PlanStep::new(words[0], &words[1..]);

@@ -94,10 +94,10 @@ fn a_mid_size_generated_store_runs_to_success_within_its_planning_budgets() {
     // hundreds of thousands of the whole store
     assert!(r.planning[0].ground_ops < 5_000, "{:?}", r.planning[0]);
     // every plan holds on the whole store
-    let text = std::fs::read_to_string(s.domain_path()).unwrap();
-    let domain = shelfbot::planner::parse_domain(&text, "store.pddl").unwrap();
+    let package = pipeline::scenario_package(&s).unwrap();
+    let domain = package.domain.clone();
     let mut kb = pipeline::knowledge::store_kb(&domain, &s).unwrap();
-    pipeline::knowledge::add_goal(&mut kb, &s, &r.perception).unwrap();
+    pipeline::knowledge::add_goal(&mut kb, &s, &r.perception, &package).unwrap();
     let steps: Vec<_> = r
         .plan
         .iter()

@@ -140,11 +140,11 @@ fn measure(path: &std::path::Path, budget: f64, reference: Option<f64>) -> anyho
 
 /// A* with LM-cut for up to `limit` seconds on the first planning task: (cost, proven).
 fn reference_cost(s: &Scenario, limit: f64) -> anyhow::Result<Option<(f64, bool)>> {
-    let text = std::fs::read_to_string(s.domain_path())?;
-    let domain = planner::parse_domain(&text, "store.pddl")?;
+    let package = pipeline::scenario_package(s)?;
+    let domain = package.domain.clone();
     let perception = pipeline::perceive::perceive(s);
     let mut kb = pipeline::knowledge::store_kb(&domain, s)?;
-    pipeline::knowledge::add_goal(&mut kb, s, &perception)?;
+    pipeline::knowledge::add_goal(&mut kb, s, &perception, &package)?;
     let knowledge = pipeline::knowledge::StoreKnowledge::new(kb, &domain, s, "reference");
     let config = PlannerConfig {
         timeout: Some(Duration::from_secs_f64(limit)),

@@ -23,7 +23,7 @@ pub(super) fn check(s: &Sources) -> (Option<Package>, Vec<Problem>) {
     let trees = trees(s, domain.as_ref(), &mut problems);
     let types = anomalies(s, domain.as_ref(), &mut problems);
     let package = match (domain, types) {
-        (Some(domain), Some(types)) => Some(Package {
+        (Some(domain), Some(types)) if problems.is_empty() => Some(Package {
             dir: s.dir.clone(),
             domain,
             trees,
@@ -51,12 +51,45 @@ fn domain(s: &Sources, problems: &mut Vec<Problem>) -> Option<Domain> {
         return None;
     }
     match crate::planner::parse_domain(text, &file) {
-        Ok(d) => Some(d),
+        Ok(d) => {
+            let missing = vocabulary_problems(&d, &file);
+            let ok = missing.is_empty();
+            problems.extend(missing);
+            ok.then_some(d)
+        }
         Err(e) => {
             problems.push(Problem::new(&file, e.line(), e.column(), e.message()));
             None
         }
     }
+}
+
+/// The facts the store writes whatever the package (the knowledge base's start state, what
+/// ScanRow observes): `(predicate, arity)`.
+pub const STORE_FACTS: &[(&str, usize)] = &[
+    ("robot-at", 2),
+    ("hand-empty", 1),
+    ("item-at", 2),
+    ("group-row", 2),
+    ("aligned", 1),
+];
+
+/// A domain must declare the predicates of [`STORE_FACTS`] with their arity.
+fn vocabulary_problems(d: &Domain, file: &str) -> Vec<Problem> {
+    STORE_FACTS
+        .iter()
+        .filter(|(p, n)| {
+            !d.predicates
+                .iter()
+                .any(|x| x.name.name == *p && x.params.len() == *n)
+        })
+        .map(|(p, n)| {
+            let m = format!(
+                "the store writes `{p}` facts ({n} argument(s)), so the domain must declare it"
+            );
+            Problem::new(file, 1, 1, m)
+        })
+        .collect()
 }
 
 /// A tree-loading error as a problem (at the start of `file` when it has no location).

@@ -24,8 +24,10 @@
 //! serde-saphyr, roxmltree, thiserror.
 
 mod check;
+pub mod cli;
 mod templates;
 
+pub use check::STORE_FACTS;
 pub use templates::{AnomalyType, Binding, VARIABLES};
 
 use crate::perception::scan::Detection;

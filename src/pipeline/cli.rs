@@ -93,7 +93,7 @@ fn print_event(e: &Event) {
         Event::StageFinished(s, ms) => println!("   {s} done in {ms:.1} ms"),
         Event::Anomaly(a) => println!(
             "   anomaly: {} in {} ({}, slot {}, score {:.3}){}",
-            a.item.as_deref().unwrap_or("vacant row"),
+            a.item.as_deref().unwrap_or("empty slots"),
             a.row,
             a.kind,
             a.slot,
