@@ -11,7 +11,7 @@
 //! cost against it (the plan-quality figure of docs/benchmarks.md; 300 there).
 
 use shelfbot::pipeline::{self, RunOptions};
-use shelfbot::planner::{self, PlanOutcome, Planner, PlannerConfig};
+use shelfbot::planner::{PlanOutcome, Planner, PlannerConfig};
 use shelfbot::scenario::generate::Store;
 use shelfbot::scenario::Scenario;
 use shelfbot::skills::exec::KnowledgeStore;
