@@ -31,16 +31,32 @@ fn check_package_exits_0_on_the_builtin_package_and_1_listing_every_problem() {
         .args(["check-package", "domains/store"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("misplaced, out-of-stock, misaligned, rearranged, gap"), "{stdout}");
+    assert!(
+        stdout.contains("misplaced, out-of-stock, misaligned, rearranged, gap"),
+        "{stdout}"
+    );
 
     let dir = tempfile::tempdir().unwrap();
     let pkg = dir.path().join("broken");
     copy_store(&pkg);
     std::fs::remove_file(pkg.join("trees/realign.xml")).unwrap();
-    edit(&pkg.join("anomalies.yaml"), "(item-at ?stock ?row)", "(item-att ?stock ?row)");
-    edit(&pkg.join("trees/move.xml"), "<NavigateTo name", "<Navigate name");
+    edit(
+        &pkg.join("anomalies.yaml"),
+        "(item-at ?stock ?row)",
+        "(item-att ?stock ?row)",
+    );
+    edit(
+        &pkg.join("trees/move.xml"),
+        "<NavigateTo name",
+        "<Navigate name",
+    );
     edit(&pkg.join("trees/pick-up.xml"), " at=\"{l}\"", "");
     let out = common::shelfbot()
         .args(["check-package"])
@@ -65,7 +81,11 @@ fn check_package_exits_0_on_the_builtin_package_and_1_listing_every_problem() {
 fn run_refuses_a_broken_package_with_located_errors() {
     let dir = tempfile::tempdir().unwrap();
     copy_store(&dir.path().join("pkg"));
-    edit(&dir.path().join("pkg/anomalies.yaml"), "factor: 1.5", "factor: big");
+    edit(
+        &dir.path().join("pkg/anomalies.yaml"),
+        "factor: 1.5",
+        "factor: big",
+    );
     let scenario = std::fs::read_to_string("scenarios/misalignment.yaml").unwrap();
     let path = dir.path().join("s.yaml");
     std::fs::write(&path, format!("package: pkg\n{scenario}")).unwrap();
@@ -79,7 +99,10 @@ fn run_refuses_a_broken_package_with_located_errors() {
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     let want = format!("{}/pkg/anomalies.yaml:17:39:", dir.path().display());
-    assert!(err.contains(&want) && err.contains("invalid floating point"), "{err}");
+    assert!(
+        err.contains(&want) && err.contains("invalid floating point"),
+        "{err}"
+    );
     assert!(!err.contains("panicked"), "{err}");
 }
 
@@ -144,10 +167,19 @@ fn a_package_written_elsewhere_runs_to_success() {
         .arg(&pkg)
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 
     let scenario = std::fs::read_to_string("scenarios/misalignment.yaml").unwrap();
-    std::fs::write(dir.path().join("s.yaml"), format!("package: toppled\n{scenario}")).unwrap();
+    std::fs::write(
+        dir.path().join("s.yaml"),
+        format!("package: toppled\n{scenario}"),
+    )
+    .unwrap();
     // from the temp folder: nothing of the repository is read at run time
     let out = common::shelfbot()
         .current_dir(dir.path())
@@ -155,13 +187,32 @@ fn a_package_written_elsewhere_runs_to_success() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(0), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/report.json")).unwrap())
             .unwrap();
     assert_eq!(report["success"], true);
     assert_eq!(report["anomalies"][0]["kind"], "toppled");
-    assert_eq!(report["corrections"][0]["reason"], "j3 has toppled over in a-top");
-    let plan: Vec<&str> = report["plan"].as_array().unwrap().iter().map(|s| s.as_str().unwrap()).collect();
-    assert_eq!(plan, ["(move robot robot-start a-top)", "(stand-up robot j3 a-top)"]);
+    assert_eq!(
+        report["corrections"][0]["reason"],
+        "j3 has toppled over in a-top"
+    );
+    let plan: Vec<&str> = report["plan"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap())
+        .collect();
+    assert_eq!(
+        plan,
+        [
+            "(move robot robot-start a-top)",
+            "(stand-up robot j3 a-top)"
+        ]
+    );
 }

@@ -48,10 +48,7 @@ fn with_stock(text: &str, stock: &str) -> String {
 #[test]
 fn misplaced_item_is_found_and_belongs_to_the_milk_row() {
     let p = perceive_text(&base());
-    assert_eq!(
-        found(&p),
-        vec![one("misplaced", "a-top", 3, "m1")]
-    );
+    assert_eq!(found(&p), vec![one("misplaced", "a-top", 3, "m1")]);
     let a = &p.anomalies[0];
     assert_eq!(a.belongs_to.as_deref(), Some("a-bottom"), "{}", a.reason);
     assert!(a.score > 0.0);
@@ -117,10 +114,7 @@ fn an_empty_row_is_out_of_stock() {
         f.contains(&("out-of-stock".into(), "a-bottom".into(), 0, None)),
         "{f:?}"
     );
-    assert!(
-        f.contains(&one("misplaced", "a-top", 3, "m1")),
-        "{f:?}"
-    );
+    assert!(f.contains(&one("misplaced", "a-top", 3, "m1")), "{f:?}");
     assert_eq!(f.len(), 2, "{f:?}");
     // The empty row has no centroid, so m1 belongs to no row.
     let m1 = p
@@ -156,8 +150,8 @@ fn a_lying_item_is_misaligned_and_not_misplaced() {
     assert_eq!(
         found(&p),
         vec![
-            one("misplaced", "a-top", 3, "m1"),
             one("misaligned", "a-top", 5, "j5"),
+            one("misplaced", "a-top", 3, "m1"),
         ],
         "{:#?}",
         p.anomalies
@@ -178,10 +172,7 @@ fn a_lying_misplaced_item_is_reported_once_as_misaligned() {
         "{ id: m1, group: milk, orientation: lying }",
     );
     let p = perceive_text(&text);
-    assert_eq!(
-        found(&p),
-        vec![one("misaligned", "a-top", 3, "m1")]
-    );
+    assert_eq!(found(&p), vec![one("misaligned", "a-top", 3, "m1")]);
     // Its upright crop still looks like the milk row.
     assert_eq!(p.anomalies[0].belongs_to.as_deref(), Some("a-bottom"));
 }

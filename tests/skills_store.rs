@@ -66,7 +66,13 @@ fn run(
         "robot",
         robot(&s.world, tracked, faults),
     )));
-    let mut skills = StoreSkills::new(ctx.clone(), &domain, &package.trees, Duration::from_millis(10)).unwrap();
+    let mut skills = StoreSkills::new(
+        ctx.clone(),
+        &domain,
+        &package.trees,
+        Duration::from_millis(10),
+    )
+    .unwrap();
     for step in steps {
         let words: Vec<&str> = step.split_whitespace().collect();
         let step = PlanStep::new(words[0], &words[1..]);

@@ -38,7 +38,12 @@ pub(super) fn check(s: &Sources) -> (Option<Package>, Vec<Problem>) {
 fn domain(s: &Sources, problems: &mut Vec<Problem>) -> Option<Domain> {
     let file = s.file("domain.pddl");
     let Some(text) = s.text("domain.pddl") else {
-        problems.push(Problem::new(&file, 1, 1, "missing: every package has a domain.pddl"));
+        problems.push(Problem::new(
+            &file,
+            1,
+            1,
+            "missing: every package has a domain.pddl",
+        ));
         return None;
     };
     let errors: Vec<Problem> = crate::planner::check_files(text, &file, None)
@@ -123,7 +128,11 @@ fn bt_problem(file: &str, e: BtError) -> Problem {
 /// `trees/*.xml`: each loads on a factory with the store nodes registered; each action of the
 /// domain has a tree; every store node's ports are set, and every `{key}` is a parameter of
 /// the tree's action (of some action, in a shared subtree).
-fn trees(s: &Sources, domain: Option<&Domain>, problems: &mut Vec<Problem>) -> Vec<(String, String)> {
+fn trees(
+    s: &Sources,
+    domain: Option<&Domain>,
+    problems: &mut Vec<Problem>,
+) -> Vec<(String, String)> {
     let files: Vec<(String, String)> = s
         .files
         .iter()
@@ -132,7 +141,10 @@ fn trees(s: &Sources, domain: Option<&Domain>, problems: &mut Vec<Problem>) -> V
         .collect();
     let mut factory = Factory::with_builtins();
     register_store_stand_ins(&mut factory);
-    let refs: Vec<(&str, &str)> = files.iter().map(|(n, t)| (n.as_str(), t.as_str())).collect();
+    let refs: Vec<(&str, &str)> = files
+        .iter()
+        .map(|(n, t)| (n.as_str(), t.as_str()))
+        .collect();
     for (i, e) in factory.register_xml_files(&refs) {
         problems.push(bt_problem(&files[i].0, e));
     }
@@ -203,7 +215,11 @@ fn port_problems(file: &str, text: &str, domain: &Domain) -> Vec<Problem> {
                         "port `{}` of `{tag}` reads `{{{key}}}`, which is not a parameter of \
                          action `{id}` (its parameters: {})",
                         a.name(),
-                        params.iter().map(|p| format!("?{p}")).collect::<Vec<_>>().join(" ")
+                        params
+                            .iter()
+                            .map(|p| format!("?{p}"))
+                            .collect::<Vec<_>>()
+                            .join(" ")
                     );
                     out.push(Problem::new(file, line, column, m));
                 }
@@ -240,14 +256,24 @@ fn anomalies(
 ) -> Option<Vec<AnomalyType>> {
     let file = s.file("anomalies.yaml");
     let Some(text) = s.text("anomalies.yaml") else {
-        problems.push(Problem::new(&file, 1, 1, "missing: every package has an anomalies.yaml"));
+        problems.push(Problem::new(
+            &file,
+            1,
+            1,
+            "missing: every package has an anomalies.yaml",
+        ));
         return None;
     };
     let parsed: AnomaliesFile = match serde_saphyr::from_str(text) {
         Ok(p) => p,
         Err(e) => {
             let (line, column) = e.location().map_or((1, 1), |l| (l.line(), l.column()));
-            problems.push(Problem::new(&file, line as usize, column as usize, e.to_string()));
+            problems.push(Problem::new(
+                &file,
+                line as usize,
+                column as usize,
+                e.to_string(),
+            ));
             return None;
         }
     };
@@ -280,7 +306,12 @@ fn anomaly_type(
     let (line, column) = loc(&spec.rule);
     let rule = spec.rule.value;
     if let Some(m) = rule.invalid() {
-        problems.push(Problem::new(file, line, column, format!("type `{name}`: {m}")));
+        problems.push(Problem::new(
+            file,
+            line,
+            column,
+            format!("type `{name}`: {m}"),
+        ));
     }
     if let Some(t) = earlier.iter().find(|t| t.rule.rule() == rule.rule()) {
         let m = format!(
@@ -291,9 +322,25 @@ fn anomaly_type(
         problems.push(Problem::new(file, line, column, m));
     }
     let domain = domain?;
-    let goal = template(file, text, domain, name, &spec.goal, flags_items(rule.rule()), problems);
+    let goal = template(
+        file,
+        text,
+        domain,
+        name,
+        &spec.goal,
+        flags_items(rule.rule()),
+        problems,
+    );
     let retract = match &spec.retract {
-        Some(r) => template(file, text, domain, name, r, flags_items(rule.rule()), problems),
+        Some(r) => template(
+            file,
+            text,
+            domain,
+            name,
+            r,
+            flags_items(rule.rule()),
+            problems,
+        ),
         None => Some(Vec::new()),
     };
     let t = AnomalyType {
@@ -350,7 +397,9 @@ fn template(
                 let (l, c) = in_file(text, at, e.line(), e.column());
                 let mut m = format!("type `{name}`: {}", e.message());
                 if !items && e.message().starts_with("undeclared variable") {
-                    m.push_str(" (this type's rule flags no item: ?item and ?home-row have no value)");
+                    m.push_str(
+                        " (this type's rule flags no item: ?item and ?home-row have no value)",
+                    );
                 }
                 problems.push(Problem::new(file, l, c, m));
             }

@@ -24,7 +24,12 @@ fn replace(s: &mut Sources, file: &str, from: &str, to: &str) {
 /// The 1-based line of the first line of `file` containing `what`.
 fn line_of(file: &str, what: &str) -> usize {
     let s = Sources::builtin();
-    s.text(file).unwrap().lines().position(|l| l.contains(what)).unwrap() + 1
+    s.text(file)
+        .unwrap()
+        .lines()
+        .position(|l| l.contains(what))
+        .unwrap()
+        + 1
 }
 
 fn one(problems: &[Problem], file: &str, line: usize, says: &str) {
@@ -42,14 +47,20 @@ fn one(problems: &[Problem], file: &str, line: usize, says: &str) {
 fn the_builtin_package_is_the_folder_and_the_papers_types_plus_gap() {
     let disk = Sources::read(Path::new("domains/store")).unwrap();
     let builtin = Sources::builtin();
-    assert_eq!(disk.files, builtin.files, "a file of domains/store/ is not compiled in");
+    assert_eq!(
+        disk.files, builtin.files,
+        "a file of domains/store/ is not compiled in"
+    );
     let p = Package::builtin().unwrap();
     let d = p.detections();
     assert_eq!(d[..4], paper_detections()[..]);
     assert_eq!(d[4].name, "gap");
     assert_eq!(d[4].rule.rule(), DetectionRule::Gaps);
     for a in &p.domain.actions {
-        assert!(p.trees.iter().any(|(f, _)| f.ends_with(&format!("trees/{}.xml", a.name.name))));
+        assert!(p
+            .trees
+            .iter()
+            .any(|(f, _)| f.ends_with(&format!("trees/{}.xml", a.name.name))));
     }
 }
 
@@ -70,13 +81,19 @@ fn ticked(action: &str, args: &[(&str, &str)]) -> Vec<(String, String)> {
         });
     }
     let p = Package::builtin().unwrap();
-    let files: Vec<(&str, &str)> = p.trees.iter().map(|(a, b)| (a.as_str(), b.as_str())).collect();
+    let files: Vec<(&str, &str)> = p
+        .trees
+        .iter()
+        .map(|(a, b)| (a.as_str(), b.as_str()))
+        .collect();
     assert!(f.register_xml_files(&files).is_empty());
     let bb = Blackboard::new();
     for (k, v) in args {
         bb.set_named(k, v.to_string());
     }
-    let mut tree = f.create_tree(action, bb, Rc::new(ManualClock::default())).unwrap();
+    let mut tree = f
+        .create_tree(action, bb, Rc::new(ManualClock::default()))
+        .unwrap();
     assert_eq!(tree.tick_once().unwrap(), Status::Success, "{action}");
     let v = seen.borrow().clone();
     v
@@ -86,7 +103,9 @@ fn ticked(action: &str, args: &[(&str, &str)]) -> Vec<(String, String)> {
 fn every_put_down_places_and_confirms_at_its_location() {
     let rli = [("r", "robot"), ("i", "m1"), ("l", "row-a")];
     let v = |x: &[(&str, &str)]| -> Vec<(String, String)> {
-        x.iter().map(|(a, b)| (a.to_string(), b.to_string())).collect()
+        x.iter()
+            .map(|(a, b)| (a.to_string(), b.to_string()))
+            .collect()
     };
     assert_eq!(
         ticked("put-down", &rli),
@@ -108,21 +127,51 @@ fn every_put_down_places_and_confirms_at_its_location() {
 #[test]
 fn an_unknown_predicate_in_a_goal_template_is_located_in_the_yaml() {
     let p = broken(|s| {
-        replace(s, "anomalies.yaml", "(and (aligned ?item)", "(and (algned ?item)")
+        replace(
+            s,
+            "anomalies.yaml",
+            "(and (aligned ?item)",
+            "(and (algned ?item)",
+        )
     });
     let line = line_of("anomalies.yaml", "(and (aligned ?item)");
     one(&p, "anomalies.yaml", line, "undeclared predicate `algned`");
-    let col = Sources::builtin().text("anomalies.yaml").unwrap().lines().nth(line - 1).unwrap().find("(and").unwrap() + 7; // 1-based, after "(and ("
+    let col = Sources::builtin()
+        .text("anomalies.yaml")
+        .unwrap()
+        .lines()
+        .nth(line - 1)
+        .unwrap()
+        .find("(and")
+        .unwrap()
+        + 7; // 1-based, after "(and ("
     assert!(p.iter().any(|x| x.column == col), "{p:?}");
     // an unbound variable for a rule that flags no item
-    let p = broken(|s| replace(s, "anomalies.yaml", "(item-at ?stock ?row)\"\n    reason: \"row {row} has a gap", "(item-at ?item ?row)\"\n    reason: \"row {row} has a gap"));
-    one(&p, "anomalies.yaml", line_of("anomalies.yaml", "has a gap") - 1, "?item and ?home-row have no value");
+    let p = broken(|s| {
+        replace(
+            s,
+            "anomalies.yaml",
+            "(item-at ?stock ?row)\"\n    reason: \"row {row} has a gap",
+            "(item-at ?item ?row)\"\n    reason: \"row {row} has a gap",
+        )
+    });
+    one(
+        &p,
+        "anomalies.yaml",
+        line_of("anomalies.yaml", "has a gap") - 1,
+        "?item and ?home-row have no value",
+    );
 }
 
 #[test]
 fn an_action_without_a_tree_is_located_at_the_action() {
     let p = broken(|s| s.files.retain(|(n, _)| n != "trees/realign.xml"));
-    one(&p, "domain.pddl", line_of("domain.pddl", "(:action realign"), "action `realign` has no tree");
+    one(
+        &p,
+        "domain.pddl",
+        line_of("domain.pddl", "(:action realign"),
+        "action `realign` has no tree",
+    );
 }
 
 #[test]
@@ -133,9 +182,17 @@ fn an_unregistered_node_and_an_unbound_port_are_located_in_the_tree() {
     let p = broken(|s| replace(s, "trees/pick-up.xml", " at=\"{l}\"", ""));
     one(&p, "trees/pick-up.xml", at, "leaves port `at` unbound");
     let p = broken(|s| replace(s, "trees/pick-up.xml", "item=\"{i}\"", "item=\"{x}\""));
-    one(&p, "trees/pick-up.xml", at, "not a parameter of action `pick-up`");
+    one(
+        &p,
+        "trees/pick-up.xml",
+        at,
+        "not a parameter of action `pick-up`",
+    );
     let p = broken(|s| replace(s, "trees/pick-up.xml", "</BehaviorTree>", "</BehaviorTre>"));
-    assert!(p[0].file.ends_with("trees/pick-up.xml") && p[0].message.contains("malformed XML"), "{p:?}");
+    assert!(
+        p[0].file.ends_with("trees/pick-up.xml") && p[0].message.contains("malformed XML"),
+        "{p:?}"
+    );
 }
 
 #[test]
@@ -150,20 +207,49 @@ fn a_yaml_typo_and_a_rule_parameter_of_the_wrong_type_are_located() {
     let line = line_of("anomalies.yaml", "rule: empty-row");
     let p = broken(|s| replace(s, "anomalies.yaml", "rule: empty-row", "rule: empty-rows"));
     one(&p, "anomalies.yaml", line, "unknown variant `empty-rows`");
-    let p = broken(|s| replace(s, "anomalies.yaml", "    goal: \"(item-at ?stock ?row)\"\n    reason: \"row {row} is", "    gaol: \"(item-at ?stock ?row)\"\n    reason: \"row {row} is"));
+    let p = broken(|s| {
+        replace(
+            s,
+            "anomalies.yaml",
+            "    goal: \"(item-at ?stock ?row)\"\n    reason: \"row {row} is",
+            "    gaol: \"(item-at ?stock ?row)\"\n    reason: \"row {row} is",
+        )
+    });
     assert!(p[0].message.contains("gaol") && p[0].line > 1, "{p:?}");
-    let p = broken(|s| replace(s, "anomalies.yaml", "rule: { gaps: { min-empty: 2 } }", "rule: empty-row"));
-    one(&p, "anomalies.yaml", line_of("anomalies.yaml", "min-empty"), "already reports type `out-of-stock`");
+    let p = broken(|s| {
+        replace(
+            s,
+            "anomalies.yaml",
+            "rule: { gaps: { min-empty: 2 } }",
+            "rule: empty-row",
+        )
+    });
+    one(
+        &p,
+        "anomalies.yaml",
+        line_of("anomalies.yaml", "min-empty"),
+        "already reports type `out-of-stock`",
+    );
 }
 
 #[test]
 fn a_domain_without_the_store_facts_is_a_problem() {
-    let p = broken(|s| replace(s, "domain.pddl", "(aligned ?i - item)", "(standing ?i - item)"));
+    let p = broken(|s| {
+        replace(
+            s,
+            "domain.pddl",
+            "(aligned ?i - item)",
+            "(standing ?i - item)",
+        )
+    });
     assert!(p.iter().any(|x| x.message.contains("`aligned`")), "{p:?}");
 }
 
 /// Characters that matter to the three languages.
-const NOISE: &[char] = &['(', ')', '?', '"', '\'', ':', '{', '}', '<', '>', '/', '-', '\n', ' ', 'a', '1', '#', '[', ']', '='];
+const NOISE: &[char] = &[
+    '(', ')', '?', '"', '\'', ':', '{', '}', '<', '>', '/', '-', '\n', ' ', 'a', '1', '#', '[',
+    ']', '=',
+];
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(96))]

@@ -1054,7 +1054,14 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
             let rows: Vec<ShelfRow> =
                 serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
             let d = a.localise.detector()?;
-            let seen = scan(&img, &rows, Boxes::Detect(&d), enc.as_ref(), &rule, &paper_detections())?;
+            let seen = scan(
+                &img,
+                &rows,
+                Boxes::Detect(&d),
+                enc.as_ref(),
+                &rule,
+                &paper_detections(),
+            )?;
             (seen, d.name())
         }
         (None, Some(p)) => {
@@ -1064,7 +1071,14 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
                 serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
             let (rows, given) = localised_rows(&img, &Localisation::GroundTruth(boxes))?;
             (
-                scan(&img, &rows, Boxes::Given(&given), enc.as_ref(), &rule, &paper_detections())?,
+                scan(
+                    &img,
+                    &rows,
+                    Boxes::Given(&given),
+                    enc.as_ref(),
+                    &rule,
+                    &paper_detections(),
+                )?,
                 "ground-truth",
             )
         }
@@ -1072,7 +1086,14 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
             let d = a.localise.detector()?;
             let (rows, given) = localised_rows(&img, &Localisation::from_detector(&d)?)?;
             (
-                scan(&img, &rows, Boxes::Given(&given), enc.as_ref(), &rule, &paper_detections())?,
+                scan(
+                    &img,
+                    &rows,
+                    Boxes::Given(&given),
+                    enc.as_ref(),
+                    &rule,
+                    &paper_detections(),
+                )?,
                 d.name(),
             )
         }

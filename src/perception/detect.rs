@@ -254,7 +254,14 @@ pub fn detect_row_anomalies(
     rule: &Rule,
 ) -> Result<Vec<RowResult>, PerceptionError> {
     let (rows, given) = localised_rows(image, localisation)?;
-    let seen = scan(image, &rows, Boxes::Given(&given), encoder, rule, &paper_detections())?;
+    let seen = scan(
+        image,
+        &rows,
+        Boxes::Given(&given),
+        encoder,
+        rule,
+        &paper_detections(),
+    )?;
     tracing::debug!(anomalies = seen.anomalies.len(), "image scanned");
     Ok(seen
         .rows

@@ -63,7 +63,11 @@ pub enum DetectionRule {
 /// assert_eq!(r.rule(), DetectionRule::Gaps);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case", rename_all_fields = "kebab-case", deny_unknown_fields)]
+#[serde(
+    rename_all = "kebab-case",
+    rename_all_fields = "kebab-case",
+    deny_unknown_fields
+)]
 pub enum RuleSpec {
     /// [`DetectionRule::AppearanceOutlier`] (its statistic is the run's concept [`Rule`]).
     AppearanceOutlier,
@@ -154,7 +158,12 @@ pub fn paper_detections() -> Vec<Detection> {
     vec![
         Detection::new("misplaced", RuleSpec::AppearanceOutlier),
         Detection::new("out-of-stock", RuleSpec::EmptyRow),
-        Detection::new("misaligned", RuleSpec::AspectOutlier { factor: MISALIGNED_FACTOR }),
+        Detection::new(
+            "misaligned",
+            RuleSpec::AspectOutlier {
+                factor: MISALIGNED_FACTOR,
+            },
+        ),
         Detection::new(
             "rearranged",
             RuleSpec::TwoClusters {
@@ -178,7 +187,9 @@ impl Rules {
     fn new(ds: &[Detection]) -> Self {
         let mut r = Rules::default();
         for d in ds {
-            r.names.entry(d.rule.rule()).or_insert_with(|| d.name.clone());
+            r.names
+                .entry(d.rule.rule())
+                .or_insert_with(|| d.name.clone());
             match d.rule {
                 RuleSpec::AspectOutlier { factor } => r.factor = r.factor.or(Some(factor)),
                 RuleSpec::TwoClusters { ratio, min_items } => {
@@ -625,7 +636,14 @@ fn belongs(
 }
 
 /// Why an item was flagged, in words.
-fn reason(d: &Det, kind: DetectionRule, row: &str, j: &Judged, rules: &Rules, place: &str) -> String {
+fn reason(
+    d: &Det,
+    kind: DetectionRule,
+    row: &str,
+    j: &Judged,
+    rules: &Rules,
+    place: &str,
+) -> String {
     let name = d
         .item
         .clone()
@@ -816,4 +834,91 @@ fn with_gaps(
         }
     }
     by_row.into_iter().flatten().chain(rest).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::perception::JointHistogram;
+
+    /// Grey packages in the given slots of one 8-slot row (`red`: that slot's is red).
+    fn shelf(slots: &[usize], red: Option<usize>) -> (RgbImage, Vec<(usize, BBox)>) {
+        let mut img = RgbImage::from_pixel(400, 60, image::Rgb([255, 255, 255]));
+        let boxes: Vec<(usize, BBox)> = slots
+            .iter()
+            .map(|&s| {
+                let b = BBox {
+                    x: 5 + 45 * s as u32,
+                    y: 10,
+                    w: 30,
+                    h: 40,
+                };
+                (s, b)
+            })
+            .collect();
+        for (s, b) in &boxes {
+            let c = if Some(*s) == red {
+                [200, 20, 20]
+            } else {
+                [90, 90, 90]
+            };
+            for y in b.y..b.y + b.h {
+                for x in b.x..b.x + b.w {
+                    img.put_pixel(x, y, image::Rgb(c));
+                }
+            }
+        }
+        (img, boxes)
+    }
+
+    fn run(slots: &[usize], red: Option<usize>, d: &[Detection]) -> Vec<Anomaly> {
+        let (img, boxes) = shelf(slots, red);
+        let rows = [ShelfRow {
+            id: "r".into(),
+            geometry: None,
+            records: vec![None; 8],
+        }];
+        let rule = Rule {
+            max_flags: Some(1),
+            ..Rule::default()
+        };
+        scan(
+            &img,
+            &rows,
+            Boxes::Given(&[boxes]),
+            &JointHistogram::default(),
+            &rule,
+            d,
+        )
+        .unwrap()
+        .anomalies
+    }
+
+    #[test]
+    fn the_gaps_rule_flags_runs_of_empty_slots_between_products() {
+        let gaps = [Detection::new("gap", RuleSpec::Gaps { min_empty: 2 })];
+        // slots 2-3 empty between products, slot 6 alone, slot 7 at the end
+        let a = run(&[0, 1, 4, 5, 7], None, &gaps);
+        assert_eq!(a.len(), 1, "{a:?}");
+        assert_eq!(
+            (a[0].kind.as_str(), a[0].slot, a[0].empty_slots),
+            ("gap", 2, Some(2))
+        );
+        assert_eq!(a[0].item, None);
+        let wide = [Detection::new("gap", RuleSpec::Gaps { min_empty: 3 })];
+        assert!(run(&[0, 1, 4, 5, 7], None, &wide).is_empty());
+        assert_eq!(run(&[0, 4], None, &gaps)[0].empty_slots, Some(3));
+    }
+
+    #[test]
+    fn only_the_listed_rules_run_and_report_under_their_names() {
+        let (slots, red) = (&[0, 1, 2, 3, 4][..], Some(2));
+        let all = run(slots, red, &paper_detections());
+        assert_eq!(all.len(), 1, "{all:?}");
+        assert_eq!((all[0].kind.as_str(), all[0].slot), ("misplaced", 2));
+        let renamed = [Detection::new("odd-one-out", RuleSpec::AppearanceOutlier)];
+        assert_eq!(run(slots, red, &renamed)[0].kind, "odd-one-out");
+        let none = [Detection::new("gap", RuleSpec::Gaps { min_empty: 1 })];
+        assert!(run(slots, red, &none).is_empty());
+    }
 }

@@ -221,7 +221,8 @@ impl Goals<'_> {
 
     fn add(&mut self, atoms: &[Atom], b: &Binding) -> Result<(), KbError> {
         for (p, args) in atoms.iter().filter_map(|a| b.fact(a)) {
-            self.kb.add_goal(Fact::new(&p, args.iter().map(String::as_str)), true)?;
+            self.kb
+                .add_goal(Fact::new(&p, args.iter().map(String::as_str)), true)?;
         }
         Ok(())
     }
@@ -237,7 +238,8 @@ impl Goals<'_> {
         }
         let mut b = Binding::new().with("row", &a.row).with("item", &item);
         for (p, args) in t.retract.iter().filter_map(|x| b.fact(x)) {
-            self.kb.remove_fact(&Fact::new(&p, args.iter().map(String::as_str)));
+            self.kb
+                .remove_fact(&Fact::new(&p, args.iter().map(String::as_str)));
         }
         let (to, why) = if t.uses("home-row") {
             self.home_row(t, a)
@@ -288,7 +290,8 @@ impl Goals<'_> {
         for i in stock {
             let b = Binding::new().with("row", &a.row).with("stock", &i);
             for (p, args) in t.retract.iter().filter_map(|x| b.fact(x)) {
-                self.kb.remove_fact(&Fact::new(&p, args.iter().map(String::as_str)));
+                self.kb
+                    .remove_fact(&Fact::new(&p, args.iter().map(String::as_str)));
             }
             self.add(&t.goal, &b)?;
             let why = format!("{what}: restock {group} from the backroom");

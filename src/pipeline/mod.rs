@@ -263,7 +263,10 @@ fn run_stages(
 /// The scenario's anomaly-type package: the folder its `domain:` names, or the built-in one.
 pub fn scenario_package(scenario: &Scenario) -> Result<crate::package::Package, PipelineError> {
     let domain = scenario.spec.domain.as_deref();
-    Ok(crate::package::Package::for_scenario(&scenario.path, domain)?)
+    Ok(crate::package::Package::for_scenario(
+        &scenario.path,
+        domain,
+    )?)
 }
 
 /// Perception of the scenario's shelves for the package's anomaly types, each anomaly

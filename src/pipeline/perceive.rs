@@ -25,8 +25,8 @@ pub use crate::report::Perception;
 use crate::scenario::Scenario;
 use crate::world::Orientation;
 
-pub use crate::perception::scan::{Anomaly, DetectedItem, DetectionRule, RowPerception};
 use crate::perception::scan::{paper_detections, Detection};
+pub use crate::perception::scan::{Anomaly, DetectedItem, DetectionRule, RowPerception};
 
 /// Pixels per metre of the rendered shelf (a 0.07 m wide carton is 45 px wide).
 pub const PX_PER_M: f64 = 640.0;

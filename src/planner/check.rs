@@ -464,7 +464,11 @@ fn domain_checker(d: &Domain) -> Checker<'_> {
 
 /// The meaning errors of a condition on its own (a goal template) against `d`, its free
 /// variables typed by `scope`.
-pub(crate) fn condition_errors(d: &Domain, c: &Condition, scope: &[(String, TypeRef)]) -> Vec<Diag> {
+pub(crate) fn condition_errors(
+    d: &Domain,
+    c: &Condition,
+    scope: &[(String, TypeRef)],
+) -> Vec<Diag> {
     let mut ch = Checker::new(d);
     let before = ch.diags.len();
     for (_, t) in scope {

@@ -99,7 +99,12 @@ pub fn parse_condition(
     let c = parse::condition_text(source).map_err(|e| vec![e.into_public(&sf)])?;
     let scope: Vec<(String, ast::TypeRef)> = vars
         .iter()
-        .map(|(n, t)| (n.to_ascii_lowercase(), ast::TypeRef::Named(ast::Ident::new(*t))))
+        .map(|(n, t)| {
+            (
+                n.to_ascii_lowercase(),
+                ast::TypeRef::Named(ast::Ident::new(*t)),
+            )
+        })
         .collect();
     let errors = check::condition_errors(domain, &c, &scope);
     if errors.is_empty() {

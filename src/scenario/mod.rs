@@ -157,7 +157,6 @@ impl Scenario {
             world,
         })
     }
-
 }
 
 fn invalid<T>(path: &Path, id: &serde_saphyr::Spanned<T>, message: String) -> ScenarioError {

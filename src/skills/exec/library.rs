@@ -381,4 +381,3 @@ impl SkillSet for ScriptedSkills {
         Ok(!self.unrecoverable.contains(&kind))
     }
 }
-
