@@ -16,7 +16,7 @@ fn from_run(p: &Perception) -> Found {
         .iter()
         .map(|a| {
             (
-                format!("{:?}", a.kind),
+                a.kind.clone(),
                 a.row.clone(),
                 a.slot,
                 a.item.clone(),
@@ -28,20 +28,13 @@ fn from_run(p: &Perception) -> Found {
 }
 
 fn from_detect_json(j: &serde_json::Value) -> Found {
-    let kind = |k: &str| match k {
-        "misplaced" => "Misplaced",
-        "out-of-stock" => "OutOfStock",
-        "misaligned" => "Misaligned",
-        "rearranged" => "Rearranged",
-        other => panic!("unknown kind {other}"),
-    };
     let mut v: Found = j["anomalies"]
         .as_array()
         .unwrap()
         .iter()
         .map(|a| {
             (
-                kind(a["kind"].as_str().unwrap()).to_string(),
+                a["kind"].as_str().unwrap().to_string(),
                 a["row"].as_str().unwrap().to_string(),
                 a["slot"].as_u64().unwrap() as usize,
                 a["item"].as_str().map(str::to_string),
@@ -94,7 +87,7 @@ fn run_detect_and_scan_row_agree_on_the_same_image() {
                 |r: &shelfbot::pipeline::perceive::RowPerception| -> Vec<(usize, Option<String>)> {
                     r.boxes
                         .iter()
-                        .map(|b| (b.slot, b.flagged.map(|k| format!("{k:?}"))))
+                        .map(|b| (b.slot, b.flagged.clone()))
                         .collect()
                 };
             assert_eq!(
