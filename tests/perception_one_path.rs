@@ -14,14 +14,7 @@ fn from_run(p: &Perception) -> Found {
     let mut v: Found = p
         .anomalies
         .iter()
-        .map(|a| {
-            (
-                a.kind.clone(),
-                a.row.clone(),
-                a.slot,
-                a.item.clone(),
-            )
-        })
+        .map(|a| (a.kind.clone(), a.row.clone(), a.slot, a.item.clone()))
         .collect();
     v.sort();
     v

@@ -331,8 +331,8 @@ struct Judged {
     reference: f64,
 }
 
-/// Scans a shelf image: the four anomaly rules, `belongs_to` and per-item scores for every
-/// row.
+/// Scans a shelf image: the rules `detections` lists (each reported under its type's name),
+/// `belongs_to` and per-item scores for every row.
 ///
 /// Errors: an empty image, a box outside the image, a detector or encoder failure.
 ///
