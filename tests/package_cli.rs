@@ -78,32 +78,75 @@ fn check_package_exits_0_on_the_builtin_package_and_1_listing_every_problem() {
 }
 
 #[test]
-fn run_refuses_a_broken_package_with_located_errors() {
-    let dir = tempfile::tempdir().unwrap();
-    copy_store(&dir.path().join("pkg"));
-    edit(
-        &dir.path().join("pkg/anomalies.yaml"),
-        "factor: 1.5",
-        "factor: big",
-    );
+fn run_refuses_each_kind_of_broken_package_with_located_errors() {
     let scenario = std::fs::read_to_string("scenarios/misalignment.yaml").unwrap();
-    let path = dir.path().join("s.yaml");
-    std::fs::write(&path, format!("package: pkg\n{scenario}")).unwrap();
-    let out = common::shelfbot()
-        .arg("run")
-        .arg(&path)
-        .arg("--out")
-        .arg(dir.path().join("out"))
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&out.stderr);
-    let want = format!("{}/pkg/anomalies.yaml:17:39:", dir.path().display());
-    assert!(
-        err.contains(&want) && err.contains("invalid floating point"),
-        "{err}"
-    );
-    assert!(!err.contains("panicked"), "{err}");
+    // (file, from, to, where the error must point, what it must say)
+    let cases = [
+        (
+            "anomalies.yaml",
+            "(item-at ?stock ?row)",
+            "(item-att ?stock ?row)",
+            "anomalies.yaml:14:13:",
+            "undeclared predicate `item-att`",
+        ),
+        (
+            "trees/realign.xml",
+            "ID=\"realign\"",
+            "ID=\"stand-up\"",
+            "domain.pddl:68:12:",
+            "action `realign` has no tree",
+        ),
+        (
+            "trees/move.xml",
+            "<NavigateTo name",
+            "<Navigate name",
+            "trees/move.xml:4:5:",
+            "unknown node `Navigate`",
+        ),
+        (
+            "trees/pick-up.xml",
+            " at=\"{l}\"",
+            "",
+            "trees/pick-up.xml:5:5:",
+            "leaves port `at` unbound",
+        ),
+        (
+            "anomalies.yaml",
+            "retract:",
+            "retracts:",
+            "anomalies.yaml:18:5:",
+            "unknown field `retracts`",
+        ),
+        (
+            "anomalies.yaml",
+            "factor: 1.5",
+            "factor: big",
+            "anomalies.yaml:17:39:",
+            "invalid floating point",
+        ),
+    ];
+    for (file, from, to, at, says) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        copy_store(&dir.path().join("pkg"));
+        edit(&dir.path().join("pkg").join(file), from, to);
+        let path = dir.path().join("s.yaml");
+        std::fs::write(&path, format!("package: pkg\n{scenario}")).unwrap();
+        let out = common::shelfbot()
+            .arg("run")
+            .arg(&path)
+            .arg("--out")
+            .arg(dir.path().join("out"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{file}: {err}");
+        let want = format!("{}/pkg/{at}", dir.path().display());
+        assert!(
+            err.contains(&want) && err.contains(says),
+            "{file}: no `{want}` `{says}` in\n{err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
 }
 
 /// Someone else's package: a domain of its own (no capacity, no costs) whose fallen items are

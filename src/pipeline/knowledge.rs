@@ -2,7 +2,9 @@
 //!
 //! What the robot knows a priori (the store's prior knowledge): the locations (rows, the
 //! buffer, its start), which product group each row is meant for, where every item stands.
-//! What perception adds: which items are out of context and where each one belongs.
+//! What perception adds: which items are out of context and where each one belongs. The goal
+//! comes from the package: each anomaly's type has a goal template ([`add_goal`] binds it);
+//! this module knows the variables, not the types.
 
 use super::perceive::Anomaly;
 use crate::kb::{Fact, KbError, KnowledgeBase};
