@@ -544,3 +544,85 @@ impl KnowledgeStore for StoreKnowledge<'_> {
         self.revise_goals().map_err(k)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn perception(anomalies: Vec<Anomaly>) -> Perception {
+        Perception {
+            rows: Vec::new(),
+            anomalies,
+            encoder: String::new(),
+            detector: String::new(),
+            error: None,
+            image: None,
+            scanned: Vec::new(),
+        }
+    }
+
+    fn anomaly(kind: &str, row: &str, item: Option<&str>, empty: Option<usize>) -> Anomaly {
+        Anomaly {
+            kind: kind.into(),
+            row: row.into(),
+            slot: 2,
+            item: item.map(String::from),
+            score: 0.0,
+            belongs_to: None,
+            reason: String::new(),
+            empty_slots: empty,
+        }
+    }
+
+    /// The goal facts `add_goal` writes for `anomalies` on `scenarios/gap.yaml`, with a third
+    /// milk carton in the backroom.
+    fn goal_of(anomalies: Vec<Anomaly>) -> (Vec<String>, Vec<Correction>, KnowledgeBase) {
+        let text = std::fs::read_to_string("scenarios/gap.yaml")
+            .unwrap()
+            .replace("stock: [j8, m7, m8]", "stock: [j8, m7, m8, m6x]")
+            .replace(
+                "  - { id: m8, group: milk }",
+                "  - { id: m8, group: milk }\n  - { id: m6x, group: milk }",
+            );
+        let s = Scenario::from_str(&text, "gap.yaml".as_ref()).unwrap();
+        let p = Package::builtin().unwrap();
+        let mut kb = store_kb(&p.domain, &s).unwrap();
+        let c = add_goal(&mut kb, &s, &perception(anomalies), &p).unwrap();
+        (kb.goal().iter().map(|g| g.to_string()).collect(), c, kb)
+    }
+
+    #[test]
+    fn a_stock_template_is_written_once_per_empty_slot_of_the_gap() {
+        let (goal, c, _) = goal_of(vec![anomaly("gap", "a-bottom", None, Some(2))]);
+        assert_eq!(goal, ["(item-at m7 a-bottom)", "(item-at m8 a-bottom)"]);
+        assert_eq!(
+            c[0].reason,
+            "row a-bottom has a gap: restock milk from the backroom"
+        );
+        assert_eq!(
+            (c[0].from.as_str(), c[0].to.as_str()),
+            ("buffer", "a-bottom")
+        );
+        // out-of-stock covers the whole row: every milk carton of the backroom
+        let (goal, _, _) = goal_of(vec![anomaly("out-of-stock", "a-bottom", None, None)]);
+        assert_eq!(goal.len(), 3, "{goal:?}");
+    }
+
+    #[test]
+    fn retracted_facts_leave_the_kb_and_unknown_types_are_left_alone() {
+        let (goal, c, kb) = goal_of(vec![
+            anomaly("misaligned", "a-top", Some("j3"), None),
+            anomaly("no-such-type", "a-top", Some("j1"), None),
+            anomaly("misplaced", "a-top", None, None),
+        ]);
+        assert_eq!(goal, ["(aligned j3)", "(item-at j3 a-top)"]);
+        let aligned: Vec<String> = kb.facts_of("aligned").map(|f| f.to_string()).collect();
+        assert!(
+            !aligned.contains(&"(aligned j3)".to_string()),
+            "{aligned:?}"
+        );
+        assert!(aligned.contains(&"(aligned j1)".to_string()), "{aligned:?}");
+        assert_eq!(c.len(), 1);
+        assert!(c[0].reason.contains("stand it up"), "{c:?}");
+    }
+}
