@@ -2,17 +2,21 @@
 //!
 //! [`scan`] is what `shelfbot run`, the `ScanRow` skill during execution, `perception detect`
 //! and the tests call: boxes (found by a [`Detector`] inside the rows' geometry, or given),
-//! mapped to slots, crops embedded in one batch, then one rule per anomaly type (constants in
-//! [`super::anomaly_types`]):
-//! - **out-of-stock**: a row on which no product is detected (slot 0, no item);
-//! - **misaligned**: a box whose width/height is more than 1.5 times above or below the row's
-//!   median (the shelf's median for rows of fewer than 3 boxes); its crop is turned upright
-//!   before embedding, and it is never also reported as misplaced or rearranged;
-//! - **rearranged**: a row whose embeddings split into two average-linkage clusters, each of 2
-//!   or more items, more than 4 times further apart than items within a cluster; every item
-//!   of the minority is flagged (on a tie, the cluster that is nearer another row's centroid);
-//! - **misplaced**: the concept outlier [`Rule`] (the pipeline's:
-//!   [`super::config::PerceptionConfig::pipeline`]) in a row that is not rearranged.
+//! mapped to slots, crops embedded in one batch, then the detection rules the caller lists
+//! ([`Detection`]: a rule of this library under an anomaly type's name, as a package's
+//! `anomalies.yaml` gives them; defaults in [`super::anomaly_types`]):
+//! - **empty-row**: a row on which no product is detected (slot 0, no item);
+//! - **aspect-outlier**: a box whose width/height is more than `factor` (1.5) times above or
+//!   below the row's median (the shelf's median for rows of fewer than 3 boxes); its crop is
+//!   turned upright before embedding, and it is never also reported by the appearance rules;
+//! - **two-clusters**: a row whose embeddings split into two average-linkage clusters, each of
+//!   `min-items` (2) or more items, more than `ratio` (2.7) times further apart than items
+//!   within a cluster; every item of the minority is flagged (on a tie, the cluster that is
+//!   nearer another row's centroid);
+//! - **appearance-outlier**: the concept outlier [`Rule`] (the pipeline's:
+//!   [`super::config::PerceptionConfig::pipeline`]) in a row that two-clusters did not flag;
+//! - **gaps**: a run of at least `min-empty` slots without a box between two products of a
+//!   row (its first slot, no item, `empty_slots` set).
 //!
 //! `belongs_to` is the other row whose unflagged items' centroid is nearest the flagged item's
 //! embedding, when that distance is within 4 times that row's spread and below the distance to
