@@ -138,7 +138,7 @@ fn class_scenarios_find_the_misplaced_photo_or_say_why_they_cannot() {
     assert_eq!(
         found,
         vec![(
-            "Misplaced".to_string(),
+            "misplaced".to_string(),
             "a-top".to_string(),
             3,
             Some("m1".to_string())

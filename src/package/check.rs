@@ -360,10 +360,11 @@ fn anomaly_type(
 }
 
 /// Where position `(line, column)` of a template written at `at` in the YAML text is in the
-/// file (a quoted scalar starts one column after its quote).
+/// file (a quoted scalar starts one column after its quote; the later lines of a block
+/// scalar are indented as its first).
 fn in_file(text: &str, at: (usize, usize), line: usize, column: usize) -> (usize, usize) {
     if line > 1 {
-        return (at.0 + line - 1, column);
+        return (at.0 + line - 1, column + at.1 - 1);
     }
     let quoted = text
         .lines()

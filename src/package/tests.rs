@@ -164,6 +164,16 @@ fn an_unknown_predicate_in_a_goal_template_is_located_in_the_yaml() {
 }
 
 #[test]
+fn a_template_error_in_a_block_scalar_is_located_in_the_file() {
+    let from = "    goal: \"(and (aligned ?item) (item-at ?item ?row))\"";
+    let to = "    goal: |\n      (and (aligned ?item)\n           (item-att ?item ?row))";
+    let p = broken(|s| replace(s, "anomalies.yaml", from, to));
+    let line = line_of("anomalies.yaml", "(and (aligned ?item)") + 2;
+    one(&p, "anomalies.yaml", line, "undeclared predicate `item-att`");
+    assert_eq!(p[0].column, 13, "{p:?}");
+}
+
+#[test]
 fn an_action_without_a_tree_is_located_at_the_action() {
     let p = broken(|s| s.files.retain(|(n, _)| n != "trees/realign.xml"));
     one(
