@@ -169,7 +169,12 @@ fn a_template_error_in_a_block_scalar_is_located_in_the_file() {
     let to = "    goal: |\n      (and (aligned ?item)\n           (item-att ?item ?row))";
     let p = broken(|s| replace(s, "anomalies.yaml", from, to));
     let line = line_of("anomalies.yaml", "(and (aligned ?item)") + 2;
-    one(&p, "anomalies.yaml", line, "undeclared predicate `item-att`");
+    one(
+        &p,
+        "anomalies.yaml",
+        line,
+        "undeclared predicate `item-att`",
+    );
     assert_eq!(p[0].column, 13, "{p:?}");
 }
 
