@@ -48,7 +48,7 @@ const STRIPS: &str = "(define (domain s)
 fn strips_parses() {
     let d = parse_domain(STRIPS, "t.pddl").unwrap();
     assert_eq!(d.name, "s");
-    assert_eq!(d.requirements, vec!["strips"]);
+    assert_eq!(d.requirements, vec![shelfbot::planner::ast::Ident::new("strips")]);
     assert_eq!(d.actions[0].name.name, "a");
     roundtrip(STRIPS);
 }
@@ -79,13 +79,31 @@ fn typing_parses() {
     roundtrip(TYPED);
 }
 
+/// An undeclared type of a parameter leaves the variable without objects (a warning, as Fast
+/// Downward's translator accepts it); of a constant it is an error.
 #[test]
 fn typing_undeclared_type_is_located() {
-    let e = err(&TYPED.replace(
+    let src = TYPED.replace(
         "?b - block ?s - surface)\n    :effect",
         "?b - blok ?s - surface)\n    :effect",
-    ));
-    assert_at(&e, 6, 23, "undeclared type `blok`");
+    );
+    let w = warning_at(&src, "undeclared type `blok`");
+    assert_eq!((w.line(), w.column()), (6, 23), "{w}");
+    let e = err(&TYPED.replace("(:types", "(:constants k - blok)\n  (:types"));
+    assert_at(&e, 3, 19, "undeclared type `blok`");
+}
+
+/// The one warning of `src` whose message contains `msg` (and no error at all).
+fn warning_at(src: &str, msg: &str) -> PddlError {
+    parse_domain(src, "t.pddl").unwrap();
+    let diags = check_files(src, "t.pddl", None);
+    assert!(diags.iter().all(|d| d.is_warning()), "{diags:?}");
+    let mut w: Vec<_> = diags
+        .into_iter()
+        .filter(|d| d.message().contains(msg))
+        .collect();
+    assert_eq!(w.len(), 1, "no single warning `{msg}`");
+    w.remove(0)
 }
 
 const NEG: &str = "(define (domain n)
@@ -189,19 +207,31 @@ fn case_insensitive_and_tight_spacing() {
 fn wrong_arity_and_duplicates_are_located() {
     let e = err(&STRIPS.replace(":precondition (p ?x)", ":precondition (p ?x ?x)"));
     assert_at(&e, 6, 20, "predicate `p` takes 1 argument, found 2");
-    let e = err(&STRIPS.replace("(q ?x))", "(p ?x))"));
-    assert_at(&e, 3, 24, "predicate `p` is declared twice");
+    // with another number of parameters a predicate declared twice is an error; with the
+    // same number, a warning (the last declaration holds, as in Fast Downward)
+    let e = err(&STRIPS.replace("(q ?x))", "(q ?x) (p ?x ?y))"));
+    assert_at(&e, 3, 31, "predicate `p` is declared twice, with 1 and 2 parameters");
+    let w = warning_at(
+        &STRIPS.replace("(q ?x))", "(q ?x) (p ?y))"),
+        "predicate `p` is declared twice",
+    );
+    assert_eq!((w.line(), w.column()), (3, 31), "{w}");
 }
 
 #[test]
 fn argument_of_wrong_type_is_located() {
-    let e = err(&CONSTANTS
-        .replace("(:types room)", "(:types room car)")
-        .replace(
-            "(:constants hall kitchen - room)",
-            "(:constants hall - room kitchen - car)",
-        ));
-    assert_at(&e, 9, 17, "argument `kitchen` of type `car` does not fit");
+    // Fast Downward's translator does not type atoms: a warning, the atom keeps its meaning
+    let w = warning_at(
+        &CONSTANTS
+            .replace("(:types room)", "(:types room car)")
+            .replace(
+                "(:constants hall kitchen - room)",
+                "(:constants hall - room kitchen - car)",
+            ),
+        "argument `kitchen` of type `car` does not fit",
+    );
+    assert_eq!((w.line(), w.column()), (9, 17), "{w}");
+    assert!(w.to_string().starts_with("t.pddl:9:17: warning: "), "{w}");
 }
 
 #[test]

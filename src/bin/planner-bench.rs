@@ -6,7 +6,9 @@
 //! planner-bench --parse DIR            # parser throughput over every .pddl file under DIR
 //! ```
 //! Configurations: `default` (lama-first-like: lazy greedy alternating hFF and the landmark
-//! count, preferred operators), `default-lifo` (the same with last-in-first-out ties),
+//! count, preferred operators, switching to lazy greedy hFF alone when it stalls),
+//! `default-nofallback` (the same without the switch), `default-lifo` (the default with
+//! last-in-first-out ties),
 //! `lazy-ff` (the same on hFF alone), `astar-blind`, `astar-hmax`, `astar-lmcut`, `gbfs-ff`,
 //! or any `SEARCH:HEURISTIC` such as `lazy-gbfs:lmcount`. One JSON object per problem on
 //! stdout.
@@ -25,6 +27,13 @@ fn config(name: &str) -> Option<PlannerConfig> {
         "default-lifo" => {
             return Some(PlannerConfig {
                 lifo_ties: true,
+                ..PlannerConfig::default()
+            })
+        }
+        // the default without the portfolio fallback (as before issue 20)
+        "default-nofallback" => {
+            return Some(PlannerConfig {
+                stall_expansions: None,
                 ..PlannerConfig::default()
             })
         }
@@ -184,9 +193,10 @@ fn main() {
                     .map(|t| (t.facts.len(), t.ops.len(), t.axioms.len()))
                     .unwrap_or_default();
                 let exp_s = if s.search_ms > 0.0 { s.expanded as f64 / (s.search_ms / 1e3) } else { 0.0 };
+                let found_by = s.improvements.last().map_or("", |i| i.config.as_str());
                 println!(
-                    "{{\"problem\": {pfile:?}, \"config\": {cfg_name:?}, \"outcome\": \"{outcome}\", \"valid\": {valid}, \"wall_s\": {wall:.3}, \"translate_ms\": {:.1}, \"search_ms\": {:.1}, \"expanded\": {}, \"generated\": {}, \"evaluated\": {}, \"cost\": {cost}, \"plan_length\": {}, \"expansions_per_s\": {exp_s:.0}, \"peak_memory_kb\": {}, \"facts\": {nfacts}, \"ops\": {nops}, \"axioms\": {naxioms}}}",
-                    s.translate_ms, s.search_ms, s.expanded, s.generated, s.evaluated, s.plan_length, s.peak_memory_kb
+                    "{{\"problem\": {pfile:?}, \"config\": {cfg_name:?}, \"outcome\": \"{outcome}\", \"valid\": {valid}, \"wall_s\": {wall:.3}, \"translate_ms\": {:.1}, \"search_ms\": {:.1}, \"expanded\": {}, \"generated\": {}, \"evaluated\": {}, \"cost\": {cost}, \"plan_length\": {}, \"expansions_per_s\": {exp_s:.0}, \"peak_memory_kb\": {}, \"facts\": {nfacts}, \"ops\": {nops}, \"axioms\": {naxioms}, \"found_by\": {found_by:?}, \"longest_stall\": {}}}",
+                    s.translate_ms, s.search_ms, s.expanded, s.generated, s.evaluated, s.plan_length, s.peak_memory_kb, s.longest_stall
                 );
             }
         }

@@ -98,6 +98,55 @@ pub const IMPROVE: &[(SearchKind, &str, f64)] = &[
 /// The first phase: lama-first's configuration.
 pub const FIRST: (SearchKind, &str) = (SearchKind::LazyGbfs, "ff+lmcount");
 
+/// The portfolio's fallback: lazy greedy search on h_FF alone (with its preferred
+/// operators), run for the rest of the time limit when a lazy greedy search alternating
+/// several heuristics stalls (one misleading heuristic, most often the landmark count, then
+/// costs nothing but the expansions spent before the switch).
+pub const FALLBACK: (SearchKind, &str) = (SearchKind::LazyGbfs, "ff");
+
+/// The default of [`Limits::stall_expansions`] for the default configuration: expansions in a
+/// row without a new best value of either heuristic before the switch to [`FALLBACK`]
+/// (measured in docs/benchmarks.md: above the longest such run of every problem of the
+/// shared IPC domains that the default solves, so none of them changes).
+pub const STALL_EXPANSIONS: u64 = 20_000;
+
+/// Runs `config` as [`run_config`] without a bound; when it stalls (`limits.stall_expansions`
+/// expansions without heuristic progress), runs [`FALLBACK`] from scratch within the same
+/// limits, its counters added to the same `stats`. Returns the outcome and the name of the
+/// configuration that produced it (`lazy-gbfs(ff+lmcount)` or `lazy-gbfs(ff)`).
+///
+/// A configuration that is the fallback itself, or has one heuristic, never stalls.
+pub fn run_portfolio(
+    task: &GroundTask,
+    config: &SearchConfig<'_>,
+    limits: &Limits,
+    stats: &mut SearchStats,
+) -> Result<(SearchOutcome, String), PlannerError> {
+    let alternating = config.search == SearchKind::LazyGbfs && config.heuristic.contains('+');
+    let first_limits = Limits {
+        stall_expansions: limits.stall_expansions.filter(|_| alternating),
+        ..limits.clone()
+    };
+    let out = run_config(task, config, f64::INFINITY, &first_limits, stats)?;
+    if out != SearchOutcome::Stalled {
+        return Ok((out, config.to_string()));
+    }
+    let fallback = SearchConfig {
+        search: FALLBACK.0,
+        heuristic: FALLBACK.1,
+        weight: 1.0,
+        lifo_ties: config.lifo_ties,
+    };
+    tracing::info!(from = %config, to = %fallback, expanded = stats.expanded,
+        "no heuristic progress: switching to the fallback");
+    let rest = Limits {
+        stall_expansions: None,
+        ..limits.clone()
+    };
+    let out = run_config(task, &fallback, f64::INFINITY, &rest, stats)?;
+    Ok((out, fallback.to_string()))
+}
+
 /// Runs one configuration on `task`, looking only for plans cheaper than `bound` (eager
 /// engines; lazy greedy search ignores the bound and returns its first plan).
 pub fn run_config(
@@ -174,11 +223,12 @@ pub fn anytime(
         weight: 1.0,
         lifo_ties: false,
     };
-    let mut best = match run_config(task, &first, f64::INFINITY, limits, stats)? {
+    let (first_out, first_name) = run_portfolio(task, &first, limits, stats)?;
+    let mut best = match first_out {
         SearchOutcome::Plan(ops) => ops,
         other => return Ok(other),
     };
-    let mut record = |ops: &[u32], config: &SearchConfig<'_>, stats: &mut SearchStats| {
+    let mut record = |ops: &[u32], config: &str, stats: &mut SearchStats| {
         let imp = Improvement {
             config: config.to_string(),
             cost: plan_cost(task, ops),
@@ -189,7 +239,7 @@ pub fn anytime(
         on_plan(ops, &imp);
         stats.improvements.push(imp);
     };
-    record(&best, &first, stats);
+    record(&best, &first_name, stats);
     for (k, &(search, heuristic, weight)) in IMPROVE.iter().enumerate() {
         let last = search == SearchKind::Astar;
         if stats.proven_optimal && !last {
@@ -208,7 +258,7 @@ pub fn anytime(
             SearchOutcome::Plan(ops) => {
                 let c = plan_cost(task, &ops);
                 if c < cost - 1e-9 || ops.len() < best.len() {
-                    record(&ops, &config, stats);
+                    record(&ops, &config.to_string(), stats);
                     best = ops;
                 }
                 if last {
@@ -224,7 +274,7 @@ pub fn anytime(
                     break;
                 }
             }
-            SearchOutcome::LimitReached => {
+            SearchOutcome::LimitReached | SearchOutcome::Stalled => {
                 // the phase's slice ran out: the next (harder) phase gets the rest, unless
                 // the whole budget is spent or the caller cancelled
                 if budget_over(limits, &phase) {

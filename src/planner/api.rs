@@ -176,6 +176,12 @@ pub struct PlannerConfig {
     /// instead of first-in-first-out as Fast Downward. Sometimes faster, usually much longer
     /// plans (see docs/benchmarks.md).
     pub lifo_ties: bool,
+    /// Lazy greedy search alternating several heuristics (the default, and the first phase
+    /// of the anytime search): after this many expansions in a row without a new best value
+    /// of any heuristic, switch to lazy greedy search on h_FF alone for the rest of the time
+    /// limit (a portfolio fallback, as Fast Downward's portfolios). `None`: never switch.
+    /// Default [`STALL_EXPANSIONS`](super::anytime::STALL_EXPANSIONS).
+    pub stall_expansions: Option<u64>,
 }
 
 impl Default for PlannerConfig {
@@ -188,6 +194,7 @@ impl Default for PlannerConfig {
             memory_limit_mb: None,
             ground_limits: GroundLimits::default(),
             lifo_ties: false,
+            stall_expansions: Some(anytime::STALL_EXPANSIONS),
         }
     }
 }
@@ -342,6 +349,7 @@ impl Planner {
             deadline,
             memory_bytes: self.config.memory_limit_mb.map(|m| (m as usize) << 20),
             cancel: Some(self.cancel.clone()),
+            stall_expansions: self.config.stall_expansions,
         };
         let mut stats = SearchStats::default();
         let t = Instant::now();
@@ -370,10 +378,10 @@ impl Planner {
                 weight: self.config.weight,
                 lifo_ties: self.config.lifo_ties,
             };
-            let out = anytime::run_config(task, &config, f64::INFINITY, &limits, &mut stats)?;
+            let (out, found_by) = anytime::run_portfolio(task, &config, &limits, &mut stats)?;
             if let SearchOutcome::Plan(ops) = &out {
                 let imp = Improvement {
-                    config: config.to_string(),
+                    config: found_by,
                     cost: anytime::plan_cost(task, ops),
                     length: ops.len(),
                     at_ms: started.elapsed().as_secs_f64() * 1e3,
@@ -393,7 +401,7 @@ impl Planner {
                 PlanOutcome::Found(plan)
             }
             SearchOutcome::Unsolvable => PlanOutcome::Unsolvable,
-            SearchOutcome::LimitReached => PlanOutcome::LimitReached,
+            SearchOutcome::LimitReached | SearchOutcome::Stalled => PlanOutcome::LimitReached,
         };
         tracing::info!(expanded = stats.expanded, "search done");
         Ok(PlanResult { outcome, stats })

@@ -200,8 +200,9 @@ pub struct Derived {
 pub struct Domain {
     /// `(domain NAME)`.
     pub name: String,
-    /// Requirement flags without the colon (`strips`, `typing`, ...).
-    pub requirements: Vec<String>,
+    /// Requirement flags, lower-cased, without the colon (`strips`, `typing`, ...), each
+    /// where it was written.
+    pub requirements: Vec<Ident>,
     /// Declared types with their parent types.
     pub types: Vec<Typed>,
     /// `(:constants ...)`.
@@ -239,8 +240,8 @@ pub struct Problem {
     pub name: String,
     /// `(:domain NAME)`.
     pub domain: String,
-    /// Requirement flags without the colon.
-    pub requirements: Vec<String>,
+    /// Requirement flags, lower-cased, without the colon.
+    pub requirements: Vec<Ident>,
     /// `(:objects ...)`.
     pub objects: Vec<Typed>,
     /// `(:init ...)`.

@@ -2,7 +2,8 @@
 //! wrong arity, arguments of the wrong type, duplicate names; plus the lints of
 //! `shelfbot check` that need no grounding (unused predicates).
 //!
-//! May depend on: `planner::ast`, `planner::error`, `planner::span`.
+//! May depend on: `planner::ast`, `planner::error`, `planner::parse` (the requirement flags it
+//! knows), `planner::span`.
 
 use super::ast::*;
 use super::error::{Diag, Severity};
@@ -158,27 +159,15 @@ impl<'d> Checker<'d> {
         }
         for p in &d.predicates {
             if let Some(prev) = c.preds.insert(&p.name.name, p) {
-                c.diags.push(
-                    Diag::new(
-                        p.name.span,
-                        format!("predicate `{}` is declared twice", p.name.name),
-                    )
-                    .label(prev.name.span, "first declared here"),
-                );
+                c.diags.push(redeclared(prev, p, "predicate"));
             }
             for prm in &p.params {
-                c.check_type(&prm.ty);
+                c.check_type(&prm.ty, true);
             }
         }
         for f in &d.functions {
             if let Some(prev) = c.funcs.insert(&f.name.name, f) {
-                c.diags.push(
-                    Diag::new(
-                        f.name.span,
-                        format!("function `{}` is declared twice", f.name.name),
-                    )
-                    .label(prev.name.span, "first declared here"),
-                );
+                c.diags.push(redeclared(prev, f, "function"));
             }
             c.check_params(&f.params);
         }
@@ -188,7 +177,11 @@ impl<'d> Checker<'d> {
         c
     }
 
-    fn check_type(&mut self, t: &TypeRef) {
+    /// Reports undeclared types. `of_variable`: the type of a parameter or quantified
+    /// variable, which an undeclared type leaves without objects (a warning, as Fast
+    /// Downward's translator accepts it); an object or constant of an undeclared type has no
+    /// meaning (an error).
+    fn check_type(&mut self, t: &TypeRef, of_variable: bool) {
         for n in match t {
             TypeRef::Named(n) => std::slice::from_ref(n),
             TypeRef::Either(ts) => ts.as_slice(),
@@ -206,6 +199,14 @@ impl<'d> Checker<'d> {
                             n.name, n.name
                         ),
                     ));
+                } else if of_variable {
+                    self.diags.push(Diag::warning(
+                        n.span,
+                        format!(
+                            "undeclared type `{}`; no object has it, so nothing binds this variable",
+                            n.name
+                        ),
+                    ));
                 } else {
                     self.diags
                         .push(Diag::new(n.span, format!("undeclared type `{}`", n.name)));
@@ -215,7 +216,7 @@ impl<'d> Checker<'d> {
     }
 
     fn add_object(&mut self, k: &Typed, what: &str) {
-        self.check_type(&k.ty);
+        self.check_type(&k.ty, false);
         if let Some((_, prev)) = self.objects.get(&k.name.name) {
             let d = Diag::new(
                 k.name.span,
@@ -232,7 +233,7 @@ impl<'d> Checker<'d> {
     fn check_params(&mut self, params: &[Typed]) {
         let mut seen: HashMap<&str, Span> = HashMap::new();
         for p in params {
-            self.check_type(&p.ty);
+            self.check_type(&p.ty, true);
             if let Some(prev) = seen.insert(&p.name.name, p.name.span) {
                 self.diags.push(
                     Diag::new(
@@ -309,7 +310,9 @@ impl<'d> Checker<'d> {
                     Term::Var(v) => format!("?{}", v.name),
                     Term::Const(c) => c.name.clone(),
                 };
-                self.diags.push(Diag::new(
+                // Fast Downward's translator does not type atoms: the atom keeps its meaning
+                // (true only where the initial state or an effect makes it so).
+                self.diags.push(Diag::warning(
                     t.ident().span,
                     format!(
                         "argument `{name}` of type `{}` does not fit parameter `?{}` of type `{}` of {what} `{}`",
@@ -414,6 +417,53 @@ impl<'d> Checker<'d> {
     }
 }
 
+/// A predicate or function declared again: with the same number of parameters the last
+/// declaration holds (as in Fast Downward's translator) and it is a warning; with another
+/// number, atoms of one of them cannot be read (an error).
+fn redeclared(prev: &PredicateDecl, p: &PredicateDecl, what: &str) -> Diag {
+    let name = &p.name.name;
+    let d = if prev.params.len() == p.params.len() {
+        Diag::warning(
+            p.name.span,
+            format!("{what} `{name}` is declared twice; the last declaration holds"),
+        )
+    } else {
+        Diag::new(
+            p.name.span,
+            format!(
+                "{what} `{name}` is declared twice, with {} and {} parameters",
+                prev.params.len(),
+                p.params.len()
+            ),
+        )
+    };
+    d.label(prev.name.span, "first declared here")
+}
+
+/// Requirement flags that shelfbot does not know or does not support: a flag alone changes no
+/// meaning (the unsupported features are errors where they are used), so each is a warning.
+fn requirement_warnings(reqs: &[Ident]) -> Vec<Diag> {
+    use super::parse::{REQUIREMENTS, UNSUPPORTED_REQUIREMENTS};
+    reqs.iter()
+        .filter_map(|r| {
+            let n = r.name.as_str();
+            if UNSUPPORTED_REQUIREMENTS.contains(&n) {
+                Some(Diag::warning(
+                    r.span,
+                    format!("requirement `:{n}` is not supported; ignored, as nothing here uses it"),
+                ))
+            } else if !REQUIREMENTS.contains(&n) {
+                Some(Diag::warning(
+                    r.span,
+                    format!("unknown requirement `:{n}`; ignored"),
+                ))
+            } else {
+                None
+            }
+        })
+        .collect()
+}
+
 fn scope_of(params: &[Typed]) -> Vec<(String, TypeRef)> {
     params
         .iter()
@@ -423,16 +473,30 @@ fn scope_of(params: &[Typed]) -> Vec<(String, TypeRef)> {
 
 fn domain_checker(d: &Domain) -> Checker<'_> {
     let mut c = Checker::new(d);
-    let mut seen: HashMap<&str, Span> = HashMap::new();
+    c.diags.extend(requirement_warnings(&d.requirements));
+    let mut seen: HashMap<&str, &Action> = HashMap::new();
     for a in &d.actions {
-        if let Some(prev) = seen.insert(&a.name.name, a.name.span) {
-            c.diags.push(
+        if let Some(prev) = seen.insert(&a.name.name, a) {
+            // The same action twice is harmless (its ground operators repeat); two different
+            // actions of one name would make a plan step ambiguous.
+            let d = if prev == a {
+                Diag::warning(
+                    a.name.span,
+                    format!(
+                        "action `{}` is declared twice, the same both times",
+                        a.name.name
+                    ),
+                )
+            } else {
                 Diag::new(
                     a.name.span,
-                    format!("action `{}` is declared twice", a.name.name),
+                    format!(
+                        "action `{}` is declared twice, differently (a plan step would be ambiguous)",
+                        a.name.name
+                    ),
                 )
-                .label(prev, "first declared here"),
-            );
+            };
+            c.diags.push(d.label(prev.name.span, "first declared here"));
         }
         c.check_params(&a.params);
         let scope = scope_of(&a.params);
@@ -521,6 +585,7 @@ fn collect_preds(c: &Condition, out: &mut HashSet<String>) {
 pub(crate) fn problem_diags(d: &Domain, p: &Problem) -> Vec<Diag> {
     let mut c = Checker::new(d);
     c.diags.clear();
+    c.diags.extend(requirement_warnings(&p.requirements));
     let constants: HashSet<&str> = d.constants.iter().map(|k| k.name.name.as_str()).collect();
     for o in &p.objects {
         if constants.contains(o.name.name.as_str()) {

@@ -69,6 +69,11 @@ pub struct PlanArgs {
     /// sometimes faster, usually longer plans) instead of first-in-first-out.
     #[arg(long)]
     pub lifo: bool,
+    /// lazy-gbfs alternating several heuristics (the default) and anytime's first phase:
+    /// after this many expansions without a new best heuristic value, switch to lazy-gbfs on
+    /// `ff` alone for the rest of the time limit (0: never switch).
+    #[arg(long = "stall-expansions", default_value_t = super::anytime::STALL_EXPANSIONS)]
+    pub stall_expansions: u64,
     /// Also write the plan (IPC format) to this file.
     #[arg(long = "plan-file")]
     pub plan_file: Option<PathBuf>,
@@ -187,6 +192,7 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<u8> {
             .map(Duration::from_secs_f64),
         memory_limit_mb: args.memory_limit,
         lifo_ties: args.lifo,
+        stall_expansions: Some(args.stall_expansions).filter(|&n| n > 0),
         ..PlannerConfig::default()
     };
     let anytime = config.search == SearchKind::Anytime;

@@ -452,7 +452,8 @@ fn effect(sx: &Sx<'_>) -> R<Effect> {
     }
 }
 
-const REQUIREMENTS: &[&str] = &[
+/// The requirement flags shelfbot knows.
+pub(crate) const REQUIREMENTS: &[&str] = &[
     "strips",
     "typing",
     "negative-preconditions",
@@ -469,7 +470,10 @@ const REQUIREMENTS: &[&str] = &[
     "numeric-fluents",
 ];
 
-const UNSUPPORTED_REQUIREMENTS: &[&str] = &[
+/// Requirements whose features shelfbot does not plan with. Declaring one is a warning (the
+/// feature itself is an error where the domain uses it: a `:durative-action`, a preference,
+/// a timed initial literal, `:constraints`, an object fluent).
+pub(crate) const UNSUPPORTED_REQUIREMENTS: &[&str] = &[
     "durative-actions",
     "duration-inequalities",
     "continuous-effects",
@@ -479,7 +483,9 @@ const UNSUPPORTED_REQUIREMENTS: &[&str] = &[
     "object-fluents",
 ];
 
-fn requirements(c: &mut Cur<'_, '_>) -> R<Vec<String>> {
+/// The requirement flags, lower-cased, without the colon, each with its span. Unknown and
+/// unsupported flags are kept: `check` warns about them (a flag alone changes no meaning).
+fn requirements(c: &mut Cur<'_, '_>) -> R<Vec<Ident>> {
     let mut out = Vec::new();
     for r in c.rest() {
         let Some(t) = r.atom().filter(|t| t.starts_with(':')) else {
@@ -489,17 +495,10 @@ fn requirements(c: &mut Cur<'_, '_>) -> R<Vec<String>> {
                 &r.describe(),
             ));
         };
-        let flag = t[1..].to_ascii_lowercase();
-        if UNSUPPORTED_REQUIREMENTS.contains(&flag.as_str()) {
-            return Err(Diag::new(
-                r.span(),
-                format!("not supported: requirement `{t}`"),
-            ));
-        }
-        if !REQUIREMENTS.contains(&flag.as_str()) {
-            return Err(Diag::new(r.span(), format!("unknown requirement `{t}`")));
-        }
-        out.push(flag);
+        out.push(Ident {
+            name: t[1..].to_ascii_lowercase(),
+            span: r.span(),
+        });
     }
     Ok(out)
 }
@@ -698,7 +697,12 @@ pub(crate) fn problem(src: &str) -> R<Problem> {
                         // Closed world: a negative initial literal states what is already so.
                         ec.pos = 1;
                         atom(one_more(&mut ec, "an atom")?)?;
-                    } else if h.is_kw("at") && ec.items.get(1).and_then(|x| x.atom()).is_some_and(|t| t.parse::<f64>().is_ok()) {
+                    } else if h.is_kw("at")
+                        && ec.items.len() == 3
+                        && matches!(ec.items[2], Sx::List(..))
+                        && ec.items[1].atom().is_some_and(|t| t.parse::<f64>().is_ok())
+                    {
+                        // `(at 10 (p a))`; `(at 1)` is the fact `at` of an object named `1`
                         return Err(Diag::new(e.span(), "not supported: timed initial literals"));
                     } else {
                         let a = atom(e)?;

@@ -168,14 +168,14 @@ fn decl(out: &mut String, p: &PredicateDecl) {
     out.push(')');
 }
 
-fn requirements(out: &mut String, reqs: &[String]) {
+fn requirements(out: &mut String, reqs: &[Ident]) {
     if reqs.is_empty() {
         return;
     }
     out.push_str("  (:requirements");
     for r in reqs {
         out.push_str(" :");
-        out.push_str(r);
+        out.push_str(&r.name);
     }
     out.push_str(")\n");
 }

@@ -46,6 +46,10 @@ pub struct SearchStats {
     /// or no cheaper plan exists below it).
     #[serde(default)]
     pub proven_optimal: bool,
+    /// The longest run of expansions without a new best heuristic value in a lazy greedy
+    /// search (what [`Limits::stall_expansions`] is compared with; 0 for eager engines).
+    #[serde(default)]
+    pub longest_stall: u64,
 }
 
 /// One plan found during a search: which configuration found it, its cost and when.
@@ -78,6 +82,9 @@ impl std::fmt::Display for SearchStats {
         writeln!(f, "; ground ops:     {}", self.ground_ops)?;
         writeln!(f, "; translate time: {:.1} ms", self.translate_ms)?;
         writeln!(f, "; search time:    {:.1} ms", self.search_ms)?;
+        if let Some(last) = self.improvements.last() {
+            writeln!(f, "; found by:       {}", last.config)?;
+        }
         if self.improvements.len() > 1 {
             writeln!(
                 f,
@@ -149,6 +156,10 @@ pub struct Limits {
     pub memory_bytes: Option<usize>,
     /// Cancel token.
     pub cancel: Option<CancelToken>,
+    /// Lazy greedy search: give up with [`SearchOutcome::Stalled`] after this many expansions
+    /// in a row without a new best value of any heuristic (counted in expansions, not time,
+    /// so that it is deterministic). `None`: never; eager engines ignore it.
+    pub stall_expansions: Option<u64>,
 }
 
 /// The result of a search on a ground task.
@@ -160,6 +171,8 @@ pub enum SearchOutcome {
     Unsolvable,
     /// Time, memory or cancellation.
     LimitReached,
+    /// No heuristic progress for [`Limits::stall_expansions`] expansions (lazy greedy search).
+    Stalled,
 }
 
 /// Stores states compactly and maps them to ids.
@@ -671,6 +684,8 @@ pub fn lazy_greedy_multi(
     let mut best_h = vec![f64::INFINITY; nh];
     let mut hv = vec![0.0f64; nh];
     let mut check = Checker { limits, tick: 0 };
+    let stall = limits.stall_expansions.unwrap_or(u64::MAX);
+    let mut since_progress = 0u64;
     // the pseudo-entry for the initial state
     let mut current: Option<(u32, u32)> = Some((u32::MAX, u32::MAX));
     loop {
@@ -728,6 +743,13 @@ pub fn lazy_greedy_multi(
         if progress && use_preferred {
             open.boost_preferred();
         }
+        if progress {
+            since_progress = 0;
+        } else if since_progress >= stall {
+            return SearchOutcome::Stalled;
+        }
+        since_progress += 1;
+        stats.longest_stall = stats.longest_stall.max(since_progress);
         stats.expanded += 1;
         app.clear();
         space.applicable_ops(task, &state, &mut app);
