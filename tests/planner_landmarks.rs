@@ -6,7 +6,7 @@
 use shelfbot::planner::heuristic::{make, Estimate};
 use shelfbot::planner::landmarks::LandmarkGraph;
 use shelfbot::planner::search::{eager, lazy_greedy, Limits, SearchOutcome};
-use shelfbot::planner::state::{holds, StateSpace};
+use shelfbot::planner::state::StateSpace;
 use shelfbot::planner::{
     ast, ground, parse_domain, parse_problem, GroundTask, PlanOutcome, Planner, PlannerConfig,
     SearchKind, SearchStats, Validator,
@@ -60,24 +60,28 @@ fn trace(task: &GroundTask, plan: &[u32]) -> Vec<Vec<u64>> {
 
 fn check_landmarks_on(task: &GroundTask, g: &LandmarkGraph, plan: &[u32], what: &str) {
     let states = trace(task, plan);
-    for (l, &f) in g.facts.iter().enumerate() {
-        let first = states.iter().position(|s| holds(s, f));
+    let name = |l: usize| {
+        g.disjuncts[l]
+            .iter()
+            .map(|&f| task.facts[f as usize].to_string())
+            .collect::<Vec<_>>()
+            .join(" or ")
+    };
+    for l in 0..g.len() {
+        assert_eq!(g.facts[l], g.disjuncts[l][0]);
+        let first = states.iter().position(|s| g.holds(l, s));
         let Some(first) = first else {
-            panic!(
-                "{what}: landmark {:?} never holds on a plan",
-                task.facts[f as usize]
-            );
+            panic!("{what}: landmark {} never holds on a plan", name(l));
         };
         if first == 0 {
             continue;
         }
         for &q in &g.parents[l] {
-            let qf = g.facts[q as usize];
             assert!(
-                holds(&states[first - 1], qf),
-                "{what}: ordering {:?} -> {:?} violated",
-                task.facts[qf as usize],
-                task.facts[f as usize]
+                g.holds(q as usize, &states[first - 1]),
+                "{what}: ordering {} -> {} violated",
+                name(q as usize),
+                name(l)
             );
         }
     }
@@ -104,6 +108,7 @@ fn landmarks_hold_on_every_plan_found() {
         ),
     ];
     let mut total = 0;
+    let mut disjunctive = 0;
     for (dom, prob) in cases {
         let Some((d, p)) = load(dom, prob) else {
             return;
@@ -117,6 +122,7 @@ fn landmarks_hold_on_every_plan_found() {
             assert!(g.is_goal[l]);
         }
         total += g.len();
+        disjunctive += g.disjuncts.iter().filter(|d| d.len() > 1).count();
         for (name, plan) in [
             ("A* lmcut", {
                 let mut h = make("lmcut", &task, false).unwrap();
@@ -150,6 +156,8 @@ fn landmarks_hold_on_every_plan_found() {
     }
     // more than the goals alone: backchaining found causal landmarks
     assert!(total > 60, "{total} landmarks");
+    // and disjunctive landmarks (RHW), which hold on every plan too
+    assert!(disjunctive > 0, "{disjunctive} disjunctive landmarks");
 }
 
 #[test]

@@ -8,6 +8,11 @@
 //! its space proves that the best plan is optimal. All phases share one deadline, one cancel
 //! token and one set of counters.
 //!
+//! [`run_portfolio`] is the portfolio fallback of the default configuration (and of the
+//! anytime search's first phase): when lazy greedy search alternating h_FF and the landmark
+//! count goes [`STALL_EXPANSIONS`] expansions without a new best heuristic value, it switches
+//! to [`FALLBACK`] (h_FF alone) within the same limits.
+//!
 //! May depend on: `planner::search` (the engines), `planner::heuristic` (by name),
 //! `planner::ground` (the task), `planner::error`.
 
@@ -105,10 +110,10 @@ pub const FIRST: (SearchKind, &str) = (SearchKind::LazyGbfs, "ff+lmcount");
 pub const FALLBACK: (SearchKind, &str) = (SearchKind::LazyGbfs, "ff");
 
 /// The default of [`Limits::stall_expansions`] for the default configuration: expansions in a
-/// row without a new best value of either heuristic before the switch to [`FALLBACK`]
-/// (measured in docs/benchmarks.md: above the longest such run of every problem of the
-/// shared IPC domains that the default solves, so none of them changes).
-pub const STALL_EXPANSIONS: u64 = 20_000;
+/// row without a new best value of either heuristic before the switch to [`FALLBACK`].
+/// Above the longest such run of every problem of the shared IPC domains that the default
+/// solves (109,896 expansions, depot p09; docs/benchmarks.md), so that none of them changes.
+pub const STALL_EXPANSIONS: u64 = 150_000;
 
 /// Runs `config` as [`run_config`] without a bound; when it stalls (`limits.stall_expansions`
 /// expansions without heuristic progress), runs [`FALLBACK`] from scratch within the same

@@ -21,7 +21,7 @@
 use super::error::PlannerError;
 pub use super::estimate::{Estimate, Heuristic, Properties};
 use super::ground::GroundTask;
-use super::landmarks::LmCount;
+use super::landmarks::{LmCount, LmOptions};
 use super::relax::{
     explore, lower, pack, seed_costs, seed_facts, CostQueue, Packed, RelOp, Relaxation,
 };
@@ -71,6 +71,32 @@ pub const REGISTRY: &[Registered] = &[
         "lmcount",
         "landmark count with reached/required-again landmarks; preferred operators",
         |task, _| Box::new(LmCount::new(task)),
+    ),
+    entry(
+        "lmcount-disj",
+        "lmcount with disjunctive landmarks as well (RHW; measured, not the default)",
+        |task, _| {
+            Box::new(LmCount::with_options(
+                task,
+                LmOptions {
+                    disjunctive: true,
+                    ..LmOptions::default()
+                },
+            ))
+        },
+    ),
+    entry(
+        "lmcount-fdpref",
+        "lmcount with Fast Downward's preferred operators (achievers of every future landmark; measured, not the default)",
+        |task, _| {
+            Box::new(LmCount::with_options(
+                task,
+                LmOptions {
+                    future_preferred: true,
+                    ..LmOptions::default()
+                },
+            ))
+        },
     ),
 ];
 

@@ -7,7 +7,10 @@
 //! are reachable from the initial state without any operator that adds `p`; every fact in the
 //! precondition of all first achievers is a landmark too, greedy-necessarily ordered before
 //! `p` (it must hold in the state just before `p` is first made true). Facts that cannot be
-//! reached without `p` are ordered after it.
+//! reached without `p` are ordered after it. With [`LmOptions::disjunctive`] (RHW's
+//! disjunctive landmarks; the `lmcount-disj` heuristic) a predicate that every first achiever
+//! has a precondition of gives the landmark "one of these 2-4 facts", ordered and backchained
+//! from the same way; measured slower on the shared IPC domains, so not the default.
 //!
 //! **Counting** follows LAMA: each search node carries the set of landmarks *reached* on the
 //! path to it (a landmark is reached when it holds and every landmark ordered before it has
@@ -40,11 +43,39 @@ use super::relax::Relaxation;
 use super::state::{holds, Bits};
 use std::time::{Duration, Instant};
 
-/// A landmark graph of fact landmarks with greedy-necessary orderings.
+/// Which of the additions after Richter, Helmert and Westphal (2008) landmark generation and
+/// the landmark count use (each measured in docs/benchmarks.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LmOptions {
+    /// Disjunctive landmarks (as RHW and LAMA): where every first achiever of a landmark has
+    /// a precondition of one predicate, the set of those facts (2 to 4 of them) is a
+    /// landmark, greedy-necessarily ordered before it and backchained from in turn.
+    pub disjunctive: bool,
+    /// Preferred operators as Fast Downward's `lmcount`: the applicable achievers of every
+    /// landmark still to be reached or required again (without it: only of the landmarks
+    /// whose predecessors are all reached, and those required again).
+    pub future_preferred: bool,
+}
+
+impl Default for LmOptions {
+    /// The configuration `lmcount` uses: neither addition (each made the default
+    /// configuration slower on the shared IPC domains; docs/benchmarks.md).
+    fn default() -> Self {
+        LmOptions {
+            disjunctive: false,
+            future_preferred: false,
+        }
+    }
+}
+
+/// A landmark graph of fact and disjunctive landmarks with greedy-necessary orderings.
 #[derive(Debug, Clone, Default)]
 pub struct LandmarkGraph {
-    /// The fact of each landmark.
+    /// The (first) fact of each landmark.
     pub facts: Vec<u32>,
+    /// The facts of each landmark: one for a fact landmark, 2 to 4 for a disjunctive one
+    /// (it holds where any of them does).
+    pub disjuncts: Vec<Vec<u32>>,
     /// Landmarks ordered before each landmark (must be reached first).
     pub parents: Vec<Vec<u32>>,
     /// Landmarks each landmark is greedy-necessarily ordered before.
@@ -60,15 +91,23 @@ pub struct LandmarkGraph {
 const NONE: u32 = u32::MAX;
 
 impl LandmarkGraph {
-    /// Generates the landmarks of `task`, within `budget` of wall-clock time (the landmarks
-    /// found so far are kept when it runs out; they are still landmarks).
+    /// Generates the landmarks of `task` with the default [`LmOptions`], within `budget` of
+    /// wall-clock time (the landmarks found so far are kept when it runs out; they are still
+    /// landmarks).
     pub fn generate(task: &GroundTask, budget: Duration) -> Self {
+        Self::generate_with(task, budget, LmOptions::default())
+    }
+
+    /// [`generate`](Self::generate) with the given options.
+    pub fn generate_with(task: &GroundTask, budget: Duration, opts: LmOptions) -> Self {
         let t0 = Instant::now();
         let r = Relaxation::new(task, true);
         let nf = task.facts.len();
         let mut b = Builder {
             g: LandmarkGraph::default(),
             lm_of: vec![NONE; nf],
+            disj_of: std::collections::HashMap::new(),
+            in_disjunctive: vec![false; nf],
             queue: Vec::new(),
         };
         // axioms true in the initial state count as initial facts
@@ -92,28 +131,41 @@ impl LandmarkGraph {
                 b.g.truncated = true;
                 break;
             }
-            let p = b.queue[qi];
+            let lp = b.queue[qi];
             qi += 1;
-            if init[p as usize] {
+            let ps = b.g.disjuncts[lp as usize].clone();
+            if ps.iter().any(|&p| init[p as usize]) {
                 continue;
             }
-            reach.without_achievers_of(&r, &s0, p);
-            let lp = b.lm_of[p as usize];
-            for q in reach.shared_preconditions(&r, p) {
-                if q as usize >= nf || q == p {
+            reach.without_achievers_of(&r, &s0, &ps);
+            let firsts = reach.first_achievers(&r, &ps);
+            for q in shared_preconditions(&r, &firsts) {
+                if q as usize >= nf || ps.contains(&q) {
                     continue;
                 }
                 let lq = b.add(q);
-                if !b.g.parents[lp as usize].contains(&lq) {
-                    b.g.parents[lp as usize].push(lq);
-                    b.g.children[lq as usize].push(lp);
+                b.order(lq, lp);
+            }
+            if opts.disjunctive {
+                for set in disjunctive_preconditions(task, &r, &firsts) {
+                    if set.iter().any(|&q| init[q as usize] || ps.contains(&q)) {
+                        continue;
+                    }
+                    if let Some(ld) = b.add_disjunctive(set) {
+                        b.order(ld, lp);
+                    }
                 }
             }
         }
-        let Builder { mut g, lm_of, .. } = b;
-        g.achievers = landmark_achievers(task, &lm_of, g.facts.len());
+        let mut g = b.finish();
+        g.achievers = landmark_achievers(task, &g.disjuncts);
         g.break_cycles();
         g
+    }
+
+    /// Whether landmark `l` holds in `s` (one of its facts does).
+    pub fn holds(&self, l: usize, s: &Bits) -> bool {
+        self.disjuncts[l].iter().any(|&f| holds(s, f))
     }
 
     /// Orderings can form cycles through facts that are true initially (which are never
@@ -168,25 +220,157 @@ impl LandmarkGraph {
 /// to backchain from.
 struct Builder {
     g: LandmarkGraph,
-    /// the landmark of each task fact (`NONE`: not a landmark)
+    /// the fact landmark of each task fact (`NONE`: not a landmark)
     lm_of: Vec<u32>,
-    /// the facts made landmarks, in order (backchained from in turn)
+    /// the disjunctive landmark of each (sorted) fact set
+    disj_of: std::collections::HashMap<Vec<u32>, u32>,
+    /// whether each task fact is in a disjunctive landmark
+    in_disjunctive: Vec<bool>,
+    /// the landmarks, in order (backchained from in turn)
     queue: Vec<u32>,
 }
 
 impl Builder {
+    fn push(&mut self, facts: Vec<u32>) -> u32 {
+        let l = self.g.facts.len() as u32;
+        self.g.facts.push(facts[0]);
+        self.g.disjuncts.push(facts);
+        self.g.parents.push(Vec::new());
+        self.g.children.push(Vec::new());
+        self.g.is_goal.push(false);
+        self.queue.push(l);
+        l
+    }
+
     /// The landmark of fact `f`, made one (and queued) if it is not yet.
     fn add(&mut self, f: u32) -> u32 {
         if self.lm_of[f as usize] == NONE {
-            self.lm_of[f as usize] = self.g.facts.len() as u32;
-            self.g.facts.push(f);
-            self.g.parents.push(Vec::new());
-            self.g.children.push(Vec::new());
-            self.g.is_goal.push(false);
-            self.queue.push(f);
+            self.lm_of[f as usize] = self.push(vec![f]);
         }
         self.lm_of[f as usize]
     }
+
+    /// The disjunctive landmark of the sorted fact set `set`, made one if it is not yet;
+    /// `None` where one of its facts is a fact landmark already (the set says less) or in
+    /// another disjunctive landmark (as Fast Downward's RHW factory).
+    fn add_disjunctive(&mut self, set: Vec<u32>) -> Option<u32> {
+        if let Some(&l) = self.disj_of.get(&set) {
+            return Some(l);
+        }
+        if set
+            .iter()
+            .any(|&f| self.lm_of[f as usize] != NONE || self.in_disjunctive[f as usize])
+        {
+            return None;
+        }
+        for &f in &set {
+            self.in_disjunctive[f as usize] = true;
+        }
+        let l = self.push(set.clone());
+        self.disj_of.insert(set, l);
+        Some(l)
+    }
+
+    /// Orders landmark `a` greedy-necessarily before `b`.
+    fn order(&mut self, a: u32, b: u32) {
+        if a != b && !self.g.parents[b as usize].contains(&a) {
+            self.g.parents[b as usize].push(a);
+            self.g.children[a as usize].push(b);
+        }
+    }
+
+    /// The graph, without the disjunctive landmarks that one of whose facts became a fact
+    /// landmark after them (as Fast Downward's RHW factory; their orderings go with them).
+    fn finish(self) -> LandmarkGraph {
+        let Builder { g, lm_of, .. } = self;
+        let keep: Vec<bool> = g
+            .disjuncts
+            .iter()
+            .map(|fs| fs.len() == 1 || fs.iter().all(|&f| lm_of[f as usize] == NONE))
+            .collect();
+        if keep.iter().all(|&k| k) {
+            return g;
+        }
+        let mut new_id = vec![NONE; keep.len()];
+        let mut n = 0u32;
+        for (l, &k) in keep.iter().enumerate() {
+            if k {
+                new_id[l] = n;
+                n += 1;
+            }
+        }
+        let remap = |v: &[u32]| -> Vec<u32> {
+            v.iter()
+                .filter_map(|&x| Some(new_id[x as usize]).filter(|&y| y != NONE))
+                .collect()
+        };
+        let mut out = LandmarkGraph {
+            truncated: g.truncated,
+            ..LandmarkGraph::default()
+        };
+        for l in (0..keep.len()).filter(|&l| keep[l]) {
+            out.facts.push(g.facts[l]);
+            out.disjuncts.push(g.disjuncts[l].clone());
+            out.parents.push(remap(&g.parents[l]));
+            out.children.push(remap(&g.children[l]));
+            out.is_goal.push(g.is_goal[l]);
+        }
+        out
+    }
+}
+
+/// The preconditions shared by all of the relaxed operators `firsts`.
+fn shared_preconditions(r: &Relaxation, firsts: &[u32]) -> Vec<u32> {
+    let mut shared: Option<Vec<u32>> = None;
+    for &i in firsts {
+        let o = &r.ops[i as usize];
+        shared = Some(match shared {
+            None => o.pre.clone(),
+            Some(s) => s.into_iter().filter(|q| o.pre.contains(q)).collect(),
+        });
+        if shared.as_ref().is_some_and(|s| s.is_empty()) {
+            break;
+        }
+    }
+    shared.unwrap_or_default()
+}
+
+/// Most facts in a disjunctive landmark (as Fast Downward's RHW factory).
+const MAX_DISJUNCTS: usize = 4;
+
+/// The disjunctive landmarks the first achievers `firsts` give (RHW): for each predicate
+/// that every one of them has a precondition of, the set of those facts, where it has 2 to
+/// [`MAX_DISJUNCTS`] facts (one fact is a shared precondition). Sorted fact sets.
+fn disjunctive_preconditions(task: &GroundTask, r: &Relaxation, firsts: &[u32]) -> Vec<Vec<u32>> {
+    use std::collections::BTreeMap;
+    let nf = task.facts.len();
+    // predicate -> (achievers that have one, the facts)
+    let mut by_pred: BTreeMap<&str, (usize, Vec<u32>)> = BTreeMap::new();
+    for &i in firsts {
+        let mut seen: Vec<&str> = Vec::new();
+        for &q in &r.ops[i as usize].pre {
+            if q as usize >= nf {
+                continue;
+            }
+            let pred = task.facts[q as usize].predicate.as_str();
+            let e = by_pred.entry(pred).or_insert((0, Vec::new()));
+            if !seen.contains(&pred) {
+                seen.push(pred);
+                e.0 += 1;
+            }
+            if !e.1.contains(&q) {
+                e.1.push(q);
+            }
+        }
+    }
+    by_pred
+        .into_values()
+        .filter(|(n, fs)| *n == firsts.len() && (2..=MAX_DISJUNCTS).contains(&fs.len()))
+        .map(|(_, mut fs)| {
+            fs.sort_unstable();
+            fs
+        })
+        .collect()
 }
 
 /// Relaxed reachability without the achievers of one fact.
@@ -197,8 +381,8 @@ struct Reach {
 }
 
 impl Reach {
-    /// Marks the relaxed facts reachable from `s0` without any operator that adds `p`.
-    fn without_achievers_of(&mut self, r: &Relaxation, s0: &Bits, p: u32) {
+    /// Marks the relaxed facts reachable from `s0` without any operator that adds one of `ps`.
+    fn without_achievers_of(&mut self, r: &Relaxation, s0: &Bits, ps: &[u32]) {
         let Reach {
             unsat,
             reached,
@@ -212,7 +396,7 @@ impl Reach {
         });
         let fires = |i: usize, reached: &mut Vec<bool>, stack: &mut Vec<u32>| {
             let o = &r.ops[i];
-            if o.eff.contains(&p) {
+            if o.eff.iter().any(|e| ps.contains(e)) {
                 return;
             }
             for &e in &o.eff {
@@ -241,44 +425,46 @@ impl Reach {
         }
     }
 
-    /// The preconditions shared by all first achievers of `p`: the achievers whose
-    /// preconditions are all reached (by [`without_achievers_of`](Self::without_achievers_of)).
-    fn shared_preconditions(&self, r: &Relaxation, p: u32) -> Vec<u32> {
-        let mut shared: Option<Vec<u32>> = None;
-        for &i in &r.achievers[p as usize] {
-            let o = &r.ops[i as usize];
-            if !o
-                .pre
-                .iter()
-                .all(|&q| self.reached.get(q as usize).copied().unwrap_or(false))
-            {
-                continue;
-            }
-            shared = Some(match shared {
-                None => o.pre.clone(),
-                Some(s) => s.into_iter().filter(|q| o.pre.contains(q)).collect(),
-            });
-            if shared.as_ref().is_some_and(|s| s.is_empty()) {
-                break;
-            }
-        }
-        shared.unwrap_or_default()
+    /// The first achievers of the landmark `ps`: the relaxed operators adding one of `ps`
+    /// whose preconditions are all reached (by
+    /// [`without_achievers_of`](Self::without_achievers_of)), sorted.
+    fn first_achievers(&self, r: &Relaxation, ps: &[u32]) -> Vec<u32> {
+        let mut out: Vec<u32> = ps
+            .iter()
+            .flat_map(|&p| r.achievers[p as usize].iter().copied())
+            .filter(|&i| {
+                r.ops[i as usize]
+                    .pre
+                    .iter()
+                    .all(|&q| self.reached.get(q as usize).copied().unwrap_or(false))
+            })
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        out
     }
 }
 
-/// The task operators that can make each of the `n` landmarks true (unconditional or
-/// conditional add).
-fn landmark_achievers(task: &GroundTask, lm_of: &[u32], n: usize) -> Vec<Vec<u32>> {
-    let mut achievers = vec![Vec::new(); n];
+/// The task operators that can make each landmark (its facts `disjuncts`) true
+/// (unconditional or conditional add), sorted.
+fn landmark_achievers(task: &GroundTask, disjuncts: &[Vec<u32>]) -> Vec<Vec<u32>> {
+    let mut lms_of: Vec<Vec<u32>> = vec![Vec::new(); task.facts.len()];
+    for (l, fs) in disjuncts.iter().enumerate() {
+        for &f in fs {
+            lms_of[f as usize].push(l as u32);
+        }
+    }
+    let mut achievers = vec![Vec::new(); disjuncts.len()];
     for (oi, o) in task.ops.iter().enumerate() {
         for &f in o
             .add
             .iter()
             .chain(o.cond.iter().filter(|c| c.add).map(|c| &c.fact))
         {
-            let l = lm_of[f as usize];
-            if l != NONE && achievers[l as usize].last() != Some(&(oi as u32)) {
-                achievers[l as usize].push(oi as u32);
+            for &l in &lms_of[f as usize] {
+                if achievers[l as usize].last() != Some(&(oi as u32)) {
+                    achievers[l as usize].push(oi as u32);
+                }
             }
         }
     }
@@ -304,17 +490,28 @@ pub struct LmCount {
     hopeless: Vec<bool>,
     scratch: Vec<u64>,
     interesting: Vec<u32>,
+    opts: LmOptions,
 }
 
 impl LmCount {
-    /// Generates the landmarks of `task` (at most 10 s of generation).
+    /// Generates the landmarks of `task` (at most 10 s of generation) with the default
+    /// [`LmOptions`].
     pub fn new(task: &GroundTask) -> Self {
-        let g = LandmarkGraph::generate(task, Duration::from_secs(10));
+        Self::with_options(task, LmOptions::default())
+    }
+
+    /// [`new`](Self::new) with the given options.
+    pub fn with_options(task: &GroundTask, opts: LmOptions) -> Self {
+        let g = LandmarkGraph::generate_with(task, Duration::from_secs(10), opts);
         let words = g.len().div_ceil(64).max(1);
         let hopeless = (0..g.len())
-            .map(|l| g.achievers[l].is_empty() && !task.is_derived[g.facts[l] as usize])
+            .map(|l| {
+                g.achievers[l].is_empty()
+                    && !g.disjuncts[l].iter().any(|&f| task.is_derived[f as usize])
+            })
             .collect();
         LmCount {
+            opts,
             hopeless,
             words,
             ops: task
@@ -334,23 +531,23 @@ impl LmCount {
     }
 
     fn accepted(&self, l: usize, s: &Bits, reached: &[u64]) -> bool {
-        holds(s, self.g.facts[l]) && self.g.parents[l].iter().all(|&p| bit(reached, p as usize))
+        self.g.holds(l, s) && self.g.parents[l].iter().all(|&p| bit(reached, p as usize))
     }
 
     fn count(&mut self, s: &Bits, reached: &[u64], preferred: Option<&mut Vec<u32>>) -> Estimate {
         let mut h = 0u32;
         self.interesting.clear();
+        let all_future = self.opts.future_preferred;
         for l in 0..self.g.len() {
-            let f = self.g.facts[l];
             if !bit(reached, l) {
                 h += 1;
-                if self.g.parents[l].iter().all(|&p| bit(reached, p as usize)) {
+                if all_future || self.g.parents[l].iter().all(|&p| bit(reached, p as usize)) {
                     self.interesting.push(l as u32);
                 }
-                if self.hopeless[l] && !holds(s, f) {
+                if self.hopeless[l] && !self.g.holds(l, s) {
                     return Estimate::DeadEnd;
                 }
-            } else if !holds(s, f)
+            } else if !self.g.holds(l, s)
                 && (self.g.is_goal[l]
                     || self.g.children[l]
                         .iter()
@@ -396,7 +593,7 @@ impl Heuristic for LmCount {
         let mut r = std::mem::take(&mut self.scratch);
         r.iter_mut().for_each(|w| *w = 0);
         for l in 0..self.g.len() {
-            if holds(s, self.g.facts[l]) {
+            if self.g.holds(l, s) {
                 set_bit(&mut r, l);
             }
         }
@@ -410,7 +607,7 @@ impl Heuristic for LmCount {
     fn init_path(&mut self, s: &Bits, out: &mut [u64]) {
         out.iter_mut().for_each(|w| *w = 0);
         for l in 0..self.g.len() {
-            if holds(s, self.g.facts[l]) {
+            if self.g.holds(l, s) {
                 set_bit(out, l);
             }
         }
