@@ -4,7 +4,7 @@
 //! lama-first-like configuration (`ff+lmcount`) finds plans the `Validator` accepts.
 
 use shelfbot::planner::heuristic::{make, Estimate};
-use shelfbot::planner::landmarks::LandmarkGraph;
+use shelfbot::planner::landmarks::{LandmarkGraph, LmOptions};
 use shelfbot::planner::search::{eager, lazy_greedy, Limits, SearchOutcome};
 use shelfbot::planner::state::StateSpace;
 use shelfbot::planner::{
@@ -116,13 +116,20 @@ fn landmarks_hold_on_every_plan_found() {
         let task = ground(&d, &p, Default::default()).unwrap();
         let g = LandmarkGraph::generate(&task, Duration::from_secs(10));
         assert!(!g.truncated);
+        let disj = LmOptions {
+            disjunctive: true,
+            ..LmOptions::default()
+        };
+        let gd = LandmarkGraph::generate_with(&task, Duration::from_secs(10), disj);
+        assert!(!gd.truncated);
+        disjunctive += gd.disjuncts.iter().filter(|d| d.len() > 1).count();
         // every goal fact is a landmark
         for &f in &task.goal_pos {
             let l = g.facts.iter().position(|&x| x == f).expect("goal landmark");
             assert!(g.is_goal[l]);
         }
         total += g.len();
-        disjunctive += g.disjuncts.iter().filter(|d| d.len() > 1).count();
+        assert!(g.disjuncts.iter().all(|d| d.len() == 1));
         for (name, plan) in [
             ("A* lmcut", {
                 let mut h = make("lmcut", &task, false).unwrap();
@@ -152,6 +159,7 @@ fn landmarks_hold_on_every_plan_found() {
                 panic!("{prob} {name}: no plan")
             };
             check_landmarks_on(&task, &g, &ops, &format!("{prob} {name}"));
+            check_landmarks_on(&task, &gd, &ops, &format!("{prob} {name} (disjunctive)"));
         }
     }
     // more than the goals alone: backchaining found causal landmarks

@@ -73,7 +73,12 @@ fn plan(d: &str, p: &str) -> Option<Vec<String>> {
 #[test]
 fn unknown_and_unsupported_requirements_are_warnings() {
     let d = domain(" :foo-bar :durative-actions", "", "", "");
-    let p = problem("(:requirements :Strange)", "b1 - box", "(at b1)", "(done b1)");
+    let p = problem(
+        "(:requirements :Strange)",
+        "b1 - box",
+        "(at b1)",
+        "(done b1)",
+    );
     let diags = warnings(&d, &p);
     let w = one(&diags, "unknown requirement `:foo-bar`");
     assert_eq!((w.line(), w.column()), (1, 51), "{w}");
@@ -88,7 +93,10 @@ fn unknown_and_unsupported_requirements_are_warnings() {
         "d.pddl",
     )
     .unwrap_err();
-    assert!(e.message().contains("not supported: durative actions"), "{e}");
+    assert!(
+        e.message().contains("not supported: durative actions"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -96,7 +104,10 @@ fn a_predicate_declared_twice_alike_is_a_warning_and_the_last_holds() {
     let d = domain("", "", " (at ?y - box)", "");
     let p = problem("", "b1 - box", "(at b1)", "(done b1)");
     let diags = warnings(&d, &p);
-    let w = one(&diags, "predicate `at` is declared twice; the last declaration holds");
+    let w = one(
+        &diags,
+        "predicate `at` is declared twice; the last declaration holds",
+    );
     assert_eq!((w.line(), w.column()), (3, 47), "{w}");
     assert_eq!(plan(&d, &p).unwrap(), vec!["(mv b1)"]);
     // with another number of parameters, atoms of one of them cannot be read: an error
@@ -113,12 +124,19 @@ fn a_function_declared_twice_alike_is_a_warning() {
         "",
     );
     let d = d.replace("(not (at ?x)))", "(not (at ?x)) (increase (total-cost) 3))");
-    let p = problem("", "b1 - box", "(at b1) (= (total-cost) 0)", "(done b1))\n  (:metric minimize (total-cost)");
+    let p = problem(
+        "",
+        "b1 - box",
+        "(at b1) (= (total-cost) 0)",
+        "(done b1))\n  (:metric minimize (total-cost)",
+    );
     let diags = warnings(&d, &p);
     one(&diags, "function `total-cost` is declared twice");
     let dd = parse_domain(&d, "d.pddl").unwrap();
     let pp = parse_problem(&p, "p.pddl").unwrap();
-    let r = Planner::new(PlannerConfig::default()).plan(&dd, &pp).unwrap();
+    let r = Planner::new(PlannerConfig::default())
+        .plan(&dd, &pp)
+        .unwrap();
     let PlanOutcome::Found(plan) = r.outcome else {
         panic!("{:?}", r.outcome)
     };
@@ -153,7 +171,12 @@ fn arguments_of_the_wrong_type_are_warnings_and_keep_their_meaning() {
         "\n  (:action mvt :parameters (?x - thing) :precondition (at ?x)
     :effect (and (done ?x) (not (at ?x))))",
     );
-    let p = problem("", "b1 - box t1 - thing", "(at b1) (at t1)", "(and (done t1) (done b1))");
+    let p = problem(
+        "",
+        "b1 - box t1 - thing",
+        "(at b1) (at t1)",
+        "(and (done t1) (done b1))",
+    );
     let diags = warnings(&d, &p);
     // the action's three atoms and the problem's init and goal atoms of `t1`
     let wrong: Vec<_> = diags
@@ -196,7 +219,12 @@ fn an_undeclared_parameter_type_is_a_warning_and_binds_nothing() {
 #[test]
 fn an_object_named_by_a_number_is_not_a_timed_literal() {
     let d = domain("", "", "", "");
-    let p = problem("", "1 b-1 - box", "(at 1) (at b-1)", "(and (done 1) (done b-1))");
+    let p = problem(
+        "",
+        "1 b-1 - box",
+        "(at 1) (at b-1)",
+        "(and (done 1) (done b-1))",
+    );
     warnings(&d, &p);
     let mut steps = plan(&d, &p).unwrap();
     steps.sort();

@@ -48,7 +48,10 @@ const STRIPS: &str = "(define (domain s)
 fn strips_parses() {
     let d = parse_domain(STRIPS, "t.pddl").unwrap();
     assert_eq!(d.name, "s");
-    assert_eq!(d.requirements, vec![shelfbot::planner::ast::Ident::new("strips")]);
+    assert_eq!(
+        d.requirements,
+        vec![shelfbot::planner::ast::Ident::new("strips")]
+    );
     assert_eq!(d.actions[0].name.name, "a");
     roundtrip(STRIPS);
 }
@@ -210,7 +213,12 @@ fn wrong_arity_and_duplicates_are_located() {
     // with another number of parameters a predicate declared twice is an error; with the
     // same number, a warning (the last declaration holds, as in Fast Downward)
     let e = err(&STRIPS.replace("(q ?x))", "(q ?x) (p ?x ?y))"));
-    assert_at(&e, 3, 31, "predicate `p` is declared twice, with 1 and 2 parameters");
+    assert_at(
+        &e,
+        3,
+        31,
+        "predicate `p` is declared twice, with 1 and 2 parameters",
+    );
     let w = warning_at(
         &STRIPS.replace("(q ?x))", "(q ?x) (p ?y))"),
         "predicate `p` is declared twice",

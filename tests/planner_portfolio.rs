@@ -10,11 +10,14 @@ use shelfbot::planner::{
     PlannerConfig, SearchStats, Validator,
 };
 
-fn load() -> (shelfbot::planner::ast::Domain, shelfbot::planner::ast::Problem) {
+fn load() -> (
+    shelfbot::planner::ast::Domain,
+    shelfbot::planner::ast::Problem,
+) {
     let root = env!("CARGO_MANIFEST_DIR");
     let d = std::fs::read_to_string(format!("{root}/domains/retail.pddl")).unwrap();
-    let p = std::fs::read_to_string(format!("{root}/tests/fixtures/planner/retail-many.pddl"))
-        .unwrap();
+    let p =
+        std::fs::read_to_string(format!("{root}/tests/fixtures/planner/retail-many.pddl")).unwrap();
     (
         parse_domain(&d, "retail.pddl").unwrap(),
         parse_problem(&p, "retail-many.pddl").unwrap(),
@@ -91,7 +94,14 @@ fn lazy_search_reports_a_stall_after_the_limit() {
     let task = ground(&d, &p, Default::default()).unwrap();
     let mut stats = SearchStats::default();
     let mut h = make("ff", &task, true).unwrap();
-    let free = lazy_greedy(&task, h.as_mut(), true, false, &Limits::default(), &mut stats);
+    let free = lazy_greedy(
+        &task,
+        h.as_mut(),
+        true,
+        false,
+        &Limits::default(),
+        &mut stats,
+    );
     assert!(matches!(free, SearchOutcome::Plan(_)));
     let longest = stats.longest_stall;
     assert!(longest >= 2);

@@ -450,7 +450,9 @@ fn requirement_warnings(reqs: &[Ident]) -> Vec<Diag> {
             if UNSUPPORTED_REQUIREMENTS.contains(&n) {
                 Some(Diag::warning(
                     r.span,
-                    format!("requirement `:{n}` is not supported; ignored, as nothing here uses it"),
+                    format!(
+                        "requirement `:{n}` is not supported; ignored, as nothing here uses it"
+                    ),
                 ))
             } else if !REQUIREMENTS.contains(&n) {
                 Some(Diag::warning(
