@@ -155,6 +155,8 @@ pub struct PlanResult {
 /// use shelfbot::planner::{PlannerConfig, SearchKind};
 /// let c = PlannerConfig::default();
 /// assert_eq!((c.search, c.heuristic.as_str()), (SearchKind::LazyGbfs, "ff+lmcount"));
+/// // stalls for this many expansions switch it to h_FF alone
+/// assert_eq!(c.stall_expansions, Some(shelfbot::planner::anytime::STALL_EXPANSIONS));
 /// assert_eq!(PlannerConfig::astar("lmcut").heuristic, "lmcut");
 /// ```
 #[derive(Debug, Clone, PartialEq)]
