@@ -34,7 +34,10 @@ fn run_writes_a_report_and_exits_zero() {
 #[test]
 fn run_and_kb_reject_a_detector_they_cannot_use() {
     let dir = tempfile::tempdir().unwrap();
-    let mut cases = vec![("yolo", "unknown detector `yolo` (classical, onnx)")];
+    let mut cases = vec![(
+        "yolo",
+        "unknown detector `yolo` (classical, onnx, centernet)",
+    )];
     if !cfg!(feature = "onnx") {
         cases.push(("onnx", "--features onnx"));
     }

@@ -53,7 +53,7 @@ fn render_then_detect_writes_json_and_png_with_the_flag() {
             .arg(&png)
             .arg("--out")
             .arg(&out)
-            .args(["--encoder", enc, "--rule", rule])
+            .args(["--encoder", enc, "--rule", rule, "--detector", "classical"])
             .assert()
             .success();
         let j: serde_json::Value =
@@ -307,9 +307,8 @@ fn detect_detector_flag_errors() {
     };
     let o = run("yolo");
     assert_eq!(o.status.code(), Some(1));
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains("unknown detector `yolo` (classical, onnx)")
-    );
+    assert!(String::from_utf8_lossy(&o.stderr)
+        .contains("unknown detector `yolo` (classical, onnx, centernet)"));
     let o = run("classical");
     assert!(o.status.success());
     if cfg!(not(feature = "onnx")) {

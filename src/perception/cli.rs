@@ -1,6 +1,8 @@
-//! `shelfbot perception train | eval | detect | render`.
+//! `shelfbot perception train | eval | detect | render | codebook`; `train-detector` and
+//! `eval-detector` live in `detector_cli`.
 //!
-//! May depend on: (inside perception) mod.rs, bow, config, dataset, detect, detector, encoder,
+//! May depend on: (inside perception) mod.rs, bow, centernet, config, dataset, detect, detector,
+//! detector_cli, encoder,
 //! error, eval, outlier, scan, scene, shelf, train, vit; external crates anyhow, clap, image,
 //! rand, rand_pcg, serde.
 
@@ -50,6 +52,11 @@ pub enum PerceptionCommand {
     /// Fit the colour codebook of a trained ViT-CM(-DWT) (k-means of its colour tokens, no
     /// labels), the `vit-cm-bow` / `vit-cm-dwt-bow` encoders' pooling.
     Codebook(CodebookArgs),
+    /// Train the product detector for real photos (the `centernet` head) on a Pascal VOC
+    /// folder, validation split by class.
+    TrainDetector(super::detector_cli::TrainDetectorArgs),
+    /// Measure product detectors on a Pascal VOC folder: recall, precision, AP, images/s.
+    EvalDetector(super::detector_cli::EvalDetectorArgs),
 }
 
 /// `perception codebook`.
@@ -265,7 +272,8 @@ pub struct DetectArgs {
     #[arg(long)]
     pub rule: Option<String>,
     /// The rows' geometry and records (JSON list of `ShelfRow`, as `shelfbot run` scans them):
-    /// boxes found by `--detector` are assigned to these rows and slots, exactly as in a run.
+    /// boxes found by `--detector` (default here: `classical`, the run's) are assigned to
+    /// these rows and slots, exactly as in a run.
     #[arg(long, conflicts_with = "boxes")]
     pub rows: Option<PathBuf>,
     /// Ground-truth boxes (JSON from `perception render --gt`) instead of a detector.
@@ -280,23 +288,36 @@ pub struct DetectArgs {
 /// `kb`).
 #[derive(Debug, Clone, Args)]
 pub struct DetectorArgs {
-    /// Product detector: `classical` (background subtraction and connected components) or
-    /// `onnx` (the ONNX objectness network at `--detector-model`; needs the `onnx` feature).
-    #[arg(long, default_value = "classical")]
-    pub detector: String,
-    /// The ONNX model for `--detector onnx` (default: the committed `models/detector.onnx`).
-    #[arg(long, value_name = "FILE.onnx")]
+    /// Product detector: `classical` (background subtraction and connected components, for
+    /// rendered shelves; the default of `run` and `kb`), `centernet` (the detector trained on
+    /// real photos; the default of `perception detect`) or `onnx` (the ONNX objectness
+    /// network at `--detector-model`; needs the `onnx` feature).
+    #[arg(long)]
+    pub detector: Option<String>,
+    /// The model for `--detector onnx` (default: the committed `models/detector.onnx`) or
+    /// `--detector centernet` (default: `models/product-detector.safetensors`).
+    #[arg(long, value_name = "FILE")]
     pub detector_model: Option<PathBuf>,
 }
 
 impl DetectorArgs {
-    /// The chosen detector; errors on an unknown name, or `onnx` without the `onnx` feature.
+    /// The chosen detector (`classical` when none is named); errors on an unknown name, or
+    /// `onnx` without the `onnx` feature.
     pub fn detector(&self) -> Result<Detector, PerceptionError> {
-        let model = self
-            .detector_model
-            .clone()
-            .unwrap_or_else(|| default_models_dir().join("detector.onnx"));
-        Detector::from_name(&self.detector, &model)
+        self.detector_or("classical")
+    }
+
+    /// The chosen detector, `default` when none is named.
+    pub fn detector_or(&self, default: &str) -> Result<Detector, PerceptionError> {
+        let name = self.detector.as_deref().unwrap_or(default);
+        let model = self.detector_model.clone().unwrap_or_else(|| {
+            default_models_dir().join(if name == "centernet" {
+                super::centernet::HEAD_FILE
+            } else {
+                "detector.onnx"
+            })
+        });
+        Detector::from_name(name, &model)
     }
 }
 
@@ -940,7 +961,7 @@ pub struct DetectJson {
     pub image: PathBuf,
     /// Encoder used.
     pub encoder: String,
-    /// Localisation used: `ground-truth`, `classical` or `onnx`.
+    /// Localisation used: `ground-truth`, `classical`, `onnx` or `centernet`.
     #[serde(default)]
     pub detector: String,
     /// Rule used.
@@ -1069,7 +1090,7 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
             )
         }
         (None, None) => {
-            let d = a.localise.detector()?;
+            let d = a.localise.detector_or("centernet")?;
             let (rows, given) = localised_rows(&img, &Localisation::from_detector(&d)?)?;
             (
                 scan(&img, &rows, Boxes::Given(&given), enc.as_ref(), &rule)?,
@@ -1147,5 +1168,7 @@ pub fn run(cmd: &PerceptionCommand) -> anyhow::Result<u8> {
         PerceptionCommand::Detect(a) => detect(a),
         PerceptionCommand::Render(a) => render(a),
         PerceptionCommand::Codebook(a) => codebook(a),
+        PerceptionCommand::TrainDetector(a) => super::detector_cli::train_detector(a),
+        PerceptionCommand::EvalDetector(a) => super::detector_cli::eval_detector(a),
     }
 }

@@ -67,6 +67,12 @@ pub enum Localisation {
         /// The `.onnx` file.
         model: std::path::PathBuf,
     },
+    /// The product detector for real photos ([`super::centernet::CenterNetDetector`]) with
+    /// the head at `model`; loaded once per process and file version.
+    CenterNet {
+        /// The head's `.safetensors` file.
+        model: std::path::PathBuf,
+    },
 }
 
 impl Localisation {
@@ -82,6 +88,9 @@ impl Localisation {
             }),
             #[cfg(not(feature = "onnx"))]
             Detector::Onnx { .. } => Err(super::detector::onnx_disabled()),
+            Detector::CenterNet { model } => Ok(Localisation::CenterNet {
+                model: model.clone(),
+            }),
         }
     }
 
@@ -192,6 +201,12 @@ pub fn localised_rows(
         }
         #[cfg(feature = "onnx")]
         Localisation::Onnx { model } => detected_items(OnnxDetector::shared(model)?.detect(image)?),
+        Localisation::CenterNet { model } => detected_items(
+            super::detector::Detector::CenterNet {
+                model: model.clone(),
+            }
+            .detect(image)?,
+        ),
     };
     let shelf_rows = rows
         .iter()

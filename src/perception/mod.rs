@@ -1,8 +1,9 @@
 //! # perception: Co-AD anomaly detection
 //!
-//! Owns shelf rendering, product localisation (classical, and ONNX with the `onnx` feature;
-//! [`Detector`] picks one by name), the `ConceptEncoder` trait and its encoders (colour
-//! histograms, ViT-AE, ViT-CM, ViT-CM-DWT, the colour-word pooling of [`bow`], and the
+//! Owns shelf rendering, product localisation (classical, the `centernet` detector for real
+//! photos, and ONNX with the `onnx` feature; [`Detector`] picks one by name, all behind
+//! [`detector::ProductDetector`]; Pascal VOC annotations and detector evaluation), the
+//! `ConceptEncoder` trait and its encoders (colour histograms, ViT-AE, ViT-CM, ViT-CM-DWT, the colour-word pooling of [`bow`], and the
 //! ImageNet-pretrained EfficientNet-Lite0 of [`efficientnet`]), the Haar DWT, the outlier
 //! rules (row-wise pairwise-distance sum + boxplot rule, agglomerative clustering, shelfbot's
 //! ratio and global-threshold rules; [`rule::Rule`] picks one), the one shelf scan
@@ -24,11 +25,15 @@
 
 pub mod anomaly_types;
 pub mod bow;
+pub mod centernet;
+pub mod centernet_train;
 pub mod cli;
 pub mod config;
 pub mod dataset;
 pub mod detect;
 pub mod detector;
+pub mod detector_cli;
+pub mod detector_eval;
 pub mod dwt;
 pub mod efficientnet;
 pub mod encoder;
@@ -42,9 +47,11 @@ pub mod outlier;
 pub mod rule;
 pub mod scan;
 pub mod scene;
+pub mod shared;
 pub mod shelf;
 pub mod train;
 pub mod vit;
+pub mod voc;
 
 pub use detect::{detect_row_anomalies, Localisation, RowResult, Rule, RuleKind};
 pub use detector::Detector;

@@ -12,13 +12,10 @@
 //! rendered by shelfbot (see `models/README.md`). Any ONNX model with that input and output
 //! contract can replace it.
 //!
-//! May depend on: (inside perception) encoder, error, localise, shelf; external crates image,
+//! May depend on: (inside perception) encoder, error, localise, shared, shelf; external crates image,
 //! tract_onnx.
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Mutex, OnceLock};
-use std::time::SystemTime;
 
 use image::RgbImage;
 use tract_onnx::prelude::*;
@@ -99,23 +96,7 @@ impl OnnxDetector {
     /// assert!(std::sync::Arc::ptr_eq(&a, &b));
     /// ```
     pub fn shared(path: &Path) -> Result<Arc<Self>, PerceptionError> {
-        type Version = (u64, Option<SystemTime>);
-        type Cache = Mutex<HashMap<PathBuf, (Version, Arc<OnnxDetector>)>>;
-        static CACHE: OnceLock<Cache> = OnceLock::new();
-        let meta = std::fs::metadata(path).map_err(|e| PerceptionError::io(path, e))?;
-        let version = (meta.len(), meta.modified().ok());
-        let cache = CACHE.get_or_init(Default::default);
-        // a poisoned lock only means another thread panicked while inserting; the map is
-        // still whole
-        let lock = || cache.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some((v, d)) = lock().get(path) {
-            if *v == version {
-                return Ok(Arc::clone(d));
-            }
-        }
-        let d = Arc::new(Self::load(path)?);
-        lock().insert(path.to_path_buf(), (version, Arc::clone(&d)));
-        Ok(d)
+        super::shared::shared(path, Self::load)
     }
 
     /// [`OnnxDetector::load`] with decoding parameters.

@@ -386,6 +386,19 @@ fn im2col_stem(x: Shape, data: &[f32], k: usize, s: usize, out: &mut Vec<f32>) -
     o
 }
 
+/// One image's feature map, channels last: `data[(y * w + x) * c + ch]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FeatureMap {
+    /// Rows.
+    pub h: usize,
+    /// Columns.
+    pub w: usize,
+    /// Channels.
+    pub c: usize,
+    /// `h * w * c` values.
+    pub data: Vec<f32>,
+}
+
 /// EfficientNet-Lite0, channels last, on the CPU without burn (same weights, same features
 /// within float rounding).
 #[derive(Debug, Clone)]
@@ -547,6 +560,67 @@ impl Lite0Direct {
             .map(|c| self.forward(c))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(parts.into_iter().flatten().collect())
+    }
+
+    /// The outputs of the MBConv blocks listed in `taps` (indices 0..16, ascending) for one
+    /// square image, channels last: the intermediate feature maps a detection head reads
+    /// (block 10 is the last stride-16 block, 112 channels; block 15 the last stride-32
+    /// block, 320 channels). Runs on the calling thread; the head convolution is skipped.
+    ///
+    /// ```no_run
+    /// use shelfbot::perception::efficientnet::Lite0Direct;
+    /// let net = Lite0Direct::load(std::path::Path::new("models/efficientnet-lite0.safetensors"))?;
+    /// let img = image::RgbImage::from_pixel(224, 224, image::Rgb([200, 30, 30]));
+    /// let maps = net.feature_maps(&img, &[10, 15])?;
+    /// assert_eq!((maps[0].h, maps[0].w, maps[0].c), (14, 14, 112));
+    /// assert_eq!((maps[1].h, maps[1].w, maps[1].c), (7, 7, 320));
+    /// # Ok::<(), shelfbot::perception::PerceptionError>(())
+    /// ```
+    pub fn feature_maps(
+        &self,
+        image: &RgbImage,
+        taps: &[usize],
+    ) -> Result<Vec<FeatureMap>, PerceptionError> {
+        if taps.windows(2).any(|t| t[0] >= t[1]) || taps.iter().any(|&t| t >= self.blocks.len()) {
+            return Err(PerceptionError::Model(format!(
+                "EfficientNet-Lite0 feature taps {taps:?}: need ascending block indices below {}",
+                self.blocks.len()
+            )));
+        }
+        let mut bufs = Buffers::default();
+        let x = input(std::slice::from_ref(image), &mut bufs.mid)?;
+        let cols = im2col_stem(
+            x,
+            &bufs.mid,
+            self.stem_kernel,
+            self.stem_stride,
+            &mut bufs.dw,
+        );
+        let mut x = Shape {
+            c: self.stem.cout,
+            ..cols
+        };
+        let stem_out = room(&mut bufs.x, x.len());
+        self.stem
+            .apply(&bufs.dw[..cols.len()], stem_out, None, true);
+        let mut maps = Vec::with_capacity(taps.len());
+        for (i, b) in self
+            .blocks
+            .iter()
+            .enumerate()
+            .take(taps.last().map_or(0, |t| t + 1))
+        {
+            x = b.apply(x, &mut bufs);
+            if taps.contains(&i) {
+                maps.push(FeatureMap {
+                    h: x.h,
+                    w: x.w,
+                    c: x.c,
+                    data: bufs.x[..x.len()].to_vec(),
+                });
+            }
+        }
+        Ok(maps)
     }
 
     /// ImageNet logits (1000 per crop) of square crops of one size.

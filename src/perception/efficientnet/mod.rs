@@ -32,7 +32,7 @@ use image::RgbImage;
 use rayon::prelude::*;
 
 pub use burn_net::EfficientNetLite0;
-pub use direct::Lite0Direct;
+pub use direct::{FeatureMap, Lite0Direct};
 pub use weights::{CLASSES, FEATURES, WEIGHTS_FILE};
 
 use super::encoder::{prepare_crop, ConceptEmbedding, ConceptEncoder};

@@ -1,0 +1,654 @@
+//! The product detector for real photos: a class-agnostic CenterNet-style head on frozen
+//! EfficientNet-Lite0 feature maps.
+//!
+//! The image is resized to `size` x `size` (224 px; aspect ratio not kept), Lite0 runs up to
+//! its last stride-32 block ([`super::efficientnet::Lite0Direct::feature_maps`]), and the
+//! stride-16 map (block 10, 112 channels) and the stride-32 map (block 15, 320 channels,
+//! nearest-upsampled) are stacked into a `432 x 14 x 14` input. The head (1x1 conv to `mid`
+//! channels, ReLU, 3x3 conv, ReLU, 1x1 conv to 5) predicts per grid cell an objectness logit
+//! ("a product's centre is near here"), the box centre's offset from the cell centre and the
+//! log box size, all in grid cells. Decoding keeps every cell whose objectness reaches the
+//! threshold, turns it into its box and removes duplicates by greedy non-maximum suppression;
+//! [`rows_from_boxes`] groups the boxes into shelf rows by their centres' heights.
+//!
+//! The head is trained by [`super::centernet_train`] (burn, autodiff, CPU) and stored as
+//! `models/product-detector.safetensors` with its configuration in
+//! `models/product-detector.json`; inference runs the head in plain Rust (it is small: 14 x
+//! 14 cells), so a loaded detector is `Send + Sync` and images can be spread over threads.
+//!
+//! May depend on: (inside perception) efficientnet, encoder, error, shelf; external crates
+//! burn, image, serde, serde_json.
+
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::PaddingConfig2d;
+use burn::store::{ModuleSnapshot, SafetensorsStore};
+use burn::tensor::{Device, Tensor};
+use image::imageops::FilterType;
+use image::RgbImage;
+use serde::{Deserialize, Serialize};
+
+use super::efficientnet::{FeatureMap, Lite0Direct};
+use super::encoder::check_nonempty;
+use super::error::PerceptionError;
+use super::shelf::BBox;
+
+/// The committed head, relative to the models folder.
+pub const HEAD_FILE: &str = "product-detector.safetensors";
+
+/// The largest image side the detector accepts (the image is resized to 224 px anyway; a
+/// bigger one is almost surely a mistake and would take seconds to resize).
+pub const MAX_SIDE: u32 = 16_384;
+
+/// Output channels of the head: objectness logit, centre offset x and y, log width and height.
+pub const OUTPUTS: usize = 5;
+
+/// The head's architecture and decoding parameters (saved as JSON next to the weights).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HeadConfig {
+    /// Input side in pixels.
+    pub size: u32,
+    /// Lite0 blocks whose outputs are stacked (the first sets the grid).
+    pub taps: Vec<usize>,
+    /// Channels of each tap.
+    pub channels: Vec<usize>,
+    /// Hidden channels of the head.
+    pub mid: usize,
+    /// A cell is a detection when its objectness reaches this.
+    pub threshold: f32,
+    /// Candidates below this objectness are never decoded (the floor for AP curves).
+    pub min_score: f32,
+    /// Non-maximum suppression IoU.
+    pub nms_iou: f32,
+    /// The backbone weights, relative to the head's folder.
+    pub backbone: String,
+    /// Classes held out of training (validation by class).
+    #[serde(default)]
+    pub val_classes: Vec<String>,
+}
+
+impl Default for HeadConfig {
+    fn default() -> Self {
+        HeadConfig {
+            size: 224,
+            taps: vec![10, 15],
+            channels: vec![112, 320],
+            mid: 64,
+            threshold: 0.4,
+            min_score: 0.05,
+            nms_iou: 0.45,
+            backbone: super::efficientnet::WEIGHTS_FILE.into(),
+            val_classes: Vec::new(),
+        }
+    }
+}
+
+impl HeadConfig {
+    /// Stacked input channels.
+    pub fn in_channels(&self) -> usize {
+        self.channels.iter().sum()
+    }
+
+    /// The grid side (the first tap's resolution: stride 16).
+    pub fn grid(&self) -> usize {
+        (self.size as usize).div_ceil(16)
+    }
+
+    /// Checks the numbers.
+    pub fn check(&self) -> Result<(), PerceptionError> {
+        let ok = self.size >= 32
+            && !self.taps.is_empty()
+            && self.taps.len() == self.channels.len()
+            && self.mid > 0
+            && self.threshold > 0.0
+            && self.threshold < 1.0
+            && self.min_score > 0.0
+            && self.min_score <= self.threshold
+            && self.nms_iou > 0.0
+            && self.nms_iou <= 1.0;
+        if ok {
+            Ok(())
+        } else {
+            Err(PerceptionError::Model(format!(
+                "product detector config {self:?}: need size >= 32, one channel count per tap, \
+                 0 < min_score <= threshold < 1, 0 < nms_iou <= 1"
+            )))
+        }
+    }
+}
+
+/// The trainable head (burn module).
+#[derive(Module, Debug)]
+pub struct HeadNet {
+    reduce: Conv2d,
+    spatial: Conv2d,
+    out: Conv2d,
+}
+
+impl HeadNet {
+    /// A freshly initialised head; the objectness bias starts at a prior of 0.1.
+    pub fn new(config: &HeadConfig, device: &Device) -> Self {
+        let mid = config.mid;
+        let reduce = Conv2dConfig::new([config.in_channels(), mid], [1, 1]).init(device);
+        let spatial = Conv2dConfig::new([mid, mid], [3, 3])
+            .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+            .init(device);
+        let mut out = Conv2dConfig::new([mid, OUTPUTS], [1, 1]).init(device);
+        if let Some(b) = out.bias.take() {
+            let mut v: Vec<f32> = b.val().into_data().try_to_vec().unwrap_or_default();
+            if let Some(first) = v.first_mut() {
+                *first = -(0.9f32 / 0.1).ln();
+            }
+            let t = Tensor::<1>::from_data(burn::tensor::TensorData::new(v, [OUTPUTS]), device);
+            out.bias = Some(burn::module::Param::from_tensor(t));
+        }
+        HeadNet {
+            reduce,
+            spatial,
+            out,
+        }
+    }
+
+    /// `[B, C, H, W]` stacked features to `[B, 5, H, W]` raw outputs.
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        let x = burn::tensor::activation::relu(self.reduce.forward(x));
+        let x = burn::tensor::activation::relu(self.spatial.forward(x));
+        self.out.forward(x)
+    }
+
+    /// Writes the weights (safetensors) and `config` (`<path>.json`).
+    pub fn save(&self, path: &Path, config: &HeadConfig) -> Result<(), PerceptionError> {
+        let mut store = SafetensorsStore::from_file(path)
+            .overwrite(true)
+            .metadata("shelfbot-model", "product-detector");
+        self.clone()
+            .save_into(&mut store)
+            .map_err(|e| PerceptionError::Model(format!("saving {}: {e:?}", path.display())))?;
+        let cfg = path.with_extension("json");
+        let json = serde_json::to_string_pretty(config)
+            .map_err(|e| PerceptionError::Model(e.to_string()))?;
+        std::fs::write(&cfg, json).map_err(|e| PerceptionError::io(&cfg, e))
+    }
+
+    /// Loads a head saved by [`HeadNet::save`] and its config.
+    pub fn load(path: &Path, device: &Device) -> Result<(Self, HeadConfig), PerceptionError> {
+        let cfg = path.with_extension("json");
+        let text = std::fs::read_to_string(&cfg).map_err(|e| PerceptionError::io(&cfg, e))?;
+        let config: HeadConfig = serde_json::from_str(&text)
+            .map_err(|e| PerceptionError::Model(format!("{}: {e}", cfg.display())))?;
+        config.check()?;
+        if !path.is_file() {
+            return Err(PerceptionError::Model(format!(
+                "no product detector weights at {} (train them with `shelfbot perception \
+                 train-detector`)",
+                path.display()
+            )));
+        }
+        let mut net = HeadNet::new(&config, device);
+        let mut store = SafetensorsStore::from_file(path);
+        let result = net
+            .load_from(&mut store)
+            .map_err(|e| PerceptionError::Model(format!("loading {}: {e:?}", path.display())))?;
+        if !result.missing.is_empty() || !result.errors.is_empty() {
+            return Err(PerceptionError::Model(format!(
+                "{}: missing tensors {:?}, errors {:?}",
+                path.display(),
+                result.missing,
+                result.errors
+            )));
+        }
+        Ok((net, config))
+    }
+}
+
+/// One convolution's weights as plain vectors: `w[out][in][ky][kx]`, `b[out]`.
+#[derive(Debug, Clone)]
+struct PlainConv {
+    w: Vec<f32>,
+    b: Vec<f32>,
+    cin: usize,
+    cout: usize,
+    k: usize,
+}
+
+impl PlainConv {
+    fn of(conv: &Conv2d) -> Result<Self, PerceptionError> {
+        let read = |t: Tensor<1>| -> Result<Vec<f32>, PerceptionError> {
+            t.into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| PerceptionError::Model(format!("head weights: {e:?}")))
+        };
+        let w4 = conv.weight.val();
+        let [cout, cin, k, _] = w4.dims();
+        let w = read(w4.flatten(0, 3))?;
+        let b = match &conv.bias {
+            Some(b) => read(b.val())?,
+            None => vec![0.0; cout],
+        };
+        Ok(PlainConv { w, b, cin, cout, k })
+    }
+
+    /// `x` is `[cin][h][w]`; same-size output `[cout][h][w]` (zero padding), optional ReLU.
+    fn apply(&self, x: &[f32], h: usize, w: usize, relu: bool) -> Vec<f32> {
+        let (k, r) = (self.k, self.k as isize / 2);
+        let n = h * w;
+        let mut out = vec![0f32; self.cout * n];
+        for (o, plane) in out.chunks_exact_mut(n).enumerate() {
+            plane.fill(self.b[o]);
+            for i in 0..self.cin {
+                let src = &x[i * n..(i + 1) * n];
+                for ky in 0..k {
+                    for kx in 0..k {
+                        let wv = self.w[((o * self.cin + i) * k + ky) * k + kx];
+                        let (dy, dx) = (ky as isize - r, kx as isize - r);
+                        for y in 0..h {
+                            let sy = y as isize + dy;
+                            if sy < 0 || sy >= h as isize {
+                                continue;
+                            }
+                            let row = &src[sy as usize * w..][..w];
+                            let dst = &mut plane[y * w..][..w];
+                            let (x0, x1) =
+                                ((-dx).max(0) as usize, (w as isize - dx.max(0)) as usize);
+                            for xx in x0..x1 {
+                                dst[xx] += wv * row[(xx as isize + dx) as usize];
+                            }
+                        }
+                    }
+                }
+            }
+            if relu {
+                plane.iter_mut().for_each(|v| *v = v.max(0.0));
+            }
+        }
+        out
+    }
+}
+
+/// The head in plain Rust (same numbers as [`HeadNet::forward`] within float rounding).
+#[derive(Debug, Clone)]
+struct PlainHead {
+    convs: [PlainConv; 3],
+}
+
+impl PlainHead {
+    fn of(net: &HeadNet) -> Result<Self, PerceptionError> {
+        Ok(PlainHead {
+            convs: [
+                PlainConv::of(&net.reduce)?,
+                PlainConv::of(&net.spatial)?,
+                PlainConv::of(&net.out)?,
+            ],
+        })
+    }
+
+    fn forward(&self, x: &[f32], h: usize, w: usize) -> Vec<f32> {
+        let a = self.convs[0].apply(x, h, w, true);
+        let b = self.convs[1].apply(&a, h, w, true);
+        self.convs[2].apply(&b, h, w, false)
+    }
+}
+
+/// Stacks feature maps (channels last) into one channels-first `[C][H][W]` input at the first
+/// map's resolution (the others nearest-upsampled).
+pub fn stack_maps(maps: &[FeatureMap]) -> (Vec<f32>, usize, usize) {
+    let Some(first) = maps.first() else {
+        return (Vec::new(), 0, 0);
+    };
+    let (h, w) = (first.h, first.w);
+    let c: usize = maps.iter().map(|m| m.c).sum();
+    let mut out = vec![0f32; c * h * w];
+    let mut base = 0;
+    for m in maps {
+        for y in 0..h {
+            let sy = (y * m.h / h).min(m.h.saturating_sub(1));
+            for x in 0..w {
+                let sx = (x * m.w / w).min(m.w.saturating_sub(1));
+                let src = &m.data[(sy * m.w + sx) * m.c..][..m.c];
+                for (ch, v) in src.iter().enumerate() {
+                    out[(base + ch) * h * w + y * w + x] = *v;
+                }
+            }
+        }
+        base += m.c;
+    }
+    (out, h, w)
+}
+
+/// A detected box with its objectness.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ScoredBox {
+    /// The box, in pixels of the image.
+    pub bbox: BBox,
+    /// Objectness in `[0, 1]` (1 for detectors without a score).
+    pub score: f32,
+}
+
+fn sigmoid(v: f32) -> f32 {
+    1.0 / (1.0 + (-v).exp())
+}
+
+/// Decodes the head's `[5][h][w]` output into boxes in pixels of a `width x height` image
+/// (every cell at or above `min_score`, highest score first, before suppression).
+pub fn decode(
+    out: &[f32],
+    h: usize,
+    w: usize,
+    config: &HeadConfig,
+    width: u32,
+    height: u32,
+) -> Vec<ScoredBox> {
+    let n = h * w;
+    if out.len() < OUTPUTS * n || n == 0 {
+        return Vec::new();
+    }
+    let stride = config.size as f32 / w as f32;
+    let (sx, sy) = (
+        width as f32 / config.size as f32,
+        height as f32 / config.size as f32,
+    );
+    let mut boxes = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            let score = sigmoid(out[i]);
+            if !(score >= config.min_score) {
+                continue;
+            }
+            let cx = (x as f32 + 0.5 + out[n + i]) * stride;
+            let cy = (y as f32 + 0.5 + out[2 * n + i]) * stride;
+            let limit = 2.0 * config.size as f32;
+            let bw = (out[3 * n + i].clamp(-8.0, 8.0).exp() * stride).min(limit);
+            let bh = (out[4 * n + i].clamp(-8.0, 8.0).exp() * stride).min(limit);
+            let x0 = ((cx - bw / 2.0) * sx).clamp(0.0, width as f32);
+            let x1 = ((cx + bw / 2.0) * sx).clamp(0.0, width as f32);
+            let y0 = ((cy - bh / 2.0) * sy).clamp(0.0, height as f32);
+            let y1 = ((cy + bh / 2.0) * sy).clamp(0.0, height as f32);
+            let bbox = BBox {
+                x: x0.round() as u32,
+                y: y0.round() as u32,
+                w: (x1.round() - x0.round()) as u32,
+                h: (y1.round() - y0.round()) as u32,
+            };
+            if bbox.w > 0 && bbox.h > 0 {
+                boxes.push(ScoredBox { bbox, score });
+            }
+        }
+    }
+    boxes.sort_by(|a, b| b.score.total_cmp(&a.score));
+    boxes
+}
+
+/// Greedy non-maximum suppression: highest score first, a box is dropped when its IoU with a
+/// kept one exceeds `iou`.
+///
+/// ```
+/// use shelfbot::perception::centernet::{nms, ScoredBox};
+/// use shelfbot::perception::BBox;
+/// let b = |x, score| ScoredBox { bbox: BBox { x, y: 0, w: 20, h: 20 }, score };
+/// let kept = nms(vec![b(0, 0.9), b(2, 0.8), b(40, 0.7)], 0.5);
+/// assert_eq!(kept.len(), 2);
+/// assert_eq!(kept[1].bbox.x, 40);
+/// ```
+pub fn nms(mut boxes: Vec<ScoredBox>, iou: f32) -> Vec<ScoredBox> {
+    boxes.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let mut kept: Vec<ScoredBox> = Vec::new();
+    for b in boxes {
+        if kept.iter().all(|k| k.bbox.iou(&b.bbox) <= f64::from(iou)) {
+            kept.push(b);
+        }
+    }
+    kept
+}
+
+/// A box's vertical centre.
+pub fn cy(b: &BBox) -> f64 {
+    f64::from(b.y) + f64::from(b.h) / 2.0
+}
+
+/// Groups boxes into shelf rows by their centres' heights: sorted by centre y, a box starts a
+/// new row when its centre lies more than half the median box height below the current row's
+/// mean centre. Rows top first, each left to right; empty rows are never returned.
+///
+/// ```
+/// use shelfbot::perception::centernet::rows_from_boxes;
+/// use shelfbot::perception::BBox;
+/// let b = |x, y| BBox { x, y, w: 30, h: 40 };
+/// let rows = rows_from_boxes(vec![b(80, 105), b(0, 10), b(40, 14), b(0, 100)]);
+/// assert_eq!(rows.len(), 2);
+/// assert_eq!(rows[0].iter().map(|b| b.x).collect::<Vec<_>>(), vec![0, 40]);
+/// assert_eq!(rows[1].iter().map(|b| b.x).collect::<Vec<_>>(), vec![0, 80]);
+/// ```
+pub fn rows_from_boxes(mut boxes: Vec<BBox>) -> Vec<Vec<BBox>> {
+    if boxes.is_empty() {
+        return Vec::new();
+    }
+    let mut heights: Vec<u32> = boxes.iter().map(|b| b.h).collect();
+    heights.sort_unstable();
+    let gap = f64::from(heights[heights.len() / 2]) / 2.0;
+    boxes.sort_by(|a, b| cy(a).total_cmp(&cy(b)));
+    let mut rows: Vec<Vec<BBox>> = Vec::new();
+    let mut mean = f64::NEG_INFINITY;
+    for b in boxes {
+        match rows.last_mut() {
+            Some(row) if cy(&b) - mean <= gap => {
+                row.push(b);
+                mean = row.iter().map(cy).sum::<f64>() / row.len() as f64;
+            }
+            _ => {
+                mean = cy(&b);
+                rows.push(vec![b]);
+            }
+        }
+    }
+    for row in &mut rows {
+        row.sort_by_key(|b| b.x);
+    }
+    rows
+}
+
+/// The loaded product detector: Lite0 backbone + trained head.
+///
+/// ```no_run
+/// use shelfbot::perception::centernet::CenterNetDetector;
+/// let det = CenterNetDetector::load(&CenterNetDetector::default_path())?;
+/// let img = image::RgbImage::from_pixel(224, 224, image::Rgb([240, 240, 240]));
+/// let rows = det.detect(&img)?;
+/// println!("{} rows", rows.len());
+/// # Ok::<(), shelfbot::perception::PerceptionError>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct CenterNetDetector {
+    path: PathBuf,
+    backbone: Lite0Direct,
+    head: PlainHead,
+    config: HeadConfig,
+}
+
+impl CenterNetDetector {
+    /// The committed head (`models/product-detector.safetensors` of this crate).
+    pub fn default_path() -> PathBuf {
+        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models")).join(HEAD_FILE)
+    }
+
+    /// Loads the head at `path` (and `<path>.json`) and the backbone its config names.
+    pub fn load(path: &Path) -> Result<Self, PerceptionError> {
+        let device = Device::flex();
+        let (net, config) = HeadNet::load(path, &device)?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let backbone = Lite0Direct::load(&dir.join(&config.backbone))?;
+        Self::from_parts(path, backbone, &net, config)
+    }
+
+    /// A detector from an already loaded backbone and head (training uses this to measure).
+    pub fn from_parts(
+        path: &Path,
+        backbone: Lite0Direct,
+        net: &HeadNet,
+        config: HeadConfig,
+    ) -> Result<Self, PerceptionError> {
+        config.check()?;
+        Ok(CenterNetDetector {
+            path: path.to_path_buf(),
+            backbone,
+            head: PlainHead::of(net)?,
+            config,
+        })
+    }
+
+    /// The head file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Architecture and decoding parameters.
+    pub fn config(&self) -> &HeadConfig {
+        &self.config
+    }
+
+    /// Sets the detection threshold (clamped to `[min_score, 1)`).
+    pub fn set_threshold(&mut self, t: f32) {
+        self.config.threshold = t.clamp(self.config.min_score, 0.999);
+    }
+
+    /// The backbone's stacked feature maps of an image already at the input size.
+    pub fn features(&self, input: &RgbImage) -> Result<(Vec<f32>, usize, usize), PerceptionError> {
+        let maps = self.backbone.feature_maps(input, &self.config.taps)?;
+        Ok(stack_maps(&maps))
+    }
+
+    /// The head's raw output on stacked features.
+    pub fn head_output(&self, features: &[f32], h: usize, w: usize) -> Vec<f32> {
+        self.head.forward(features, h, w)
+    }
+
+    /// Every candidate box at or above `min_score` after suppression, highest score first,
+    /// in pixels of `image`. Errors: an empty image or one over [`MAX_SIDE`].
+    pub fn candidates(&self, image: &RgbImage) -> Result<Vec<ScoredBox>, PerceptionError> {
+        check_nonempty(image)?;
+        if image.width() > MAX_SIDE || image.height() > MAX_SIDE {
+            return Err(PerceptionError::Detector(format!(
+                "image {}x{} is larger than {MAX_SIDE} px on a side",
+                image.width(),
+                image.height()
+            )));
+        }
+        let s = self.config.size;
+        let input = if image.dimensions() == (s, s) {
+            image.clone()
+        } else {
+            image::imageops::resize(image, s, s, FilterType::Triangle)
+        };
+        let (f, h, w) = self.features(&input)?;
+        let out = self.head_output(&f, h, w);
+        let boxes = decode(&out, h, w, &self.config, image.width(), image.height());
+        Ok(nms(boxes, self.config.nms_iou))
+    }
+
+    /// The boxes at or above the detection threshold.
+    pub fn boxes(&self, image: &RgbImage) -> Result<Vec<ScoredBox>, PerceptionError> {
+        let t = self.config.threshold;
+        Ok(self
+            .candidates(image)?
+            .into_iter()
+            .filter(|b| b.score >= t)
+            .collect())
+    }
+
+    /// Products in shelf rows ([`rows_from_boxes`]).
+    pub fn detect(&self, image: &RgbImage) -> Result<Vec<Vec<BBox>>, PerceptionError> {
+        Ok(rows_from_boxes(
+            self.boxes(image)?.into_iter().map(|b| b.bbox).collect(),
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plain_head_matches_burn() {
+        let device = Device::flex();
+        let config = HeadConfig {
+            channels: vec![3, 2],
+            mid: 4,
+            ..HeadConfig::default()
+        };
+        let net = HeadNet::new(&config, &device);
+        let (h, w) = (5, 6);
+        let x: Vec<f32> = (0..5 * h * w)
+            .map(|i| ((i * 37 % 11) as f32 - 5.0) / 4.0)
+            .collect();
+        let t = Tensor::<4>::from_data(
+            burn::tensor::TensorData::new(x.clone(), [1, 5, h, w]),
+            &device,
+        );
+        let want: Vec<f32> = net.forward(t).into_data().try_to_vec().unwrap();
+        let got = PlainHead::of(&net).unwrap().forward(&x, h, w);
+        assert_eq!(want.len(), got.len());
+        for (a, b) in want.iter().zip(&got) {
+            assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+        }
+        // the objectness prior
+        assert!((sigmoid(got[0]) - 0.1).abs() < 0.3);
+    }
+
+    #[test]
+    fn decode_places_a_box_at_its_cell() {
+        let config = HeadConfig::default();
+        let (h, w) = (14, 14);
+        let n = h * w;
+        let mut out = vec![-10f32; OUTPUTS * n];
+        let i = 3 * w + 5;
+        out[i] = 4.0;
+        out[n + i] = 0.0;
+        out[2 * n + i] = 0.0;
+        out[3 * n + i] = 2f32.ln(); // 2 cells = 32 px
+        out[4 * n + i] = 3f32.ln(); // 48 px
+        let b = decode(&out, h, w, &config, 448, 224);
+        assert_eq!(b.len(), 1);
+        // centre (5.5 * 16, 3.5 * 16) = (88, 56) in the 224 input; x doubled for a 448-wide image
+        assert_eq!(
+            b[0].bbox,
+            BBox {
+                x: 144,
+                y: 32,
+                w: 64,
+                h: 48
+            }
+        );
+    }
+
+    #[test]
+    fn stacking_upsamples_the_coarse_map() {
+        let fine = FeatureMap {
+            h: 2,
+            w: 2,
+            c: 1,
+            data: vec![1.0, 2.0, 3.0, 4.0],
+        };
+        let coarse = FeatureMap {
+            h: 1,
+            w: 1,
+            c: 2,
+            data: vec![7.0, 8.0],
+        };
+        let (s, h, w) = stack_maps(&[fine, coarse]);
+        assert_eq!((h, w), (2, 2));
+        assert_eq!(
+            s,
+            vec![1.0, 2.0, 3.0, 4.0, 7.0, 7.0, 7.0, 7.0, 8.0, 8.0, 8.0, 8.0]
+        );
+    }
+
+    #[test]
+    fn rows_split_at_board_heights() {
+        let b = |x, y| BBox { x, y, w: 20, h: 50 };
+        let rows = rows_from_boxes(vec![b(0, 0), b(30, 5), b(60, 2), b(0, 100), b(40, 96)]);
+        assert_eq!(rows.iter().map(Vec::len).collect::<Vec<_>>(), vec![3, 2]);
+        assert!(rows_from_boxes(Vec::new()).is_empty());
+    }
+}

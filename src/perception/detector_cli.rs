@@ -1,0 +1,192 @@
+//! `shelfbot perception train-detector` and `shelfbot perception eval-detector`.
+//!
+//! May depend on: (inside perception) centernet, centernet_train, config, detector,
+//! detector_eval, voc; external crates anyhow, clap, rayon, serde_json.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::centernet_train::{eval_images, train_detector_command, DetectorTrainOptions};
+use super::config::default_models_dir;
+use super::detector::{Detector, DETECTORS};
+use super::detector_eval::{evaluate, DetectionRow};
+use super::voc::load_voc_dir;
+
+/// `perception train-detector`.
+#[derive(Debug, Args)]
+pub struct TrainDetectorArgs {
+    /// Pascal VOC folder (`annotations/<class>/*.xml` + `images/<class>/*.jpg`).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Folder with the backbone (`efficientnet-lite0.safetensors`).
+    #[arg(long, default_value = "models")]
+    pub models: PathBuf,
+    /// Output head weights (`.safetensors`; the config, loss CSV and plot beside it).
+    #[arg(long, default_value = "models/product-detector.safetensors")]
+    pub out: PathBuf,
+    /// Classes never trained on (comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "jam,milk,pasta")]
+    pub val_classes: Vec<String>,
+    /// Samples per training image: the image and `variants - 1` augmented copies.
+    #[arg(long, default_value_t = 2)]
+    pub variants: usize,
+    /// Epochs.
+    #[arg(long, default_value_t = 12)]
+    pub epochs: usize,
+    /// Samples per step.
+    #[arg(long, default_value_t = 32)]
+    pub batch: usize,
+    /// Peak learning rate (Adam, cosine decay).
+    #[arg(long, default_value_t = 2e-3)]
+    pub lr: f64,
+    /// Seed.
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// At most this many training images.
+    #[arg(long)]
+    pub limit: Option<usize>,
+    /// Backbone feature cache (reused when it matches the data and options).
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
+}
+
+/// Runs `perception train-detector`.
+pub fn train_detector(a: &TrainDetectorArgs) -> anyhow::Result<u8> {
+    let opts = DetectorTrainOptions {
+        val_classes: a.val_classes.clone(),
+        variants: a.variants,
+        epochs: a.epochs,
+        batch: a.batch,
+        lr: a.lr,
+        seed: a.seed,
+        limit: a.limit,
+        cache: a.cache.clone(),
+    };
+    let s = train_detector_command(&a.data, &a.models, &a.out, &opts)?;
+    println!(
+        "trained the product detector on {} images ({} samples; {} tune, {} validation images \
+         of {:?}): {} steps; features {:.0} s, head {:.0} s; loss {:.4} -> {:.4}; threshold \
+         {:.2} (tune F1 {:.3})",
+        s.images[0],
+        s.samples,
+        s.images[1],
+        s.images[2],
+        a.val_classes,
+        s.steps,
+        s.seconds[0],
+        s.seconds[1],
+        s.loss_first_last[0],
+        s.loss_first_last[1],
+        s.threshold,
+        s.tune_f1
+    );
+    println!(
+        "wrote {} (and .json, .loss.csv, .loss.png)",
+        s.weights.display()
+    );
+    Ok(0)
+}
+
+/// `perception eval-detector`.
+#[derive(Debug, Args)]
+pub struct EvalDetectorArgs {
+    /// Pascal VOC folder (`annotations/` + `images/`, or `Annotations/` + `JPEGImages/`).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Detectors to measure (comma-separated: classical, onnx, centernet).
+    #[arg(long, value_delimiter = ',', default_value = "centernet")]
+    pub detector: Vec<String>,
+    /// The `centernet` head (default: `models/product-detector.safetensors`).
+    #[arg(long)]
+    pub centernet_model: Option<PathBuf>,
+    /// The `onnx` model (default: `models/detector.onnx`).
+    #[arg(long)]
+    pub onnx_model: Option<PathBuf>,
+    /// Only these classes (comma-separated); `val` = the validation classes of the
+    /// centernet head's config.
+    #[arg(long, value_delimiter = ',')]
+    pub classes: Vec<String>,
+    /// At most this many images.
+    #[arg(long)]
+    pub limit: Option<usize>,
+    /// Write the rows as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+/// The rows of one detector's table, formatted.
+pub fn format_rows(detector: &str, rows: &[DetectionRow], images_per_s: f64) -> String {
+    let mut s = format!(
+        "{detector}: {:.1} images/s on {} threads\n{:<10} {:>6} {:>7} {:>7} {:>9} {:>7} {:>11}\n",
+        images_per_s,
+        rayon::current_num_threads(),
+        "class",
+        "images",
+        "objects",
+        "recall",
+        "precision",
+        "AP@0.5",
+        "AP@0.5:0.95"
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{:<10} {:>6} {:>7} {:>7.3} {:>9.3} {:>7.3} {:>11.3}\n",
+            r.class, r.images, r.objects, r.recall, r.precision, r.ap50, r.ap50_95
+        ));
+    }
+    s
+}
+
+/// Runs `perception eval-detector`.
+pub fn eval_detector(a: &EvalDetectorArgs) -> anyhow::Result<u8> {
+    let all = load_voc_dir(&a.data)?;
+    let centernet = a
+        .centernet_model
+        .clone()
+        .unwrap_or_else(|| default_models_dir().join(super::centernet::HEAD_FILE));
+    let mut classes = a.classes.clone();
+    if classes.iter().any(|c| c == "val") {
+        let cfg = std::fs::read_to_string(centernet.with_extension("json"))?;
+        let cfg: super::centernet::HeadConfig = serde_json::from_str(&cfg)?;
+        classes.retain(|c| c != "val");
+        classes.extend(cfg.val_classes);
+    }
+    let mut picked: Vec<_> = all
+        .iter()
+        .filter(|i| classes.is_empty() || classes.contains(&i.class))
+        .collect();
+    if let Some(l) = a.limit {
+        picked.truncate(l);
+    }
+    anyhow::ensure!(
+        !picked.is_empty(),
+        "{}: no annotated images of classes {classes:?}",
+        a.data.display()
+    );
+    let gt = eval_images(&picked);
+    let mut json = serde_json::Map::new();
+    for name in &a.detector {
+        let model = match name.as_str() {
+            "centernet" => centernet.clone(),
+            _ => a
+                .onnx_model
+                .clone()
+                .unwrap_or_else(|| default_models_dir().join("detector.onnx")),
+        };
+        let det = Detector::from_name(name, &model)
+            .map_err(|e| anyhow::anyhow!("{e} (known: {})", DETECTORS.join(", ")))?
+            .load()?;
+        let run = evaluate(det.as_ref(), &gt)?;
+        let rows = run.rows();
+        print!("{}", format_rows(name, &rows, run.images_per_second()));
+        json.insert(
+            name.clone(),
+            serde_json::json!({ "images_per_s": run.images_per_second(), "threshold": run.threshold, "rows": rows }),
+        );
+    }
+    if let Some(p) = &a.json {
+        std::fs::write(p, serde_json::to_string_pretty(&json)?)?;
+    }
+    Ok(0)
+}

@@ -1,0 +1,301 @@
+//! Measuring a product detector on annotated images: recall and precision at IoU 0.5 at the
+//! detector's threshold, average precision (VOC all-point interpolation) at IoU 0.5 and
+//! averaged over IoU 0.5:0.95, per image class and overall, and the detection speed.
+//!
+//! Matching: per image, detections highest score first, each to the unmatched ground-truth
+//! box it overlaps most (IoU at least the threshold); the rest are false positives. The
+//! detectors are class-agnostic ("a product"), so the class of a row is the class of the
+//! image (its folder), not of a box.
+//!
+//! May depend on: (inside perception) detector, encoder, error, shelf; external crates image,
+//! rayon, serde.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::detector::{ProductDetector, ScoredBox};
+use super::encoder::load_rgb;
+use super::error::PerceptionError;
+use super::shelf::BBox;
+
+/// One annotated image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalImage {
+    /// The image file.
+    pub image: PathBuf,
+    /// Its class (the row of the table it counts in).
+    pub class: String,
+    /// Ground-truth boxes.
+    pub boxes: Vec<BBox>,
+}
+
+/// One image's ground truth and candidates.
+#[derive(Debug, Clone)]
+struct Seen {
+    class: String,
+    gt: Vec<BBox>,
+    dets: Vec<ScoredBox>,
+}
+
+/// The detections of one detector on a set of images.
+#[derive(Debug, Clone)]
+pub struct DetectionRun {
+    /// Detector name.
+    pub detector: String,
+    /// Its threshold.
+    pub threshold: f32,
+    /// Wall seconds spent detecting (images already decoded).
+    pub seconds: f64,
+    seen: Vec<Seen>,
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DetectionRow {
+    /// Class, or `all`.
+    pub class: String,
+    /// Images.
+    pub images: usize,
+    /// Ground-truth boxes.
+    pub objects: usize,
+    /// Recall at IoU 0.5 and the threshold.
+    pub recall: f64,
+    /// Precision at IoU 0.5 and the threshold.
+    pub precision: f64,
+    /// AP at IoU 0.5.
+    pub ap50: f64,
+    /// AP averaged over IoU 0.5, 0.55, ..., 0.95.
+    pub ap50_95: f64,
+}
+
+/// Greedy matching of one image: per detection (in the given order) whether it is a true
+/// positive.
+fn matches(gt: &[BBox], dets: &[&ScoredBox], iou: f64) -> Vec<bool> {
+    let mut used = vec![false; gt.len()];
+    dets.iter()
+        .map(|d| {
+            let best = gt
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| !used[*i])
+                .map(|(i, g)| (i, g.iou(&d.bbox)))
+                .filter(|(_, v)| *v >= iou)
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            match best {
+                Some((i, _)) => {
+                    used[i] = true;
+                    true
+                }
+                None => false,
+            }
+        })
+        .collect()
+}
+
+/// VOC all-point interpolated AP of pooled `(score, true positive)` pairs over `objects`
+/// ground-truth boxes.
+///
+/// ```
+/// use shelfbot::perception::detector_eval::average_precision;
+/// assert_eq!(average_precision(vec![(0.9, true), (0.8, true)], 2), 1.0);
+/// assert_eq!(average_precision(vec![(0.9, true)], 2), 0.5);
+/// assert_eq!(average_precision(vec![], 0), 0.0);
+/// ```
+pub fn average_precision(mut scored: Vec<(f32, bool)>, objects: usize) -> f64 {
+    if objects == 0 {
+        return 0.0;
+    }
+    scored.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let (mut tp, mut fp) = (0usize, 0usize);
+    let mut points: Vec<(f64, f64)> = Vec::with_capacity(scored.len());
+    for (_, t) in scored {
+        if t {
+            tp += 1;
+        } else {
+            fp += 1;
+        }
+        points.push((tp as f64 / objects as f64, tp as f64 / (tp + fp) as f64));
+    }
+    // precision envelope (running maximum from the end), then the area under the recall steps
+    for i in (0..points.len().saturating_sub(1)).rev() {
+        points[i].1 = points[i].1.max(points[i + 1].1);
+    }
+    let mut ap = 0.0;
+    let mut prev_r = 0.0;
+    for (r, p) in points {
+        ap += (r - prev_r) * p;
+        prev_r = r;
+    }
+    ap
+}
+
+impl DetectionRun {
+    /// (objects, true positives, detections) at IoU 0.5 and `threshold`.
+    fn counts(seen: &[&Seen], threshold: f32) -> (usize, usize, usize) {
+        let objects: usize = seen.iter().map(|s| s.gt.len()).sum();
+        let (mut tp, mut found) = (0, 0);
+        for s in seen {
+            let kept: Vec<&ScoredBox> = s.dets.iter().filter(|d| d.score >= threshold).collect();
+            found += kept.len();
+            tp += matches(&s.gt, &kept, 0.5).iter().filter(|&&m| m).count();
+        }
+        (objects, tp, found)
+    }
+
+    fn row(&self, class: &str, seen: &[&Seen]) -> DetectionRow {
+        let (objects, tp, found) = Self::counts(seen, self.threshold);
+        let ap_at = |iou: f64| {
+            let mut pooled = Vec::new();
+            for s in seen {
+                let all: Vec<&ScoredBox> = s.dets.iter().collect();
+                let m = matches(&s.gt, &all, iou);
+                pooled.extend(all.iter().zip(m).map(|(d, t)| (d.score, t)));
+            }
+            average_precision(pooled, objects)
+        };
+        let ap50 = ap_at(0.5);
+        let ap50_95 = (0..10).map(|k| ap_at(0.5 + 0.05 * k as f64)).sum::<f64>() / 10.0;
+        DetectionRow {
+            class: class.to_string(),
+            images: seen.len(),
+            objects,
+            recall: if objects == 0 {
+                0.0
+            } else {
+                tp as f64 / objects as f64
+            },
+            precision: if found == 0 {
+                0.0
+            } else {
+                tp as f64 / found as f64
+            },
+            ap50,
+            ap50_95,
+        }
+    }
+
+    /// One row per image class (sorted), then `all`.
+    pub fn rows(&self) -> Vec<DetectionRow> {
+        let mut by_class: BTreeMap<&str, Vec<&Seen>> = BTreeMap::new();
+        for s in &self.seen {
+            by_class.entry(s.class.as_str()).or_default().push(s);
+        }
+        let mut rows: Vec<DetectionRow> = by_class.iter().map(|(c, s)| self.row(c, s)).collect();
+        rows.push(self.row("all", &self.seen.iter().collect::<Vec<_>>()));
+        rows
+    }
+
+    /// Overall (recall, precision) at IoU 0.5 if the threshold were `t`.
+    pub fn overall_at(&self, t: f32) -> (f64, f64) {
+        let (objects, tp, found) = Self::counts(&self.seen.iter().collect::<Vec<_>>(), t);
+        let ratio = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+        (ratio(tp, objects), ratio(tp, found))
+    }
+
+    /// Images per second.
+    pub fn images_per_second(&self) -> f64 {
+        self.seen.len() as f64 / self.seconds.max(1e-9)
+    }
+
+    /// Images measured.
+    pub fn len(&self) -> usize {
+        self.seen.len()
+    }
+
+    /// Whether no image was measured.
+    pub fn is_empty(&self) -> bool {
+        self.seen.is_empty()
+    }
+}
+
+/// Runs `detector` on every image (decoded first, then detected over rayon's threads and
+/// timed) and keeps the candidates for [`DetectionRun::rows`].
+///
+/// Errors: an image that cannot be read (named), a detector failure.
+pub fn evaluate(
+    detector: &dyn ProductDetector,
+    images: &[EvalImage],
+) -> Result<DetectionRun, PerceptionError> {
+    let decoded = images
+        .par_iter()
+        .map(|i| load_rgb(&i.image))
+        .collect::<Result<Vec<_>, _>>()?;
+    let started = Instant::now();
+    let dets = decoded
+        .par_iter()
+        .map(|img| detector.candidates(img))
+        .collect::<Result<Vec<_>, _>>()?;
+    let seconds = started.elapsed().as_secs_f64();
+    Ok(DetectionRun {
+        detector: detector.name().to_string(),
+        threshold: detector.threshold(),
+        seconds,
+        seen: images
+            .iter()
+            .zip(dets)
+            .map(|(i, dets)| Seen {
+                class: i.class.clone(),
+                gt: i.boxes.clone(),
+                dets,
+            })
+            .collect(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn b(x: u32) -> BBox {
+        BBox {
+            x,
+            y: 0,
+            w: 20,
+            h: 20,
+        }
+    }
+
+    #[test]
+    fn counts_and_ap_of_a_known_case() {
+        let run = DetectionRun {
+            detector: "t".into(),
+            threshold: 0.5,
+            seconds: 1.0,
+            seen: vec![Seen {
+                class: "a".into(),
+                gt: vec![b(0), b(50)],
+                dets: vec![
+                    ScoredBox {
+                        bbox: b(1),
+                        score: 0.9,
+                    },
+                    ScoredBox {
+                        bbox: b(100),
+                        score: 0.8,
+                    },
+                    ScoredBox {
+                        bbox: b(2),
+                        score: 0.7,
+                    }, // duplicate of the first: a false positive
+                    ScoredBox {
+                        bbox: b(50),
+                        score: 0.3,
+                    }, // below the threshold
+                ],
+            }],
+        };
+        let rows = run.rows();
+        let all = rows.last().unwrap();
+        assert_eq!((all.objects, all.images), (2, 1));
+        assert!((all.recall - 0.5).abs() < 1e-9);
+        assert!((all.precision - 1.0 / 3.0).abs() < 1e-9);
+        // recall 0.5 at precision 1, then recall 1 at precision 2/4
+        assert!((all.ap50 - (0.5 + 0.5 * 0.5)).abs() < 1e-9, "{}", all.ap50);
+        assert!(all.ap50_95 <= all.ap50);
+        assert_eq!(run.overall_at(0.2), (1.0, 0.5));
+    }
+}
