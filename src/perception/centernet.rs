@@ -513,6 +513,11 @@ impl CenterNetDetector {
         self.config.threshold = t.clamp(self.config.min_score, 0.999);
     }
 
+    /// Sets the non-maximum suppression IoU (clamped to `(0, 1]`).
+    pub fn set_nms_iou(&mut self, iou: f32) {
+        self.config.nms_iou = iou.clamp(0.01, 1.0);
+    }
+
     /// The backbone's stacked feature maps of an image already at the input size.
     pub fn features(&self, input: &RgbImage) -> Result<(Vec<f32>, usize, usize), PerceptionError> {
         let maps = self.backbone.feature_maps(input, &self.config.taps)?;

@@ -5,9 +5,13 @@
 
 use std::path::PathBuf;
 
+use anyhow::Context;
 use clap::Args;
 
-use super::centernet_train::{eval_images, train_detector_command, DetectorTrainOptions};
+use super::centernet::CenterNetDetector;
+use super::centernet_train::{
+    eval_images, split_by_class, train_detector_command, DetectorTrainOptions,
+};
 use super::config::default_models_dir;
 use super::detector::{Detector, DETECTORS};
 use super::detector_eval::{evaluate, DetectionRow};
@@ -103,10 +107,20 @@ pub struct EvalDetectorArgs {
     /// The `onnx` model (default: `models/detector.onnx`).
     #[arg(long)]
     pub onnx_model: Option<PathBuf>,
-    /// Only these classes (comma-separated); `val` = the validation classes of the
-    /// centernet head's config.
+    /// Only these classes (comma-separated).
     #[arg(long, value_delimiter = ',')]
     pub classes: Vec<String>,
+    /// Only the images of one part of the centernet head's training split: `val` (the
+    /// held-out classes) or `tune` (the 10 % of the training classes' images kept aside to
+    /// choose the threshold); default: every image (of `--classes`).
+    #[arg(long)]
+    pub split: Option<String>,
+    /// Override the centernet head's detection threshold.
+    #[arg(long)]
+    pub threshold: Option<f32>,
+    /// Override the centernet head's non-maximum suppression IoU.
+    #[arg(long)]
+    pub nms_iou: Option<f32>,
     /// At most this many images.
     #[arg(long)]
     pub limit: Option<usize>,
@@ -145,16 +159,32 @@ pub fn eval_detector(a: &EvalDetectorArgs) -> anyhow::Result<u8> {
         .centernet_model
         .clone()
         .unwrap_or_else(|| default_models_dir().join(super::centernet::HEAD_FILE));
-    let mut classes = a.classes.clone();
-    if classes.iter().any(|c| c == "val") {
-        let cfg = std::fs::read_to_string(centernet.with_extension("json"))?;
-        let cfg: super::centernet::HeadConfig = serde_json::from_str(&cfg)?;
-        classes.retain(|c| c != "val");
-        classes.extend(cfg.val_classes);
-    }
+    let classes = a.classes.clone();
+    let split = match a.split.as_deref() {
+        None => None,
+        Some(which @ ("val" | "tune")) => {
+            let cfg = centernet.with_extension("json");
+            let text = std::fs::read_to_string(&cfg)
+                .with_context(|| format!("reading {}", cfg.display()))?;
+            let cfg: super::centernet::HeadConfig = serde_json::from_str(&text)?;
+            let opts = DetectorTrainOptions {
+                val_classes: cfg.val_classes,
+                ..DetectorTrainOptions::default()
+            };
+            let (_, tune, val) = split_by_class(&all, &opts);
+            let part = if which == "val" { val } else { tune };
+            Some(
+                part.into_iter()
+                    .map(|i| i.annotation.clone())
+                    .collect::<Vec<_>>(),
+            )
+        }
+        Some(other) => anyhow::bail!("--split {other}: `val` or `tune`"),
+    };
     let mut picked: Vec<_> = all
         .iter()
         .filter(|i| classes.is_empty() || classes.contains(&i.class))
+        .filter(|i| split.as_ref().is_none_or(|s| s.contains(&i.annotation)))
         .collect();
     if let Some(l) = a.limit {
         picked.truncate(l);
@@ -174,9 +204,21 @@ pub fn eval_detector(a: &EvalDetectorArgs) -> anyhow::Result<u8> {
                 .clone()
                 .unwrap_or_else(|| default_models_dir().join("detector.onnx")),
         };
-        let det = Detector::from_name(name, &model)
-            .map_err(|e| anyhow::anyhow!("{e} (known: {})", DETECTORS.join(", ")))?
-            .load()?;
+        let det: std::sync::Arc<dyn super::detector::ProductDetector> =
+            if name == "centernet" && (a.threshold.is_some() || a.nms_iou.is_some()) {
+                let mut d = CenterNetDetector::load(&model)?;
+                if let Some(t) = a.threshold {
+                    d.set_threshold(t);
+                }
+                if let Some(v) = a.nms_iou {
+                    d.set_nms_iou(v);
+                }
+                std::sync::Arc::new(d)
+            } else {
+                Detector::from_name(name, &model)
+                    .map_err(|e| anyhow::anyhow!("{e} (known: {})", DETECTORS.join(", ")))?
+                    .load()?
+            };
         let run = evaluate(det.as_ref(), &gt)?;
         let rows = run.rows();
         print!("{}", format_rows(name, &rows, run.images_per_second()));
