@@ -10,7 +10,7 @@
 //! passes is reported, with the speed against `classical` at the same thread count. The load
 //! average is printed before and after: the machine is shared.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use image::RgbImage;
@@ -25,10 +25,10 @@ fn load_average() -> String {
         .unwrap_or_else(|_| "?".into())
 }
 
-fn images(data: &PathBuf, n: usize) -> anyhow::Result<Vec<RgbImage>> {
+fn images(data: &Path, n: usize) -> anyhow::Result<Vec<RgbImage>> {
     let root = env!("CARGO_MANIFEST_DIR");
     let dir = if data.is_dir() {
-        data.clone()
+        data.to_path_buf()
     } else {
         PathBuf::from(root).join("tests/fixtures/real-shelf")
     };

@@ -354,7 +354,7 @@ pub fn decode(
         for x in 0..w {
             let i = y * w + x;
             let score = sigmoid(out[i]);
-            if !(score >= config.min_score) {
+            if score.is_nan() || score < config.min_score {
                 continue;
             }
             let cx = (x as f32 + 0.5 + out[n + i]) * stride;
@@ -451,12 +451,17 @@ pub fn rows_from_boxes(mut boxes: Vec<BBox>) -> Vec<Vec<BBox>> {
 
 /// The loaded product detector: Lite0 backbone + trained head.
 ///
-/// ```no_run
+/// ```
 /// use shelfbot::perception::centernet::CenterNetDetector;
 /// let det = CenterNetDetector::load(&CenterNetDetector::default_path())?;
-/// let img = image::RgbImage::from_pixel(224, 224, image::Rgb([240, 240, 240]));
+/// // a real shelf photo of the test fixture: two cartons in front, in one row
+/// let img = image::open("tests/fixtures/real-shelf/images/grocery/tropicana-shelf.jpg")
+///     .unwrap()
+///     .to_rgb8();
 /// let rows = det.detect(&img)?;
-/// println!("{} rows", rows.len());
+/// assert_eq!(rows.len(), 1);
+/// assert_eq!(rows[0].len(), 2);
+/// assert!(det.detect(&image::RgbImage::new(0, 0)).is_err());
 /// # Ok::<(), shelfbot::perception::PerceptionError>(())
 /// ```
 #[derive(Debug, Clone)]

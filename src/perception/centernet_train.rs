@@ -412,7 +412,7 @@ fn extract(
                 });
             }
             let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            if d % 100 == 0 {
+            if d.is_multiple_of(100) {
                 tracing::info!(images = d, of = images.len(), "backbone features");
             }
             Ok(out)

@@ -567,7 +567,7 @@ impl Lite0Direct {
     /// (block 10 is the last stride-16 block, 112 channels; block 15 the last stride-32
     /// block, 320 channels). Runs on the calling thread; the head convolution is skipped.
     ///
-    /// ```no_run
+    /// ```
     /// use shelfbot::perception::efficientnet::Lite0Direct;
     /// let net = Lite0Direct::load(std::path::Path::new("models/efficientnet-lite0.safetensors"))?;
     /// let img = image::RgbImage::from_pixel(224, 224, image::Rgb([200, 30, 30]));
