@@ -37,7 +37,7 @@ use rayon::prelude::*;
 
 pub use burn_net::EfficientNetLite0;
 pub use centre::{centred_content, power_normalise, ContentCentre, CENTRE_FILE};
-pub use direct::Lite0Direct;
+pub use direct::{FeatureMap, Lite0Direct};
 pub use weights::{CLASSES, FEATURES, WEIGHTS_FILE};
 
 use super::encoder::{prepare_crop, ConceptEmbedding, ConceptEncoder};
