@@ -130,6 +130,7 @@ fn fit_centre(a: &FitCentreArgs) -> anyhow::Result<u8> {
         out.display()
     );
     Ok(0)
+}
 
 /// `perception codebook`.
 #[derive(Debug, Args)]
