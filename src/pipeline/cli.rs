@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::Args;
 use std::path::{Path, PathBuf};
 
-/// `shelfbot run SCENARIO [--out DIR] [--driver mock|rtde://HOST] [--detector classical|onnx]`.
+/// `shelfbot run SCENARIO [--out DIR] [--driver mock|rtde://HOST] [--detector classical|onnx|centernet]`.
 #[derive(Debug, Args)]
 pub struct RunArgs {
     /// The scenario YAML.

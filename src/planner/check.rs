@@ -538,7 +538,7 @@ pub(crate) fn condition_errors(
     let mut ch = Checker::new(d);
     let before = ch.diags.len();
     for (_, t) in scope {
-        ch.check_type(t);
+        ch.check_type(t, false);
     }
     ch.cond(c, scope);
     ch.diags

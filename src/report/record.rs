@@ -189,7 +189,7 @@ pub struct Perception {
     pub anomalies: Vec<Anomaly>,
     /// The encoder that produced the embeddings (empty when perception failed).
     pub encoder: String,
-    /// The product detector that found the boxes (`classical` or `onnx`).
+    /// The product detector that found the boxes (`classical`, `onnx` or `centernet`).
     pub detector: String,
     /// Why perception could not run, if it could not (then `rows` and `anomalies` are empty).
     pub error: Option<String>,
