@@ -1148,6 +1148,17 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
     let rule = detect_rule(a)?;
     let img = load_rgb(&a.image)?;
     let enc = load_encoder(&a.encoder, &a.models)?;
+    let scan_given = |rows: &[ShelfRow], given: &[Vec<(usize, BBox)>], name| -> anyhow::Result<_> {
+        let seen = scan(
+            &img,
+            rows,
+            Boxes::Given(given),
+            enc.as_ref(),
+            &rule,
+            &paper_detections(),
+        )?;
+        Ok((seen, name))
+    };
     let (seen, detector) = match (&a.rows, &a.boxes) {
         (Some(p), _) => {
             let text =
@@ -1171,32 +1182,12 @@ fn detect(a: &DetectArgs) -> anyhow::Result<u8> {
             let boxes: Vec<Vec<ItemBox>> =
                 serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
             let (rows, given) = localised_rows(&img, &Localisation::GroundTruth(boxes))?;
-            (
-                scan(
-                    &img,
-                    &rows,
-                    Boxes::Given(&given),
-                    enc.as_ref(),
-                    &rule,
-                    &paper_detections(),
-                )?,
-                "ground-truth",
-            )
+            scan_given(&rows, &given, "ground-truth")?
         }
         (None, None) => {
             let d = a.localise.detector_or("centernet")?;
             let (rows, given) = localised_rows(&img, &Localisation::from_detector(&d)?)?;
-            (
-                scan(
-                    &img,
-                    &rows,
-                    Boxes::Given(&given),
-                    enc.as_ref(),
-                    &rule,
-                    &paper_detections(),
-                )?,
-                d.name(),
-            )
+            scan_given(&rows, &given, d.name())?
         }
     };
     let anomalies = seen.anomalies.clone();

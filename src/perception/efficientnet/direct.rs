@@ -487,9 +487,8 @@ impl Lite0Direct {
         })
     }
 
-    /// The pooled features of one batch, on the calling thread.
-    fn forward(&self, crops: &[RgbImage]) -> Result<Vec<Vec<f32>>, PerceptionError> {
-        let mut bufs = Buffers::default();
+    /// The stem convolution of a batch into `bufs.x`; the shape of its output.
+    fn stem_into(&self, crops: &[RgbImage], bufs: &mut Buffers) -> Result<Shape, PerceptionError> {
         let x = input(crops, &mut bufs.mid)?;
         let cols = im2col_stem(
             x,
@@ -498,7 +497,7 @@ impl Lite0Direct {
             self.stem_stride,
             &mut bufs.dw,
         );
-        let mut x = Shape {
+        let x = Shape {
             c: self.stem.cout,
             ..cols
         };
@@ -508,6 +507,13 @@ impl Lite0Direct {
             None,
             true,
         );
+        Ok(x)
+    }
+
+    /// The pooled features of one batch, on the calling thread.
+    fn forward(&self, crops: &[RgbImage]) -> Result<Vec<Vec<f32>>, PerceptionError> {
+        let mut bufs = Buffers::default();
+        let mut x = self.stem_into(crops, &mut bufs)?;
         for b in &self.blocks {
             x = b.apply(x, &mut bufs);
         }
@@ -588,21 +594,7 @@ impl Lite0Direct {
             )));
         }
         let mut bufs = Buffers::default();
-        let x = input(std::slice::from_ref(image), &mut bufs.mid)?;
-        let cols = im2col_stem(
-            x,
-            &bufs.mid,
-            self.stem_kernel,
-            self.stem_stride,
-            &mut bufs.dw,
-        );
-        let mut x = Shape {
-            c: self.stem.cout,
-            ..cols
-        };
-        let stem_out = room(&mut bufs.x, x.len());
-        self.stem
-            .apply(&bufs.dw[..cols.len()], stem_out, None, true);
+        let mut x = self.stem_into(std::slice::from_ref(image), &mut bufs)?;
         let mut maps = Vec::with_capacity(taps.len());
         for (i, b) in self
             .blocks
