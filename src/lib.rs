@@ -32,10 +32,12 @@
 //! | [`package`] | anomaly-type packages (domain.pddl, trees/, anomalies.yaml): loading, checks with locations, goal templates | planner, perception, skills |
 //! | [`report`] | the run's [`report::Report`] (report.json), report.html, rerun (feature) | world, perception, planner, skills |
 //! | [`pipeline`] | `shelfbot run`: the stages joined into one run, the journal and resumption | world, scenario, perception, kb, planner, kinematics, drivers, skills, package, report, signals |
+//! | [`fleet`] | `shelfbot fleet` / `agent`: several robots over Zenoh (feature `fleet`): goal split, reservations, faults, the fleet report | world, scenario, perception, kb, planner, drivers, skills, package, report, pipeline, signals |
 
 #![warn(missing_docs)]
 
 pub mod drivers;
+pub mod fleet;
 pub mod kb;
 pub mod kinematics;
 pub mod math;

@@ -1,7 +1,7 @@
 //! The `shelfbot` command line: one binary, one subcommand per stage.
 
 use clap::{Parser, Subcommand};
-use shelfbot::{drivers, package, perception, pipeline, planner, scenario, skills};
+use shelfbot::{drivers, fleet, package, perception, pipeline, planner, scenario, skills};
 use std::process::ExitCode;
 
 /// shelfbot: keep a retail store in order with a mobile manipulator.
@@ -44,6 +44,11 @@ enum Command {
     Traj,
     /// A kinematic UR5e behind the real RTDE, dashboard and script interfaces.
     MockUr(drivers::cli::MockUrArgs),
+    /// Coordinate several robots over Zenoh (cargo feature `fleet`): perception, the goal
+    /// split, reservations, fault handling; writes DIR/report.json.
+    Fleet(fleet::cli::FleetArgs),
+    /// One robot of a fleet over Zenoh (cargo feature `fleet`), with its own driver.
+    Agent(fleet::cli::AgentArgs),
 }
 
 fn main() -> ExitCode {
@@ -67,6 +72,8 @@ fn main() -> ExitCode {
         Command::Fk => skills::motion::cli::fk(),
         Command::Traj => skills::motion::cli::traj(),
         Command::MockUr(a) => drivers::cli::mock_ur(a),
+        Command::Fleet(a) => fleet::cli::fleet(a),
+        Command::Agent(a) => fleet::cli::agent(a),
     };
     match result {
         Ok(code) => ExitCode::from(code),

@@ -200,6 +200,57 @@ impl World {
         None
     }
 
+    /// The store with the items moved: `placements` gives an item's bottom centre (`None`: not
+    /// in the store, e.g. in a gripper) and how it stands; the rows' contents follow (each item
+    /// in its row's nearest slot). Items not named stay where they are.
+    ///
+    /// ```
+    /// use shelfbot::world::{Orientation, World};
+    /// let w = World::default();
+    /// let moved = w.with_placements(&Default::default());
+    /// assert!(moved.items.is_empty());
+    /// ```
+    pub fn with_placements(
+        &self,
+        placements: &BTreeMap<String, (Option<[f64; 3]>, Orientation)>,
+    ) -> World {
+        let mut w = self.clone();
+        for it in &mut w.items {
+            let Some((bottom, o)) = placements.get(&it.id) else {
+                continue;
+            };
+            it.present = bottom.is_some();
+            if let Some(b) = bottom {
+                it.position = *b;
+            }
+            it.orientation = *o;
+            let [uw, ud, uh] = it.upright_size;
+            it.size = match o {
+                Orientation::Upright => it.upright_size,
+                Orientation::Lying => [uh, ud, uw],
+            };
+        }
+        for row in &mut w.rows {
+            row.contents = vec![None; row.slots.len()];
+        }
+        for it in w.items.clone().iter().filter(|i| i.present) {
+            let p = it.position;
+            let Some(loc) = self.locate(p) else { continue };
+            let Some(row) = w.rows.iter_mut().find(|r| r.id == loc) else {
+                continue;
+            };
+            let k = (0..row.slots.len()).min_by(|&a, &b| {
+                let da = (row.slots[a][0] - p[0]).hypot(row.slots[a][1] - p[1]);
+                let db = (row.slots[b][0] - p[0]).hypot(row.slots[b][1] - p[1]);
+                da.total_cmp(&db)
+            });
+            if let Some(k) = k {
+                row.contents[k] = Some(it.id.clone());
+            }
+        }
+        w
+    }
+
     /// Straight-line distance between the stand points of two locations (metres).
     pub fn distance(&self, a: &str, b: &str) -> Option<f64> {
         let (a, b) = (self.locations.get(a)?, self.locations.get(b)?);

@@ -29,6 +29,7 @@ fn store_task(anomalies: usize, seed: u64) -> (ast::Domain, ast::Problem, ast::P
         free: 2,
         anomalies,
         seed,
+        robots: 1,
     }
     .generate()
     .unwrap();

@@ -76,6 +76,7 @@ fn main() -> anyhow::Result<()> {
             free: 2,
             anomalies,
             seed,
+            robots: 1,
         };
         let path = dir.join(format!("store-{shelves}x{r}x{slots}.yaml"));
         std::fs::write(&path, store.generate()?)?;

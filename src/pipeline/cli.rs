@@ -140,6 +140,7 @@ fn print_event(e: &Event) {
             }
         ),
         Event::Planned(p) => println!("   {}", planning_line(p)),
+        Event::Snapshot(_) => {}
         Event::Replan(r) => {
             println!(
                 "   replan {} ({} actions, cost {}; {}):",

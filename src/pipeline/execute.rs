@@ -126,9 +126,14 @@ pub struct Execution {
     pub resumed: Option<(Vec<String>, Vec<String>)>,
 }
 
+/// The traffic control a fleet robot's execution drives under, handed to the skills once.
+pub type TrafficSlot = RefCell<Option<Box<dyn crate::skills::store::Traffic>>>;
+
 /// What a run adds to its execution: a stop request, a journal, and the state to resume from.
-#[derive(Debug, Default, Clone, Copy)]
+#[derive(Default, Clone, Copy)]
 pub struct Session<'a> {
+    /// A fleet's traffic control (taken by the skills; `None`: drive at once).
+    pub traffic: Option<&'a TrafficSlot>,
     /// Checked before every action and between ticks.
     pub interrupt: Option<&'a Interrupt>,
     /// Where every event and state is written as it happens.
@@ -322,8 +327,16 @@ pub fn execute(
         }
         None => (plan.clone(), None),
     };
+    let fleet = session.traffic.is_some();
     let mut report = execute_with(domain, &mut knowledge, &plan, &mut skills, &cfg, &mut |e| {
-        forward_event(session, e, on_event)
+        let done = matches!(e, ExecEvent::Action(_));
+        forward_event(session, e, on_event);
+        if fleet && done {
+            let snap = ctx.try_borrow_mut().ok().and_then(|mut c| c.snapshot());
+            if let Some(s) = snap {
+                on_event(&Event::Snapshot(Box::new(s)));
+            }
+        }
     })?;
     shift_report(session, &mut report);
     let notes = knowledge.knowledge.notes;
@@ -434,9 +447,11 @@ fn skills_on_robot(
     let robot_id = &scenario.spec.robot.id;
     let (base, q) = start_pose(&scenario.world, robot_id, snapshot);
     let robot = robot_on(driver, &driver_faults(&scenario.spec.faults), base, q)?;
-    let ctx = Rc::new(RefCell::new(
-        StoreCtx::new(scenario.world.clone(), robot_id, robot).with_scanner(scanner),
-    ));
+    let mut store = StoreCtx::new(scenario.world.clone(), robot_id, robot).with_scanner(scanner);
+    if let Some(t) = session.traffic.and_then(|t| t.borrow_mut().take()) {
+        store = store.with_traffic(t);
+    }
+    let ctx = Rc::new(RefCell::new(store));
     if let Some(w) = snapshot {
         ctx.borrow_mut().restore(w);
     }

@@ -300,7 +300,10 @@ impl Writer {
     pub fn event(&self, e: &Event) {
         let value = |v: serde_json::Result<serde_json::Value>| v.unwrap_or_default();
         let entry = match e {
-            Event::StageStarted(_) | Event::StageFinished(..) | Event::Planned(_) => return,
+            Event::StageStarted(_)
+            | Event::StageFinished(..)
+            | Event::Planned(_)
+            | Event::Snapshot(_) => return,
             Event::Anomaly(a) => Entry::Perception {
                 anomalies: value(serde_json::to_value([a])),
             },

@@ -123,6 +123,39 @@ pub fn capacities(scenario: &Scenario) -> BTreeMap<String, usize> {
         .collect()
 }
 
+/// Rewrites the `item-at` facts (and the `free` counts) from where the scenario's world says
+/// the items stand now: in a row's slots, or on the buffer table. For a store some robots have
+/// already worked on (a fleet's later tasks), after [`store_kb`] of a scenario whose world is
+/// the store as it is now.
+pub fn set_item_locations(
+    kb: &mut KnowledgeBase,
+    domain: &Domain,
+    scenario: &Scenario,
+) -> Result<(), KbError> {
+    let world = &scenario.world;
+    let old: Vec<Fact> = kb.facts_of("item-at").cloned().collect();
+    for f in &old {
+        kb.remove_fact(f);
+    }
+    for row in &world.rows {
+        for item in row.contents.iter().flatten() {
+            kb.add_fact(Fact::new("item-at", [item.as_str(), row.id.as_str()]))?;
+        }
+    }
+    for it in world.items.iter().filter(|i| i.present) {
+        if world.locate(it.position).as_deref() == Some(world.buffer_id.as_str()) {
+            kb.add_fact(Fact::new(
+                "item-at",
+                [it.id.as_str(), world.buffer_id.as_str()],
+            ))?;
+        }
+    }
+    if has_capacity(domain) {
+        refresh_free(kb, scenario)?;
+    }
+    Ok(())
+}
+
 /// Rewrites the `(free ?l ?n)` facts from the `item-at` facts and the capacities.
 fn refresh_free(kb: &mut KnowledgeBase, scenario: &Scenario) -> Result<(), KbError> {
     let caps = capacities(scenario);

@@ -19,7 +19,7 @@ pub mod resume;
 pub use crate::report::{
     Correction, ExecutedAction, ExpectResult, Perception, PlanningRecord, Report, Resumed,
 };
-pub use execute::{DriverSpec, Execution};
+pub use execute::{DriverSpec, Execution, TrafficSlot};
 pub use perceive::{Anomaly, DetectionRule};
 pub use resume::{ResumeError, ResumePoint};
 
@@ -95,6 +95,9 @@ pub enum Event {
     Replan(ReplanRecord),
     /// A stage ended, with its wall time in milliseconds.
     StageFinished(&'static str, f64),
+    /// The store as the skills know it after an action (only on a fleet robot's share,
+    /// [`run_share`]: what its agent publishes).
+    Snapshot(Box<crate::skills::store::StoreSnapshot>),
 }
 
 /// Options of a run.
@@ -185,6 +188,79 @@ pub fn run(
     Ok(report)
 }
 
+/// What one robot of a fleet did with its share of the goals ([`run_share`]).
+#[derive(Debug, Clone)]
+pub struct ShareOutcome {
+    /// The first plan (`(action args)` per step); empty when none was found or needed.
+    pub plan: Vec<String>,
+    /// The execution, when there was a plan.
+    pub execution: Option<Execution>,
+    /// Why the share did not succeed, if it did not.
+    pub reason: Option<String>,
+}
+
+/// A fleet robot's share of a run: the planning and execution stages of [`run`] on the
+/// knowledge base `kb` (the store as it is now with this robot's goals), driving under
+/// `traffic`, journaled to `options.journal`. Perception and the goal split are the
+/// coordinator's (`crate::fleet`); this is the one execution path both use.
+pub fn run_share(
+    scenario: &Scenario,
+    package: &crate::package::Package,
+    kb: crate::kb::KnowledgeBase,
+    options: &RunOptions,
+    traffic: &TrafficSlot,
+    on_event: &mut dyn FnMut(&Event),
+) -> Result<ShareOutcome, PipelineError> {
+    let writer = journal::open(scenario, options)?;
+    let mut tee = |e: &Event| {
+        if let Some(w) = &writer {
+            w.event(e);
+        }
+        on_event(e)
+    };
+    let planner = options
+        .planner
+        .clone()
+        .unwrap_or_else(|| planner_config(&scenario.spec.planning));
+    let problem_name = scenario.spec.name.replace(['_', ' '], "-");
+    let planned = plan_stage(&package.domain, scenario, kb, &problem_name, &planner)?;
+    let Some(plan) = planned.plan else {
+        let reason = no_plan_reason(&planned.outcome, &planner);
+        return Ok(ShareOutcome {
+            plan: vec![],
+            execution: None,
+            reason: Some(reason),
+        });
+    };
+    let session = execute::Session {
+        interrupt: Some(&options.interrupt),
+        journal: writer.as_ref(),
+        resume: None,
+        traffic: Some(traffic),
+    };
+    let execution = execute::execute(
+        scenario,
+        &package.domain,
+        planned.kb,
+        &plan,
+        &options.driver,
+        &planner,
+        package,
+        &options.detector,
+        session,
+        &mut tee,
+    )?;
+    let reason = execution
+        .interrupted
+        .clone()
+        .or_else(|| execution.failure.clone());
+    Ok(ShareOutcome {
+        plan: plan.steps.iter().map(|s| s.to_string()).collect(),
+        execution: Some(execution),
+        reason,
+    })
+}
+
 /// The stages of [`run`], journaled to `writer`.
 fn run_stages(
     scenario: &Scenario,
@@ -243,6 +319,7 @@ fn run_stages(
             interrupt: Some(&options.interrupt),
             journal: writer,
             resume: options.resume.as_ref(),
+            traffic: None,
         },
         on_event,
     )?;
@@ -271,7 +348,7 @@ pub fn scenario_package(scenario: &Scenario) -> Result<crate::package::Package, 
 
 /// Perception of the scenario's shelves for the package's anomaly types, each anomaly
 /// reported as an event.
-fn perception_stage(
+pub fn perception_stage(
     scenario: &Scenario,
     package: &crate::package::Package,
     options: &RunOptions,
@@ -405,7 +482,7 @@ impl Stages {
 
 /// The knowledge base with its goal (the package's templates), the corrections and the
 /// problem's name.
-fn knowledge_stage(
+pub fn knowledge_stage(
     scenario: &Scenario,
     package: &crate::package::Package,
     perception: &Perception,
@@ -468,21 +545,27 @@ fn no_plan_reason(outcome: &PlanOutcome, config: &planner::PlannerConfig) -> Str
 
 /// Each `expect:` entry against where execution left the items.
 fn expect_results(scenario: &Scenario, execution: &Execution) -> Vec<ExpectResult> {
+    expect_results_at(
+        scenario,
+        &execution.final_locations,
+        &execution.final_orientation,
+    )
+}
+
+/// Each `expect:` entry against where the items are (`locations`: row id, buffer id or `None`)
+/// and how they stand.
+pub fn expect_results_at(
+    scenario: &Scenario,
+    locations: &BTreeMap<String, Option<String>>,
+    orientation: &BTreeMap<String, crate::world::Orientation>,
+) -> Vec<ExpectResult> {
     scenario
         .spec
         .expect
         .iter()
         .map(|e| {
-            let found = execution
-                .final_locations
-                .get(&e.item.value)
-                .cloned()
-                .flatten();
-            let found_orientation = execution
-                .final_orientation
-                .get(&e.item.value)
-                .copied()
-                .unwrap_or_default();
+            let found = locations.get(&e.item.value).cloned().flatten();
+            let found_orientation = orientation.get(&e.item.value).copied().unwrap_or_default();
             let want = e.at.value.as_str();
             // a row id or the buffer, or a group: any row meant for it
             let place_ok = found.as_deref() == Some(want)
@@ -502,7 +585,7 @@ fn expect_results(scenario: &Scenario, execution: &Execution) -> Vec<ExpectResul
 }
 
 /// The unmet entries, in words.
-fn unmet_expectations(expect: &[ExpectResult]) -> Vec<String> {
+pub fn unmet_expectations(expect: &[ExpectResult]) -> Vec<String> {
     expect
         .iter()
         .filter(|e| !e.ok)

@@ -40,6 +40,10 @@ pub struct Store {
     /// Seed of every random choice (the same seed gives the same file).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Robots (more than 1: a `robots:` list for `shelfbot fleet`, `bot1`, `bot2`, ...,
+    /// starting along the bottom aisle).
+    #[arg(long, default_value_t = 1)]
+    pub robots: usize,
 }
 
 impl Default for Store {
@@ -51,8 +55,28 @@ impl Default for Store {
             free: 2,
             anomalies: 4,
             seed: 1,
+            robots: 1,
         }
     }
+}
+
+/// The `robot:` block, or with several robots a `robots:` list: `bot1`, `bot2`, ... every
+/// metre along the bottom aisle (y = 0.75), on to the next lane up before the buffer's stand
+/// at `stand_x`.
+fn robots_yaml(n: usize, stand_x: f64) -> String {
+    if n <= 1 {
+        return "robot:\n  id: bot\n  start: [0.75, 0.75]\n".into();
+    }
+    let per_lane = (((stand_x - 1.0 - 0.75) / 1.0).floor() as usize + 1).max(1);
+    let mut out = String::from("robots:\n");
+    for k in 0..n {
+        let (x, y) = (
+            0.75 + (k % per_lane) as f64,
+            0.75 + 0.5 * (k / per_lane) as f64,
+        );
+        let _ = writeln!(out, "  - {{ id: bot{}, start: [{x:.2}, {y:.2}] }}", k + 1);
+    }
+    out
 }
 
 /// Why a store cannot be generated.
@@ -177,7 +201,7 @@ impl Store {
     ///
     /// ```
     /// use shelfbot::scenario::{generate::Store, Scenario};
-    /// let yaml = Store { shelves: 2, rows: 2, slots: 10, free: 2, anomalies: 3, seed: 7 }
+    /// let yaml = Store { shelves: 2, rows: 2, slots: 10, free: 2, anomalies: 3, seed: 7, robots: 1 }
     ///     .generate()
     ///     .unwrap();
     /// let s = Scenario::from_str(&yaml, "store.yaml".as_ref()).unwrap();
@@ -186,6 +210,12 @@ impl Store {
     /// ```
     pub fn generate(&self) -> Result<String, GenerateError> {
         self.check()?;
+        if !(1..=8).contains(&self.robots) {
+            return Err(GenerateError(format!(
+                "--robots {}: 1 to 8 robots",
+                self.robots
+            )));
+        }
         let mut rng = rand_pcg::Pcg64::seed_from_u64(self.seed);
         let mut plan = self.clean_rows();
         let mut anomaly_rows: Vec<usize> = (0..plan.rows.len()).collect();
@@ -428,9 +458,10 @@ impl Store {
         // the buffer table in the bottom right corner, the base 0.55 m to its left
         let width = grid.first().map_or(0, Vec::len);
         let table = [(width - 2) as f64 * 0.5 + 0.25, 0.75];
+        out.push_str(&robots_yaml(self.robots, table[0] - 0.55));
         let _ = writeln!(
             out,
-            "robot:\n  id: bot\n  start: [0.75, 0.75]\nbuffer:\n  id: backroom\n  position: [{:.2}, {:.2}]\n  table: [{:.2}, {:.2}]\n  height: 0.7\n  stock: [{}]",
+            "buffer:\n  id: backroom\n  position: [{:.2}, {:.2}]\n  table: [{:.2}, {:.2}]\n  height: 0.7\n  stock: [{}]",
             table[0] - 0.55,
             table[1],
             table[0],

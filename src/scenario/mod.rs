@@ -103,7 +103,7 @@ impl Scenario {
 
     /// Parses and checks scenario text; `path` is used in messages and to resolve `domain:`.
     pub fn from_str(text: &str, path: &Path) -> Result<Self, ScenarioError> {
-        let spec: ScenarioFile = serde_saphyr::from_str(text).map_err(|e| {
+        let mut spec: ScenarioFile = serde_saphyr::from_str(text).map_err(|e| {
             let (line, column) = e
                 .location()
                 .map(|l| (l.line(), l.column()))
@@ -141,6 +141,7 @@ impl Scenario {
             }
             other => other,
         };
+        check_robots(&mut spec, path, text)?;
         check(&spec, path).map_err(with_key)?;
         check_planning(&spec, path, text)?;
         let world = world::build(&spec)
@@ -157,6 +158,27 @@ impl Scenario {
             world,
         })
     }
+
+    /// The store as one robot of a fleet sees it: `robot:` is that robot (its id and start),
+    /// the world as `world` says it is now (items where they stand). `None` for an id that is
+    /// not in `robots:`.
+    ///
+    /// ```
+    /// let s = shelfbot::scenario::Scenario::load("scenarios/fleet_three_robots.yaml").unwrap();
+    /// let b = s.for_robot("bot2", s.world.clone()).unwrap();
+    /// assert_eq!(b.spec.robot.id, "bot2");
+    /// assert!(s.for_robot("nobody", s.world.clone()).is_none());
+    /// ```
+    pub fn for_robot(&self, id: &str, world: World) -> Option<Scenario> {
+        let robot = self.spec.all_robots().into_iter().find(|r| r.id == id)?;
+        let mut spec = self.spec.clone();
+        spec.robot = robot;
+        Some(Scenario {
+            path: self.path.clone(),
+            spec,
+            world,
+        })
+    }
 }
 
 fn invalid<T>(path: &Path, id: &serde_saphyr::Spanned<T>, message: String) -> ScenarioError {
@@ -166,6 +188,53 @@ fn invalid<T>(path: &Path, id: &serde_saphyr::Spanned<T>, message: String) -> Sc
         column: id.referenced.column(),
         message,
     }
+}
+
+/// `robot:` or `robots:` (not both, not neither); robot ids valid and unique; with `robots:`,
+/// `robot:` becomes its first entry.
+fn check_robots(spec: &mut ScenarioFile, path: &Path, text: &str) -> Result<(), ScenarioError> {
+    let at = |key: &str| {
+        text.lines()
+            .enumerate()
+            .find_map(|(i, l)| l.starts_with(key).then_some((i as u64 + 1, 1)))
+            .unwrap_or((1, 1))
+    };
+    let err = |(line, column): (u64, u64), message: String| ScenarioError::Invalid {
+        path: path.to_path_buf(),
+        line,
+        column,
+        message,
+    };
+    match (spec.robot.is_unset(), spec.robots.is_empty()) {
+        (true, true) => return Err(err((1, 1), "missing `robot:` (or `robots:`)".into())),
+        (false, false) => {
+            return Err(err(
+                at("robots:"),
+                "give `robot:` or `robots:`, not both".into(),
+            ))
+        }
+        (true, false) => spec.robot = spec.robots[0].clone(),
+        (false, true) => {}
+    }
+    let mut seen = HashSet::new();
+    for r in spec.all_robots() {
+        if !is_pddl_name(&r.id) {
+            return Err(err(
+                at("robot"),
+                format!("robot id `{}` is not a valid name (letters, digits, `-` and `_`, starting with a letter)", r.id),
+            ));
+        }
+        if !seen.insert(r.id.clone()) {
+            return Err(err(at("robots:"), format!("duplicate robot id `{}`", r.id)));
+        }
+        if r.start.iter().any(|v| !v.is_finite()) {
+            return Err(err(
+                at("robot"),
+                format!("robot `{}`: start must be two numbers", r.id),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// `planning.budget_s` must be a positive number of seconds.

@@ -34,8 +34,13 @@ pub struct ScenarioFile {
     pub shelves: Vec<ShelfSpec>,
     /// Items by id.
     pub items: Vec<ItemSpec>,
-    /// The robot.
+    /// The robot (give `robot:` or `robots:`; with `robots:` it is the first of the list).
+    #[serde(default = "unset_robot")]
     pub robot: RobotSpec,
+    /// Several robots sharing the store (`shelfbot fleet`): each with its own id and start.
+    /// `shelfbot run` drives the first.
+    #[serde(default)]
+    pub robots: Vec<RobotSpec>,
     /// The backroom buffer.
     pub buffer: BufferSpec,
     /// What to do with the anomalies found.
@@ -201,6 +206,33 @@ pub struct RobotSpec {
 
 fn default_robot() -> String {
     "robot".into()
+}
+
+/// `robot:` left out: a start no file can give (NaN), replaced by `robots:`'s first entry or
+/// reported as missing by the loader.
+fn unset_robot() -> RobotSpec {
+    RobotSpec {
+        id: default_robot(),
+        start: [f64::NAN; 2],
+    }
+}
+
+impl RobotSpec {
+    /// Whether this is the placeholder of a file without `robot:`.
+    pub fn is_unset(&self) -> bool {
+        self.start.iter().any(|v| v.is_nan())
+    }
+}
+
+impl ScenarioFile {
+    /// Every robot of the store: `robots:` or, without it, the one `robot:`.
+    pub fn all_robots(&self) -> Vec<RobotSpec> {
+        if self.robots.is_empty() {
+            vec![self.robot.clone()]
+        } else {
+            self.robots.clone()
+        }
+    }
 }
 
 /// The backroom buffer: a table where misplaced items can be dropped off.

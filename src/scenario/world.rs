@@ -74,15 +74,17 @@ pub(super) fn build(spec: &ScenarioFile) -> Result<World, BuildError> {
     }
     sort_items_in_file_order(&mut world, spec);
     add_buffer(&mut world, &catalogue, &spec.buffer);
-    let start_id = format!("{}-start", spec.robot.id);
-    world.locations.insert(
-        start_id.clone(),
-        Location {
-            id: start_id,
-            kind: LocationKind::Start,
-            stand: [spec.robot.start[0], spec.robot.start[1], 0.0],
-        },
-    );
+    for robot in spec.all_robots() {
+        let start_id = format!("{}-start", robot.id);
+        world.locations.insert(
+            start_id.clone(),
+            Location {
+                id: start_id,
+                kind: LocationKind::Start,
+                stand: [robot.start[0], robot.start[1], 0.0],
+            },
+        );
+    }
     check_stands(&world)?;
     Ok(world)
 }

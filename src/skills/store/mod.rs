@@ -20,7 +20,7 @@ pub mod geometry;
 mod nodes;
 mod snapshot;
 
-pub use nodes::{register_store_nodes, register_store_stand_ins, STORE_NODES};
+pub use nodes::{register_store_nodes, register_store_stand_ins, swept_cells, STORE_NODES};
 pub use snapshot::{stand_still, ItemSnapshot, StoreSnapshot, STILL_QD, STILL_TIMEOUT, STOP_DECEL};
 
 use super::bt::Tree;
@@ -77,6 +77,34 @@ pub struct StoreCtx {
     scanner: Option<Scanner>,
     /// The goal of the last navigation (ties between locations that share a stand point).
     nav_goal: Option<String>,
+    /// Traffic control among a fleet's robots (`None`: drive at once).
+    traffic: Option<Box<dyn Traffic>>,
+}
+
+/// What a fleet's traffic control answers a robot that asks to drive ([`Traffic::request`]).
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrafficReply {
+    /// Drive, from robot time `at` (the robot stands still until then); `items`: where the
+    /// other robots have left the items, put into this robot's item world before it drives.
+    Go {
+        /// Robot time (s) from which the cells are this robot's.
+        at: f64,
+        /// Items the other robots have moved (this robot's held item is left alone).
+        items: BTreeMap<String, ItemSnapshot>,
+    },
+    /// These cells are held by other robots: plan around them and ask again.
+    Avoid(Vec<Cell>),
+    /// Do not drive: the robot has lost its lease (fenced off); the navigation fails.
+    Stop(String),
+}
+
+/// Traffic control of a robot that shares the store with others (a fleet): every drive is
+/// asked for first, with the grid cells its base will sweep, and waited for in robot time.
+/// Without one (`shelfbot run`) the robot drives at once.
+pub trait Traffic {
+    /// Asks to drive through `cells` (the cells the base sweeps, the one it stands in
+    /// first) to the stand point of `goal`, from robot time `now`; blocks until answered.
+    fn request(&mut self, now: f64, cells: &[Cell], goal: &str) -> TrafficReply;
 }
 
 /// Seconds between trace samples.
@@ -112,7 +140,14 @@ impl StoreCtx {
             nav_goal: None,
             last_time: 0.0,
             scanner: None,
+            traffic: None,
         }
+    }
+
+    /// Every drive is asked of `traffic` first (a fleet's reservations).
+    pub fn with_traffic(mut self, traffic: Box<dyn Traffic>) -> Self {
+        self.traffic = Some(traffic);
+        self
     }
 
     /// `ScanRow` looks with `scanner` (perception on an image of the row) instead of reading

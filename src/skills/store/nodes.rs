@@ -13,7 +13,7 @@ use super::{RowScan, Shared, StoreCtx};
 use crate::drivers::{BasePose, GripperCommand, Joints, RobotState, SafetyMode};
 use crate::skills::bt::{BtError, Factory, Ports, StatefulAction, Status};
 use crate::skills::exec::{FailureKind, Observation};
-use crate::skills::motion::nav::{plan_path, smooth_path};
+use crate::skills::motion::nav::{plan_path, smooth_path, Cell, OccupancyGrid};
 use crate::world::Orientation;
 use nalgebra::{Isometry3, Vector3};
 use std::time::Duration;
@@ -408,8 +408,86 @@ fn port(p: &Ports, name: &str) -> Result<String, BtError> {
     p.get::<String>(name)
 }
 
-/// The base path to a location's stand point, planned on the map as the robot knows it.
-fn base_path(c: &mut StoreCtx, goal: &str) -> Result<Vec<BasePose>, String> {
+/// The base path to a location's stand point, granted by the fleet's traffic control when
+/// there is one: the robot then waits (robot time) for the cells it will sweep, planning
+/// around cells other robots hold.
+fn granted_path(c: &mut StoreCtx, goal: &str) -> Result<Vec<BasePose>, String> {
+    let Some(mut traffic) = c.traffic.take() else {
+        return base_path(c, goal, &[]);
+    };
+    let r = negotiate(c, traffic.as_mut(), goal);
+    c.traffic = Some(traffic);
+    r
+}
+
+/// Asks `traffic` for a path to `goal` until it grants one (or stops the robot).
+fn negotiate(
+    c: &mut StoreCtx,
+    traffic: &mut dyn super::Traffic,
+    goal: &str,
+) -> Result<Vec<BasePose>, String> {
+    let mut avoid: Vec<Cell> = Vec::new();
+    loop {
+        let path = match base_path(c, goal, &avoid) {
+            Ok(p) => p,
+            // no way around the other robots: ask for the direct path (traffic waits)
+            Err(_) if !avoid.is_empty() => {
+                avoid.clear();
+                base_path(c, goal, &[])?
+            }
+            Err(e) => return Err(e),
+        };
+        let st = c.robot().state().map_err(|e| e.to_string())?;
+        let cells = swept_cells(&c.known, (st.base.x, st.base.y), &path);
+        match traffic.request(st.time, &cells, goal) {
+            super::TrafficReply::Go { at, items } => {
+                c.place_items(&items);
+                if at > st.time {
+                    c.robot()
+                        .wait(std::time::Duration::from_secs_f64(at - st.time))
+                        .map_err(|e| e.to_string())?;
+                }
+                return Ok(path);
+            }
+            super::TrafficReply::Avoid(cells) => {
+                for cell in cells {
+                    if !avoid.contains(&cell) {
+                        avoid.push(cell);
+                    }
+                }
+            }
+            super::TrafficReply::Stop(why) => return Err(why),
+        }
+    }
+}
+
+/// The grid cells a base sweeps driving from `from` through `path` (every 5 cm), in order,
+/// each once.
+pub fn swept_cells(grid: &OccupancyGrid, from: (f64, f64), path: &[BasePose]) -> Vec<Cell> {
+    let mut out: Vec<Cell> = Vec::new();
+    let mut push = |x: f64, y: f64| {
+        if let Some(cell) = grid.cell_of(x, y) {
+            if !out.contains(&cell) {
+                out.push(cell);
+            }
+        }
+    };
+    push(from.0, from.1);
+    let mut prev = from;
+    for p in path {
+        let n = ((p.x - prev.0).hypot(p.y - prev.1) / 0.05).ceil().max(1.0) as usize;
+        for k in 1..=n {
+            let f = k as f64 / n as f64;
+            push(prev.0 + f * (p.x - prev.0), prev.1 + f * (p.y - prev.1));
+        }
+        prev = (p.x, p.y);
+    }
+    out
+}
+
+/// The base path to a location's stand point, planned on the map as the robot knows it, with
+/// the `avoid` cells taken as occupied.
+fn base_path(c: &mut StoreCtx, goal: &str, avoid: &[Cell]) -> Result<Vec<BasePose>, String> {
     let loc = c
         .world
         .locations
@@ -417,7 +495,12 @@ fn base_path(c: &mut StoreCtx, goal: &str) -> Result<Vec<BasePose>, String> {
         .ok_or_else(|| format!("unknown location `{goal}`"))?
         .clone();
     let b = c.robot().state().map_err(|e| e.to_string())?.base;
-    let grid = c.known.clone();
+    let mut grid = c.known.clone();
+    for &(x, y) in avoid {
+        if let Some(v) = grid.cells.get_mut(y * grid.width + x) {
+            *v = true;
+        }
+    }
     let start = grid
         .cell_of(b.x, b.y)
         .ok_or_else(|| format!("the base at ({:.2}, {:.2}) is off the map", b.x, b.y))?;
@@ -467,7 +550,7 @@ impl Skill for NavigateTo {
         let goal = port(p, "goal")?;
         let mut c = s.ctx.borrow_mut();
         c.nav_goal = Some(goal.clone());
-        match base_path(&mut c, &goal) {
+        match granted_path(&mut c, &goal) {
             Ok(path) => Ok(vec![Stage::MoveJ(STOW), Stage::Base(path)]),
             Err(e) => Err(s.refuse(
                 &mut c,

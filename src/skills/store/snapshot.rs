@@ -129,6 +129,40 @@ impl StoreCtx {
     }
 }
 
+impl StoreCtx {
+    /// Puts `items` where they say (another robot of a fleet has moved them); the item this
+    /// robot holds stays in its gripper, every other item where it is.
+    pub fn place_items(&mut self, items: &BTreeMap<String, ItemSnapshot>) {
+        if items.is_empty() {
+            return;
+        }
+        let held = self.held();
+        let ids: Vec<String> = self.world.items.iter().map(|i| i.id.clone()).collect();
+        let mut placed = Vec::new();
+        for id in ids {
+            let theirs = items
+                .get(&id)
+                .filter(|_| held.as_deref() != Some(id.as_str()));
+            if let Some(it) = theirs {
+                self.orientation.insert(id.clone(), it.orientation);
+            }
+            // the held one stays at the fingers
+            let bottom = match theirs {
+                Some(it) => it.bottom,
+                None => self.item_bottom(&id),
+            };
+            let Some(b) = bottom else { continue };
+            let size = self.size_now(&id);
+            placed.push(PlacedItem {
+                id,
+                centre: [b[0], b[1], b[2] + size[2] / 2.0],
+                size,
+            });
+        }
+        self.robot.set_items(&placed, held.as_deref());
+    }
+}
+
 /// Stops the arm (stopJ with [`STOP_DECEL`]) and the base, then waits, bounded by
 /// [`STILL_TIMEOUT`] of robot time, until every joint is slower than [`STILL_QD`] and no motion
 /// is under way. The gripper is not touched.

@@ -1,0 +1,308 @@
+//! The reservation table: which robot holds which grid cell and which row, in robot time.
+//!
+//! A robot asks for the cells its base will sweep on a drive (and the row at its goal). The
+//! grant is refused while another robot holds one of them ([`Grant::Held`]: it plans around
+//! them or waits); otherwise it starts at the robot's time or, when one of the cells was last
+//! released later than that (by a robot whose clock is ahead), at that release (the robot
+//! waits, in robot time). A grant releases what the robot held before, except the cells of the
+//! new drive: a robot always holds the cell it stands in. So no two robots ever hold a cell or
+//! a row over overlapping robot times, whatever the order the requests come in, in wall time.
+//!
+//! May depend on: nothing in the crate.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+/// A grid cell `(x, y)`.
+pub type Cell = (usize, usize);
+
+/// One held resource: a cell or a row.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Resource {
+    /// A grid cell.
+    Cell(Cell),
+    /// A shelf row.
+    Row(String),
+}
+
+/// A lease over robot time, as the report's timeline lists them.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Lease {
+    /// Robot id.
+    pub robot: String,
+    /// Robot time it starts (s).
+    pub t_start: f64,
+    /// Robot time it ended (s; `None` while held).
+    pub t_end: Option<f64>,
+    /// The cells (the drive's and, once there, the one the robot stands in).
+    pub cells: Vec<Cell>,
+    /// The row worked at the goal, if any.
+    pub row: Option<String>,
+}
+
+/// What a request gets.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Grant {
+    /// Granted from this robot time.
+    Go(f64),
+    /// Held by other robots: these cells (and whether the row is too).
+    Held(Vec<Cell>),
+}
+
+#[derive(Debug, Clone, Default)]
+struct Slot {
+    holder: Option<String>,
+    free_from: f64,
+}
+
+/// The table of every cell and row held, with the history of leases.
+///
+/// ```
+/// use shelfbot::fleet::reserve::{Grant, Reservations};
+/// let mut r = Reservations::default();
+/// r.place("a", (0, 0), 0.0);
+/// r.place("b", (5, 0), 0.0);
+/// assert_eq!(r.request("a", 1.0, &[(0, 0), (1, 0)], None), Grant::Go(1.0));
+/// // b wants (0, 0), which a holds
+/// assert_eq!(r.request("b", 0.5, &[(5, 0), (0, 0)], None), Grant::Held(vec![(0, 0)]));
+/// // a drives on from (1, 0) at its time 4 s: (0, 0) is released then
+/// assert_eq!(r.request("a", 4.0, &[(1, 0), (2, 0)], None), Grant::Go(4.0));
+/// // b gets (0, 0) only from 4 s of robot time
+/// assert_eq!(r.request("b", 0.5, &[(5, 0), (0, 0)], None), Grant::Go(4.0));
+/// ```
+#[derive(Debug, Clone, Default)]
+pub struct Reservations {
+    slots: BTreeMap<Resource, Slot>,
+    /// Every lease, in grant order.
+    pub leases: Vec<Lease>,
+    /// Index of each robot's open lease.
+    open: BTreeMap<String, usize>,
+}
+
+impl Reservations {
+    /// `robot` stands in `cell` from robot time `t` (its start).
+    pub fn place(&mut self, robot: &str, cell: Cell, t: f64) {
+        let slot = self.slots.entry(Resource::Cell(cell)).or_default();
+        slot.holder = Some(robot.to_string());
+        self.leases.push(Lease {
+            robot: robot.to_string(),
+            t_start: t,
+            t_end: None,
+            cells: vec![cell],
+            row: None,
+        });
+        self.open.insert(robot.to_string(), self.leases.len() - 1);
+    }
+
+    /// Who holds `r`, if anyone.
+    pub fn holder(&self, r: &Resource) -> Option<&str> {
+        self.slots.get(r).and_then(|s| s.holder.as_deref())
+    }
+
+    /// `robot` asks, at its robot time `t`, for `cells` and the `row` at its goal.
+    pub fn request(&mut self, robot: &str, t: f64, cells: &[Cell], row: Option<&str>) -> Grant {
+        let wanted: Vec<Resource> = cells
+            .iter()
+            .map(|&c| Resource::Cell(c))
+            .chain(row.map(|r| Resource::Row(r.to_string())))
+            .collect();
+        let mut held = Vec::new();
+        let mut row_held = false;
+        let mut at = t;
+        for w in &wanted {
+            let Some(slot) = self.slots.get(w) else {
+                continue;
+            };
+            match &slot.holder {
+                Some(h) if h != robot => match w {
+                    Resource::Cell(c) => held.push(*c),
+                    Resource::Row(_) => row_held = true,
+                },
+                Some(_) => {}
+                None => at = at.max(slot.free_from),
+            }
+        }
+        if !held.is_empty() || row_held {
+            return Grant::Held(held);
+        }
+        self.release(robot, t, &wanted);
+        for w in wanted {
+            let slot = self.slots.entry(w).or_default();
+            slot.holder = Some(robot.to_string());
+        }
+        self.leases.push(Lease {
+            robot: robot.to_string(),
+            t_start: at,
+            t_end: None,
+            cells: cells.to_vec(),
+            row: row.map(String::from),
+        });
+        self.open.insert(robot.to_string(), self.leases.len() - 1);
+        Grant::Go(at)
+    }
+
+    /// Releases, at robot time `t`, what `robot` holds except `keep`.
+    fn release(&mut self, robot: &str, t: f64, keep: &[Resource]) {
+        for (r, slot) in self.slots.iter_mut() {
+            if slot.holder.as_deref() == Some(robot) && !keep.contains(r) {
+                slot.holder = None;
+                slot.free_from = slot.free_from.max(t);
+            }
+        }
+        if let Some(i) = self.open.remove(robot) {
+            self.leases[i].t_end = Some(t);
+        }
+    }
+
+    /// `robot` has ended a drive at robot time `t` standing in `cell`: the drive's other cells
+    /// are freed then; it keeps `cell` and the row it drove to.
+    pub fn arrived(&mut self, robot: &str, t: f64, cell: Cell) {
+        let row = self
+            .open
+            .get(robot)
+            .and_then(|&i| self.leases[i].row.clone());
+        let mut keep = vec![Resource::Cell(cell)];
+        keep.extend(row.clone().map(Resource::Row));
+        self.release(robot, t, &keep);
+        for k in &keep {
+            self.slots.entry(k.clone()).or_default().holder = Some(robot.to_string());
+        }
+        self.leases.push(Lease {
+            robot: robot.to_string(),
+            t_start: t,
+            t_end: None,
+            cells: vec![cell],
+            row,
+        });
+        self.open.insert(robot.to_string(), self.leases.len() - 1);
+    }
+
+    /// A robot is gone (dead or partitioned) at robot time `t`: everything it held is freed,
+    /// except the cell its body still stands in (`stays`), which stays its for good.
+    pub fn drop_robot(&mut self, robot: &str, t: f64, stays: Option<Cell>) {
+        let keep: Vec<Resource> = stays.map(Resource::Cell).into_iter().collect();
+        self.release(robot, t, &keep);
+        if let Some(c) = stays {
+            self.slots.entry(Resource::Cell(c)).or_default().holder = Some(robot.to_string());
+        }
+    }
+
+    /// Closes the open leases at the end of the run, each at its robot's final time.
+    pub fn close(&mut self, end: &BTreeMap<String, f64>) {
+        for (robot, i) in std::mem::take(&mut self.open) {
+            let t = end.get(&robot).copied().unwrap_or(self.leases[i].t_start);
+            self.leases[i].t_end = Some(t.max(self.leases[i].t_start));
+        }
+    }
+
+    /// Cells held by robots other than `robot`.
+    pub fn held_by_others(&self, robot: &str) -> BTreeSet<Cell> {
+        self.slots
+            .iter()
+            .filter_map(|(r, s)| match (r, &s.holder) {
+                (Resource::Cell(c), Some(h)) if h != robot => Some(*c),
+                _ => None,
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_row_is_worked_by_one_robot_at_a_time() {
+        let mut r = Reservations::default();
+        r.place("a", (0, 0), 0.0);
+        r.place("b", (9, 0), 0.0);
+        assert_eq!(
+            r.request("a", 1.0, &[(0, 0), (1, 0)], Some("s1")),
+            Grant::Go(1.0)
+        );
+        assert_eq!(
+            r.request("b", 1.0, &[(9, 0), (8, 0)], Some("s1")),
+            Grant::Held(vec![])
+        );
+        // a leaves s1 at its time 10: b may work it from 10
+        assert_eq!(
+            r.request("a", 10.0, &[(1, 0), (2, 0)], None),
+            Grant::Go(10.0)
+        );
+        assert_eq!(
+            r.request("b", 3.0, &[(9, 0), (8, 0)], Some("s1")),
+            Grant::Go(10.0)
+        );
+    }
+
+    #[test]
+    fn an_arrival_frees_the_drive_but_the_cell_and_row() {
+        let mut r = Reservations::default();
+        r.place("a", (0, 0), 0.0);
+        assert_eq!(
+            r.request("a", 1.0, &[(0, 0), (1, 0), (2, 0)], Some("s1")),
+            Grant::Go(1.0)
+        );
+        r.arrived("a", 3.0, (2, 0));
+        assert_eq!(r.holder(&Resource::Cell((0, 0))), None);
+        assert_eq!(r.holder(&Resource::Cell((2, 0))), Some("a"));
+        assert_eq!(r.holder(&Resource::Row("s1".into())), Some("a"));
+        assert_eq!(r.request("b", 0.0, &[(1, 0)], None), Grant::Go(3.0));
+    }
+
+    #[test]
+    fn a_dead_robot_keeps_its_cell_and_frees_the_rest() {
+        let mut r = Reservations::default();
+        r.place("a", (0, 0), 0.0);
+        assert_eq!(
+            r.request("a", 1.0, &[(0, 0), (1, 0)], Some("s1")),
+            Grant::Go(1.0)
+        );
+        r.drop_robot("a", 2.0, Some((1, 0)));
+        assert_eq!(r.holder(&Resource::Cell((1, 0))), Some("a"));
+        assert_eq!(r.holder(&Resource::Cell((0, 0))), None);
+        assert_eq!(r.holder(&Resource::Row("s1".into())), None);
+        assert_eq!(r.request("b", 0.0, &[(0, 0)], Some("s1")), Grant::Go(2.0));
+    }
+
+    #[test]
+    fn no_two_leases_on_a_cell_overlap() {
+        // many robots, random requests: the leases of each cell never overlap in robot time
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let mut r = Reservations::default();
+        let robots = ["a", "b", "c"];
+        let mut clock = [0.0f64; 3];
+        for (k, id) in robots.iter().enumerate() {
+            r.place(id, (k * 3, 0), 0.0);
+        }
+        let mut at: [Cell; 3] = [(0, 0), (3, 0), (6, 0)];
+        for _ in 0..500 {
+            let k = rng.random_range(0..3);
+            clock[k] += rng.random_range(0.0..3.0);
+            let to: Cell = (rng.random_range(0..8), rng.random_range(0..2));
+            let cells = vec![at[k], to];
+            if let Grant::Go(t) = r.request(robots[k], clock[k], &cells, None) {
+                clock[k] = t + 1.0;
+                at[k] = to;
+            }
+        }
+        let end: BTreeMap<String, f64> = robots
+            .iter()
+            .zip(clock)
+            .map(|(id, t)| (id.to_string(), t + 1.0))
+            .collect();
+        r.close(&end);
+        for (i, a) in r.leases.iter().enumerate() {
+            for b in &r.leases[i + 1..] {
+                if a.robot == b.robot || !a.cells.iter().any(|c| b.cells.contains(c)) {
+                    continue;
+                }
+                let (ae, be) = (a.t_end.unwrap(), b.t_end.unwrap());
+                assert!(
+                    ae <= b.t_start + 1e-9 || be <= a.t_start + 1e-9,
+                    "{a:?} overlaps {b:?}"
+                );
+            }
+        }
+    }
+}

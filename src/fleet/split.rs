@@ -1,0 +1,284 @@
+//! Splitting the goals between the robots: the goals are bundled (the goals of the items that
+//! leave one row, merged with the bundles they must make room in), then given out by a
+//! sequential auction — each round every robot bids for every bundle left its finishing time
+//! with that bundle added, the lowest bid wins — or, for comparison, round-robin.
+//!
+//! Costs are the domain's: centimetres of driving between stand points plus the arm actions
+//! (pick-up and put-down 300 each, realign 450), 0.02 s of robot time per unit.
+//!
+//! May depend on: world.
+
+use crate::world::World;
+use std::collections::BTreeMap;
+
+/// Robot seconds per cost unit (a centimetre at 0.5 m/s).
+pub const SECONDS_PER_UNIT: f64 = 0.02;
+
+/// One goal fact `(predicate, args)`.
+pub type GoalFact = (String, Vec<String>);
+
+/// A bundle: goals that one robot does together.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bundle {
+    /// The goal facts.
+    pub goal: Vec<GoalFact>,
+    /// Moves `(item, from, to)` (from == to: stood up where it is).
+    pub moves: Vec<(String, String, String)>,
+}
+
+/// Who does which bundle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Assignment {
+    /// Robot id -> bundle indices, in order.
+    pub shares: BTreeMap<String, Vec<usize>>,
+    /// Estimated makespan (robot seconds), the drives home included.
+    pub estimate_s: f64,
+}
+
+/// How to split.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// Sequential auction on the estimated finishing time.
+    Auction,
+    /// Bundle k to robot k mod n.
+    RoundRobin,
+}
+
+/// Bundles the goal facts: `(item-at i l)` moves i from where `location` says it is to l,
+/// `(aligned i)` stands it up where it is; goals whose items leave the same row are one
+/// bundle, and when the bundles together bring more items into a row than it has free slots
+/// (`free`), the bundles that bring items into it or take items out of it are merged.
+pub fn bundles(
+    goal: &[GoalFact],
+    location: &BTreeMap<String, String>,
+    free: &BTreeMap<String, usize>,
+) -> Vec<Bundle> {
+    let mut by_row: BTreeMap<String, Bundle> = BTreeMap::new();
+    for g in goal {
+        let Some(item) = g.1.first() else { continue };
+        let from = location.get(item).cloned().unwrap_or_default();
+        let to = match g.0.as_str() {
+            "item-at" => g.1.get(1).cloned().unwrap_or_default(),
+            _ => from.clone(),
+        };
+        let b = by_row.entry(from.clone()).or_insert(Bundle {
+            goal: vec![],
+            moves: vec![],
+        });
+        b.goal.push(g.clone());
+        if !b.moves.iter().any(|m| &m.0 == item) {
+            b.moves.push((item.clone(), from, to));
+        }
+    }
+    let mut list: Vec<(String, Bundle)> = by_row.into_iter().collect();
+    loop {
+        let merge = find_merge(&list, free);
+        let Some((a, b)) = merge else { break };
+        let (_, taken) = list.remove(b.max(a));
+        let keep = &mut list[b.min(a)].1;
+        keep.goal.extend(taken.goal);
+        keep.moves.extend(taken.moves);
+    }
+    list.into_iter().map(|(_, b)| b).collect()
+}
+
+/// Two bundles to merge: together the bundles bring into a row more items than it has free
+/// slots, so the room they count on is made by the bundles that take items out of it: those
+/// and the ones bringing items in go to one robot.
+fn find_merge(list: &[(String, Bundle)], free: &BTreeMap<String, usize>) -> Option<(usize, usize)> {
+    let mut incoming: BTreeMap<&str, usize> = BTreeMap::new();
+    for (_, b) in list {
+        for m in b.moves.iter().filter(|m| m.1 != m.2) {
+            *incoming.entry(m.2.as_str()).or_default() += 1;
+        }
+    }
+    for (row, n) in incoming {
+        if free.get(row).copied().unwrap_or(0) >= n {
+            continue;
+        }
+        let touching: Vec<usize> = list
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, b))| {
+                b.moves
+                    .iter()
+                    .any(|m| m.1 != m.2 && (m.1 == row || m.2 == row))
+            })
+            .map(|(k, _)| k)
+            .collect();
+        if touching.len() > 1 {
+            return Some((touching[0], touching[1]));
+        }
+    }
+    None
+}
+
+/// Estimated cost (units) of `b` for a robot at `at`; returns the cost and where it ends.
+pub fn bundle_cost(world: &World, at: &str, b: &Bundle) -> (f64, String) {
+    let d = |a: &str, c: &str| {
+        if a == c {
+            0.0
+        } else {
+            world.distance(a, c).unwrap_or(10.0) * 100.0
+        }
+    };
+    let mut here = at.to_string();
+    let mut cost = 0.0;
+    for (_, from, to) in &b.moves {
+        cost += d(&here, from);
+        if from == to {
+            cost += 450.0;
+        } else {
+            cost += 300.0 + d(from, to) + 300.0;
+        }
+        here = to.clone();
+    }
+    (cost, here)
+}
+
+/// Splits `bundles` between `robots` (id, start location) by `method`.
+///
+/// ```
+/// use shelfbot::fleet::split::{split, Bundle, Method};
+/// let s = shelfbot::scenario::Scenario::load("scenarios/fleet_three_robots.yaml").unwrap();
+/// let robots: Vec<(String, String)> = s.spec.robots.iter()
+///     .map(|r| (r.id.clone(), format!("{}-start", r.id))).collect();
+/// let a = split(&s.world, &robots, &[], Method::Auction);
+/// assert_eq!(a.estimate_s, 0.0);
+/// ```
+pub fn split(
+    world: &World,
+    robots: &[(String, String)],
+    bundles: &[Bundle],
+    method: Method,
+) -> Assignment {
+    let mut shares: BTreeMap<String, Vec<usize>> =
+        robots.iter().map(|(r, _)| (r.clone(), vec![])).collect();
+    let mut finish: Vec<f64> = vec![0.0; robots.len()];
+    let mut at: Vec<String> = robots.iter().map(|(_, s)| s.clone()).collect();
+    if robots.is_empty() {
+        return Assignment {
+            shares,
+            estimate_s: 0.0,
+        };
+    }
+    let mut left: Vec<usize> = (0..bundles.len()).collect();
+    let mut turn = 0;
+    while !left.is_empty() {
+        let (k, bi) = match method {
+            Method::RoundRobin => {
+                turn += 1;
+                ((turn - 1) % robots.len(), 0)
+            }
+            Method::Auction => lowest_bid(world, &finish, &at, bundles, &left),
+        };
+        let b = left.remove(bi);
+        let (cost, end) = bundle_cost(world, &at[k], &bundles[b]);
+        finish[k] += cost;
+        at[k] = end;
+        if let Some(s) = shares.get_mut(&robots[k].0) {
+            s.push(b);
+        }
+    }
+    let estimate = finish
+        .iter()
+        .zip(&at)
+        .zip(robots)
+        .map(|((f, here), (_, home))| {
+            f + if here == home {
+                0.0
+            } else {
+                world.distance(here, home).unwrap_or(0.0) * 100.0
+            }
+        })
+        .fold(0.0, f64::max);
+    Assignment {
+        shares,
+        estimate_s: estimate * SECONDS_PER_UNIT,
+    }
+}
+
+/// The (robot, index into `left`) of the lowest bid: the robot's finishing time with the
+/// bundle added.
+fn lowest_bid(
+    world: &World,
+    finish: &[f64],
+    at: &[String],
+    bundles: &[Bundle],
+    left: &[usize],
+) -> (usize, usize) {
+    let mut best = (f64::INFINITY, 0, 0);
+    for (k, f) in finish.iter().enumerate() {
+        for (li, &b) in left.iter().enumerate() {
+            let bid = f + bundle_cost(world, &at[k], &bundles[b]).0;
+            if bid < best.0 {
+                best = (bid, k, li);
+            }
+        }
+    }
+    (best.1, best.2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fact(p: &str, a: &[&str]) -> GoalFact {
+        (p.into(), a.iter().map(|s| s.to_string()).collect())
+    }
+
+    #[test]
+    fn goals_leaving_one_row_are_one_bundle() {
+        let loc: BTreeMap<String, String> = [("a", "r1"), ("b", "r1"), ("c", "r2")]
+            .map(|(i, l)| (i.into(), l.into()))
+            .into();
+        let free: BTreeMap<String, usize> = [("r3".to_string(), 5)].into();
+        let g = [
+            fact("item-at", &["a", "r3"]),
+            fact("item-at", &["b", "r3"]),
+            fact("aligned", &["c"]),
+        ];
+        let b = bundles(&g, &loc, &free);
+        assert_eq!(b.len(), 2);
+        assert_eq!(b[0].moves.len(), 2);
+    }
+
+    #[test]
+    fn a_swap_between_full_rows_is_one_bundle() {
+        let loc: BTreeMap<String, String> = [("a", "r1"), ("b", "r2")]
+            .map(|(i, l)| (i.into(), l.into()))
+            .into();
+        let free = BTreeMap::new();
+        let g = [fact("item-at", &["a", "r2"]), fact("item-at", &["b", "r1"])];
+        assert_eq!(bundles(&g, &loc, &free).len(), 1);
+    }
+
+    #[test]
+    fn the_auction_spreads_the_work_and_beats_round_robin_or_ties() {
+        let s = crate::scenario::Scenario::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenarios/fleet_three_robots.yaml"
+        ))
+        .unwrap();
+        let robots: Vec<(String, String)> = s
+            .spec
+            .robots
+            .iter()
+            .map(|r| (r.id.clone(), format!("{}-start", r.id)))
+            .collect();
+        let rows: Vec<String> = s.world.rows.iter().map(|r| r.id.clone()).collect();
+        let bundles: Vec<Bundle> = rows
+            .iter()
+            .map(|r| Bundle {
+                goal: vec![],
+                moves: vec![("x".into(), r.clone(), r.clone())],
+            })
+            .collect();
+        let a = split(&s.world, &robots, &bundles, Method::Auction);
+        let rr = split(&s.world, &robots, &bundles, Method::RoundRobin);
+        assert!(a.shares.values().filter(|v| !v.is_empty()).count() >= 2);
+        assert!(a.estimate_s <= rr.estimate_s + 1e-9, "{a:?} vs {rr:?}");
+        let one = split(&s.world, &robots[..1], &bundles, Method::Auction);
+        assert!(a.estimate_s < one.estimate_s);
+    }
+}
