@@ -11,6 +11,14 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_shelfbot");
 
+/// One fleet at a time: four processes each are enough for two cores, and heartbeats are in
+/// wall time.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner())
+}
+
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
@@ -183,6 +191,7 @@ fn overlaps(report: &Value) -> Vec<String> {
 
 #[test]
 fn three_robots_finish_a_store_in_at_most_half_the_time_of_one() {
+    let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let one = store(dir.path(), 10, 1, 3);
     let three = store(dir.path(), 10, 3, 3);
@@ -229,6 +238,7 @@ fn actions_done(out: &Path, id: &str) -> usize {
 
 #[test]
 fn a_killed_agent_s_goals_are_finished_by_the_others() {
+    let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let three = store(dir.path(), 6, 3, 5);
     let out = dir.path().join("kill");
@@ -256,6 +266,57 @@ fn a_killed_agent_s_goals_are_finished_by_the_others() {
     let re = r["reassignments"].as_array().unwrap();
     assert!(re.iter().any(|x| x["from"] == "bot2"), "{re:?}");
     assert!(re.iter().all(|x| x["to"] != "bot2"));
+}
+
+#[test]
+fn a_partitioned_agent_stops_acting_and_ends_like_a_kill() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let three = store(dir.path(), 6, 3, 7);
+    let out = dir.path().join("partition");
+    let f = Fleet::start(
+        &three,
+        &["bot1", "bot2", "bot3"],
+        &out,
+        &[("bot3", "--drop-after-actions 3")],
+    );
+    let mut f = f;
+    let (_, mut bot3) = f.agents.remove(2);
+    let (code, r) = f.finish(Duration::from_secs(400));
+    assert_eq!(code, 0, "{}", r["reason"]);
+    assert!(r["expect"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|e| e["ok"] == true));
+    let failures = r["failures"].as_array().unwrap();
+    assert!(
+        failures
+            .iter()
+            .any(|x| x["robot"] == "bot3" && x["kind"] == "heartbeat-timeout"),
+        "{failures:?}"
+    );
+    // the cut-off agent fences itself off and exits with 3 (it never hears the end)
+    let t = Instant::now();
+    let status = loop {
+        if let Some(s) = bot3.try_wait().unwrap() {
+            break Some(s);
+        }
+        if t.elapsed() > Duration::from_secs(60) {
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    let _ = bot3.kill();
+    assert_eq!(status.and_then(|s| s.code()), Some(3));
+    // it did nothing after its last reported action: the others did its goals
+    let bot3_actions = r["robots"][2]["actions"].as_array().unwrap().len();
+    assert!(bot3_actions <= 3, "{bot3_actions}");
+    assert!(r["reassignments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|x| x["from"] == "bot3"));
 }
 
 #[test]

@@ -138,3 +138,35 @@ fn the_committed_schema_is_the_generated_one() {
         "regenerate with `cargo run -- scenario schema > docs/scenario.schema.json`"
     );
 }
+
+#[test]
+fn robots_lists_the_fleet_and_robot_is_its_first() {
+    use shelfbot::scenario::Scenario;
+    let path = std::path::Path::new("scenarios/fleet_three_robots.yaml");
+    let text = std::fs::read_to_string(path).unwrap();
+    let s = Scenario::from_str(&text, path).unwrap();
+    assert_eq!(s.spec.robot.id, "bot1");
+    assert_eq!(s.spec.all_robots().len(), 3);
+    for id in ["bot1", "bot2", "bot3"] {
+        assert!(s.world.locations.contains_key(&format!("{id}-start")));
+    }
+    let dup = text.replace("id: bot2", "id: bot1");
+    let e = Scenario::from_str(&dup, path).unwrap_err().to_string();
+    assert!(
+        e.contains("duplicate robot id `bot1`") && e.contains("fleet_three_robots.yaml:"),
+        "{e}"
+    );
+    let both = text.replace(
+        "robots:\n",
+        "robot: { id: x, start: [0.75, 0.75] }\nrobots:\n",
+    );
+    let e = Scenario::from_str(&both, path).unwrap_err().to_string();
+    assert!(e.contains("not both"), "{e}");
+    let none = text
+        .lines()
+        .filter(|l| !l.starts_with("robots:") && !l.starts_with("  - { id: bot"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let e = Scenario::from_str(&none, path).unwrap_err().to_string();
+    assert!(e.contains("missing `robot:`"), "{e}");
+}

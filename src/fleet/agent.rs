@@ -289,12 +289,13 @@ fn failed_task(opts: &AgentOptions, t: &TaskMsg, reason: String) -> AgentEvent {
     }
 }
 
-/// The scenario of `t` as this robot sees it (the store as it is now) and its knowledge
-/// base: the store, the facts perception found false retracted, the share's goals and, when
-/// there are any, the robot back at its start.
+/// The scenario of `t` as this robot sees it (the store as it is now, the robot `here` when it
+/// is not at its start) and its knowledge base: the store, the facts perception found false
+/// retracted, the share's goals and, when there are any, the robot back where it started.
 fn task_knowledge(
     id: &str,
     t: &TaskMsg,
+    here: Option<[f64; 3]>,
 ) -> Result<(Scenario, crate::package::Package, crate::kb::KnowledgeBase), FleetError> {
     let scenario = Scenario::from_str(&t.scenario_yaml, Path::new(&t.scenario_path))?;
     let placements: BTreeMap<String, _> = t
@@ -302,7 +303,13 @@ fn task_knowledge(
         .iter()
         .map(|(i, s)| (i.clone(), (s.bottom, s.orientation)))
         .collect();
-    let world = scenario.world.with_placements(&placements);
+    let mut world = scenario.world.with_placements(&placements);
+    // a robot whose last task ended away from its start (a failed share) starts from there
+    if let (Some(b), Some(home)) = (here, world.locations.get_mut(&format!("{id}-start"))) {
+        if (b[0] - home.stand[0]).hypot(b[1] - home.stand[1]) > 0.05 {
+            home.stand = b;
+        }
+    }
     let sc = scenario.for_robot(id, world).ok_or_else(|| {
         FleetError::Usage(format!("robot `{id}` is not in the scenario's robots"))
     })?;
@@ -333,7 +340,9 @@ fn run_task(
     shared: &Shared,
     t: &TaskMsg,
 ) -> Result<AgentEvent, FleetError> {
-    let (sc, package, kb) = task_knowledge(&opts.id, t)?;
+    // the pose of its last action ([0, 0, 0]: none yet, it stands at its start)
+    let here = Some(shared.get().base).filter(|b| *b != [0.0; 3]);
+    let (sc, package, kb) = task_knowledge(&opts.id, t, here)?;
     let offset = t.start_time;
     if t.goal.is_empty() {
         return Ok(done(opts, t, true, None, offset, vec![], 0));

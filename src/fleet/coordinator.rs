@@ -62,6 +62,8 @@ struct Robot {
     goal: Vec<GoalFact>,
     queue: VecDeque<(Vec<GoalFact>, String)>,
     pending_since: Option<Instant>,
+    /// Its last drive request was refused for cells or a row another robot holds.
+    blocked: bool,
     timeline: RobotTimeline,
     track: Vec<[f64; 3]>,
     held: Option<String>,
@@ -293,8 +295,10 @@ type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::
 /// How often the coordinator beats and resends unacknowledged orders.
 const BEAT: Duration = Duration::from_millis(200);
 const RESEND: Duration = Duration::from_millis(1000);
-/// Longest a drive waits (wall time) for a robot whose clock is behind.
-const LOCKSTEP_CAP: Duration = Duration::from_secs(2);
+/// Longest a drive waits (wall time) for a busy robot whose clock is behind (the robots then
+/// advance in robot time together; a robot that stalls is dropped by its heartbeat long
+/// before).
+const LOCKSTEP_CAP: Duration = Duration::from_secs(30);
 /// Most times a goal is handed to another robot.
 const MAX_TRIES: usize = 3;
 
@@ -592,11 +596,10 @@ impl Coordinator {
         }
     }
 
-    /// `id` is gone: its leases are freed (its body keeps its cell), an item in its gripper
-    /// goes back where it last rested, and its unfinished goals go to the others.
+    /// `id` is gone: its leases are freed (the robot is taken out of the aisle), an item in its
+    /// gripper goes back where it last rested, and its unfinished goals go to the others.
     fn drop_robot(&mut self, id: &str, kind: &str) {
         let timeout = self.opts.heartbeat_timeout.as_secs_f64();
-        let res = self.scenario.world.resolution;
         let Some(r) = self.robots.get_mut(id) else {
             return;
         };
@@ -606,7 +609,6 @@ impl Coordinator {
         } else {
             "failed".into()
         };
-        let cell = ((r.base[0] / res) as usize, (r.base[1] / res) as usize);
         let mut goals: Vec<GoalFact> = Vec::new();
         if r.order.is_some() && !r.done {
             goals.extend(r.goal.clone());
@@ -619,7 +621,9 @@ impl Coordinator {
                 self.moved_by.insert(i, "coordinator".into());
             }
         }
-        self.table.drop_robot(id, time, Some(cell));
+        // the robot is taken out of the aisle: its cells are freed with the rest (keeping its
+        // cell would shut a row whose stand it died at to everyone)
+        self.table.drop_robot(id, time, None);
         let left: Vec<GoalFact> = goals.into_iter().filter(|g| !self.satisfied(g)).collect();
         let detail = match kind {
             "never-connected" => format!(
@@ -761,18 +765,32 @@ impl Coordinator {
         r.time = r.time.max(req.time);
         r.last_beat = Some(Instant::now());
         let waited = *r.pending_since.get_or_insert_with(Instant::now);
+        // lockstep: every busy robot that is not itself held up by a held cell must have
+        // reached this robot time first
         let behind = self.robots.values().any(|o| {
             o.id != req.robot
                 && !o.dead
                 && o.order.is_some()
                 && !o.done
-                && o.pending_since.is_none()
+                && !o.blocked
                 && o.time < req.time - 1e-6
         });
         if behind && waited.elapsed() < LOCKSTEP_CAP {
             tracing::trace!(robot = %req.robot, time = req.time, "others behind: wait");
+            if let Some(r) = self.robots.get_mut(&req.robot) {
+                r.blocked = false;
+            }
             return ReserveReply::Wait { v: SCHEMA };
         }
+        let granted = self.grant(req);
+        if let Some(r) = self.robots.get_mut(&req.robot) {
+            r.blocked = !matches!(granted, ReserveReply::Go { .. });
+        }
+        granted
+    }
+
+    /// The table's answer to a request that may be decided now.
+    fn grant(&mut self, req: &ReserveRequest) -> ReserveReply {
         match self
             .table
             .request(&req.robot, req.time, &req.cells, req.row.as_deref())

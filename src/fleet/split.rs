@@ -1,10 +1,12 @@
 //! Splitting the goals between the robots: the goals are bundled (the goals of the items that
 //! leave one row, merged with the bundles they must make room in), then given out by a
 //! sequential auction — each round every robot bids for every bundle left its finishing time
-//! with that bundle added, the lowest bid wins — or, for comparison, round-robin.
+//! with that bundle added, plus a price for each shelf it would share with another robot; the
+//! lowest bid wins — or, for comparison, round-robin.
 //!
-//! Costs are the domain's: centimetres of driving between stand points plus the arm actions
-//! (pick-up and put-down 300 each, realign 450), 0.02 s of robot time per unit.
+//! Costs are the domain's units, 0.02 s of robot time each: the arm actions as the domain
+//! prices them (pick-up and put-down 300 each, realign 450) and drives calibrated on the mock
+//! ([`bundle_cost`]).
 //!
 //! May depend on: world.
 
@@ -113,13 +115,20 @@ fn find_merge(list: &[(String, Bundle)], free: &BTreeMap<String, usize>) -> Opti
     None
 }
 
+/// Fixed cost of a drive (units): stowing the arm, turning, accelerating (about 3 s).
+pub const DRIVE_FIXED: f64 = 150.0;
+/// Drives follow the grid around the shelves: the straight line times this.
+pub const DRIVE_DETOUR: f64 = 1.5;
+
 /// Estimated cost (units) of `b` for a robot at `at`; returns the cost and where it ends.
+/// A drive costs [`DRIVE_FIXED`] plus [`DRIVE_DETOUR`] times the straight line between the
+/// stand points (calibrated on the mock: the domain's own costs count the straight line only).
 pub fn bundle_cost(world: &World, at: &str, b: &Bundle) -> (f64, String) {
     let d = |a: &str, c: &str| {
         if a == c {
             0.0
         } else {
-            world.distance(a, c).unwrap_or(10.0) * 100.0
+            DRIVE_FIXED + DRIVE_DETOUR * world.distance(a, c).unwrap_or(10.0) * 100.0
         }
     };
     let mut here = at.to_string();
@@ -163,6 +172,7 @@ pub fn split(
         };
     }
     let mut left: Vec<usize> = (0..bundles.len()).collect();
+    let mut visits: Vec<Vec<(i64, i64)>> = vec![Vec::new(); robots.len()];
     let mut turn = 0;
     while !left.is_empty() {
         let (k, bi) = match method {
@@ -170,9 +180,10 @@ pub fn split(
                 turn += 1;
                 ((turn - 1) % robots.len(), 0)
             }
-            Method::Auction => lowest_bid(world, &finish, &at, bundles, &left),
+            Method::Auction => lowest_bid(world, &finish, &at, bundles, &left, &visits),
         };
         let b = left.remove(bi);
+        visits[k].extend(stands(world, &bundles[b]));
         let (cost, end) = bundle_cost(world, &at[k], &bundles[b]);
         finish[k] += cost;
         at[k] = end;
@@ -188,7 +199,7 @@ pub fn split(
             f + if here == home {
                 0.0
             } else {
-                world.distance(here, home).unwrap_or(0.0) * 100.0
+                DRIVE_FIXED + DRIVE_DETOUR * world.distance(here, home).unwrap_or(0.0) * 100.0
             }
         })
         .fold(0.0, f64::max);
@@ -198,19 +209,56 @@ pub fn split(
     }
 }
 
+/// What a bundle costs a robot for every stand point it shares with another robot's
+/// bundles (units, 8 s): two robots working at one shelf wait for each other (measured on the
+/// 10-anomaly store: 400 gave the best makespan; 1000 loads one robot with every shared shelf).
+pub const CONTENTION: f64 = 400.0;
+
+/// The stand points a bundle visits (rows of one shelf share one), as grid-free keys.
+fn stands(world: &World, b: &Bundle) -> Vec<(i64, i64)> {
+    let key = |l: &str| {
+        world.locations.get(l).map(|x| {
+            (
+                (x.stand[0] * 10.0).round() as i64,
+                (x.stand[1] * 10.0).round() as i64,
+            )
+        })
+    };
+    let mut out: Vec<(i64, i64)> = Vec::new();
+    for (_, from, to) in &b.moves {
+        for k in [key(from), key(to)].into_iter().flatten() {
+            if !out.contains(&k) {
+                out.push(k);
+            }
+        }
+    }
+    out
+}
+
 /// The (robot, index into `left`) of the lowest bid: the robot's finishing time with the
-/// bundle added.
+/// bundle added, plus [`CONTENTION`] for each of the bundle's stand points another robot's
+/// bundles visit too.
 fn lowest_bid(
     world: &World,
     finish: &[f64],
     at: &[String],
     bundles: &[Bundle],
     left: &[usize],
+    visits: &[Vec<(i64, i64)>],
 ) -> (usize, usize) {
     let mut best = (f64::INFINITY, 0, 0);
     for (k, f) in finish.iter().enumerate() {
         for (li, &b) in left.iter().enumerate() {
-            let bid = f + bundle_cost(world, &at[k], &bundles[b]).0;
+            let shared = stands(world, &bundles[b])
+                .iter()
+                .filter(|s| {
+                    visits
+                        .iter()
+                        .enumerate()
+                        .any(|(j, v)| j != k && v.contains(s))
+                })
+                .count();
+            let bid = f + bundle_cost(world, &at[k], &bundles[b]).0 + CONTENTION * shared as f64;
             if bid < best.0 {
                 best = (bid, k, li);
             }

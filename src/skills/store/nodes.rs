@@ -508,7 +508,13 @@ fn base_path(c: &mut StoreCtx, goal: &str, avoid: &[Cell]) -> Result<Vec<BasePos
         .cell_of(loc.stand[0], loc.stand[1])
         .ok_or_else(|| format!("`{goal}` is off the map"))?;
     let cells = plan_path(&grid, start, end).map_err(|e| format!("no path to `{goal}`: {e}"))?;
-    let pts = smooth_path(&grid, &cells);
+    // around other robots: cell to cell, so the base sweeps exactly the planned cells (a
+    // shortcut may clip the corner of a cell it was told to avoid)
+    let pts = if avoid.is_empty() {
+        smooth_path(&grid, &cells)
+    } else {
+        cells.iter().map(|&k| grid.cell_center(k)).collect()
+    };
     let mut out = Vec::new();
     let mut prev = (b.x, b.y);
     // skip the start cell's centre and the goal cell's centre: drive from here to the stand
