@@ -25,7 +25,7 @@ proptest! {
         shelves in 0usize..14, rows in 0usize..6, slots in 2usize..20, free in 0usize..6,
         anomalies in 0usize..16, seed in 0u64..1000,
     ) {
-        let store = Store { shelves, rows, slots, free, anomalies, seed };
+        let store = Store { shelves, rows, slots, free, anomalies, seed, robots: 1 };
         match store.generate() {
             Err(e) => prop_assert!(e.to_string().starts_with("scenario generate: --"), "{e}"),
             Ok(yaml) => {
@@ -55,6 +55,7 @@ fn too_many_anomalies_for_the_store_is_a_clear_error() {
         free: 2,
         anomalies: 3,
         seed: 1,
+        robots: 1,
     }
     .generate()
     .unwrap_err();
@@ -76,6 +77,7 @@ fn a_mid_size_generated_store_runs_to_success_within_its_planning_budgets() {
         free: 2,
         anomalies: 6,
         seed: 4,
+        robots: 1,
     }
     .generate()
     .unwrap();
@@ -119,6 +121,7 @@ fn optimal_planning_on_a_store_too_large_for_its_budget_ends_with_a_clear_messag
         free: 2,
         anomalies: 8,
         seed: 2,
+        robots: 1,
     }
     .generate()
     .unwrap();

@@ -6,6 +6,9 @@
 //! over Zenoh on 127.0.0.1) and prints one table per part. `--quick`: one store, no
 //! round-robin runs.
 
+// the fleet's errors carry their context (as the pipeline's do)
+#![allow(clippy::result_large_err)]
+
 use shelfbot::fleet::agent::{self, AgentOptions};
 use shelfbot::fleet::coordinator::{self, CoordinatorOptions};
 use shelfbot::fleet::split::Method;
