@@ -53,7 +53,14 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let filter = tracing_subscriber::EnvFilter::try_new(&cli.log)
+    // zenoh warns on every failed connection attempt (an agent started before its coordinator
+    // retries every half second): errors only from it unless the filter names it
+    let log = if cli.log.contains("zenoh") {
+        cli.log.clone()
+    } else {
+        format!("{},zenoh=error", cli.log)
+    };
+    let filter = tracing_subscriber::EnvFilter::try_new(&log)
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
     tracing_subscriber::fmt()
         .with_env_filter(filter)

@@ -8,7 +8,7 @@
 //! prices them (pick-up and put-down 300 each, realign 450) and drives calibrated on the mock
 //! ([`bundle_cost`]).
 //!
-//! May depend on: world.
+//! May depend on: world, scenario (its tests load one).
 
 use crate::world::World;
 use std::collections::BTreeMap;
