@@ -4,7 +4,7 @@
 //! `cargo run --features fleet --bin bench_fleet -- [--quick] [--seed N]` runs a coordinator
 //! and its agents as threads of this process (the same code as `shelfbot fleet` / `agent`,
 //! over Zenoh on 127.0.0.1) and prints one table per part. `--quick`: one store, no
-//! round-robin runs.
+//! round-robin runs; `--zenoh-only`: the message rate and latency only.
 
 // the fleet's errors carry their context (as the pipeline's do)
 #![allow(clippy::result_large_err)]
@@ -219,23 +219,28 @@ fn zenoh_rates() -> anyhow::Result<()> {
 
 fn main() -> anyhow::Result<()> {
     let mut quick = false;
+    let mut zenoh_only = false;
     let mut seed = 3u64;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--quick" => quick = true,
+            "--zenoh-only" => zenoh_only = true,
             "--seed" => {
                 seed = args
                     .next()
                     .ok_or_else(|| anyhow::anyhow!("--seed N"))?
                     .parse()?
             }
-            other => anyhow::bail!("unknown argument {other} (--quick, --seed N)"),
+            other => anyhow::bail!("unknown argument {other} (--quick, --zenoh-only, --seed N)"),
         }
     }
     let dir = tempfile_dir()?;
     println!("## Zenoh on loopback (router + client, JSON payloads)\n");
     zenoh_rates()?;
+    if zenoh_only {
+        return Ok(());
+    }
     println!("\n## Makespan (robot time), coordinator and agents as threads, mock drivers\n");
     makespans(seed, quick, &dir)?;
     Ok(())
