@@ -236,10 +236,11 @@ fn three_robots_share_a_store_without_sharing_a_cell_or_a_row() {
     assert!(m3 < m1, "3 robots {m3:.1} s vs 1 robot {m1:.1} s");
 }
 
-/// The figure, not met yet (measured 0.69-0.77 on this store: robots wait for each
-/// other at shared shelves, docs/fleet.md); run with `--ignored`.
+/// The figure, not met yet (measured 0.63 with round-robin, 0.75 with the auction on
+/// this store: robots wait for each other at shared shelves, docs/fleet.md); run with
+/// `--ignored`.
 #[test]
-#[ignore = "acceptance figure not met: the 3-robot makespan is about 0.7x one robot's"]
+#[ignore = "acceptance figure not met: the 3-robot makespan is 0.63x one robot's"]
 fn three_robots_take_at_most_half_the_makespan_of_one() {
     let _one = serial();
     let (m1, m3) = one_and_three();
