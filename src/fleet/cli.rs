@@ -21,10 +21,10 @@ pub struct FleetArgs {
     /// Seconds to wait for every agent to connect.
     #[arg(long, default_value_t = 60.0)]
     pub start_timeout: f64,
-    /// How the goals are split: `round-robin` (bundle k to robot k mod n; measured better on
-    /// the 10-anomaly store, docs/benchmarks.md) or `auction` (sequential, on the estimated
-    /// finishing time).
-    #[arg(long, default_value = "round-robin")]
+    /// How the goals are split: `auction` (sequential, on the estimated finishing time) or
+    /// `round-robin` (bundle k to robot k mod n; a shorter makespan in one measurement, but a
+    /// stand deadlock in the CI test, docs/fleet.md).
+    #[arg(long, default_value = "auction")]
     pub split: String,
     /// Store name in the key expressions (`shelfbot/<store>/...`).
     #[arg(long, default_value = "store")]

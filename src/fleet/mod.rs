@@ -2,8 +2,8 @@
 //!
 //! `shelfbot fleet SCENARIO --listen EP` is the coordinator: it runs perception and builds the
 //! knowledge base through the pipeline ([`crate::pipeline::perception_stage`],
-//! [`crate::pipeline::knowledge_stage`]), bundles the goals and gives them out (round-robin
-//! by default, or a sequential auction: [`split`]), grants the drives (cells and rows, in robot time: [`reserve`]), tracks
+//! [`crate::pipeline::knowledge_stage`]), bundles the goals and gives them out (a
+//! sequential auction by default, or round-robin: [`split`]), grants the drives (cells and rows, in robot time: [`reserve`]), tracks
 //! where the items are, notices a dead or cut-off agent by its heartbeat and gives its
 //! unfinished goals to the others, and writes one report ([`report::FleetReport`],
 //! `DIR/report.json`). `shelfbot agent --id R --connect EP` drives one robot: it plans and
