@@ -314,3 +314,150 @@ fn lmcount_alone_with_every_greedy_search() {
     .unwrap_err();
     assert!(e.to_string().contains("lazy-gbfs"), "{e}");
 }
+
+/// No two facts of one mutex group hold in any state of the plans found (depot, blocks,
+/// logistics, gripper, satellite), and the groups include the ones a reader expects.
+#[test]
+fn mutex_groups_are_sound_on_plans_found() {
+    use shelfbot::planner::mutex::MutexGroups;
+    let cases = [
+        ("blocks/domain.pddl", "blocks/probBLOCKS-6-0.pddl"),
+        ("gripper/domain.pddl", "gripper/prob03.pddl"),
+        (
+            "logistics00/domain.pddl",
+            "logistics00/probLOGISTICS-6-0.pddl",
+        ),
+        ("depot/domain.pddl", "depot/p02.pddl"),
+        ("satellite/domain.pddl", "satellite/p03-pfile3.pddl"),
+    ];
+    for (dom, prob) in cases {
+        let Some((d, p)) = load(dom, prob) else {
+            return;
+        };
+        let task = ground(&d, &p, Default::default()).unwrap();
+        let mx = MutexGroups::new(&task);
+        assert!(!mx.groups.is_empty(), "{prob}: no mutex group");
+        let mut h = make("ff", &task, true).unwrap();
+        let mut stats = SearchStats::default();
+        let SearchOutcome::Plan(plan) = lazy_greedy(
+            &task,
+            h.as_mut(),
+            true,
+            false,
+            &Limits::default(),
+            &mut stats,
+        ) else {
+            panic!("{prob}: no plan");
+        };
+        for s in trace(&task, &plan) {
+            for g in &mx.groups {
+                let n = g
+                    .iter()
+                    .filter(|&&f| shelfbot::planner::state::holds(&s, f))
+                    .count();
+                assert!(
+                    n <= 1,
+                    "{prob}: {n} facts of one group hold: {:?}",
+                    mx.invariants
+                );
+            }
+        }
+    }
+    // logistics: a package is at one place or in one vehicle
+    let Some((d, p)) = load(
+        "logistics00/domain.pddl",
+        "logistics00/probLOGISTICS-4-0.pddl",
+    ) else {
+        return;
+    };
+    let task = ground(&d, &p, Default::default()).unwrap();
+    let mx = MutexGroups::new(&task);
+    let fact = |s: &str| {
+        task.facts
+            .iter()
+            .position(|f| f.to_string() == s)
+            .unwrap_or_else(|| panic!("no fact {s}")) as u32
+    };
+    let (at, in_truck) = (fact("(at obj11 pos1)"), fact("(in obj11 tru1)"));
+    assert!(mx.mutex(at, in_truck), "{:?}", mx.invariants);
+    assert!(mx.mutex(fact("(at tru1 pos1)"), fact("(at tru1 apt1)")));
+    assert!(!mx.mutex(at, fact("(at obj12 pos1)")));
+}
+
+/// A goal whose every achiever deletes another goal is reasonably ordered before it, and the
+/// landmark count does not count the other goal as reached while the first is not.
+#[test]
+fn reasonable_orderings_delay_a_goal_reached_too_early() {
+    // make-a adds a and deletes b; make-b adds b; goals a and b
+    let d = parse_domain(
+        "(define (domain t) (:predicates (a) (b))
+          (:action make-a :parameters () :precondition (and) :effect (and (a) (not (b))))
+          (:action make-b :parameters () :precondition (and) :effect (b)))",
+        "t.pddl",
+    )
+    .unwrap();
+    let p = parse_problem(
+        "(define (problem q) (:domain t) (:init) (:goal (and (a) (b))))",
+        "q.pddl",
+    )
+    .unwrap();
+    let task = ground(&d, &p, Default::default()).unwrap();
+    let opts = LmOptions {
+        reasonable: true,
+        ..LmOptions::default()
+    };
+    let g = LandmarkGraph::generate_with(&task, Duration::from_secs(10), opts);
+    let lm = |name: &str| {
+        (0..g.len())
+            .find(|&l| task.facts[g.facts[l] as usize].predicate == name)
+            .unwrap()
+    };
+    let (la, lb) = (lm("a"), lm("b"));
+    assert_eq!(g.reasonable_parents[lb], [la as u32]);
+    assert!(g.reasonable_parents[la].is_empty());
+    let sp = StateSpace::new(&task);
+    let s0 = sp.initial(&task);
+    let step = |name: &str, s: &Vec<u64>| {
+        let o = task.ops.iter().position(|o| o.action == name).unwrap();
+        let mut n = s.clone();
+        sp.apply_into(&task, s, &task.ops[o], &mut n);
+        n
+    };
+    for (name, after_b) in [("lmcount", 1.0), ("lmcount-reasonable", 2.0)] {
+        let mut h = make(name, &task, true).unwrap();
+        let w = h.path_words();
+        let mut r0 = vec![0; w];
+        h.init_path(&s0, &mut r0);
+        assert_eq!(h.estimate_path(&s0, &r0, None), Estimate::Value(2.0));
+        // b first: reached without reasonable orderings, not with them
+        let s1 = step("make-b", &s0);
+        let mut r1 = vec![0; w];
+        h.progress_path(&r0, &s1, &mut r1);
+        assert_eq!(
+            h.estimate_path(&s1, &r1, None),
+            Estimate::Value(after_b),
+            "{name}"
+        );
+        // then a (deleting b), then b again
+        let s2 = step("make-a", &s1);
+        let mut r2 = vec![0; w];
+        h.progress_path(&r1, &s2, &mut r2);
+        assert_eq!(
+            h.estimate_path(&s2, &r2, None),
+            Estimate::Value(1.0),
+            "{name}"
+        );
+        let s3 = step("make-b", &s2);
+        let mut r3 = vec![0; w];
+        h.progress_path(&r2, &s3, &mut r3);
+        assert_eq!(
+            h.estimate_path(&s3, &r3, None),
+            Estimate::Value(0.0),
+            "{name}"
+        );
+    }
+    // combinations by name, and no preferred operators with `nopref`
+    let h = make("lmcount-disj-reasonable-nopref", &task, true).unwrap();
+    assert!(!h.properties().preferred_operators);
+    assert!(make("lmcount-bogus", &task, true).is_err());
+}

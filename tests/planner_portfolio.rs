@@ -1,5 +1,6 @@
 //! Issue 20: the portfolio fallback. The default configuration (lazy greedy search
-//! alternating h_FF and the landmark count) switches to lazy greedy search on h_FF alone when
+//! alternating h_FF and the landmark count) switches to lama-first's pair (h_FF and the
+//! landmark count with disjunctive landmarks, preferred operators from h_FF alone) when
 //! it has gone `stall_expansions` expansions without a new best heuristic value: counted in
 //! expansions, so the switch is deterministic; the counters of both searches add up in one
 //! `SearchStats`, and the plan says which configuration found it.
@@ -45,7 +46,7 @@ fn found_by(s: &SearchStats) -> &str {
 }
 
 #[test]
-fn the_default_switches_to_hff_alone_exactly_past_its_longest_stall() {
+fn the_default_switches_to_the_fallback_exactly_past_its_longest_stall() {
     let plain = plan_with(None, "ff+lmcount");
     let longest = plain.stats.longest_stall;
     assert!(longest >= 2, "the fixture has a stall: {longest}");
@@ -57,9 +58,10 @@ fn the_default_switches_to_hff_alone_exactly_past_its_longest_stall() {
     assert_eq!(at.outcome, plain.outcome);
     // one below it switches, and the counters are those of both searches
     let below = plan_with(Some(longest - 1), "ff+lmcount");
-    assert_eq!(found_by(&below.stats), "lazy-gbfs(ff)");
-    let ff = plan_with(None, "ff");
-    assert_eq!(found_by(&ff.stats), "lazy-gbfs(ff)");
+    let fallback = shelfbot::planner::anytime::FALLBACK.1;
+    assert_eq!(found_by(&below.stats), format!("lazy-gbfs({fallback})"));
+    let ff = plan_with(None, fallback);
+    assert_eq!(found_by(&ff.stats), format!("lazy-gbfs({fallback})"));
     assert!(
         below.stats.expanded > ff.stats.expanded,
         "{} vs {}",
@@ -67,7 +69,7 @@ fn the_default_switches_to_hff_alone_exactly_past_its_longest_stall() {
         ff.stats.expanded
     );
     assert!(below.stats.evaluated > ff.stats.evaluated);
-    // the fallback searches from scratch: its plan is h_FF's own
+    // the fallback searches from scratch: its plan is its own
     assert_eq!(below.outcome, ff.outcome);
     // deterministic: the same run again gives the same counts
     assert_eq!(
@@ -82,10 +84,14 @@ fn the_default_switches_to_hff_alone_exactly_past_its_longest_stall() {
 }
 
 #[test]
-fn one_heuristic_alone_never_switches() {
+fn one_heuristic_alone_or_the_fallback_itself_never_switches() {
     let r = plan_with(Some(1), "ff");
     assert_eq!(found_by(&r.stats), "lazy-gbfs(ff)");
     assert_eq!(r.stats.expanded, plan_with(None, "ff").stats.expanded);
+    let fallback = shelfbot::planner::anytime::FALLBACK.1;
+    let r = plan_with(Some(1), fallback);
+    assert_eq!(found_by(&r.stats), format!("lazy-gbfs({fallback})"));
+    assert_eq!(r.stats.expanded, plan_with(None, fallback).stats.expanded);
 }
 
 #[test]

@@ -4,9 +4,11 @@
 //! ```text
 //! planner-bench [--config NAME] [--timeout SECONDS] DOMAIN PROBLEM [DOMAIN PROBLEM ...]
 //! planner-bench --parse DIR            # parser throughput over every .pddl file under DIR
+//! planner-bench --plan-file FILE D P   # also write the plan found (IPC format) to FILE
+//! planner-bench --mutex D P             # the mutex groups found (`planner::mutex`), no search
 //! ```
 //! Configurations: `default` (lama-first-like: lazy greedy alternating hFF and the landmark
-//! count, preferred operators, switching to lazy greedy hFF alone when it stalls),
+//! count, preferred operators, switching to lama-first's pair (`anytime::FALLBACK`) when it stalls),
 //! `default-nofallback` (the same without the switch), `default-lifo` (the default with
 //! last-in-first-out ties),
 //! `lazy-ff` (the same on hFF alone), `astar-blind`, `astar-hmax`, `astar-lmcut`, `gbfs-ff`,
@@ -122,11 +124,37 @@ fn cpu_seconds() -> f64 {
         .unwrap_or(0.0)
 }
 
+/// One JSON line: the facts of the ground task, its mutex groups (count, facts in them) and
+/// the invariants they come from.
+fn mutex_report(
+    d: &shelfbot::planner::ast::Domain,
+    p: &shelfbot::planner::ast::Problem,
+    pfile: &str,
+    cfg: &PlannerConfig,
+) {
+    let Ok(task) = ground(d, p, cfg.ground_limits) else {
+        println!("{{\"problem\": {pfile:?}, \"outcome\": \"error\"}}");
+        return;
+    };
+    let t0 = Instant::now();
+    let mx = shelfbot::planner::mutex::MutexGroups::new(&task);
+    let size: usize = mx.groups.iter().map(|g| g.len()).sum();
+    println!(
+        "{{\"problem\": {pfile:?}, \"facts\": {}, \"mutex_groups\": {}, \"mutex_size\": {size}, \"mutex_ms\": {:.1}, \"invariants\": {:?}}}",
+        task.facts.len(),
+        mx.groups.len(),
+        t0.elapsed().as_secs_f64() * 1e3,
+        mx.invariants
+    );
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut cfg_name = "default".to_string();
     let mut timeout = 60.0;
     let mut files = Vec::new();
+    let mut plan_file: Option<String> = None;
+    let mut mutex = false;
     let mut i = 0;
     while i < args.len() {
         match args[i].as_str() {
@@ -136,6 +164,14 @@ fn main() {
             }
             "--timeout" => {
                 timeout = args.get(i + 1).and_then(|t| t.parse().ok()).unwrap_or(60.0);
+                i += 2;
+            }
+            "--mutex" => {
+                mutex = true;
+                i += 1;
+            }
+            "--plan-file" => {
+                plan_file = args.get(i + 1).cloned();
                 i += 2;
             }
             "--parse" => {
@@ -174,6 +210,10 @@ fn main() {
                 continue;
             }
         };
+        if mutex {
+            mutex_report(&d, &p, pfile, &cfg);
+            continue;
+        }
         let planner = Planner::new(cfg.clone());
         let r = planner.plan(&d, &p);
         let wall = t0.elapsed().as_secs_f64();
@@ -183,6 +223,11 @@ fn main() {
                 let (outcome, cost, valid) = match &r.outcome {
                     PlanOutcome::Found(plan) => {
                         let valid = Validator::validate(&d, &p, &plan.steps).map(|v| v.valid).unwrap_or(false);
+                        if let Some(f) = &plan_file {
+                            if let Err(e) = std::fs::write(f, plan.to_ipc()) {
+                                eprintln!("cannot write {f}: {e}");
+                            }
+                        }
                         ("solved", plan.cost, valid)
                     }
                     PlanOutcome::Unsolvable => ("unsolvable", 0.0, true),

@@ -11,7 +11,8 @@
 //! [`run_portfolio`] is the portfolio fallback of the default configuration (and of the
 //! anytime search's first phase): when lazy greedy search alternating h_FF and the landmark
 //! count goes [`STALL_EXPANSIONS`] expansions without a new best heuristic value, it switches
-//! to [`FALLBACK`] (h_FF alone) within the same limits.
+//! to [`FALLBACK`] (lama-first's pair: h_FF and the landmark count with disjunctive landmarks,
+//! preferred operators from h_FF alone) within the same limits.
 //!
 //! May depend on: `planner::search` (the engines), `planner::heuristic` (by name),
 //! `planner::ground` (the task), `planner::error`.
@@ -103,11 +104,13 @@ pub const IMPROVE: &[(SearchKind, &str, f64)] = &[
 /// The first phase: lama-first's configuration.
 pub const FIRST: (SearchKind, &str) = (SearchKind::LazyGbfs, "ff+lmcount");
 
-/// The portfolio's fallback: lazy greedy search on h_FF alone (with its preferred
-/// operators), run for the rest of the time limit when a lazy greedy search alternating
-/// several heuristics stalls (one misleading heuristic, most often the landmark count, then
-/// costs nothing but the expansions spent before the switch).
-pub const FALLBACK: (SearchKind, &str) = (SearchKind::LazyGbfs, "ff");
+/// The portfolio's fallback, run for the rest of the time limit when a lazy greedy search
+/// alternating several heuristics stalls: lazy greedy search alternating h_FF and the
+/// landmark count as lama-first has them (disjunctive landmarks; preferred operators from
+/// h_FF alone, the landmark count's own are what misleads the default where it stalls on
+/// held-out IPC domains; docs/benchmarks.md). Until issue 20's second session it was h_FF
+/// alone, which solves none of the stalled cases measured since.
+pub const FALLBACK: (SearchKind, &str) = (SearchKind::LazyGbfs, "ff+lmcount-disj-nopref");
 
 /// The default of [`Limits::stall_expansions`] for the default configuration: expansions in a
 /// row without a new best value of either heuristic before the switch to [`FALLBACK`].
@@ -115,10 +118,19 @@ pub const FALLBACK: (SearchKind, &str) = (SearchKind::LazyGbfs, "ff");
 /// solves (109,896 expansions, depot p09; docs/benchmarks.md), so that none of them changes.
 pub const STALL_EXPANSIONS: u64 = 150_000;
 
+/// With a deadline, the default also switches after this fraction (1/N) of the time left at
+/// the start without heuristic progress, whatever the expansions (held-out tasks whose
+/// evaluations are slow stall for 30 s in 17,000 expansions). The solved shared IPC problems'
+/// longest stalls are far shorter than half of their 60 s (satellite p36, the slowest
+/// evaluations: 176 expansions, about 1 s in the release build).
+pub const STALL_TIME_DIVISOR: u32 = 2;
+
 /// Runs `config` as [`run_config`] without a bound; when it stalls (`limits.stall_expansions`
-/// expansions without heuristic progress), runs [`FALLBACK`] from scratch within the same
+/// expansions without heuristic progress, or half the time left to the deadline:
+/// [`STALL_TIME_DIVISOR`]), runs [`FALLBACK`] from scratch within the same
 /// limits, its counters added to the same `stats`. Returns the outcome and the name of the
-/// configuration that produced it (`lazy-gbfs(ff+lmcount)` or `lazy-gbfs(ff)`).
+/// configuration that produced it (`lazy-gbfs(ff+lmcount)` or
+/// `lazy-gbfs(ff+lmcount-disj-nopref)`).
 ///
 /// A configuration that is the fallback itself, or has one heuristic, never stalls.
 pub fn run_portfolio(
@@ -127,9 +139,15 @@ pub fn run_portfolio(
     limits: &Limits,
     stats: &mut SearchStats,
 ) -> Result<(SearchOutcome, String), PlannerError> {
-    let alternating = config.search == SearchKind::LazyGbfs && config.heuristic.contains('+');
+    let alternating = config.search == SearchKind::LazyGbfs
+        && config.heuristic.contains('+')
+        && config.heuristic != FALLBACK.1;
     let first_limits = Limits {
         stall_expansions: limits.stall_expansions.filter(|_| alternating),
+        stall_time: limits
+            .deadline
+            .filter(|_| alternating && limits.stall_expansions.is_some())
+            .map(|d| d.saturating_duration_since(Instant::now()) / STALL_TIME_DIVISOR),
         ..limits.clone()
     };
     let out = run_config(task, config, f64::INFINITY, &first_limits, stats)?;
@@ -146,6 +164,7 @@ pub fn run_portfolio(
         "no heuristic progress: switching to the fallback");
     let rest = Limits {
         stall_expansions: None,
+        stall_time: None,
         ..limits.clone()
     };
     let out = run_config(task, &fallback, f64::INFINITY, &rest, stats)?;

@@ -155,7 +155,7 @@ pub struct PlanResult {
 /// use shelfbot::planner::{PlannerConfig, SearchKind};
 /// let c = PlannerConfig::default();
 /// assert_eq!((c.search, c.heuristic.as_str()), (SearchKind::LazyGbfs, "ff+lmcount"));
-/// // stalls for this many expansions switch it to h_FF alone
+/// // stalls for this many expansions switch it to the fallback (`anytime::FALLBACK`)
 /// assert_eq!(c.stall_expansions, Some(shelfbot::planner::anytime::STALL_EXPANSIONS));
 /// assert_eq!(PlannerConfig::astar("lmcut").heuristic, "lmcut");
 /// ```
@@ -180,8 +180,9 @@ pub struct PlannerConfig {
     pub lifo_ties: bool,
     /// Lazy greedy search alternating several heuristics (the default, and the first phase
     /// of the anytime search): after this many expansions in a row without a new best value
-    /// of any heuristic, switch to lazy greedy search on h_FF alone for the rest of the time
-    /// limit (a portfolio fallback, as Fast Downward's portfolios). `None`: never switch.
+    /// of any heuristic, switch to [`FALLBACK`](super::anytime::FALLBACK) (lama-first's h_FF
+    /// and landmark count) for the rest of the time limit (a portfolio fallback, as Fast
+    /// Downward's portfolios). `None`: never switch.
     /// Default [`STALL_EXPANSIONS`](super::anytime::STALL_EXPANSIONS).
     pub stall_expansions: Option<u64>,
 }
@@ -352,6 +353,7 @@ impl Planner {
             memory_bytes: self.config.memory_limit_mb.map(|m| (m as usize) << 20),
             cancel: Some(self.cancel.clone()),
             stall_expansions: self.config.stall_expansions,
+            stall_time: None,
         };
         let mut stats = SearchStats::default();
         let t = Instant::now();

@@ -71,7 +71,8 @@ pub struct PlanArgs {
     pub lifo: bool,
     /// lazy-gbfs alternating several heuristics (the default) and anytime's first phase:
     /// after this many expansions without a new best heuristic value, switch to lazy-gbfs on
-    /// `ff` alone for the rest of the time limit (0: never switch).
+    /// `ff+lmcount-disj-nopref` (lama-first's pair) for the rest of the time limit (0: never
+    /// switch).
     #[arg(long = "stall-expansions", default_value_t = super::anytime::STALL_EXPANSIONS)]
     pub stall_expansions: u64,
     /// Also write the plan (IPC format) to this file.

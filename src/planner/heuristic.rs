@@ -98,6 +98,47 @@ pub const REGISTRY: &[Registered] = &[
             ))
         },
     ),
+    entry(
+        "lmcount-nopref",
+        "lmcount without preferred operators (lama-first's `pref=false`; measured, not the default)",
+        |task, _| {
+            Box::new(LmCount::with_options(
+                task,
+                LmOptions {
+                    no_preferred: true,
+                    ..LmOptions::default()
+                },
+            ))
+        },
+    ),
+    entry(
+        "lmcount-reasonable",
+        "lmcount with reasonable orderings (Richter and Westphal 2010; measured, not the default)",
+        |task, _| {
+            Box::new(LmCount::with_options(
+                task,
+                LmOptions {
+                    reasonable: true,
+                    ..LmOptions::default()
+                },
+            ))
+        },
+    ),
+    entry(
+        "lmcount-lama",
+        "lmcount as lama-first's: disjunctive landmarks, reasonable orderings, no preferred operators (measured, not the default)",
+        |task, _| {
+            Box::new(LmCount::with_options(
+                task,
+                LmOptions {
+                    disjunctive: true,
+                    reasonable: true,
+                    no_preferred: true,
+                    ..LmOptions::default()
+                },
+            ))
+        },
+    ),
 ];
 
 /// A [`REGISTRY`] row.
@@ -116,6 +157,11 @@ pub fn make(
     task: &GroundTask,
     unit_costs: bool,
 ) -> Result<Box<dyn Heuristic>, PlannerError> {
+    if let Some(opts) = lmcount_options(name) {
+        if !REGISTRY.iter().any(|r| r.name == name) {
+            return Ok(Box::new(LmCount::with_options(task, opts)));
+        }
+    }
     match REGISTRY.iter().find(|r| r.name == name) {
         Some(r) => Ok((r.build)(task, unit_costs)),
         None => Err(PlannerError::Invalid(format!(
@@ -127,6 +173,24 @@ pub fn make(
                 .join(", ")
         ))),
     }
+}
+
+/// The landmark-count options of a name `lmcount-FLAG-FLAG...` (flags `disj`, `fdpref`,
+/// `nopref`, `reasonable`, each an [`LmOptions`] field), for measuring combinations that
+/// [`REGISTRY`] does not list; `None` for any other name.
+fn lmcount_options(name: &str) -> Option<LmOptions> {
+    let rest = name.strip_prefix("lmcount-")?;
+    let mut o = LmOptions::default();
+    for flag in rest.split('-') {
+        match flag {
+            "disj" => o.disjunctive = true,
+            "fdpref" => o.future_preferred = true,
+            "nopref" => o.no_preferred = true,
+            "reasonable" => o.reasonable = true,
+            _ => return None,
+        }
+    }
+    Some(o)
 }
 
 fn goal_reached(task: &GroundTask, s: &Bits) -> bool {

@@ -55,6 +55,13 @@ pub struct LmOptions {
     /// landmark still to be reached or required again (without it: only of the landmarks
     /// whose predecessors are all reached, and those required again).
     pub future_preferred: bool,
+    /// No preferred operators from the landmark count (lama-first's `pref=false`: its
+    /// preferred operators come from h_FF alone).
+    pub no_preferred: bool,
+    /// Reasonable orderings (Richter and Westphal 2010, as Fast Downward's
+    /// `lm_reasonable_orders_hps`): `a` before `b` where achieving `a` would destroy `b`; a
+    /// landmark reached before one reasonably ordered before it is not reached.
+    pub reasonable: bool,
 }
 
 impl Default for LmOptions {
@@ -64,6 +71,8 @@ impl Default for LmOptions {
         LmOptions {
             disjunctive: false,
             future_preferred: false,
+            no_preferred: false,
+            reasonable: false,
         }
     }
 }
@@ -84,6 +93,9 @@ pub struct LandmarkGraph {
     pub is_goal: Vec<bool>,
     /// Task operators that can make each landmark true (unconditional or conditional add).
     pub achievers: Vec<Vec<u32>>,
+    /// Landmarks reasonably ordered before each landmark (with [`LmOptions::reasonable`];
+    /// empty lists otherwise): they should be reached first, or it is reached again after.
+    pub reasonable_parents: Vec<Vec<u32>>,
     /// Whether generation stopped early on its time budget.
     pub truncated: bool,
 }
@@ -160,6 +172,11 @@ impl LandmarkGraph {
         let mut g = b.finish();
         g.achievers = landmark_achievers(task, &g.disjuncts);
         g.break_cycles();
+        g.reasonable_parents = if opts.reasonable && t0.elapsed() < budget {
+            reasonable_orderings(task, &g, &init)
+        } else {
+            vec![Vec::new(); g.len()]
+        };
         g
     }
 
@@ -445,6 +462,88 @@ impl Reach {
     }
 }
 
+/// The effects every achiever of a landmark has: (adds, deletes), sorted.
+fn shared_effects(task: &GroundTask, achievers: &[u32]) -> (Vec<u32>, Vec<u32>) {
+    let mut it = achievers.iter().map(|&o| &task.ops[o as usize]);
+    let Some(first) = it.next() else {
+        return (Vec::new(), Vec::new());
+    };
+    let (mut add, mut del) = (first.add.clone(), first.del.clone());
+    for o in it {
+        add.retain(|f| o.add.contains(f));
+        del.retain(|f| o.del.contains(f));
+    }
+    add.sort_unstable();
+    del.sort_unstable();
+    (add, del)
+}
+
+/// Reasonable orderings after Richter and Westphal (2010) and Fast Downward's
+/// `lm_reasonable_orders_hps`, between fact landmarks not true initially: `a` before `b` when
+/// `b` is a goal, or `b` is greedy-necessarily ordered before a landmark that `a` is ordered
+/// before too, and achieving `a` interferes with `b`: they are mutex, every achiever of `a`
+/// deletes `b` or adds a fact mutex with it, or a greedy-necessary predecessor of `a` is mutex
+/// with `b`. An ordering that would close a cycle (with every other ordering) is left out.
+fn reasonable_orderings(task: &GroundTask, g: &LandmarkGraph, init: &[bool]) -> Vec<Vec<u32>> {
+    let n = g.len();
+    let mx = super::mutex::MutexGroups::new(task);
+    let fact_lm = |l: usize| g.disjuncts[l].len() == 1 && !init[g.facts[l] as usize];
+    let shared: Vec<(Vec<u32>, Vec<u32>)> = (0..n)
+        .map(|l| shared_effects(task, &g.achievers[l]))
+        .collect();
+    let interferes = |a: usize, b: usize| {
+        let fb = g.facts[b];
+        mx.mutex(g.facts[a], fb)
+            || shared[a].1.binary_search(&fb).is_ok()
+            || shared[a].0.iter().any(|&x| mx.mutex(x, fb))
+            || g.parents[a]
+                .iter()
+                .any(|&p| g.disjuncts[p as usize].len() == 1 && mx.mutex(g.facts[p as usize], fb))
+    };
+    // every ordering so far, to keep the graph acyclic
+    let mut succ: Vec<Vec<u32>> = g.children.clone();
+    let mut out = vec![Vec::new(); n];
+    for b in (0..n).filter(|&b| fact_lm(b)) {
+        let mut cands: Vec<usize> = if g.is_goal[b] {
+            (0..n).collect()
+        } else {
+            g.children[b]
+                .iter()
+                .flat_map(|&c| g.parents[c as usize].iter().map(|&a| a as usize))
+                .collect()
+        };
+        cands.sort_unstable();
+        cands.dedup();
+        for a in cands {
+            if a == b || !fact_lm(a) || g.parents[b].contains(&(a as u32)) || !interferes(a, b) {
+                continue;
+            }
+            if g.parents[a].contains(&(b as u32)) || reaches(&succ, b, a) {
+                continue;
+            }
+            succ[a].push(b as u32);
+            out[b].push(a as u32);
+        }
+    }
+    out
+}
+
+/// Whether `to` can be reached from `from` along `succ`.
+fn reaches(succ: &[Vec<u32>], from: usize, to: usize) -> bool {
+    let mut seen = vec![false; succ.len()];
+    let mut stack = vec![from as u32];
+    while let Some(v) = stack.pop() {
+        if v as usize == to {
+            return true;
+        }
+        if std::mem::replace(&mut seen[v as usize], true) {
+            continue;
+        }
+        stack.extend(succ[v as usize].iter().copied());
+    }
+    false
+}
+
 /// The task operators that can make each landmark (its facts `disjuncts`) true
 /// (unconditional or conditional add), sorted.
 fn landmark_achievers(task: &GroundTask, disjuncts: &[Vec<u32>]) -> Vec<Vec<u32>> {
@@ -531,7 +630,11 @@ impl LmCount {
     }
 
     fn accepted(&self, l: usize, s: &Bits, reached: &[u64]) -> bool {
-        self.g.holds(l, s) && self.g.parents[l].iter().all(|&p| bit(reached, p as usize))
+        self.g.holds(l, s)
+            && self.g.parents[l].iter().all(|&p| bit(reached, p as usize))
+            && self.g.reasonable_parents[l]
+                .iter()
+                .all(|&p| bit(reached, p as usize))
     }
 
     fn count(&mut self, s: &Bits, reached: &[u64], preferred: Option<&mut Vec<u32>>) -> Estimate {
@@ -585,7 +688,7 @@ impl Heuristic for LmCount {
             admissible: false,
             consistent: false,
             safe: true,
-            preferred_operators: true,
+            preferred_operators: !self.opts.no_preferred,
         }
     }
     /// Without a path: the landmarks that hold in `state` count as reached.

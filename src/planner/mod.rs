@@ -39,6 +39,7 @@ mod estimate;
 pub mod ground;
 pub mod heuristic;
 pub mod landmarks;
+pub mod mutex;
 pub(crate) mod parse;
 mod print;
 pub(crate) mod relax;

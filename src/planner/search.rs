@@ -160,6 +160,10 @@ pub struct Limits {
     /// in a row without a new best value of any heuristic (counted in expansions, not time,
     /// so that it is deterministic). `None`: never; eager engines ignore it.
     pub stall_expansions: Option<u64>,
+    /// Lazy greedy search: also give up with [`SearchOutcome::Stalled`] after this much
+    /// wall-clock time without a new best value (for tasks whose evaluations are so slow
+    /// that `stall_expansions` is never reached; not deterministic). `None`: never.
+    pub stall_time: Option<std::time::Duration>,
 }
 
 /// The result of a search on a ground task.
@@ -686,6 +690,7 @@ pub fn lazy_greedy_multi(
     let mut check = Checker { limits, tick: 0 };
     let stall = limits.stall_expansions.unwrap_or(u64::MAX);
     let mut since_progress = 0u64;
+    let mut last_progress = Instant::now();
     // the pseudo-entry for the initial state
     let mut current: Option<(u32, u32)> = Some((u32::MAX, u32::MAX));
     loop {
@@ -745,7 +750,8 @@ pub fn lazy_greedy_multi(
         }
         if progress {
             since_progress = 0;
-        } else if since_progress >= stall {
+            last_progress = Instant::now();
+        } else if since_progress >= stall || stalled_for(limits, since_progress, last_progress) {
             return SearchOutcome::Stalled;
         }
         since_progress += 1;
@@ -754,6 +760,15 @@ pub fn lazy_greedy_multi(
         app.clear();
         space.applicable_ops(task, &state, &mut app);
         open.push_successors(id, &app, &pref_ops, &hv[..hs.len()]);
+    }
+}
+
+/// Whether [`Limits::stall_time`] has passed since the last progress (looked at every 64
+/// expansions without progress).
+fn stalled_for(limits: &Limits, since_progress: u64, last: Instant) -> bool {
+    match limits.stall_time {
+        Some(t) => since_progress % 64 == 63 && last.elapsed() >= t,
+        None => false,
     }
 }
 
