@@ -329,6 +329,8 @@ fn mutex_groups_are_sound_on_plans_found() {
         ),
         ("depot/domain.pddl", "depot/p02.pddl"),
         ("satellite/domain.pddl", "satellite/p03-pfile3.pddl"),
+        // communicating deletes and adds (channel_free ?l): not a balancing delete
+        ("rovers/domain.pddl", "rovers/p05.pddl"),
     ];
     for (dom, prob) in cases {
         let Some((d, p)) = load(dom, prob) else {
@@ -336,6 +338,13 @@ fn mutex_groups_are_sound_on_plans_found() {
         };
         let task = ground(&d, &p, Default::default()).unwrap();
         let mx = MutexGroups::new(&task);
+        assert!(
+            !mx.invariants
+                .iter()
+                .any(|i| i.contains("channel_free/0+") || i.contains("+channel_free/0")),
+            "{prob}: {:?}",
+            mx.invariants
+        );
         assert!(!mx.groups.is_empty(), "{prob}: no mutex group");
         let mut h = make("ff", &task, true).unwrap();
         let mut stats = SearchStats::default();

@@ -3,7 +3,7 @@
 //! pairs whose remaining arguments (the *key*) have the same length; it is an invariant when
 //! at most one of its facts with one key is true in the initial state and every operator that
 //! makes one of them true also deletes one of the same key that its precondition requires
-//! (so the count per key never grows). Each key of an invariant is a *mutex group*: no two of
+//! and that it does not add again (so the count per key never grows). Each key of an invariant is a *mutex group*: no two of
 //! its facts hold in one reachable state.
 //!
 //! Single predicates are tried first (`(at ?truck ?place)` counted on the place), then pairs
@@ -97,18 +97,19 @@ impl MutexGroups {
     /// Finds the mutex groups of `task` (see the module docs).
     pub fn new(task: &GroundTask) -> Self {
         let facts = Facts::new(task);
-        let derived: Vec<bool> = (0..facts.pred_names.len())
-            .map(|p| {
-                (0..task.facts.len()).any(|f| facts.pred[f] as usize == p && task.is_derived[f])
-            })
-            .collect();
+        let mut derived = vec![false; facts.pred_names.len()];
+        for (f, &d) in task.is_derived.iter().enumerate() {
+            if d {
+                derived[facts.pred[f] as usize] = true;
+            }
+        }
         let mut invariants: Vec<Vec<Part>> = Vec::new();
         let mut suggested: Vec<Vec<Part>> = Vec::new();
-        for p in 0..facts.pred_names.len() {
-            if derived[p] {
+        for (p, (&is_derived, &arity)) in derived.iter().zip(&facts.arity).enumerate() {
+            if is_derived {
                 continue;
             }
-            for i in 0..facts.arity[p] as u32 {
+            for i in 0..arity as u32 {
                 let cand = vec![(p as u32, i)];
                 match check(task, &facts, &cand) {
                     Ok(()) => invariants.push(cand),
@@ -223,10 +224,10 @@ fn check(task: &GroundTask, facts: &Facts, cand: &[Part]) -> Result<(), Vec<Vec<
             if k == NO_KEY || o.pre_pos.contains(&x) {
                 continue; // not in the candidate, or already true: the count does not grow
             }
-            let balanced = o
-                .del
-                .iter()
-                .any(|&d| d != x && key[d as usize] == k && o.pre_pos.contains(&d));
+            // a delete that the operator also adds does not happen (the add wins)
+            let balanced = o.del.iter().any(|&d| {
+                d != x && key[d as usize] == k && o.pre_pos.contains(&d) && !o.add.contains(&d)
+            });
             if !balanced || keys_added.contains(&k) {
                 broken = true;
                 if cand.len() == 1 {
@@ -256,7 +257,11 @@ fn suggestions(facts: &Facts, o: &super::ground::Operator, x: u32, part: Part) -
         return Vec::new();
     };
     let mut out = Vec::new();
-    for &d in o.del.iter().filter(|d| o.pre_pos.contains(d)) {
+    for &d in o
+        .del
+        .iter()
+        .filter(|d| o.pre_pos.contains(d) && !o.add.contains(d))
+    {
         let p = facts.pred[d as usize];
         if p == part.0 {
             continue;
