@@ -5,7 +5,7 @@
 //! expansions, so the switch is deterministic; the counters of both searches add up in one
 //! `SearchStats`, and the plan says which configuration found it.
 
-use shelfbot::planner::search::{lazy_greedy, Limits, SearchOutcome};
+use shelfbot::planner::search::{lazy_greedy, lazy_greedy_multi, Limits, SearchOutcome};
 use shelfbot::planner::{
     ground, heuristic::make, parse_domain, parse_problem, PlanOutcome, PlanResult, Planner,
     PlannerConfig, SearchStats, Validator,
@@ -120,4 +120,54 @@ fn lazy_search_reports_a_stall_after_the_limit() {
     let out = lazy_greedy(&task, h.as_mut(), true, false, &limits, &mut stats);
     assert_eq!(out, SearchOutcome::Stalled);
     assert_eq!(stats.longest_stall, longest - 1);
+}
+
+/// Issue 20, held-out IPC domain child-snack (IPC 2014; a 15-child task generated in its
+/// style): the default makes no heuristic progress from the start (the landmark count's
+/// preferred operators mislead it), and the fallback, lama-first's pair with preferred
+/// operators from h_FF alone, solves it at once.
+#[test]
+fn a_stalled_default_is_rescued_by_lama_firsts_pair_on_child_snack() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let read =
+        |f: &str| std::fs::read_to_string(format!("{root}/tests/fixtures/planner/{f}")).unwrap();
+    let d = parse_domain(&read("childsnack-domain.pddl"), "childsnack-domain.pddl").unwrap();
+    let p = parse_problem(&read("childsnack-g15.pddl"), "childsnack-g15.pddl").unwrap();
+    let stall = 5_000;
+    let r = Planner::new(PlannerConfig {
+        stall_expansions: Some(stall),
+        ..PlannerConfig::default()
+    })
+    .plan(&d, &p)
+    .unwrap();
+    let PlanOutcome::Found(plan) = &r.outcome else {
+        panic!("no plan: {:?}", r.outcome)
+    };
+    assert!(Validator::validate(&d, &p, &plan.steps).unwrap().valid);
+    let fallback = shelfbot::planner::anytime::FALLBACK.1;
+    assert_eq!(found_by(&r.stats), format!("lazy-gbfs({fallback})"));
+    // the switch came after `stall` expansions, and the fallback needed few more
+    assert!(
+        r.stats.expanded > stall && r.stats.expanded < stall + 5_000,
+        "{}",
+        r.stats.expanded
+    );
+    // the default alone is stalled at that point
+    let task = ground(&d, &p, Default::default()).unwrap();
+    let mut stats = SearchStats::default();
+    let mut ff = make("ff", &task, true).unwrap();
+    let mut lm = make("lmcount", &task, true).unwrap();
+    let limits = Limits {
+        stall_expansions: Some(stall),
+        ..Limits::default()
+    };
+    let out = lazy_greedy_multi(
+        &task,
+        &mut [ff.as_mut(), lm.as_mut()],
+        true,
+        false,
+        &limits,
+        &mut stats,
+    );
+    assert_eq!(out, SearchOutcome::Stalled);
 }

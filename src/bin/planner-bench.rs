@@ -6,6 +6,7 @@
 //! planner-bench --parse DIR            # parser throughput over every .pddl file under DIR
 //! planner-bench --plan-file FILE D P   # also write the plan found (IPC format) to FILE
 //! planner-bench --mutex D P             # the mutex groups found (`planner::mutex`), no search
+//! planner-bench --no-fallback ...       # any configuration without the portfolio fallback
 //! ```
 //! Configurations: `default` (lama-first-like: lazy greedy alternating hFF and the landmark
 //! count, preferred operators, switching to lama-first's pair (`anytime::FALLBACK`) when it stalls),
@@ -155,6 +156,7 @@ fn main() {
     let mut files = Vec::new();
     let mut plan_file: Option<String> = None;
     let mut mutex = false;
+    let mut no_fallback = false;
     let mut i = 0;
     while i < args.len() {
         match args[i].as_str() {
@@ -165,6 +167,10 @@ fn main() {
             "--timeout" => {
                 timeout = args.get(i + 1).and_then(|t| t.parse().ok()).unwrap_or(60.0);
                 i += 2;
+            }
+            "--no-fallback" => {
+                no_fallback = true;
+                i += 1;
             }
             "--mutex" => {
                 mutex = true;
@@ -191,6 +197,9 @@ fn main() {
         std::process::exit(1);
     };
     cfg.timeout = Some(Duration::from_secs_f64(timeout));
+    if no_fallback {
+        cfg.stall_expansions = None;
+    }
     for pair in files.chunks(2) {
         let [dfile, pfile] = pair else {
             eprintln!("problems come in DOMAIN PROBLEM pairs");
