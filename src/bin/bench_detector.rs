@@ -1,6 +1,7 @@
 //! Images per second of each product detector on real 224 x 224 photos.
 //!
-//! `cargo run --release --bin bench_detector -- [--images N] [--data DIR] [--threads 1,2]`
+//! `cargo run --release --bin bench_detector -- [--images N] [--data DIR] [--threads 1,2]
+//! [--centernet HEAD[,HEAD...]]`
 //!
 //! The images are the first `N` (default 48) of a Pascal VOC folder (default
 //! `../shared/data/freiburg-boxes`; without it, the photos of `tests/fixtures/real-shelf`
@@ -8,7 +9,8 @@
 //! build with the `onnx` feature) gets one warm-up image, then every image once per thread
 //! count of `--threads` (a rayon pool of that size, images spread over it); the best of two
 //! passes is reported, with the speed against `classical` at the same thread count. The load
-//! average is printed before and after: the machine is shared.
+//! average is printed before and after: the machine is shared. `--centernet` names the
+//! `centernet` heads to time (default: the committed one), so heads can be compared in one run.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -68,6 +70,8 @@ fn main() -> anyhow::Result<()> {
         "/../shared/data/freiburg-boxes"
     ));
     let mut threads = vec![1, 2];
+    let models = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"));
+    let mut heads = vec![models.join("product-detector.safetensors")];
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut value = || {
@@ -83,31 +87,38 @@ fn main() -> anyhow::Result<()> {
                     .map(|t| t.trim().parse())
                     .collect::<Result<_, _>>()?
             }
+            "--centernet" => heads = value()?.split(',').map(PathBuf::from).collect(),
             other => {
-                anyhow::bail!("unknown argument `{other}` (--images N, --data DIR, --threads 1,2)")
+                anyhow::bail!(
+                    "unknown argument `{other}` (--images N, --data DIR, --threads 1,2, \
+                     --centernet HEAD[,HEAD])"
+                )
             }
         }
     }
     anyhow::ensure!(n > 0, "--images must be positive");
     let imgs = images(&data, n)?;
-    let models = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"));
-    let mut names = vec!["classical", "centernet"];
+    let mut names: Vec<(&str, PathBuf)> = vec![("classical", PathBuf::new())];
+    for h in &heads {
+        names.push(("centernet", h.clone()));
+    }
     if cfg!(feature = "onnx") {
-        names.push("onnx");
+        names.push(("onnx", models.join("detector.onnx")));
     }
     println!("load average before: {}", load_average());
     println!("| detector | threads | images/s | vs classical |\n|---|---|---|---|");
     for &t in &threads {
         let mut base = None;
-        for name in &names {
-            let model = match *name {
-                "centernet" => models.join("product-detector.safetensors"),
-                _ => models.join("detector.onnx"),
-            };
-            let det = Detector::from_name(name, &model)?.load()?;
+        for (name, model) in &names {
+            let det = Detector::from_name(name, model)?.load()?;
             let ips = time(det.as_ref(), &imgs, t)?;
             let b = *base.get_or_insert(ips);
-            println!("| {name} | {t} | {ips:.1} | {:.2}x |", ips / b);
+            let label = if *name == "centernet" && heads.len() > 1 {
+                format!("centernet ({})", model.display())
+            } else {
+                name.to_string()
+            };
+            println!("| {label} | {t} | {ips:.1} | {:.2}x |", ips / b);
         }
     }
     println!("load average after: {}", load_average());

@@ -56,6 +56,10 @@ pub struct HeadConfig {
     pub channels: Vec<usize>,
     /// Hidden channels of the head.
     pub mid: usize,
+    /// 3x3 convolutions of the head: the first plain, the others dilated by 2 (wider
+    /// context); 1 for the first committed head.
+    #[serde(default = "one")]
+    pub layers: usize,
     /// A cell is a detection when its objectness reaches this.
     pub threshold: f32,
     /// Candidates below this objectness are never decoded (the floor for AP curves).
@@ -69,6 +73,22 @@ pub struct HeadConfig {
     pub val_classes: Vec<String>,
 }
 
+fn one() -> usize {
+    1
+}
+
+/// The output stride of EfficientNet-Lite0 block `b` (blocks 0: 2; 1-2: 4; 3-4: 8; 5-10: 16;
+/// 11-15: 32).
+pub fn lite0_stride(block: usize) -> usize {
+    match block {
+        0 => 2,
+        1..=2 => 4,
+        3..=4 => 8,
+        5..=10 => 16,
+        _ => 32,
+    }
+}
+
 impl Default for HeadConfig {
     fn default() -> Self {
         HeadConfig {
@@ -76,6 +96,7 @@ impl Default for HeadConfig {
             taps: vec![10, 15],
             channels: vec![112, 320],
             mid: 64,
+            layers: 1,
             threshold: 0.4,
             min_score: 0.05,
             nms_iou: 0.45,
@@ -91,9 +112,9 @@ impl HeadConfig {
         self.channels.iter().sum()
     }
 
-    /// The grid side (the first tap's resolution: stride 16).
+    /// The grid side (the first tap's resolution).
     pub fn grid(&self) -> usize {
-        (self.size as usize).div_ceil(16)
+        (self.size as usize).div_ceil(self.taps.first().map_or(16, |&t| lite0_stride(t)))
     }
 
     /// Checks the numbers.
@@ -102,6 +123,7 @@ impl HeadConfig {
             && !self.taps.is_empty()
             && self.taps.len() == self.channels.len()
             && self.mid > 0
+            && (1..=8).contains(&self.layers)
             && self.threshold > 0.0
             && self.threshold < 1.0
             && self.min_score > 0.0
@@ -113,7 +135,7 @@ impl HeadConfig {
         } else {
             Err(PerceptionError::Model(format!(
                 "product detector config {self:?}: need size >= 32, one channel count per tap, \
-                 0 < min_score <= threshold < 1, 0 < nms_iou <= 1"
+                 1 to 8 layers, 0 < min_score <= threshold < 1, 0 < nms_iou <= 1"
             )))
         }
     }
@@ -124,8 +146,13 @@ impl HeadConfig {
 pub struct HeadNet {
     reduce: Conv2d,
     spatial: Conv2d,
+    /// The dilated 3x3 convolutions after `spatial` (`layers - 1`).
+    extra: Vec<Conv2d>,
     out: Conv2d,
 }
+
+/// Dilation of the 3x3 convolutions after the first.
+const EXTRA_DILATION: usize = 2;
 
 impl HeadNet {
     /// A freshly initialised head; the objectness bias starts at a prior of 0.1.
@@ -135,6 +162,15 @@ impl HeadNet {
         let spatial = Conv2dConfig::new([mid, mid], [3, 3])
             .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
             .init(device);
+        let d = EXTRA_DILATION;
+        let extra = (1..config.layers.max(1))
+            .map(|_| {
+                Conv2dConfig::new([mid, mid], [3, 3])
+                    .with_dilation([d, d])
+                    .with_padding(PaddingConfig2d::Explicit(d, d, d, d))
+                    .init(device)
+            })
+            .collect();
         let mut out = Conv2dConfig::new([mid, OUTPUTS], [1, 1]).init(device);
         if let Some(b) = out.bias.take() {
             let mut v: Vec<f32> = b.val().into_data().try_to_vec().unwrap_or_default();
@@ -147,6 +183,7 @@ impl HeadNet {
         HeadNet {
             reduce,
             spatial,
+            extra,
             out,
         }
     }
@@ -154,7 +191,10 @@ impl HeadNet {
     /// `[B, C, H, W]` stacked features to `[B, 5, H, W]` raw outputs.
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         let x = burn::tensor::activation::relu(self.reduce.forward(x));
-        let x = burn::tensor::activation::relu(self.spatial.forward(x));
+        let mut x = burn::tensor::activation::relu(self.spatial.forward(x));
+        for c in &self.extra {
+            x = burn::tensor::activation::relu(c.forward(x));
+        }
         self.out.forward(x)
     }
 
@@ -211,10 +251,11 @@ struct PlainConv {
     cin: usize,
     cout: usize,
     k: usize,
+    dilation: usize,
 }
 
 impl PlainConv {
-    fn of(conv: &Conv2d) -> Result<Self, PerceptionError> {
+    fn of(conv: &Conv2d, dilation: usize) -> Result<Self, PerceptionError> {
         let read = |t: Tensor<1>| -> Result<Vec<f32>, PerceptionError> {
             t.into_data()
                 .try_to_vec::<f32>()
@@ -227,12 +268,19 @@ impl PlainConv {
             Some(b) => read(b.val())?,
             None => vec![0.0; cout],
         };
-        Ok(PlainConv { w, b, cin, cout, k })
+        Ok(PlainConv {
+            w,
+            b,
+            cin,
+            cout,
+            k,
+            dilation,
+        })
     }
 
     /// `x` is `[cin][h][w]`; same-size output `[cout][h][w]` (zero padding), optional ReLU.
     fn apply(&self, x: &[f32], h: usize, w: usize, relu: bool) -> Vec<f32> {
-        let (k, r) = (self.k, self.k as isize / 2);
+        let (k, r, d) = (self.k, self.k as isize / 2, self.dilation as isize);
         let n = h * w;
         let mut out = vec![0f32; self.cout * n];
         for (o, plane) in out.chunks_exact_mut(n).enumerate() {
@@ -242,7 +290,7 @@ impl PlainConv {
                 for ky in 0..k {
                     for kx in 0..k {
                         let wv = self.w[((o * self.cin + i) * k + ky) * k + kx];
-                        let (dy, dx) = (ky as isize - r, kx as isize - r);
+                        let (dy, dx) = ((ky as isize - r) * d, (kx as isize - r) * d);
                         for y in 0..h {
                             let sy = y as isize + dy;
                             if sy < 0 || sy >= h as isize {
@@ -250,8 +298,10 @@ impl PlainConv {
                             }
                             let row = &src[sy as usize * w..][..w];
                             let dst = &mut plane[y * w..][..w];
-                            let (x0, x1) =
-                                ((-dx).max(0) as usize, (w as isize - dx.max(0)) as usize);
+                            let (x0, x1) = (
+                                ((-dx).max(0) as usize).min(w),
+                                (w as isize - dx.max(0)).max(0) as usize,
+                            );
                             for xx in x0..x1 {
                                 dst[xx] += wv * row[(xx as isize + dx) as usize];
                             }
@@ -270,24 +320,29 @@ impl PlainConv {
 /// The head in plain Rust (same numbers as [`HeadNet::forward`] within float rounding).
 #[derive(Debug, Clone)]
 struct PlainHead {
-    convs: [PlainConv; 3],
+    convs: Vec<PlainConv>,
 }
 
 impl PlainHead {
     fn of(net: &HeadNet) -> Result<Self, PerceptionError> {
-        Ok(PlainHead {
-            convs: [
-                PlainConv::of(&net.reduce)?,
-                PlainConv::of(&net.spatial)?,
-                PlainConv::of(&net.out)?,
-            ],
-        })
+        let mut convs = vec![
+            PlainConv::of(&net.reduce, 1)?,
+            PlainConv::of(&net.spatial, 1)?,
+        ];
+        for c in &net.extra {
+            convs.push(PlainConv::of(c, EXTRA_DILATION)?);
+        }
+        convs.push(PlainConv::of(&net.out, 1)?);
+        Ok(PlainHead { convs })
     }
 
     fn forward(&self, x: &[f32], h: usize, w: usize) -> Vec<f32> {
-        let a = self.convs[0].apply(x, h, w, true);
-        let b = self.convs[1].apply(&a, h, w, true);
-        self.convs[2].apply(&b, h, w, false)
+        let last = self.convs.len() - 1;
+        let mut a = x.to_vec();
+        for (i, c) in self.convs.iter().enumerate() {
+            a = c.apply(&a, h, w, i < last);
+        }
+        a
     }
 }
 
@@ -582,28 +637,44 @@ mod tests {
     #[test]
     fn plain_head_matches_burn() {
         let device = Device::flex();
-        let config = HeadConfig {
-            channels: vec![3, 2],
-            mid: 4,
-            ..HeadConfig::default()
-        };
-        let net = HeadNet::new(&config, &device);
-        let (h, w) = (5, 6);
-        let x: Vec<f32> = (0..5 * h * w)
-            .map(|i| ((i * 37 % 11) as f32 - 5.0) / 4.0)
-            .collect();
-        let t = Tensor::<4>::from_data(
-            burn::tensor::TensorData::new(x.clone(), [1, 5, h, w]),
-            &device,
-        );
-        let want: Vec<f32> = net.forward(t).into_data().try_to_vec().unwrap();
-        let got = PlainHead::of(&net).unwrap().forward(&x, h, w);
-        assert_eq!(want.len(), got.len());
-        for (a, b) in want.iter().zip(&got) {
-            assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+        for layers in [1, 3] {
+            let config = HeadConfig {
+                channels: vec![3, 2],
+                mid: 4,
+                layers,
+                ..HeadConfig::default()
+            };
+            let net = HeadNet::new(&config, &device);
+            let (h, w) = (5, 6);
+            let x: Vec<f32> = (0..5 * h * w)
+                .map(|i| ((i * 37 % 11) as f32 - 5.0) / 4.0)
+                .collect();
+            let t = Tensor::<4>::from_data(
+                burn::tensor::TensorData::new(x.clone(), [1, 5, h, w]),
+                &device,
+            );
+            let want: Vec<f32> = net.forward(t).into_data().try_to_vec().unwrap();
+            let got = PlainHead::of(&net).unwrap().forward(&x, h, w);
+            assert_eq!(want.len(), got.len());
+            for (a, b) in want.iter().zip(&got) {
+                assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+            }
+            // the objectness prior
+            assert!((sigmoid(got[0]) - 0.1).abs() < 0.3);
         }
-        // the objectness prior
-        assert!((sigmoid(got[0]) - 0.1).abs() < 0.3);
+    }
+
+    #[test]
+    fn the_grid_follows_the_first_tap() {
+        let mut c = HeadConfig::default();
+        assert_eq!(c.grid(), 14);
+        c.taps = vec![4, 10, 15];
+        assert_eq!(c.grid(), 28);
+        // a config written before `layers` existed reads as one layer
+        let old = r#"{"size":224,"taps":[10,15],"channels":[112,320],"mid":64,"threshold":0.45,
+            "min_score":0.05,"nms_iou":0.45,"backbone":"b"}"#;
+        let c: HeadConfig = serde_json::from_str(old).unwrap();
+        assert_eq!(c.layers, 1);
     }
 
     #[test]

@@ -58,6 +58,12 @@ pub struct DetectorTrainOptions {
     pub limit: Option<usize>,
     /// Feature cache file (read when it matches, else written).
     pub cache: Option<PathBuf>,
+    /// Lite0 blocks whose outputs feed the head (ascending; the first sets the grid).
+    pub taps: Vec<usize>,
+    /// Hidden channels of the head.
+    pub mid: usize,
+    /// 3x3 convolutions of the head.
+    pub layers: usize,
 }
 
 impl Default for DetectorTrainOptions {
@@ -71,6 +77,9 @@ impl Default for DetectorTrainOptions {
             seed: 7,
             limit: None,
             cache: None,
+            taps: vec![10, 15],
+            mid: 64,
+            layers: 1,
         }
     }
 }
@@ -421,6 +430,19 @@ fn extract(
     Ok(per_image.into_iter().flatten().collect())
 }
 
+/// Output channels of EfficientNet-Lite0 block `b`.
+pub fn lite0_channels(block: usize) -> usize {
+    match block {
+        0 => 16,
+        1..=2 => 24,
+        3..=4 => 40,
+        5..=7 => 80,
+        8..=10 => 112,
+        11..=14 => 192,
+        _ => 320,
+    }
+}
+
 /// The split: (train, tune, validation) images.
 pub fn split_by_class<'a>(
     all: &'a [VocImage],
@@ -524,8 +546,13 @@ pub fn train_detector_command(
     }
     let mut config = HeadConfig {
         val_classes: opts.val_classes.clone(),
+        taps: opts.taps.clone(),
+        mid: opts.mid,
+        layers: opts.layers,
         ..HeadConfig::default()
     };
+    config.channels = config.taps.iter().map(|&t| lite0_channels(t)).collect();
+    config.check()?;
     let backbone = Lite0Direct::load(&models.join(&config.backbone))?;
     let started = Instant::now();
     let key = format!(
@@ -551,6 +578,15 @@ pub fn train_detector_command(
             s
         }
     };
+    if let Some(s) = samples.first() {
+        let got: Vec<usize> = s.maps.iter().map(|m| m.c).collect();
+        if got != config.channels {
+            return Err(PerceptionError::Model(format!(
+                "feature maps of taps {:?} have {got:?} channels, expected {:?}",
+                config.taps, config.channels
+            )));
+        }
+    }
     let feature_secs = started.elapsed().as_secs_f64();
     tracing::info!(
         samples = samples.len(),

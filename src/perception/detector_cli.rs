@@ -53,6 +53,16 @@ pub struct TrainDetectorArgs {
     /// Backbone feature cache (reused when it matches the data and options).
     #[arg(long)]
     pub cache: Option<PathBuf>,
+    /// Lite0 blocks feeding the head (comma-separated, ascending; the first sets the grid:
+    /// blocks 3-4 stride 8, 5-10 stride 16, 11-15 stride 32).
+    #[arg(long, value_delimiter = ',', default_value = "10,15")]
+    pub taps: Vec<usize>,
+    /// Hidden channels of the head.
+    #[arg(long, default_value_t = 64)]
+    pub mid: usize,
+    /// 3x3 convolutions of the head (the first plain, the others dilated by 2).
+    #[arg(long, default_value_t = 1)]
+    pub layers: usize,
 }
 
 /// Runs `perception train-detector`.
@@ -66,6 +76,9 @@ pub fn train_detector(a: &TrainDetectorArgs) -> anyhow::Result<u8> {
         seed: a.seed,
         limit: a.limit,
         cache: a.cache.clone(),
+        taps: a.taps.clone(),
+        mid: a.mid,
+        layers: a.layers,
     };
     let s = train_detector_command(&a.data, &a.models, &a.out, &opts)?;
     println!(
@@ -127,6 +140,10 @@ pub struct EvalDetectorArgs {
     /// Write the rows as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Write every image's ground truth and candidates (all scores above the floor) as
+    /// JSON here (`DETECTOR` in the name is replaced by the detector's name).
+    #[arg(long)]
+    pub dump: Option<PathBuf>,
 }
 
 /// The rows of one detector's table, formatted.
@@ -220,6 +237,11 @@ pub fn eval_detector(a: &EvalDetectorArgs) -> anyhow::Result<u8> {
                     .load()?
             };
         let run = evaluate(det.as_ref(), &gt)?;
+        if let Some(p) = &a.dump {
+            let p = PathBuf::from(p.to_string_lossy().replace("DETECTOR", name));
+            std::fs::write(&p, serde_json::to_string(&run.dump_json())?)
+                .with_context(|| format!("writing {}", p.display()))?;
+        }
         let rows = run.rows();
         print!("{}", format_rows(name, &rows, run.images_per_second()));
         json.insert(

@@ -34,8 +34,9 @@ pub struct EvalImage {
 }
 
 /// One image's ground truth and candidates.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize)]
 struct Seen {
+    image: PathBuf,
     class: String,
     gt: Vec<BBox>,
     dets: Vec<ScoredBox>,
@@ -201,6 +202,12 @@ impl DetectionRun {
         self.seen.len() as f64 / self.seconds.max(1e-9)
     }
 
+    /// Every image's file, class, ground truth and candidates (highest score first) as
+    /// JSON, for looking at the errors.
+    pub fn dump_json(&self) -> serde_json::Value {
+        serde_json::to_value(&self.seen).unwrap_or(serde_json::Value::Null)
+    }
+
     /// Images measured.
     pub fn len(&self) -> usize {
         self.seen.len()
@@ -238,6 +245,7 @@ pub fn evaluate(
             .iter()
             .zip(dets)
             .map(|(i, dets)| Seen {
+                image: i.image.clone(),
                 class: i.class.clone(),
                 gt: i.boxes.clone(),
                 dets,
@@ -266,6 +274,7 @@ mod tests {
             threshold: 0.5,
             seconds: 1.0,
             seen: vec![Seen {
+                image: PathBuf::from("a.jpg"),
                 class: "a".into(),
                 gt: vec![b(0), b(50)],
                 dets: vec![
