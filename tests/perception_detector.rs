@@ -264,6 +264,7 @@ fn held_out_freiburg_classes_are_found() {
         .collect();
     let run = evaluate(&det, &eval_images(&picked)).unwrap();
     let all = run.rows().pop().unwrap();
+    eprintln!("held-out classes, 24 images: {all:?}");
     // measured on these 24 images: recall 0.675, precision 0.836 (all 575: 0.683 / 0.806)
     assert!(all.recall >= 0.6 && all.precision >= 0.75, "{all:?}");
 }
