@@ -113,9 +113,10 @@ fn detect_on_a_corrupt_or_empty_file_exits_with_the_reason() {
     }
 }
 
-/// The hand-boxed real photos (measured: the two front cartons of the shelf photo are found,
-/// the partly hidden one behind them and the two cartons held in a hand in front of a busy
-/// shelf are not, and nothing else is boxed: recall 2/5, precision 1).
+/// The hand-boxed real photos (measured: the two front cartons of the shelf photo and the two
+/// cartons held in a hand in front of a busy shelf are found, the partly hidden one behind the
+/// front cartons is not, and nothing else is boxed: recall 4/5, precision 1; the first head
+/// found only the two front cartons).
 #[test]
 fn the_real_photos_of_the_fixture_are_found() {
     let images = load_voc_dir(&fixture()).unwrap();
@@ -124,10 +125,10 @@ fn the_real_photos_of_the_fixture_are_found() {
     let run = evaluate(centernet().as_ref(), &eval_images(&refs)).unwrap();
     let all = run.rows().pop().unwrap();
     assert_eq!(all.objects, 5);
-    assert!(all.recall >= 0.4, "{all:?}");
+    assert!(all.recall >= 0.8, "{all:?}");
     assert!(all.precision >= 0.9, "{all:?}");
     // the classical detector (for renderings) boxes the background too (measured: the same
-    // 2 of 5 found, at precision 0.5, AP 0.40 against 0.89)
+    // 2 of 5 found, at precision 0.5, AP 0.40 against 1.0)
     let classical = evaluate(&ClassicalParams::default(), &eval_images(&refs)).unwrap();
     let c = classical.rows().pop().unwrap();
     assert!(
@@ -265,8 +266,9 @@ fn held_out_freiburg_classes_are_found() {
     let run = evaluate(&det, &eval_images(&picked)).unwrap();
     let all = run.rows().pop().unwrap();
     eprintln!("held-out classes, 24 images: {all:?}");
-    // measured on these 24 images: recall 0.675, precision 0.836 (all 575: 0.683 / 0.806)
-    assert!(all.recall >= 0.6 && all.precision >= 0.75, "{all:?}");
+    // measured on these 24 images: recall 0.711, precision 0.922 (all 575: 0.794 / 0.871;
+    // the first head: 0.675 / 0.836 here, 0.683 / 0.806 on all)
+    assert!(all.recall >= 0.65 && all.precision >= 0.85, "{all:?}");
 }
 
 /// Rendered shelves (the procedural shelves of `tests/perception_shelf.rs`): why `shelfbot
