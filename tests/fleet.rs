@@ -146,6 +146,26 @@ fn num(v: &Value) -> f64 {
     v.as_f64().unwrap()
 }
 
+/// A run that lost `robot` (killed or cut off): the fleet still succeeds, every `expect:`
+/// holds, the report names the heartbeat timeout, and no cell or row was shared at once.
+fn assert_lost_robot_run(code: i32, r: &Value, robot: &str) {
+    assert_eq!(code, 0, "{}", r["reason"]);
+    assert!(r["expect"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|e| e["ok"] == true));
+    let failures = r["failures"].as_array().unwrap();
+    assert!(
+        failures
+            .iter()
+            .any(|x| x["robot"] == robot && x["kind"] == "heartbeat-timeout"),
+        "{failures:?}"
+    );
+    let bad = overlaps(r);
+    assert!(bad.is_empty(), "{bad:#?}");
+}
+
 /// Every pair of robots, from the report's trace: no cell shared at once (spans, beyond the
 /// trace's 0.1 s sampling), no row held at once (leases).
 fn overlaps(report: &Value) -> Vec<String> {
@@ -273,24 +293,10 @@ fn a_killed_agent_s_goals_are_finished_by_the_others() {
     assert!(actions_done(&out, "bot2") >= 3, "bot2 never got going");
     f.agents[1].1.kill().unwrap();
     let (code, r) = f.finish(Duration::from_secs(400));
-    assert_eq!(code, 0, "{}", r["reason"]);
-    assert!(r["expect"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .all(|e| e["ok"] == true));
-    let failures = r["failures"].as_array().unwrap();
-    assert!(
-        failures
-            .iter()
-            .any(|x| x["robot"] == "bot2" && x["kind"] == "heartbeat-timeout"),
-        "{failures:?}"
-    );
+    assert_lost_robot_run(code, &r, "bot2");
     let re = r["reassignments"].as_array().unwrap();
     assert!(re.iter().any(|x| x["from"] == "bot2"), "{re:?}");
     assert!(re.iter().all(|x| x["to"] != "bot2"));
-    let bad = overlaps(&r);
-    assert!(bad.is_empty(), "{bad:#?}");
     assert!(!r["robots"][0]["spans"].as_array().unwrap().is_empty());
 }
 
@@ -309,21 +315,7 @@ fn a_partitioned_agent_stops_acting_and_ends_like_a_kill() {
     let mut f = f;
     let (_, mut bot3) = f.agents.remove(2);
     let (code, r) = f.finish(Duration::from_secs(400));
-    assert_eq!(code, 0, "{}", r["reason"]);
-    assert!(r["expect"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .all(|e| e["ok"] == true));
-    let failures = r["failures"].as_array().unwrap();
-    assert!(
-        failures
-            .iter()
-            .any(|x| x["robot"] == "bot3" && x["kind"] == "heartbeat-timeout"),
-        "{failures:?}"
-    );
-    let bad = overlaps(&r);
-    assert!(bad.is_empty(), "{bad:#?}");
+    assert_lost_robot_run(code, &r, "bot3");
     // the cut-off agent fences itself off and exits with 3 (it never hears the end)
     let t = Instant::now();
     let status = loop {
