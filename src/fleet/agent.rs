@@ -522,6 +522,10 @@ impl Traffic for AgentTraffic {
                     return TrafficReply::Go { at, items };
                 }
                 Some(ReserveReply::Avoid { cells, .. }) => return self.avoid(cells),
+                Some(ReserveReply::StepAside { clear, held, .. }) => {
+                    self.last_avoid = None;
+                    return TrafficReply::StepAside { clear, held };
+                }
                 Some(ReserveReply::Wait { .. }) => std::thread::sleep(Duration::from_millis(5)),
                 Some(ReserveReply::Stop { reason, .. }) => return TrafficReply::Stop(reason),
                 None if self.shared.silence() > self.timeout / 2 => {

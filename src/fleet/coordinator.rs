@@ -13,7 +13,7 @@ use super::messages::{
 };
 use super::net::{self, Net, Role};
 use super::report::{self, FleetFailure, FleetReport, MessageStats, Reassignment, RobotTimeline};
-use super::reserve::{Grant, Reservations};
+use super::reserve::{Cell, Grant, Reservations, Resource};
 use super::split::{self, Bundle, GoalFact, Method};
 use super::FleetError;
 use crate::kb::Fact;
@@ -64,6 +64,13 @@ struct Robot {
     pending_since: Option<Instant>,
     /// Its last drive request was refused for cells or a row another robot holds.
     blocked: bool,
+    /// The robots holding the cells its last refused request wanted, and those cells.
+    waits_on: Vec<String>,
+    wanted: Vec<Cell>,
+    /// It must step aside off these cells at its next request (a deadlock), and how often
+    /// it has been told so.
+    yield_for: Option<Vec<Cell>>,
+    yields: u32,
     timeline: RobotTimeline,
     track: Vec<[f64; 3]>,
     held: Option<String>,
@@ -154,7 +161,7 @@ fn prepare(scenario: &Scenario, method: Method) -> Result<Prepared, FleetError> 
             ))
         })
         .collect();
-    let bundles = split::bundles(&goal, &location, &free);
+    let bundles = split::bundles(&goal, &location, &free, &scenario.world.buffer_id);
     let robots: Vec<(String, String)> = scenario
         .spec
         .all_robots()
@@ -216,7 +223,12 @@ fn resplit(
         .iter()
         .filter_map(|(i, s)| Some((i.clone(), c.scenario.world.locate(s.bottom?)?)))
         .collect();
-    let bundles: Vec<Bundle> = split::bundles(goal, &location, &BTreeMap::new());
+    let bundles: Vec<Bundle> = split::bundles(
+        goal,
+        &location,
+        &BTreeMap::new(),
+        &c.scenario.world.buffer_id,
+    );
     let list: Vec<(String, String)> = robots
         .iter()
         .map(|r| (r.clone(), format!("{r}-start")))
@@ -764,6 +776,15 @@ impl Coordinator {
         }
         r.time = r.time.max(req.time);
         r.last_beat = Some(Instant::now());
+        if let Some(clear) = r.yield_for.take() {
+            r.waits_on.clear();
+            tracing::info!(robot = %req.robot, ?clear, "deadlock: step aside");
+            return ReserveReply::StepAside {
+                v: SCHEMA,
+                clear,
+                held: self.table.held_by_others(&req.robot).into_iter().collect(),
+            };
+        }
         let waited = *r.pending_since.get_or_insert_with(Instant::now);
         // lockstep: every busy robot that is not itself held up by a held cell must have
         // reached this robot time first
@@ -806,6 +827,7 @@ impl Coordinator {
                 if let Some(r) = self.robots.get_mut(&req.robot) {
                     r.pending_since = None;
                     r.time = r.time.max(at);
+                    r.waits_on.clear();
                 }
                 ReserveReply::Go {
                     v: SCHEMA,
@@ -819,9 +841,61 @@ impl Coordinator {
             }
             Grant::Held(cells) => {
                 tracing::debug!(robot = %req.robot, ?cells, "cells held: avoid");
+                let holders: Vec<String> = cells
+                    .iter()
+                    .filter_map(|&c| self.table.holder(&Resource::Cell(c)))
+                    .map(String::from)
+                    .collect();
+                if let Some(r) = self.robots.get_mut(&req.robot) {
+                    r.waits_on = holders;
+                    r.wanted = req.cells.clone();
+                }
+                self.break_deadlock(&req.robot);
                 ReserveReply::Avoid { v: SCHEMA, cells }
             }
         }
+    }
+
+    /// When the robots waiting for each other's cells close a cycle through `robot`, one of
+    /// them is told to step aside off the drive of the robot that waits for it: of the
+    /// cycle's members the one told least often so far (so that two robots do not take
+    /// turns forever, and a robot with nowhere to go is passed over next time).
+    fn break_deadlock(&mut self, robot: &str) {
+        let Some(cycle) = self.wait_cycle(robot) else {
+            return;
+        };
+        // cycle[k] waits on cycle[k + 1]
+        let n = cycle.len();
+        let pick = (0..n)
+            .min_by_key(|&k| {
+                let holder = &cycle[(k + 1) % n];
+                self.robots.get(holder).map_or(u32::MAX, |r| r.yields)
+            })
+            .unwrap_or(0);
+        let (waiter, holder) = (cycle[pick].clone(), cycle[(pick + 1) % n].clone());
+        let clear = self
+            .robots
+            .get(&waiter)
+            .map(|r| r.wanted.clone())
+            .unwrap_or_default();
+        if let Some(h) = self.robots.get_mut(&holder) {
+            if h.yield_for.is_none() {
+                tracing::info!(?cycle, waiter = %waiter, holder = %holder, "deadlock found");
+                h.yields += 1;
+                h.yield_for = Some(clear);
+            }
+        }
+    }
+
+    /// A cycle of live robots, each waiting for a cell the next holds, through `robot`.
+    fn wait_cycle(&self, robot: &str) -> Option<Vec<String>> {
+        let waits: BTreeMap<String, Vec<String>> = self
+            .robots
+            .values()
+            .filter(|r| !r.dead)
+            .map(|r| (r.id.clone(), r.waits_on.clone()))
+            .collect();
+        super::reserve::wait_cycle(&waits, robot)
     }
 }
 

@@ -241,6 +241,17 @@ pub enum ReserveReply {
         /// Schema version.
         v: u32,
     },
+    /// Step aside: the robot stands where another robot must drive, while waiting for a cell
+    /// that one holds (a deadlock); drive to the nearest cell off `clear` and not in `held`
+    /// (asking for it as for any drive), then ask again for the drive it wanted.
+    StepAside {
+        /// Schema version.
+        v: u32,
+        /// The cells to leave free (the waiting robot's drive).
+        clear: Vec<Cell>,
+        /// Cells other robots hold now.
+        held: Vec<Cell>,
+    },
     /// Do not drive: the robot is no longer part of the run.
     Stop {
         /// Schema version.

@@ -98,8 +98,16 @@ impl Reservations {
         self.slots.get(r).and_then(|s| s.holder.as_deref())
     }
 
-    /// `robot` asks, at its robot time `t`, for `cells` and the `row` at its goal.
+    /// `robot` asks, at its robot time `t`, for `cells` (the one it stands in first) and the
+    /// `row` at its goal. Asking means it stands still in `cells[0]` and has done with the row
+    /// it stood at: whatever else it held (the cells of its last drive, that row) is released
+    /// at `t` first, granted or not — a robot that waits must not keep a row, or the cells it
+    /// drove through, from the others (two robots each waiting for the other's row would never
+    /// move).
     pub fn request(&mut self, robot: &str, t: f64, cells: &[Cell], row: Option<&str>) -> Grant {
+        if let Some(&here) = cells.first() {
+            self.settle(robot, t, here, row);
+        }
         let wanted: Vec<Resource> = cells
             .iter()
             .map(|&c| Resource::Cell(c))
@@ -176,6 +184,32 @@ impl Reservations {
         self.open.insert(robot.to_string(), self.leases.len() - 1);
     }
 
+    /// `robot` stands still in `here` at `t` and asks to drive to `row` (if any): it keeps
+    /// `here` (and `row`, when it is the row it stands at) and frees the rest then. A no-op
+    /// when it holds nothing else (a robot polls while it waits).
+    fn settle(&mut self, robot: &str, t: f64, here: Cell, row: Option<&str>) {
+        let mut keep = vec![Resource::Cell(here)];
+        keep.extend(row.map(|r| Resource::Row(r.to_string())));
+        let extra = self
+            .slots
+            .iter()
+            .any(|(r, s)| s.holder.as_deref() == Some(robot) && !keep.contains(r));
+        if !extra {
+            return;
+        }
+        let kept_row = row.filter(|r| self.holder(&Resource::Row(r.to_string())) == Some(robot));
+        self.release(robot, t, &keep);
+        self.slots.entry(Resource::Cell(here)).or_default().holder = Some(robot.to_string());
+        self.leases.push(Lease {
+            robot: robot.to_string(),
+            t_start: t,
+            t_end: None,
+            cells: vec![here],
+            row: kept_row.map(String::from),
+        });
+        self.open.insert(robot.to_string(), self.leases.len() - 1);
+    }
+
     /// A robot is gone (dead or partitioned) at robot time `t`: everything it held is freed,
     /// except the cell its body still stands in (`stays`), which stays its for good.
     pub fn drop_robot(&mut self, robot: &str, t: f64, stays: Option<Cell>) {
@@ -206,9 +240,105 @@ impl Reservations {
     }
 }
 
+/// A cycle through `start` in the wait-for graph `waits` (robot -> the robots holding cells
+/// it waits for; robots not in `waits` count as not waiting): the robots in order, each
+/// waiting for the next, the last for `start`.
+///
+/// ```
+/// use shelfbot::fleet::reserve::wait_cycle;
+/// use std::collections::BTreeMap;
+/// let w = |v: &[(&str, &[&str])]| -> BTreeMap<String, Vec<String>> {
+///     v.iter().map(|(a, b)| (a.to_string(), b.iter().map(|s| s.to_string()).collect())).collect()
+/// };
+/// let waits = w(&[("a", &["b"]), ("b", &["c"]), ("c", &["a"]), ("d", &["a"])]);
+/// assert_eq!(wait_cycle(&waits, "a").unwrap(), ["a", "b", "c"]);
+/// assert_eq!(wait_cycle(&waits, "d"), None); // d waits, but nobody waits for d
+/// ```
+pub fn wait_cycle(waits: &BTreeMap<String, Vec<String>>, start: &str) -> Option<Vec<String>> {
+    fn walk(
+        waits: &BTreeMap<String, Vec<String>>,
+        start: &str,
+        at: &str,
+        path: &mut Vec<String>,
+        seen: &mut BTreeSet<String>,
+    ) -> bool {
+        for next in waits.get(at).into_iter().flatten() {
+            if next == start {
+                return true;
+            }
+            if !waits.contains_key(next) || !seen.insert(next.clone()) {
+                continue;
+            }
+            path.push(next.clone());
+            if walk(waits, start, next, path, seen) {
+                return true;
+            }
+            path.pop();
+        }
+        false
+    }
+    let mut path = vec![start.to_string()];
+    walk(waits, start, start, &mut path, &mut BTreeSet::new()).then_some(path)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn asking_to_drive_frees_the_row_and_the_last_drive_s_cells() {
+        let mut r = Reservations::default();
+        r.place("a", (0, 0), 0.0);
+        r.place("b", (5, 0), 0.0);
+        assert_eq!(
+            r.request("a", 1.0, &[(0, 0), (1, 0), (2, 0)], Some("s1")),
+            Grant::Go(1.0)
+        );
+        assert_eq!(
+            r.request("b", 1.0, &[(5, 0), (4, 0), (3, 0)], Some("s2")),
+            Grant::Go(1.0)
+        );
+        // a waits at (2, 0) for b's (3, 0); it no longer works s1, nor holds (0, 0)
+        assert_eq!(
+            r.request("a", 6.0, &[(2, 0), (3, 0)], Some("s2")),
+            Grant::Held(vec![(3, 0)])
+        );
+        assert_eq!(r.holder(&Resource::Row("s1".into())), None);
+        assert_eq!(r.holder(&Resource::Cell((0, 0))), None);
+        assert_eq!(r.holder(&Resource::Cell((2, 0))), Some("a"));
+        // so b, waiting in turn for s1, gets it from a's time 6
+        assert_eq!(
+            r.request("b", 4.0, &[(3, 0), (4, 0)], Some("s1")),
+            Grant::Go(6.0)
+        );
+        // polling while it waits adds no lease
+        let n = r.leases.len();
+        assert_eq!(
+            r.request("a", 6.5, &[(2, 0), (3, 0)], None),
+            Grant::Held(vec![(3, 0)])
+        );
+        assert_eq!(r.leases.len(), n);
+    }
+
+    #[test]
+    fn a_wait_cycle_is_found_only_through_its_members() {
+        let w: BTreeMap<String, Vec<String>> = [
+            ("a", vec!["b"]),
+            ("b", vec!["x", "a"]),
+            ("x", vec![]),
+            ("d", vec!["a"]),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v.into_iter().map(String::from).collect()))
+        .collect();
+        assert_eq!(wait_cycle(&w, "b").unwrap(), ["b", "a"]);
+        assert_eq!(wait_cycle(&w, "x"), None);
+        assert_eq!(wait_cycle(&w, "d"), None);
+        // a dead robot (not in the graph) closes no cycle
+        let mut w2 = w.clone();
+        w2.remove("b");
+        assert_eq!(wait_cycle(&w2, "a"), None);
+    }
 
     #[test]
     fn a_row_is_worked_by_one_robot_at_a_time() {

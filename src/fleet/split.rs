@@ -48,12 +48,27 @@ pub enum Method {
 
 /// Bundles the goal facts: `(item-at i l)` moves i from where `location` says it is to l,
 /// `(aligned i)` stands it up where it is; goals whose items leave the same row are one
-/// bundle, and when the bundles together bring more items into a row than it has free slots
-/// (`free`), the bundles that bring items into it or take items out of it are merged.
+/// bundle (one anomaly is one row), except that items taken from the backroom `buffer` are
+/// bundled by the row they go to (restocking one row is one anomaly: all the buffer's stock in
+/// one bundle would load one robot with every restock); and when the bundles together bring
+/// more items into a row than it has free slots (`free`), the bundles that bring items into
+/// it or take items out of it are merged.
+///
+/// ```
+/// use shelfbot::fleet::split::bundles;
+/// use std::collections::BTreeMap;
+/// let fact = |p: &str, a: &[&str]| (p.to_string(), a.iter().map(|s| s.to_string()).collect());
+/// let goal = [fact("item-at", &["a", "r1"]), fact("item-at", &["b", "r2"])];
+/// let location = BTreeMap::from([("a".into(), "backroom".into()), ("b".into(), "backroom".into())]);
+/// let free = BTreeMap::from([("r1".into(), 2), ("r2".into(), 2)]);
+/// // two restocked rows: two bundles, though both leave the backroom
+/// assert_eq!(bundles(&goal, &location, &free, "backroom").len(), 2);
+/// ```
 pub fn bundles(
     goal: &[GoalFact],
     location: &BTreeMap<String, String>,
     free: &BTreeMap<String, usize>,
+    buffer: &str,
 ) -> Vec<Bundle> {
     let mut by_row: BTreeMap<String, Bundle> = BTreeMap::new();
     for g in goal {
@@ -63,7 +78,12 @@ pub fn bundles(
             "item-at" => g.1.get(1).cloned().unwrap_or_default(),
             _ => from.clone(),
         };
-        let b = by_row.entry(from.clone()).or_insert(Bundle {
+        let key = if from == buffer {
+            format!("{from}->{to}")
+        } else {
+            from.clone()
+        };
+        let b = by_row.entry(key).or_insert(Bundle {
             goal: vec![],
             moves: vec![],
         });
@@ -173,6 +193,7 @@ pub fn split(
     }
     let mut left: Vec<usize> = (0..bundles.len()).collect();
     let mut visits: Vec<Vec<(i64, i64)>> = vec![Vec::new(); robots.len()];
+    let mut seqs: Vec<Vec<usize>> = vec![Vec::new(); robots.len()];
     let mut turn = 0;
     while !left.is_empty() {
         let (k, bi) = match method {
@@ -187,25 +208,130 @@ pub fn split(
         let (cost, end) = bundle_cost(world, &at[k], &bundles[b]);
         finish[k] += cost;
         at[k] = end;
-        if let Some(s) = shares.get_mut(&robots[k].0) {
-            s.push(b);
+        seqs[k].push(b);
+    }
+    if method == Method::Auction {
+        improve(world, robots, bundles, &mut seqs);
+    }
+    let estimate = plan_cost(world, robots, bundles, &seqs).0;
+    for (k, (r, _)) in robots.iter().enumerate() {
+        if let Some(s) = shares.get_mut(r) {
+            *s = seqs[k].clone();
         }
     }
-    let estimate = finish
-        .iter()
-        .zip(&at)
-        .zip(robots)
-        .map(|((f, here), (_, home))| {
-            f + if here == home {
-                0.0
-            } else {
-                DRIVE_FIXED + DRIVE_DETOUR * world.distance(here, home).unwrap_or(0.0) * 100.0
-            }
-        })
-        .fold(0.0, f64::max);
     Assignment {
         shares,
         estimate_s: estimate * SECONDS_PER_UNIT,
+    }
+}
+
+/// Finishing time (units) of a robot that starts at `home`, does `seq` in order and drives
+/// home.
+fn finish_of(world: &World, home: &str, bundles: &[Bundle], seq: &[usize]) -> f64 {
+    let mut here = home.to_string();
+    let mut total = 0.0;
+    for &b in seq {
+        let (c, end) = bundle_cost(world, &here, &bundles[b]);
+        total += c;
+        here = end;
+    }
+    if here != home {
+        total += DRIVE_FIXED + DRIVE_DETOUR * world.distance(&here, home).unwrap_or(0.0) * 100.0;
+    }
+    total
+}
+
+/// The estimated makespan of `seqs` (units) and the objective the local search lowers: the
+/// latest finish, each robot's counted with [`CONTENTION`] for every stand point it shares
+/// with another robot, plus a thousandth of the total (so that of two splits with one makespan
+/// the one with less driving wins).
+fn plan_cost(
+    world: &World,
+    robots: &[(String, String)],
+    bundles: &[Bundle],
+    seqs: &[Vec<usize>],
+) -> (f64, f64) {
+    let visits: Vec<Vec<(i64, i64)>> = seqs
+        .iter()
+        .map(|s| s.iter().flat_map(|&b| stands(world, &bundles[b])).collect())
+        .collect();
+    let (mut makespan, mut objective, mut total) = (0.0f64, 0.0f64, 0.0);
+    for (k, seq) in seqs.iter().enumerate() {
+        let f = finish_of(world, &robots[k].1, bundles, seq);
+        let mut own = visits[k].clone();
+        own.sort_unstable();
+        own.dedup();
+        let shared = own
+            .iter()
+            .filter(|s| {
+                visits
+                    .iter()
+                    .enumerate()
+                    .any(|(j, v)| j != k && v.contains(s))
+            })
+            .count();
+        makespan = makespan.max(f);
+        objective = objective.max(f + CONTENTION * shared as f64);
+        total += f;
+    }
+    (makespan, objective + total * 1e-3)
+}
+
+/// Local search on the auction's split: moves one bundle of the robot that finishes last to
+/// any place in another robot's sequence, or swaps it with one of that robot's bundles,
+/// while that lowers [`plan_cost`]'s objective (the greedy auction gives the last, large
+/// bundles to whoever is free, which can leave one robot with twice the others' work).
+fn improve(
+    world: &World,
+    robots: &[(String, String)],
+    bundles: &[Bundle],
+    seqs: &mut [Vec<usize>],
+) {
+    let mut best = plan_cost(world, robots, bundles, seqs).1;
+    // evaluations at most (a large store: the auction's split, improved as far as this goes)
+    let mut budget: usize = 200_000;
+    while budget > 0 {
+        let mut found: Option<(f64, Vec<Vec<usize>>)> = None;
+        let mut consider = |cand: Vec<Vec<usize>>| {
+            if budget == 0 {
+                return;
+            }
+            budget -= 1;
+            let c = plan_cost(world, robots, bundles, &cand).1;
+            if c < best - 1e-6 && found.as_ref().is_none_or(|f| c < f.0) {
+                found = Some((c, cand));
+            }
+        };
+        for k in 0..seqs.len() {
+            for (i, &b) in seqs[k].iter().enumerate() {
+                for j in (0..seqs.len()).filter(|&j| j != k) {
+                    // move b to every position of robot j
+                    for p in 0..=seqs[j].len() {
+                        let mut cand = seqs.to_vec();
+                        cand[k].remove(i);
+                        cand[j].insert(p, b);
+                        consider(cand);
+                    }
+                    // swap b with each of robot j's bundles
+                    for q in 0..seqs[j].len() {
+                        let mut cand = seqs.to_vec();
+                        cand[k][i] = seqs[j][q];
+                        cand[j][q] = b;
+                        consider(cand);
+                    }
+                }
+                // reorder within the robot
+                for p in 0..seqs[k].len() {
+                    let mut cand = seqs.to_vec();
+                    let x = cand[k].remove(i);
+                    cand[k].insert(p, x);
+                    consider(cand);
+                }
+            }
+        }
+        let Some((c, cand)) = found else { break };
+        best = c;
+        seqs.clone_from_slice(&cand);
     }
 }
 
@@ -286,7 +412,7 @@ mod tests {
             fact("item-at", &["b", "r3"]),
             fact("aligned", &["c"]),
         ];
-        let b = bundles(&g, &loc, &free);
+        let b = bundles(&g, &loc, &free, "buffer");
         assert_eq!(b.len(), 2);
         assert_eq!(b[0].moves.len(), 2);
     }
@@ -298,7 +424,60 @@ mod tests {
             .into();
         let free = BTreeMap::new();
         let g = [fact("item-at", &["a", "r2"]), fact("item-at", &["b", "r1"])];
-        assert_eq!(bundles(&g, &loc, &free).len(), 1);
+        assert_eq!(bundles(&g, &loc, &free, "buffer").len(), 1);
+    }
+
+    #[test]
+    fn restocking_two_rows_from_the_buffer_is_two_bundles() {
+        let loc: BTreeMap<String, String> = [("a", "buf"), ("b", "buf"), ("c", "buf")]
+            .map(|(i, l)| (i.into(), l.into()))
+            .into();
+        let free: BTreeMap<String, usize> = [("r1".to_string(), 2), ("r2".to_string(), 2)].into();
+        let g = [
+            fact("item-at", &["a", "r1"]),
+            fact("item-at", &["b", "r2"]),
+            fact("item-at", &["c", "r1"]),
+        ];
+        let b = bundles(&g, &loc, &free, "buf");
+        assert_eq!(b.len(), 2, "{b:?}");
+        assert!(b.iter().any(|x| x.moves.len() == 2));
+    }
+
+    #[test]
+    fn a_large_bundle_is_left_alone_on_its_robot() {
+        let s = crate::scenario::Scenario::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenarios/fleet_three_robots.yaml"
+        ))
+        .unwrap();
+        let robots: Vec<(String, String)> = s
+            .spec
+            .robots
+            .iter()
+            .map(|r| (r.id.clone(), format!("{}-start", r.id)))
+            .collect();
+        let rows: Vec<String> = s.world.rows.iter().map(|r| r.id.clone()).collect();
+        // one row with eight realignments, then one realignment at each of three other rows,
+        // for two robots: the greedy auction gives each robot a small bundle first and then
+        // the large one to one of them
+        let big = Bundle {
+            goal: vec![],
+            moves: (0..8)
+                .map(|k| (format!("x{k}"), rows[0].clone(), rows[0].clone()))
+                .collect(),
+        };
+        let mut list = vec![big];
+        for r in &rows[1..4] {
+            list.push(Bundle {
+                goal: vec![],
+                moves: vec![("y".into(), r.clone(), r.clone())],
+            });
+        }
+        let a = split(&s.world, &robots[..2], &list, Method::Auction);
+        let with_big = a.shares.values().find(|v| v.contains(&0)).unwrap();
+        assert_eq!(with_big, &vec![0], "{a:?}");
+        let (cost, _) = bundle_cost(&s.world, &robots[0].1, &list[0]);
+        assert!(a.estimate_s < (cost + 1000.0) * SECONDS_PER_UNIT, "{a:?}");
     }
 
     #[test]

@@ -94,6 +94,15 @@ pub enum TrafficReply {
     },
     /// These cells are held by other robots: plan around them and ask again.
     Avoid(Vec<Cell>),
+    /// Another robot waits for a cell this one holds while this one waits for it (a
+    /// deadlock): drive to the nearest cell off `clear` and not in `held` (asking for that
+    /// drive first), then ask again.
+    StepAside {
+        /// Cells to leave free.
+        clear: Vec<Cell>,
+        /// Cells other robots hold.
+        held: Vec<Cell>,
+    },
     /// Do not drive: the robot has lost its lease (fenced off); the navigation fails.
     Stop(String),
 }

@@ -16,6 +16,7 @@ use crate::skills::exec::{FailureKind, Observation};
 use crate::skills::motion::nav::{plan_path, smooth_path, Cell, OccupancyGrid};
 use crate::world::Orientation;
 use nalgebra::{Isometry3, Vector3};
+use std::collections::BTreeMap;
 use std::time::Duration;
 
 /// Joint speed and acceleration for arm moves (rad/s, rad/s²).
@@ -456,9 +457,134 @@ fn negotiate(
                     }
                 }
             }
+            super::TrafficReply::StepAside { clear, held } => {
+                step_aside(c, traffic, &clear, &held)?;
+                avoid.clear();
+            }
             super::TrafficReply::Stop(why) => return Err(why),
         }
     }
+}
+
+/// Where a robot steps aside to: the nearest free cell (breadth first on the known map, the
+/// `held` cells taken as occupied) that is neither in `clear` nor held; the cells from the
+/// robot's own to it, or `None` when there is no such cell (or the robot is already off
+/// `clear`).
+pub fn aside_cells(
+    grid: &OccupancyGrid,
+    from: Cell,
+    clear: &[Cell],
+    held: &[Cell],
+) -> Option<Vec<Cell>> {
+    if !clear.contains(&from) {
+        return None;
+    }
+    let blocked = |c: Cell| {
+        grid.cells
+            .get(c.1 * grid.width + c.0)
+            .copied()
+            .unwrap_or(true)
+            || held.contains(&c)
+    };
+    let mut prev: BTreeMap<Cell, Cell> = BTreeMap::new();
+    let mut queue = std::collections::VecDeque::from([from]);
+    prev.insert(from, from);
+    while let Some(c) = queue.pop_front() {
+        if !clear.contains(&c) {
+            let mut path = vec![c];
+            let mut at = c;
+            while at != from {
+                at = prev[&at];
+                path.push(at);
+            }
+            path.reverse();
+            return Some(path);
+        }
+        let (x, y) = (c.0 as i64, c.1 as i64);
+        for (nx, ny) in [(x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)] {
+            if nx < 0 || ny < 0 || nx as usize >= grid.width || ny as usize >= grid.height {
+                continue;
+            }
+            let n = (nx as usize, ny as usize);
+            if !blocked(n) && !prev.contains_key(&n) {
+                prev.insert(n, c);
+                queue.push_back(n);
+            }
+        }
+    }
+    None
+}
+
+/// A deadlock: drives to a cell off `clear` ([`aside_cells`]) once traffic grants it; with
+/// nowhere to go (or the grant refused), stays and lets the caller ask again.
+fn step_aside(
+    c: &mut StoreCtx,
+    traffic: &mut dyn super::Traffic,
+    clear: &[Cell],
+    held: &[Cell],
+) -> Result<(), String> {
+    let st = c.robot().state().map_err(|e| e.to_string())?;
+    let Some(from) = c.known.cell_of(st.base.x, st.base.y) else {
+        return Ok(());
+    };
+    let Some(cells) = aside_cells(&c.known, from, clear, held) else {
+        tracing::debug!(robot = %c.robot_id, "no cell to step aside to");
+        return Ok(());
+    };
+    let at = match traffic.request(st.time, &cells, ASIDE) {
+        super::TrafficReply::Go { at, items } => {
+            c.place_items(&items);
+            at
+        }
+        super::TrafficReply::Stop(why) => return Err(why),
+        _ => return Ok(()),
+    };
+    tracing::info!(robot = %c.robot_id, to = ?cells.last(), "stepping aside");
+    if at > st.time {
+        c.robot()
+            .wait(std::time::Duration::from_secs_f64(at - st.time))
+            .map_err(|e| e.to_string())?;
+    }
+    let mut prev = (st.base.x, st.base.y);
+    let poses: Vec<BasePose> = cells[1..]
+        .iter()
+        .map(|&k| {
+            let (x, y) = c.known.cell_center(k);
+            let p = BasePose {
+                x,
+                y,
+                theta: (y - prev.1).atan2(x - prev.0),
+            };
+            prev = (x, y);
+            p
+        })
+        .collect();
+    c.robot()
+        .move_j(&STOW, ARM_SPEED, ARM_ACCEL)
+        .map_err(|e| e.to_string())?;
+    settle(c)?;
+    c.robot()
+        .move_base(&poses, BASE_SPEED)
+        .map_err(|e| e.to_string())?;
+    settle(c)
+}
+
+/// The goal name of a step-aside drive (not a location).
+pub const ASIDE: &str = "(aside)";
+
+/// Lets the robot's time pass until it has stopped moving, sampling the trace (60 s of robot
+/// time at most).
+fn settle(c: &mut StoreCtx) -> Result<(), String> {
+    let dt = std::time::Duration::from_millis(50);
+    for _ in 0..1200 {
+        let st = c.robot().state().map_err(|e| e.to_string())?;
+        if !st.moving {
+            return Ok(());
+        }
+        c.robot().wait(dt).map_err(|e| e.to_string())?;
+        c.sample();
+    }
+    Err("stepping aside: the robot did not stop within 60 s".into())
 }
 
 /// The grid cells a base sweeps driving from `from` through `path` (every 5 cm), in order,
@@ -903,4 +1029,33 @@ fn register_skill<K: Skill + Copy + 'static>(
             s: Staged::new(c.clone(), id),
         })
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(text: &str) -> OccupancyGrid {
+        OccupancyGrid::from_chars(text, 0.5).unwrap().0
+    }
+
+    #[test]
+    fn a_robot_steps_aside_off_the_cells_to_clear_around_held_ones() {
+        // a corridor with one niche above (2, 1); the robot at (1, 1) must clear (0..=4, 1)
+        let g = grid("#####\n##.##\n.....\n#####\n");
+        let clear: Vec<Cell> = (0..5).map(|x| (x, 2)).collect();
+        let path = aside_cells(&g, (1, 2), &clear, &[]).unwrap();
+        assert_eq!(path, [(1, 2), (2, 2), (2, 1)]);
+        // the niche held by another robot: nowhere to go
+        assert_eq!(aside_cells(&g, (1, 2), &clear, &[(2, 1)]), None);
+        // already off the cells: nothing to do
+        assert_eq!(aside_cells(&g, (2, 1), &clear, &[]), None);
+        // a held cell on the way is not driven through
+        let open = grid(".....\n.....\n.....\n");
+        let clear: Vec<Cell> = vec![(0, 1), (1, 1), (2, 1)];
+        let p = aside_cells(&open, (1, 1), &clear, &[(1, 0), (1, 2)]).unwrap();
+        assert!(p.iter().all(|c| ![(1, 0), (1, 2)].contains(c)), "{p:?}");
+        assert!(!clear.contains(p.last().unwrap()));
+        assert_eq!(p.len(), 3, "{p:?}");
+    }
 }
