@@ -64,27 +64,33 @@ struct Fleet {
     coordinator: Child,
     agents: Vec<(String, Child)>,
     out: PathBuf,
+    endpoint: String,
+}
+
+/// `shelfbot fleet SCENARIO --listen EP --out OUT`.
+fn coordinator(scenario: &Path, ep: &str, out: &Path) -> Child {
+    Command::new(BIN)
+        .arg("fleet")
+        .arg(scenario)
+        .args([
+            "--listen",
+            ep,
+            "--heartbeat-timeout",
+            "3",
+            "--start-timeout",
+            "120",
+        ])
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap()
 }
 
 impl Fleet {
     fn start(scenario: &Path, ids: &[&str], out: &Path, extra: &[(&str, &str)]) -> Fleet {
         let ep = format!("tcp/127.0.0.1:{}", free_port());
-        let coordinator = Command::new(BIN)
-            .arg("fleet")
-            .arg(scenario)
-            .args([
-                "--listen",
-                &ep,
-                "--heartbeat-timeout",
-                "3",
-                "--start-timeout",
-                "120",
-            ])
-            .arg("--out")
-            .arg(out)
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap();
+        let coordinator = coordinator(scenario, &ep, out);
         let agents = ids
             .iter()
             .map(|id| {
@@ -113,6 +119,7 @@ impl Fleet {
             coordinator,
             agents,
             out: out.to_path_buf(),
+            endpoint: ep,
         }
     }
 
@@ -249,24 +256,11 @@ fn one_and_three() -> (f64, f64) {
     (m1, m3)
 }
 
-/// Ignored: on this 10-anomaly store two robots can each park at the other's goal and wait
-/// for each other (docs/fleet.md, "Not done"); the run then does not end within 400 s (seen
-/// on the merged tree, 2026-12-18). The kill and partition tests below check the trace for
-/// shared cells and rows on a 6-anomaly store instead. Run with `--ignored`.
+/// The acceptance run: a coordinator and three agents (separate processes) complete
+/// a generated store with 10 anomalies, with no cell or row shared at once (checked from the
+/// trace in `one_and_three`), in at most half the makespan of one robot on the same store.
 #[test]
-#[ignore = "stand deadlock between two waiting robots on this store (docs/fleet.md, Not done)"]
-fn three_robots_share_a_store_without_sharing_a_cell_or_a_row() {
-    let _one = serial();
-    let (m1, m3) = one_and_three();
-    assert!(m3 < m1, "3 robots {m3:.1} s vs 1 robot {m1:.1} s");
-}
-
-/// The figure, not met yet (measured 0.63 with round-robin, 0.75 with the auction on
-/// this store: robots wait for each other at shared shelves, docs/fleet.md); run with
-/// `--ignored`.
-#[test]
-#[ignore = "acceptance figure not met: the 3-robot makespan is 0.63x one robot's"]
-fn three_robots_take_at_most_half_the_makespan_of_one() {
+fn three_robots_share_a_store_in_at_most_half_the_makespan_of_one() {
     let _one = serial();
     let (m1, m3) = one_and_three();
     assert!(m3 <= 0.5 * m1, "3 robots {m3:.1} s vs 1 robot {m1:.1} s");
@@ -310,7 +304,7 @@ fn a_partitioned_agent_stops_acting_and_ends_like_a_kill() {
         &three,
         &["bot1", "bot2", "bot3"],
         &out,
-        &[("bot3", "--drop-after-actions 3")],
+        &[("bot3", "--drop-after-actions 3 --rejoin 9")],
     );
     let mut f = f;
     let (_, mut bot3) = f.agents.remove(2);
@@ -337,6 +331,74 @@ fn a_partitioned_agent_stops_acting_and_ends_like_a_kill() {
         .unwrap()
         .iter()
         .any(|x| x["from"] == "bot3"));
+}
+
+#[test]
+fn a_restarted_coordinator_takes_the_run_over_from_the_agents() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let three = store(dir.path(), 6, 3, 5);
+    let out = dir.path().join("restart");
+    let mut f = Fleet::start(&three, &["bot1", "bot2", "bot3"], &out, &[]);
+    let done = |out: &Path| -> usize {
+        ["bot1", "bot2", "bot3"]
+            .iter()
+            .map(|id| actions_done(out, id))
+            .sum()
+    };
+    let t = Instant::now();
+    while done(&out) < 4 && t.elapsed() < Duration::from_secs(300) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let before = done(&out);
+    assert!(before >= 4, "the fleet never got going");
+    // the coordinator dies mid-run; a new one is started on the same endpoint
+    f.coordinator.kill().unwrap();
+    let _ = f.coordinator.wait();
+    assert!(!out.join("report.json").exists());
+    std::thread::sleep(Duration::from_secs(2));
+    f.coordinator = coordinator(&three, &f.endpoint, &out);
+    let (code, r) = f.finish(Duration::from_secs(400));
+    assert_eq!(code, 0, "{}", r["reason"]);
+    assert!(r["expect"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|e| e["ok"] == true));
+    let restart: Vec<&Value> = r["failures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|x| x["kind"] == "coordinator-restart")
+        .collect();
+    assert_eq!(restart.len(), 1, "{:?}", r["failures"]);
+    assert!(
+        restart[0]["detail"]
+            .as_str()
+            .unwrap()
+            .contains("recovered from 3 agents"),
+        "{}",
+        restart[0]["detail"]
+    );
+    let method = r["split"]["method"].as_str().unwrap();
+    assert!(method.contains("after a coordinator restart"), "{method}");
+    // the robots' clocks went on: the run's makespan covers the work before the restart
+    let first_task: Vec<f64> = r["robots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|x| x["actions"].as_array()?.first()?.get("t_start")?.as_f64())
+        .collect();
+    assert!(first_task.iter().any(|&t| t > 1.0), "{first_task:?}");
+    // the new coordinator's tasks are numbered after the first one's (the agents took them)
+    assert!(r["robots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|x| x["actions"].as_array().unwrap().iter())
+        .all(|a| a["task"].as_u64().unwrap() >= 2));
+    let bad = overlaps(&r);
+    assert!(bad.is_empty(), "{bad:#?}");
 }
 
 #[test]

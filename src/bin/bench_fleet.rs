@@ -59,6 +59,7 @@ fn fleet_run(
                 store: "bench".into(),
                 heartbeat_timeout: Duration::from_secs(5),
                 wait: Duration::from_secs(120),
+                rejoin: std::time::Duration::from_secs(60),
                 drop_after_actions: None,
             };
             std::thread::spawn(move || agent::run(&o))

@@ -2,13 +2,17 @@
 //! with the pipeline's execution path ([`crate::pipeline::run_share`]) on its own driver and
 //! journal, asking the coordinator before every drive ([`AgentTraffic`]) and publishing every
 //! action with the items it touched. Without the coordinator's heartbeat for half the
-//! heartbeat timeout it stops acting (fencing): the run is interrupted and the robot stopped.
+//! heartbeat timeout it stops acting (fencing): the run is interrupted and the robot stopped;
+//! it then waits (`--rejoin`) for a coordinator to come back, answering its state query
+//! ([`AgentState`]: clock, pose, the items it moved) so that a restarted coordinator picks the
+//! run up where it was.
 //!
 //! May depend on: fleet, pipeline (run_share, knowledge, the driver spec), scenario, kb,
 //! package, report (the executed-action record), skills (traffic, item snapshots), world.
 
 use super::messages::{
-    AgentEvent, Heartbeat, Keys, Order, ReserveReply, ReserveRequest, TaskMsg, SCHEMA,
+    AgentEvent, AgentState, Heartbeat, Keys, MovedItem, Order, ReserveReply, ReserveRequest,
+    TaskMsg, SCHEMA,
 };
 use super::net::{self, Net, Role};
 use super::FleetError;
@@ -41,6 +45,9 @@ pub struct AgentOptions {
     pub heartbeat_timeout: Duration,
     /// How long to wait for the first task (wall time).
     pub wait: Duration,
+    /// Coordinator silence after the first task after which the agent exits (it waits,
+    /// fenced, for a restarted coordinator until then).
+    pub rejoin: Duration,
     /// Test option: after this many actions, drop every message in and out (a network
     /// partition) without exiting.
     pub drop_after_actions: Option<usize>,
@@ -66,7 +73,8 @@ struct Shared {
     status: Arc<Mutex<Status>>,
     partitioned: Arc<AtomicBool>,
     last_coordinator: Arc<Mutex<Instant>>,
-    interrupt: Interrupt,
+    /// The current task's stop request (a fresh one for every task).
+    interrupt: Arc<Mutex<Interrupt>>,
 }
 
 #[derive(Debug, Clone, Default)]
@@ -75,6 +83,8 @@ struct Status {
     base: [f64; 3],
     task: u32,
     status: String,
+    held: Option<String>,
+    moved: BTreeMap<String, MovedItem>,
 }
 
 impl Shared {
@@ -97,6 +107,29 @@ impl Shared {
     fn cut(&self) -> bool {
         self.partitioned.load(Ordering::Relaxed)
     }
+    fn interrupt(&self) -> Interrupt {
+        self.interrupt
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+    }
+    /// A new stop request for the next task (a fenced task's stays raised).
+    fn fresh_interrupt(&self) {
+        *self.interrupt.lock().unwrap_or_else(|p| p.into_inner()) = Interrupt::default();
+    }
+    fn state(&self, robot: &str) -> AgentState {
+        let s = self.get();
+        AgentState {
+            v: SCHEMA,
+            robot: robot.to_string(),
+            time: s.time,
+            base: s.base,
+            task: s.task,
+            status: s.status,
+            held: s.held,
+            moved: s.moved,
+        }
+    }
 }
 
 /// Runs one agent until the coordinator finishes the run (or it is fenced off).
@@ -111,6 +144,7 @@ impl Shared {
 ///     out: "out/agent-bot1".into(),
 ///     heartbeat_timeout: std::time::Duration::from_secs(3),
 ///     wait: std::time::Duration::from_secs(120),
+///     rejoin: std::time::Duration::from_secs(60),
 ///     drop_after_actions: None,
 /// }).unwrap();
 /// println!("{end:?}");
@@ -125,7 +159,7 @@ pub fn run(opts: &AgentOptions) -> Result<AgentEnd, FleetError> {
         })),
         partitioned: Arc::new(AtomicBool::new(false)),
         last_coordinator: Arc::new(Mutex::new(Instant::now())),
-        interrupt: Interrupt::default(),
+        interrupt: Arc::default(),
     };
     let z = |e: zenoh::Error| FleetError::Zenoh(e.to_string());
     let tasks = net
@@ -138,8 +172,14 @@ pub fn run(opts: &AgentOptions) -> Result<AgentEnd, FleetError> {
         .declare_subscriber(keys.coordinator())
         .wait()
         .map_err(z)?;
+    let states = net
+        .session
+        .declare_queryable(keys.state(&opts.id))
+        .wait()
+        .map_err(z)?;
     let stop = Arc::new(AtomicBool::new(false));
     listen_coordinator(beats, shared.clone(), stop.clone());
+    answer_state(states, opts.id.clone(), shared.clone(), stop.clone());
     beat_thread(&net, &keys, opts, shared.clone(), stop.clone());
     let end = serve(&net, &keys, opts, &shared, &tasks);
     stop.store(true, Ordering::Relaxed);
@@ -183,6 +223,29 @@ fn listen_coordinator(
     });
 }
 
+/// Answers a coordinator's state query (unless partitioned).
+fn answer_state(
+    states: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
+    robot: String,
+    shared: Shared,
+    stop: Arc<AtomicBool>,
+) {
+    std::thread::spawn(move || {
+        while !stop.load(Ordering::Relaxed) {
+            let Ok(Some(q)) = states.recv_timeout(Duration::from_millis(100)) else {
+                continue;
+            };
+            if shared.cut() {
+                continue;
+            }
+            let body = super::messages::encode(&shared.state(&robot));
+            if let Err(e) = q.reply(q.key_expr().clone(), body).wait() {
+                tracing::warn!(error = %e, "state reply failed");
+            }
+        }
+    });
+}
+
 /// Beats every tenth of the timeout; fences the robot off when the coordinator is silent.
 fn beat_thread(net: &Net, keys: &Keys, opts: &AgentOptions, shared: Shared, stop: Arc<AtomicBool>) {
     let (net, key, robot) = (net.clone(), keys.heartbeat(&opts.id), opts.id.clone());
@@ -193,7 +256,7 @@ fn beat_thread(net: &Net, keys: &Keys, opts: &AgentOptions, shared: Shared, stop
         while !stop.load(Ordering::Relaxed) {
             let s = shared.get();
             if s.status == "busy" && shared.silence() > timeout / 2 {
-                shared.interrupt.raise(&format!(
+                shared.interrupt().raise(&format!(
                     "fenced: no coordinator heartbeat for {:.1} s",
                     shared.silence().as_secs_f64()
                 ));
@@ -238,6 +301,7 @@ fn serve(
             match net.read::<Order>(&key, &sample.payload().to_bytes()) {
                 Some(Order::Task(t)) if t.task > last_task => {
                     last_task = t.task;
+                    shared.fresh_interrupt();
                     shared.set(|s| {
                         s.task = t.task;
                         s.status = "busy".into();
@@ -255,10 +319,11 @@ fn serve(
                 _ => {}
             }
         }
-        let waited = if last_task == 0 {
+        // before the first task: --wait; after: --rejoin (a coordinator may restart)
+        let waited = if last_task == 0 && shared.get().task == 0 {
             opts.wait
         } else {
-            opts.heartbeat_timeout * 3
+            opts.rejoin
         };
         if shared.silence() > waited && started.elapsed() > waited {
             let why = format!(
@@ -354,12 +419,13 @@ fn run_task(
     let options = RunOptions {
         driver: opts.driver.clone(),
         journal: Some(opts.out.join(format!("journal-{}.jsonl", t.task))),
-        interrupt: shared.interrupt.clone(),
+        interrupt: shared.interrupt(),
         ..RunOptions::default()
     };
     let traffic = AgentTraffic {
         net: net.clone(),
         key: keys.reserve(&opts.id),
+        event_key: keys.event(&opts.id),
         robot: opts.id.clone(),
         offset,
         rows: sc.world.rows.iter().map(|r| r.id.clone()).collect(),
@@ -451,6 +517,20 @@ impl Reporter<'_> {
                     .filter(|(i, _)| named.contains(&i.as_str()))
                     .map(|(i, v)| (i.clone(), v.clone()))
                     .collect();
+                self.shared.set(|st| {
+                    st.held = s.held.clone();
+                    for (i, snap) in &items {
+                        if snap.bottom.is_some() && s.held.as_deref() != Some(i.as_str()) {
+                            st.moved.insert(
+                                i.clone(),
+                                MovedItem {
+                                    time,
+                                    at: snap.clone(),
+                                },
+                            );
+                        }
+                    }
+                });
                 let event = AgentEvent::Executed {
                     v: SCHEMA,
                     robot: self.opts.id.clone(),
@@ -484,6 +564,7 @@ const DEADLOCK: Duration = Duration::from_secs(30);
 struct AgentTraffic {
     net: Net,
     key: String,
+    event_key: String,
     robot: String,
     offset: f64,
     rows: Vec<String>,
@@ -493,6 +574,10 @@ struct AgentTraffic {
 }
 
 impl Traffic for AgentTraffic {
+    fn passed(&mut self, now: f64, cells: &[(usize, usize)]) {
+        self.send_passed(now, cells);
+    }
+
     fn request(&mut self, now: f64, cells: &[(usize, usize)], goal: &str) -> TrafficReply {
         let req = ReserveRequest {
             v: SCHEMA,
@@ -511,7 +596,7 @@ impl Traffic for AgentTraffic {
             if self.shared.cut() {
                 return TrafficReply::Stop("partitioned: no traffic in or out".into());
             }
-            if let Some(why) = self.shared.interrupt.reason() {
+            if let Some(why) = self.shared.interrupt().reason() {
                 return TrafficReply::Stop(why);
             }
             let reply: Option<ReserveReply> = self.net.ask(&self.key, &req, Duration::from_secs(2));
@@ -538,6 +623,19 @@ impl Traffic for AgentTraffic {
 }
 
 impl AgentTraffic {
+    fn send_passed(&mut self, now: f64, cells: &[(usize, usize)]) {
+        if self.shared.cut() {
+            return;
+        }
+        let e = AgentEvent::Passed {
+            v: SCHEMA,
+            robot: self.robot.clone(),
+            time: self.offset + now,
+            cells: cells.to_vec(),
+        };
+        self.net.put(&self.event_key, &e);
+    }
+
     /// Plans around `cells`; asked again for the same cells, waits a little first, and gives
     /// up after [`DEADLOCK`].
     fn avoid(&mut self, cells: Vec<(usize, usize)>) -> TrafficReply {

@@ -55,6 +55,10 @@ pub struct AgentArgs {
     /// Seconds to wait for the first task.
     #[arg(long, default_value_t = 120.0)]
     pub wait: f64,
+    /// Seconds of coordinator silence, once the run has started, after which the agent gives
+    /// up and exits (3); until then it stands fenced, waiting for a restarted coordinator.
+    #[arg(long, default_value_t = 60.0)]
+    pub rejoin: f64,
     /// Test option: after N actions drop every message in and out (a network partition),
     /// without exiting.
     #[arg(long, value_name = "N")]
@@ -127,6 +131,7 @@ pub fn agent(a: &AgentArgs) -> anyhow::Result<u8> {
             .unwrap_or_else(|| PathBuf::from(format!("out/agent-{}", a.id))),
         heartbeat_timeout: seconds("heartbeat-timeout", a.heartbeat_timeout)?,
         wait: seconds("wait", a.wait)?,
+        rejoin: seconds("rejoin", a.rejoin)?,
         drop_after_actions: a.drop_after_actions,
     })?;
     match end {

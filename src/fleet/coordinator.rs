@@ -8,8 +8,8 @@
 //! snapshots), world, report, signals.
 
 use super::messages::{
-    AgentEvent, CoordinatorBeat, FactMsg, Heartbeat, ItemsMsg, Keys, Order, ReserveReply,
-    ReserveRequest, TaskMsg, SCHEMA,
+    AgentEvent, AgentState, CoordinatorBeat, FactMsg, Heartbeat, ItemsMsg, Keys, Order,
+    ReserveReply, ReserveRequest, TaskMsg, SCHEMA,
 };
 use super::net::{self, Net, Role};
 use super::report::{self, FleetFailure, FleetReport, MessageStats, Reassignment, RobotTimeline};
@@ -64,8 +64,7 @@ struct Robot {
     pending_since: Option<Instant>,
     /// Its last drive request was refused for cells or a row another robot holds.
     blocked: bool,
-    /// The robots holding the cells its last refused request wanted, and those cells.
-    waits_on: Vec<String>,
+    /// The cells its last refused drive request wanted (empty once a drive is granted).
     wanted: Vec<Cell>,
     /// It must step aside off these cells at its next request (a deadlock), and how often
     /// it has been told so.
@@ -121,8 +120,23 @@ pub fn run(opts: &CoordinatorOptions) -> Result<FleetReport, FleetError> {
     // listen first: agents can connect while perception runs
     let net = net::open(Role::Router, &opts.listen)?;
     let prepared = prepare(&scenario, opts.method)?;
+    // agents that worked under an earlier coordinator of this store say where the run is
+    let ids: Vec<String> = scenario
+        .spec
+        .all_robots()
+        .iter()
+        .map(|r| r.id.clone())
+        .collect();
+    let states = agent_states(&net, &Keys::new(&opts.store), &ids);
     let mut c = Coordinator::new(scenario, yaml, net, opts, prepared.retract);
-    let report = c.run_loop(prepared.shares, prepared.split, prepared.corrections)?;
+    let (shares, split) = if states.iter().any(|s| s.task > 0) {
+        c.adopt(&states);
+        let all: Vec<GoalFact> = prepared.shares.values().flatten().cloned().collect();
+        c.split_left(&all)
+    } else {
+        (prepared.shares, prepared.split)
+    };
+    let report = c.run_loop(shares, split, prepared.corrections)?;
     write_report(&opts.out, &report)?;
     Ok(report)
 }
@@ -198,6 +212,38 @@ fn prepare(scenario: &Scenario, method: Method) -> Result<Prepared, FleetError> 
     })
 }
 
+/// How long one query for the agents' states waits for answers.
+const STATE_WAIT: Duration = Duration::from_millis(1000);
+/// How long a coordinator that finds a run under way waits for every robot's agent to
+/// answer (agents reconnect to a restarted router one by one).
+const RECOVERY_WAIT: Duration = Duration::from_secs(15);
+
+/// The states of the agents connected now. When one of them has worked under an earlier
+/// coordinator (a restart), asks again until every robot in `ids` has answered or
+/// [`RECOVERY_WAIT`] has passed; a fresh run costs one query.
+fn agent_states(net: &Net, keys: &Keys, ids: &[String]) -> Vec<AgentState> {
+    let key = keys.every_robot("state");
+    let started = Instant::now();
+    let mut out: Vec<AgentState> = Vec::new();
+    loop {
+        if let Ok(replies) = net.session.get(&key).timeout(STATE_WAIT).wait() {
+            while let Ok(reply) = replies.recv() {
+                let Ok(sample) = reply.result() else { continue };
+                if let Some(st) = net.read::<AgentState>(&key, &sample.payload().to_bytes()) {
+                    if ids.contains(&st.robot) && !out.iter().any(|o| o.robot == st.robot) {
+                        out.push(st);
+                    }
+                }
+            }
+        }
+        let restart = out.iter().any(|s| s.task > 0);
+        if !restart || out.len() == ids.len() || started.elapsed() > RECOVERY_WAIT {
+            return out;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
 fn fact_text(g: &GoalFact) -> String {
     format!("({} {})", g.0, g.1.join(" "))
 }
@@ -212,12 +258,13 @@ fn write_report(out: &std::path::Path, report: &FleetReport) -> Result<(), Fleet
     std::fs::write(out.join("report.json"), text).map_err(io)
 }
 
-/// Bundles of `goal` for the robots in `robots` (for reassignment).
+/// Bundles of `goal` for the robots in `robots` (for reassignment), and the estimated
+/// makespan of the split (robot seconds).
 fn resplit(
     c: &Coordinator,
     goal: &[GoalFact],
     robots: &[String],
-) -> BTreeMap<String, Vec<GoalFact>> {
+) -> (BTreeMap<String, Vec<GoalFact>>, f64) {
     let location: BTreeMap<String, String> = c
         .items
         .iter()
@@ -234,7 +281,8 @@ fn resplit(
         .map(|r| (r.clone(), format!("{r}-start")))
         .collect();
     let a = split::split(&c.scenario.world, &list, &bundles, c.opts.method);
-    a.shares
+    let shares = a
+        .shares
         .into_iter()
         .map(|(r, idx)| {
             (
@@ -242,7 +290,8 @@ fn resplit(
                 idx.iter().flat_map(|&i| bundles[i].goal.clone()).collect(),
             )
         })
-        .collect()
+        .collect();
+    (shares, a.estimate_s)
 }
 
 impl Coordinator {
@@ -425,6 +474,14 @@ impl Coordinator {
         if r.last_beat.is_none() {
             tracing::info!(robot = %b.robot, "agent joined");
         }
+        if b.task > r.task && r.order.is_none() {
+            // it worked under an earlier coordinator (this one restarted)
+            let id = b.robot.clone();
+            self.adopt_late(&id);
+        }
+        let Some(r) = self.robots.get_mut(&b.robot) else {
+            return;
+        };
         r.last_beat = Some(Instant::now());
         r.time = r.time.max(b.time);
         r.base = b.base;
@@ -483,6 +540,13 @@ impl Coordinator {
                             items: moved,
                         },
                     );
+                }
+            }
+            AgentEvent::Passed {
+                robot, time, cells, ..
+            } => {
+                if self.robots.get(&robot).is_some_and(|r| !r.dead) {
+                    self.table.passed(&robot, time, &cells);
                 }
             }
             AgentEvent::Done {
@@ -575,7 +639,7 @@ impl Coordinator {
             tracing::warn!(from, "no robot left to take the goals over");
             return;
         }
-        for (to, g) in resplit(self, goals, &alive) {
+        for (to, g) in resplit(self, goals, &alive).0 {
             if g.is_empty() {
                 continue;
             }
@@ -583,6 +647,147 @@ impl Coordinator {
             if let Some(r) = self.robots.get_mut(&to) {
                 r.queue.push_back((g, from.to_string()));
             }
+        }
+    }
+}
+
+impl Coordinator {
+    /// Takes the run over from the agents' states (this coordinator was restarted): each
+    /// robot's clock, pose and last task number, and where every item an agent moved last
+    /// came to rest (the latest put-down wins). An item in a gripper counts where it last
+    /// rested, as for a robot that died (the interrupted task's mock is gone). The report
+    /// names the restart and what was recovered.
+    fn adopt(&mut self, states: &[AgentState]) {
+        let mut latest: BTreeMap<String, (f64, String, ItemSnapshot)> = BTreeMap::new();
+        for st in states {
+            for (i, m) in &st.moved {
+                if latest.get(i).is_none_or(|l| m.time > l.0) {
+                    latest.insert(i.clone(), (m.time, st.robot.clone(), m.at.clone()));
+                }
+            }
+        }
+        let moved = latest.len();
+        for (i, (_, who, at)) in latest {
+            self.items.insert(i.clone(), at.clone());
+            self.rest.insert(i.clone(), at);
+            self.moved_by.insert(i, who);
+        }
+        let mut who = Vec::new();
+        for st in states {
+            if self.robots.contains_key(&st.robot) {
+                self.relocate(st);
+                who.push(format!(
+                    "{} (task {}, robot time {:.1} s, at ({:.2}, {:.2}){})",
+                    st.robot,
+                    st.task,
+                    st.time,
+                    st.base[0],
+                    st.base[1],
+                    st.held
+                        .as_ref()
+                        .map(|h| format!(", held {h}"))
+                        .unwrap_or_default()
+                ));
+            }
+        }
+        let time = states.iter().map(|s| s.time).fold(0.0, f64::max);
+        let detail = format!(
+            "coordinator restarted: recovered from {} agents: {}; {moved} items moved before the restart",
+            who.len(),
+            who.join("; ")
+        );
+        tracing::warn!(%detail, "run recovered");
+        self.failures.push(FleetFailure {
+            robot: "coordinator".into(),
+            kind: "coordinator-restart".into(),
+            time,
+            detail,
+        });
+    }
+
+    /// One robot's state taken over: its clock, pose and task counter (its next task is
+    /// numbered after its last); it stands in its cell from its time on.
+    fn relocate(&mut self, st: &AgentState) {
+        let res = self.scenario.world.resolution;
+        let Some(r) = self.robots.get_mut(&st.robot) else {
+            return;
+        };
+        r.time = r.time.max(st.time);
+        r.base = st.base;
+        r.task = r.task.max(st.task);
+        r.done = true;
+        r.acked = true;
+        let cell = ((st.base[0] / res) as usize, (st.base[1] / res) as usize);
+        let t = r.time;
+        self.table.drop_robot(&st.robot, t, None);
+        self.table.place(&st.robot, cell, t);
+    }
+
+    /// The goals of `all` the store does not satisfy now, split among every robot.
+    fn split_left(
+        &mut self,
+        all: &[GoalFact],
+    ) -> (BTreeMap<String, Vec<GoalFact>>, report::SplitRecord) {
+        let left: Vec<GoalFact> = all.iter().filter(|g| !self.satisfied(g)).cloned().collect();
+        let ids: Vec<String> = self.robots.keys().cloned().collect();
+        let (shares, estimate_s) = resplit(self, &left, &ids);
+        let split = report::SplitRecord {
+            method: format!(
+                "{} (after a coordinator restart: {} of {} goals left)",
+                match self.opts.method {
+                    Method::Auction => "auction",
+                    Method::RoundRobin => "round-robin",
+                },
+                left.len(),
+                all.len()
+            ),
+            estimate_s,
+            shares: shares
+                .iter()
+                .map(|(r, g)| (r.clone(), g.iter().map(fact_text).collect()))
+                .collect(),
+        };
+        (shares, split)
+    }
+
+    /// An agent that worked under an earlier coordinator and joined after this one started:
+    /// its state is asked for and taken over (its next task is numbered after its last).
+    fn adopt_late(&mut self, robot: &str) {
+        let st: Option<AgentState> = self.net.ask(
+            &self.keys.state(robot),
+            &serde_json::Value::Null,
+            Duration::from_secs(1),
+        );
+        let Some(st) = st else { return };
+        for (i, m) in &st.moved {
+            if !self.moved_by.contains_key(i) {
+                self.items.insert(i.clone(), m.at.clone());
+                self.rest.insert(i.clone(), m.at.clone());
+                self.moved_by.insert(i.clone(), st.robot.clone());
+            }
+        }
+        tracing::warn!(
+            robot,
+            task = st.task,
+            "agent of an earlier coordinator taken over"
+        );
+        self.relocate(&st);
+        let note = format!(
+            "{} joined late (task {}, robot time {:.1} s)",
+            st.robot, st.task, st.time
+        );
+        match self
+            .failures
+            .iter_mut()
+            .find(|f| f.kind == "coordinator-restart")
+        {
+            Some(f) => f.detail = format!("{}; {note}", f.detail),
+            None => self.failures.push(FleetFailure {
+                robot: "coordinator".into(),
+                kind: "coordinator-restart".into(),
+                time: st.time,
+                detail: format!("coordinator restarted: {note}"),
+            }),
         }
     }
 }
@@ -777,7 +982,7 @@ impl Coordinator {
         r.time = r.time.max(req.time);
         r.last_beat = Some(Instant::now());
         if let Some(clear) = r.yield_for.take() {
-            r.waits_on.clear();
+            r.wanted.clear();
             tracing::info!(robot = %req.robot, ?clear, "deadlock: step aside");
             return ReserveReply::StepAside {
                 v: SCHEMA,
@@ -827,7 +1032,7 @@ impl Coordinator {
                 if let Some(r) = self.robots.get_mut(&req.robot) {
                     r.pending_since = None;
                     r.time = r.time.max(at);
-                    r.waits_on.clear();
+                    r.wanted.clear();
                 }
                 ReserveReply::Go {
                     v: SCHEMA,
@@ -841,13 +1046,7 @@ impl Coordinator {
             }
             Grant::Held(cells) => {
                 tracing::debug!(robot = %req.robot, ?cells, "cells held: avoid");
-                let holders: Vec<String> = cells
-                    .iter()
-                    .filter_map(|&c| self.table.holder(&Resource::Cell(c)))
-                    .map(String::from)
-                    .collect();
                 if let Some(r) = self.robots.get_mut(&req.robot) {
-                    r.waits_on = holders;
                     r.wanted = req.cells.clone();
                 }
                 self.break_deadlock(&req.robot);
@@ -864,6 +1063,14 @@ impl Coordinator {
         let Some(cycle) = self.wait_cycle(robot) else {
             return;
         };
+        // one step-aside at a time: a second one, ordered before the first is done, would
+        // send both robots off
+        if cycle
+            .iter()
+            .any(|m| self.robots.get(m).is_some_and(|r| r.yield_for.is_some()))
+        {
+            return;
+        }
         // cycle[k] waits on cycle[k + 1]
         let n = cycle.len();
         let pick = (0..n)
@@ -889,11 +1096,23 @@ impl Coordinator {
 
     /// A cycle of live robots, each waiting for a cell the next holds, through `robot`.
     fn wait_cycle(&self, robot: &str) -> Option<Vec<String>> {
+        // a robot waits for those that hold a cell it wanted, as the table is now
         let waits: BTreeMap<String, Vec<String>> = self
             .robots
             .values()
             .filter(|r| !r.dead)
-            .map(|r| (r.id.clone(), r.waits_on.clone()))
+            .map(|r| {
+                let mut on: Vec<String> = r
+                    .wanted
+                    .iter()
+                    .filter_map(|&c| self.table.holder(&Resource::Cell(c)))
+                    .filter(|h| *h != r.id)
+                    .map(String::from)
+                    .collect();
+                on.sort();
+                on.dedup();
+                (r.id.clone(), on)
+            })
             .collect();
         super::reserve::wait_cycle(&waits, robot)
     }

@@ -59,6 +59,10 @@ impl Keys {
     pub fn items(&self) -> String {
         format!("{}/items", self.prefix)
     }
+    /// An agent's state, asked by a coordinator that (re)starts ([`AgentState`], a query).
+    pub fn state(&self, robot: &str) -> String {
+        format!("{}/robot/{robot}/state", self.prefix)
+    }
     /// Every robot's key of one kind: `shelfbot/<store>/robot/*/<kind>`.
     pub fn every_robot(&self, kind: &str) -> String {
         format!("{}/robot/*/{kind}", self.prefix)
@@ -67,6 +71,37 @@ impl Keys {
     pub fn every_reserve(&self) -> String {
         format!("{}/reserve/*", self.prefix)
     }
+}
+
+/// Where an item a robot moved last came to rest, at which robot time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MovedItem {
+    /// Robot time it was put down (s).
+    pub time: f64,
+    /// Where it rests.
+    pub at: ItemSnapshot,
+}
+
+/// What an agent knows of its robot and of the items it moved, over every task of the run:
+/// the answer to a (re)started coordinator's query `shelfbot/<store>/robot/<id>/state`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgentState {
+    /// Schema version.
+    pub v: u32,
+    /// Robot id.
+    pub robot: String,
+    /// The robot's clock (s, robot time over all its tasks).
+    pub time: f64,
+    /// Base pose `[x, y, theta]`.
+    pub base: [f64; 3],
+    /// The last task it was given (0: none).
+    pub task: u32,
+    /// `idle` or `busy`.
+    pub status: String,
+    /// The item in its gripper.
+    pub held: Option<String>,
+    /// Every item it moved, where it last put it down.
+    pub moved: BTreeMap<String, MovedItem>,
 }
 
 /// An agent is alive: sent every heartbeat period.
@@ -168,6 +203,18 @@ pub enum AgentEvent {
         held: Option<String>,
         /// Base pose.
         base: [f64; 3],
+    },
+    /// On a drive, the base has left these cells for good (robot time `time`): the
+    /// coordinator frees them then, before the drive ends.
+    Passed {
+        /// Schema version.
+        v: u32,
+        /// Robot id.
+        robot: String,
+        /// Robot time (s).
+        time: f64,
+        /// The cells left behind.
+        cells: Vec<Cell>,
     },
     /// A task ended.
     Done {

@@ -184,6 +184,39 @@ impl Reservations {
         self.open.insert(robot.to_string(), self.leases.len() - 1);
     }
 
+    /// `robot`, driving, has left `cells` for good at robot time `t`: they are free from
+    /// then (cells it does not hold are ignored). Its open lease is closed at `t` and a new
+    /// one holds what it still has.
+    pub fn passed(&mut self, robot: &str, t: f64, cells: &[Cell]) {
+        let mut freed = false;
+        for &c in cells {
+            if let Some(slot) = self.slots.get_mut(&Resource::Cell(c)) {
+                if slot.holder.as_deref() == Some(robot) {
+                    slot.holder = None;
+                    slot.free_from = slot.free_from.max(t);
+                    freed = true;
+                }
+            }
+        }
+        let Some(&i) = self.open.get(robot).filter(|_| freed) else {
+            return;
+        };
+        let old = self.leases[i].clone();
+        self.leases[i].t_end = Some(t.max(old.t_start));
+        self.leases.push(Lease {
+            robot: robot.to_string(),
+            t_start: t.max(old.t_start),
+            t_end: None,
+            cells: old
+                .cells
+                .into_iter()
+                .filter(|c| !cells.contains(c))
+                .collect(),
+            row: old.row,
+        });
+        self.open.insert(robot.to_string(), self.leases.len() - 1);
+    }
+
     /// `robot` stands still in `here` at `t` and asks to drive to `row` (if any): it keeps
     /// `here` (and `row`, when it is the row it stands at) and frees the rest then. A no-op
     /// when it holds nothing else (a robot polls while it waits).
@@ -318,6 +351,29 @@ mod tests {
             Grant::Held(vec![(3, 0)])
         );
         assert_eq!(r.leases.len(), n);
+    }
+
+    #[test]
+    fn cells_left_behind_on_a_drive_are_free_from_then() {
+        let mut r = Reservations::default();
+        r.place("a", (0, 0), 0.0);
+        assert_eq!(
+            r.request("a", 1.0, &[(0, 0), (1, 0), (2, 0), (3, 0)], None),
+            Grant::Go(1.0)
+        );
+        r.passed("a", 2.5, &[(0, 0), (1, 0), (7, 7)]);
+        assert_eq!(r.holder(&Resource::Cell((0, 0))), None);
+        assert_eq!(r.holder(&Resource::Cell((2, 0))), Some("a"));
+        // b may cross (1, 0) from a's 2.5 s on, not (2, 0)
+        assert_eq!(r.request("b", 1.0, &[(1, 1), (1, 0)], None), Grant::Go(2.5));
+        assert_eq!(
+            r.request("b", 3.0, &[(1, 0), (2, 0)], None),
+            Grant::Held(vec![(2, 0)])
+        );
+        let open: Vec<&Lease> = r.leases.iter().filter(|l| l.robot == "a").collect();
+        assert_eq!(open.len(), 3);
+        assert_eq!(open[1].t_end, Some(2.5));
+        assert_eq!(open[2].cells, [(2, 0), (3, 0)]);
     }
 
     #[test]

@@ -79,6 +79,10 @@ pub struct StoreCtx {
     nav_goal: Option<String>,
     /// Traffic control among a fleet's robots (`None`: drive at once).
     traffic: Option<Box<dyn Traffic>>,
+    /// The granted drive under way: the cell under the base every 5 cm along it, and how far
+    /// along it the base is (for [`Traffic::passed`]).
+    drive: Vec<Cell>,
+    drive_at: usize,
 }
 
 /// What a fleet's traffic control answers a robot that asks to drive ([`Traffic::request`]).
@@ -114,6 +118,11 @@ pub trait Traffic {
     /// Asks to drive through `cells` (the cells the base sweeps, the one it stands in
     /// first) to the stand point of `goal`, from robot time `now`; blocks until answered.
     fn request(&mut self, now: f64, cells: &[Cell], goal: &str) -> TrafficReply;
+    /// On a granted drive, the base has left `cells` for good at robot time `now` (they may
+    /// be given to others from then on). Without a fleet: nothing.
+    fn passed(&mut self, now: f64, cells: &[Cell]) {
+        let _ = (now, cells);
+    }
 }
 
 /// Seconds between trace samples.
@@ -150,6 +159,8 @@ impl StoreCtx {
             last_time: 0.0,
             scanner: None,
             traffic: None,
+            drive: Vec::new(),
+            drive_at: 0,
         }
     }
 
@@ -304,6 +315,46 @@ impl StoreCtx {
         let w = self.known.width;
         if let Some(v) = self.known.cells.get_mut(c.1 * w + c.0) {
             *v = true;
+        }
+    }
+
+    /// A drive was granted along `samples` (the cell under the base every 5 cm).
+    pub(crate) fn drive_granted(&mut self, samples: Vec<Cell>) {
+        self.drive = samples;
+        self.drive_at = 0;
+    }
+
+    /// Tells traffic control which cells of the granted drive the base has left for good
+    /// (those behind it that the rest of the drive does not enter again).
+    fn progress(&mut self) {
+        if self.drive.is_empty() || self.traffic.is_none() {
+            return;
+        }
+        let Ok(st) = self.robot().state() else { return };
+        let Some(here) = self.known.cell_of(st.base.x, st.base.y) else {
+            return;
+        };
+        let Some(k) = (self.drive_at..self.drive.len()).find(|&k| self.drive[k] == here) else {
+            return;
+        };
+        if k == self.drive_at {
+            return;
+        }
+        let ahead = &self.drive[k..];
+        let mut left: Vec<Cell> = Vec::new();
+        for &c in &self.drive[self.drive_at..k] {
+            if !ahead.contains(&c) && !left.contains(&c) {
+                left.push(c);
+            }
+        }
+        self.drive_at = k;
+        if k + 1 >= self.drive.len() {
+            self.drive.clear();
+        }
+        if !left.is_empty() {
+            if let Some(t) = self.traffic.as_mut() {
+                t.passed(st.time, &left);
+            }
         }
     }
 
@@ -539,7 +590,10 @@ impl SkillSet for StoreSkills {
                 format!("robot link: {e}"),
                 Observation::default(),
             ),
-            Ok(()) => c.sample(),
+            Ok(()) => {
+                c.sample();
+                c.progress();
+            }
         }
         r
     }

@@ -443,6 +443,8 @@ fn negotiate(
         match traffic.request(st.time, &cells, goal) {
             super::TrafficReply::Go { at, items } => {
                 c.place_items(&items);
+                let samples = swept_samples(&c.known, (st.base.x, st.base.y), &path);
+                c.drive_granted(samples);
                 if at > st.time {
                     c.robot()
                         .wait(std::time::Duration::from_secs_f64(at - st.time))
@@ -591,9 +593,21 @@ fn settle(c: &mut StoreCtx) -> Result<(), String> {
 /// each once.
 pub fn swept_cells(grid: &OccupancyGrid, from: (f64, f64), path: &[BasePose]) -> Vec<Cell> {
     let mut out: Vec<Cell> = Vec::new();
+    for c in swept_samples(grid, from, path) {
+        if !out.contains(&c) {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// The cell under the base every 5 cm from `from` along `path`, a cell repeated only when
+/// the base comes back to it.
+pub fn swept_samples(grid: &OccupancyGrid, from: (f64, f64), path: &[BasePose]) -> Vec<Cell> {
+    let mut out: Vec<Cell> = Vec::new();
     let mut push = |x: f64, y: f64| {
         if let Some(cell) = grid.cell_of(x, y) {
-            if !out.contains(&cell) {
+            if out.last() != Some(&cell) {
                 out.push(cell);
             }
         }
