@@ -3,10 +3,12 @@
 //! `shelfbot fleet SCENARIO --listen EP` is the coordinator: it runs perception and builds the
 //! knowledge base through the pipeline ([`crate::pipeline::perception_stage`],
 //! [`crate::pipeline::knowledge_stage`]), bundles the goals and gives them out (a
-//! sequential auction by default, or round-robin: [`split`]), grants the drives (cells and rows, in robot time: [`reserve`]), tracks
-//! where the items are, notices a dead or cut-off agent by its heartbeat and gives its
-//! unfinished goals to the others, and writes one report ([`report::FleetReport`],
-//! `DIR/report.json`). `shelfbot agent --id R --connect EP` drives one robot: it plans and
+//! sequential auction improved by local search by default, or round-robin: [`split`]), grants
+//! the drives (cells and rows, in robot time: [`reserve`]; a wait-for cycle is broken by
+//! telling one robot to step aside), tracks where the items are, notices a dead or cut-off
+//! agent by its heartbeat and gives its unfinished goals to the others, takes a run under way
+//! over from the agents' states when it is restarted, and writes one report
+//! ([`report::FleetReport`], `DIR/report.json`). `shelfbot agent --id R --connect EP` drives one robot: it plans and
 //! carries out each share with the pipeline's one execution path
 //! ([`crate::pipeline::run_share`]) on its own driver, with its own journal, asking the
 //! coordinator before every drive ([`crate::skills::store::Traffic`]).

@@ -336,9 +336,11 @@ fn improve(
 }
 
 /// What a bundle costs a robot for every stand point it shares with another robot's
-/// bundles (units, 8 s): two robots working at one shelf wait for each other (measured on the
-/// 10-anomaly store: 400 gave the best makespan; 1000 loads one robot with every shared shelf).
-pub const CONTENTION: f64 = 400.0;
+/// bundles (units, 20 s): two robots working at one shelf wait for each other. Measured on
+/// seven generated 10-anomaly stores with 3 robots (docs/benchmarks.md, Fleet, second
+/// session): 400 gave makespans of 0.36-0.51x one robot's, 1000 gave 0.32-0.46x, 2000 about
+/// the same as 1000.
+pub const CONTENTION: f64 = 1000.0;
 
 /// The stand points a bundle visits (rows of one shelf share one), as grid-free keys.
 fn stands(world: &World, b: &Bundle) -> Vec<(i64, i64)> {
@@ -457,6 +459,14 @@ mod tests {
             .map(|r| (r.id.clone(), format!("{}-start", r.id)))
             .collect();
         let rows: Vec<String> = s.world.rows.iter().map(|r| r.id.clone()).collect();
+        let stand = |r: &str| s.world.locations[r].stand;
+        // the small bundles at other shelves than the large one (no shared stand point)
+        let others: Vec<String> = rows[1..]
+            .iter()
+            .filter(|r| stand(r) != stand(&rows[0]))
+            .cloned()
+            .collect();
+        assert!(others.len() >= 3, "{rows:?}");
         // one row with eight realignments, then one realignment at each of three other rows,
         // for two robots: the greedy auction gives each robot a small bundle first and then
         // the large one to one of them
@@ -467,7 +477,7 @@ mod tests {
                 .collect(),
         };
         let mut list = vec![big];
-        for r in &rows[1..4] {
+        for r in &others[..3] {
             list.push(Bundle {
                 goal: vec![],
                 moves: vec![("y".into(), r.clone(), r.clone())],
