@@ -394,6 +394,39 @@ mod tests {
             success: true,
         };
         assert_eq!(decode::<Order>(&encode(&o)).unwrap(), o);
+        let p = AgentEvent::Passed {
+            v: SCHEMA,
+            robot: "bot1".into(),
+            time: 3.5,
+            cells: vec![(3, 7), (4, 7)],
+        };
+        assert_eq!(decode::<AgentEvent>(&encode(&p)).unwrap(), p);
+        let a = ReserveReply::StepAside {
+            v: SCHEMA,
+            clear: vec![(5, 7)],
+            held: vec![(8, 7)],
+        };
+        let text = String::from_utf8(encode(&a)).unwrap();
+        assert!(text.contains("\"kind\":\"step-aside\""), "{text}");
+        assert_eq!(decode::<ReserveReply>(text.as_bytes()).unwrap(), a);
+        let st = AgentState {
+            v: SCHEMA,
+            robot: "bot1".into(),
+            time: 17.9,
+            base: [6.2, 0.75, 0.0],
+            task: 1,
+            status: "idle".into(),
+            held: Some("milk2".into()),
+            moved: [(
+                "milk1".to_string(),
+                MovedItem {
+                    time: 15.2,
+                    at: items["milk1"].clone(),
+                },
+            )]
+            .into(),
+        };
+        assert_eq!(decode::<AgentState>(&encode(&st)).unwrap(), st);
     }
 
     #[test]
@@ -408,6 +441,7 @@ mod tests {
             let _ = decode::<ReserveReply>(&bytes);
             let _ = decode::<AgentEvent>(&bytes);
             let _ = decode::<Order>(&bytes);
+            let _ = decode::<AgentState>(&bytes);
         }
     }
 }
