@@ -266,9 +266,14 @@ fn held_out_freiburg_classes_are_found() {
     let run = evaluate(&det, &eval_images(&picked)).unwrap();
     let all = run.rows().pop().unwrap();
     eprintln!("held-out classes, 24 images: {all:?}");
-    // measured on these 24 images: recall 0.711, precision 0.922 (all 575: 0.794 / 0.871;
-    // the first head: 0.675 / 0.836 here, 0.683 / 0.806 on all)
-    assert!(all.recall >= 0.65 && all.precision >= 0.85, "{all:?}");
+    // measured on these 24 images with the committed (second-round, `--positive 0.5`) head:
+    // recall 0.651, precision 0.964, AP@0.5 0.883 (all 575: 0.770 / 0.905, AP 0.872); the
+    // first-round head gave 0.711 / 0.922 here (0.794 / 0.871 on all), the first head 0.675 /
+    // 0.836 (0.683 / 0.806): the new threshold (0.55) trades recall for precision
+    assert!(
+        all.recall >= 0.62 && all.precision >= 0.94 && all.ap50 >= 0.85,
+        "{all:?}"
+    );
 }
 
 /// Rendered shelves (the procedural shelves of `tests/perception_shelf.rs`): why `shelfbot

@@ -9,7 +9,10 @@
 //! ("a product's centre is near here"), the box centre's offset from the cell centre and the
 //! log box size, all in grid cells. Decoding keeps every cell whose objectness reaches the
 //! threshold, turns it into its box and removes duplicates by greedy non-maximum suppression;
-//! [`rows_from_boxes`] groups the boxes into shelf rows by their centres' heights.
+//! [`rows_from_boxes`] groups the boxes into shelf rows by their centres' heights. Two
+//! config options change inference only: `flip` (test-time mirror, outputs averaged before
+//! decoding) and `infer_size` (another input side for the same head); both are off in the
+//! committed config, see `docs/perception.md`.
 //!
 //! The head is trained by [`super::centernet_train`] (burn, autodiff, CPU) and stored as
 //! `models/product-detector.safetensors` with its configuration in
@@ -71,6 +74,15 @@ pub struct HeadConfig {
     /// Classes held out of training (validation by class).
     #[serde(default)]
     pub val_classes: Vec<String>,
+    /// The input side at inference when it is not the training side `size` (a multiple of
+    /// 32; the grid grows with it, the head is the same). Absent: `size`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub infer_size: Option<u32>,
+    /// Test-time flip: the head also runs on the mirrored image and the two outputs are
+    /// averaged (objectness probability, offsets, log sizes) before decoding; about half
+    /// the speed. Absent: off (heads written before it existed decode as before).
+    #[serde(default)]
+    pub flip: bool,
 }
 
 fn one() -> usize {
@@ -102,6 +114,8 @@ impl Default for HeadConfig {
             nms_iou: 0.45,
             backbone: super::efficientnet::WEIGHTS_FILE.into(),
             val_classes: Vec::new(),
+            infer_size: None,
+            flip: false,
         }
     }
 }
@@ -117,9 +131,17 @@ impl HeadConfig {
         (self.size as usize).div_ceil(self.taps.first().map_or(16, |&t| lite0_stride(t)))
     }
 
+    /// The input side at inference (`infer_size`, else `size`).
+    pub fn input_side(&self) -> u32 {
+        self.infer_size.unwrap_or(self.size)
+    }
+
     /// Checks the numbers.
     pub fn check(&self) -> Result<(), PerceptionError> {
         let ok = self.size >= 32
+            && self
+                .infer_size
+                .is_none_or(|s| s >= 32 && s.is_multiple_of(32) && s <= 2048)
             && !self.taps.is_empty()
             && self.taps.len() == self.channels.len()
             && self.mid > 0
@@ -134,8 +156,8 @@ impl HeadConfig {
             Ok(())
         } else {
             Err(PerceptionError::Model(format!(
-                "product detector config {self:?}: need size >= 32, one channel count per tap, \
-                 1 to 8 layers, 0 < min_score <= threshold < 1, 0 < nms_iou <= 1"
+                "product detector config {self:?}: need size >= 32, an infer_size (if any) that \
+                 is a multiple of 32 up to 2048, one channel count per tap, 1 to 8 layers, 0 < min_score <= threshold < 1, 0 < nms_iou <= 1"
             )))
         }
     }
@@ -372,6 +394,26 @@ pub fn stack_maps(maps: &[FeatureMap]) -> (Vec<f32>, usize, usize) {
     (out, h, w)
 }
 
+/// The backbone features of one image for [`CenterNetDetector::candidates_prepared`] (kept
+/// by the evaluation so that heads can be compared without rerunning the backbone).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prepared {
+    /// The image's size.
+    pub width: u32,
+    /// The image's height.
+    pub height: u32,
+    /// The input side the features were computed at.
+    pub side: u32,
+    /// Grid rows.
+    pub h: usize,
+    /// Grid columns.
+    pub w: usize,
+    /// Stacked features `[C][h][w]` of the image.
+    pub plain: Vec<f32>,
+    /// The same of the mirrored image, if computed.
+    pub mirrored: Option<Vec<f32>>,
+}
+
 /// A detected box with its objectness.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ScoredBox {
@@ -383,6 +425,28 @@ pub struct ScoredBox {
 
 fn sigmoid(v: f32) -> f32 {
     1.0 / (1.0 + (-v).exp())
+}
+
+/// Averages the head's output `out` with `mirrored`, its output on the horizontally flipped
+/// image (both `[5][h][w]`): the mirrored map is flipped back (cell `x` is cell `w - 1 - x`,
+/// the x offset changes sign), objectness is averaged as a probability, the rest as is.
+pub fn merge_flipped(out: &mut [f32], mirrored: &[f32], h: usize, w: usize) {
+    let n = h * w;
+    if out.len() < OUTPUTS * n || mirrored.len() < OUTPUTS * n {
+        return;
+    }
+    for y in 0..h {
+        for x in 0..w {
+            let (i, j) = (y * w + x, y * w + (w - 1 - x));
+            let p = 0.5 * (sigmoid(out[i]) + sigmoid(mirrored[j]));
+            let p = p.clamp(1e-7, 1.0 - 1e-7);
+            out[i] = (p / (1.0 - p)).ln();
+            out[n + i] = 0.5 * (out[n + i] - mirrored[n + j]);
+            for c in 2..OUTPUTS {
+                out[c * n + i] = 0.5 * (out[c * n + i] + mirrored[c * n + j]);
+            }
+        }
+    }
 }
 
 /// Decodes the head's `[5][h][w]` output into boxes in pixels of a `width x height` image
@@ -399,11 +463,9 @@ pub fn decode(
     if out.len() < OUTPUTS * n || n == 0 {
         return Vec::new();
     }
-    let stride = config.size as f32 / w as f32;
-    let (sx, sy) = (
-        width as f32 / config.size as f32,
-        height as f32 / config.size as f32,
-    );
+    let side = config.input_side() as f32;
+    let stride = side / w as f32;
+    let (sx, sy) = (width as f32 / side, height as f32 / side);
     let mut boxes = Vec::new();
     for y in 0..h {
         for x in 0..w {
@@ -414,7 +476,7 @@ pub fn decode(
             }
             let cx = (x as f32 + 0.5 + out[n + i]) * stride;
             let cy = (y as f32 + 0.5 + out[2 * n + i]) * stride;
-            let limit = 2.0 * config.size as f32;
+            let limit = 2.0 * side;
             let bw = (out[3 * n + i].clamp(-8.0, 8.0).exp() * stride).min(limit);
             let bh = (out[4 * n + i].clamp(-8.0, 8.0).exp() * stride).min(limit);
             let x0 = ((cx - bw / 2.0) * sx).clamp(0.0, width as f32);
@@ -578,6 +640,21 @@ impl CenterNetDetector {
         self.config.nms_iou = iou.clamp(0.01, 1.0);
     }
 
+    /// Switches the test-time flip ([`HeadConfig::flip`]) on or off.
+    pub fn set_flip(&mut self, on: bool) {
+        self.config.flip = on;
+    }
+
+    /// Sets the inference input side ([`HeadConfig::infer_size`]); errors unless it is a
+    /// multiple of 32 from 32 to 2048.
+    pub fn set_infer_size(&mut self, side: Option<u32>) -> Result<(), PerceptionError> {
+        let mut c = self.config.clone();
+        c.infer_size = side;
+        c.check()?;
+        self.config = c;
+        Ok(())
+    }
+
     /// The backbone's stacked feature maps of an image already at the input size.
     pub fn features(&self, input: &RgbImage) -> Result<(Vec<f32>, usize, usize), PerceptionError> {
         let maps = self.backbone.feature_maps(input, &self.config.taps)?;
@@ -589,9 +666,10 @@ impl CenterNetDetector {
         self.head.forward(features, h, w)
     }
 
-    /// Every candidate box at or above `min_score` after suppression, highest score first,
-    /// in pixels of `image`. Errors: an empty image or one over [`MAX_SIDE`].
-    pub fn candidates(&self, image: &RgbImage) -> Result<Vec<ScoredBox>, PerceptionError> {
+    /// The backbone's part of [`CenterNetDetector::candidates`]: the stacked feature maps of
+    /// the image resized to the input side, and of its mirror image when `mirror` (or the
+    /// config's flip) asks for it. Errors: an empty image or one over [`MAX_SIDE`].
+    pub fn prepare(&self, image: &RgbImage, mirror: bool) -> Result<Prepared, PerceptionError> {
         check_nonempty(image)?;
         if image.width() > MAX_SIDE || image.height() > MAX_SIDE {
             return Err(PerceptionError::Detector(format!(
@@ -600,16 +678,54 @@ impl CenterNetDetector {
                 image.height()
             )));
         }
-        let s = self.config.size;
+        let s = self.config.input_side();
         let input = if image.dimensions() == (s, s) {
             image.clone()
         } else {
             image::imageops::resize(image, s, s, FilterType::Triangle)
         };
-        let (f, h, w) = self.features(&input)?;
-        let out = self.head_output(&f, h, w);
-        let boxes = decode(&out, h, w, &self.config, image.width(), image.height());
+        let (plain, h, w) = self.features(&input)?;
+        let mirrored = if mirror || self.config.flip {
+            let (f, mh, mw) = self.features(&image::imageops::flip_horizontal(&input))?;
+            ((mh, mw) == (h, w)).then_some(f)
+        } else {
+            None
+        };
+        Ok(Prepared {
+            width: image.width(),
+            height: image.height(),
+            side: s,
+            h,
+            w,
+            plain,
+            mirrored,
+        })
+    }
+
+    /// The head's part of [`CenterNetDetector::candidates`] on prepared features (the
+    /// mirrored ones are used when the config's flip is on). Errors: features prepared at
+    /// another input side.
+    pub fn candidates_prepared(&self, p: &Prepared) -> Result<Vec<ScoredBox>, PerceptionError> {
+        if p.side != self.config.input_side() {
+            return Err(PerceptionError::Detector(format!(
+                "features prepared at {} px, the detector runs at {} px",
+                p.side,
+                self.config.input_side()
+            )));
+        }
+        let mut out = self.head_output(&p.plain, p.h, p.w);
+        if let (true, Some(m)) = (self.config.flip, &p.mirrored) {
+            let m = self.head_output(m, p.h, p.w);
+            merge_flipped(&mut out, &m, p.h, p.w);
+        }
+        let boxes = decode(&out, p.h, p.w, &self.config, p.width, p.height);
         Ok(nms(boxes, self.config.nms_iou))
+    }
+
+    /// Every candidate box at or above `min_score` after suppression, highest score first,
+    /// in pixels of `image`. Errors: an empty image or one over [`MAX_SIDE`].
+    pub fn candidates(&self, image: &RgbImage) -> Result<Vec<ScoredBox>, PerceptionError> {
+        self.candidates_prepared(&self.prepare(image, false)?)
     }
 
     /// The boxes at or above the detection threshold.
@@ -675,6 +791,40 @@ mod tests {
             "min_score":0.05,"nms_iou":0.45,"backbone":"b"}"#;
         let c: HeadConfig = serde_json::from_str(old).unwrap();
         assert_eq!(c.layers, 1);
+        // ... with no test-time flip and the training side at inference
+        assert!(!c.flip);
+        assert_eq!((c.infer_size, c.input_side()), (None, 224));
+        let mut c = HeadConfig {
+            infer_size: Some(320),
+            ..HeadConfig::default()
+        };
+        assert!(c.check().is_ok());
+        assert_eq!(c.input_side(), 320);
+        c.infer_size = Some(300);
+        assert!(c.check().is_err());
+    }
+
+    #[test]
+    fn the_mirrored_output_is_flipped_back_and_averaged() {
+        let (h, w) = (2, 4);
+        let n = h * w;
+        let mut out = vec![0f32; OUTPUTS * n];
+        let mut mirrored = vec![0f32; OUTPUTS * n];
+        // a peak at cell (1, 0) right of its cell centre; in the mirror image it is at
+        // cell (2, 0), left of the centre, and a bit less sure
+        out[1] = 2.0;
+        out[n + 1] = 0.3;
+        out[3 * n + 1] = 1.0;
+        mirrored[2] = 1.0;
+        mirrored[n + 2] = -0.1;
+        mirrored[3 * n + 2] = 0.5;
+        merge_flipped(&mut out, &mirrored, h, w);
+        let p = 0.5 * (sigmoid(2.0) + sigmoid(1.0));
+        assert!((sigmoid(out[1]) - p).abs() < 1e-5, "{}", sigmoid(out[1]));
+        assert!((out[n + 1] - 0.2).abs() < 1e-6);
+        assert!((out[3 * n + 1] - 0.75).abs() < 1e-6);
+        // cell (2, 0) now averages its own nothing with the mirror's cell (1, 0) nothing
+        assert!((sigmoid(out[2]) - 0.5).abs() < 1e-5);
     }
 
     #[test]

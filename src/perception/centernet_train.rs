@@ -8,8 +8,9 @@
 //!    contrast and saturation jitter), each run once through the frozen Lite0 backbone; the
 //!    feature maps are kept in memory (and in `cache`, when given, for a rerun).
 //! 3. The head trains with Adam (cosine learning-rate decay) on a CenterNet loss: focal loss
-//!    on the objectness map against Gaussian peaks at the box centres, L1 on the centre
-//!    offset and log size at every cell near a centre.
+//!    on the objectness map against Gaussian peaks at the box centres (positives: the
+//!    cells whose target reaches `positive`, by default only the centre cell), L1 on the
+//!    centre offset and log size at every cell near a centre.
 //! 4. The threshold with the best F1 at IoU 0.5 on the tune images is stored in the config.
 //!
 //! May depend on: (inside perception) centernet, detector, detector_eval, efficientnet,
@@ -64,6 +65,16 @@ pub struct DetectorTrainOptions {
     pub mid: usize,
     /// 3x3 convolutions of the head.
     pub layers: usize,
+    /// The Gaussian peak's standard deviation as a fraction of the box side (at least half
+    /// a cell).
+    pub sigma: f32,
+    /// Cells whose Gaussian target reaches this count as positives of the focal loss (1:
+    /// only the centre cell, CenterNet; lower: a centre region, FCOS-like).
+    pub positive: f32,
+    /// Dropout on the stacked backbone features while training (0: none): each value is
+    /// zeroed with this probability and the rest scaled up, so that the head cannot lean on
+    /// a few channels of the training classes.
+    pub dropout: f64,
 }
 
 impl Default for DetectorTrainOptions {
@@ -80,6 +91,9 @@ impl Default for DetectorTrainOptions {
             taps: vec![10, 15],
             mid: 64,
             layers: 1,
+            sigma: 0.15,
+            positive: 1.0,
+            dropout: 0.0,
         }
     }
 }
@@ -227,8 +241,14 @@ fn at_size(img: RgbImage, boxes: &[BBox], size: u32) -> (RgbImage, Vec<BBox>) {
 
 /// The training targets of one sample on a `g x g` grid: objectness `[g*g]`, regression
 /// `[4][g*g]` (offset x, y from the cell centre, log width, log height, in cells) and the
-/// regression weight `[g*g]`.
-pub fn targets(boxes: &[BBox], g: usize, stride: f32) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+/// regression weight `[g*g]`; the Gaussian's deviation is `sigma` times the box side (at
+/// least half a cell).
+pub fn targets(
+    boxes: &[BBox],
+    g: usize,
+    stride: f32,
+    sigma: f32,
+) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
     let n = g * g;
     let mut heat = vec![0f32; n];
     let mut reg = vec![0f32; 4 * n];
@@ -241,7 +261,7 @@ pub fn targets(boxes: &[BBox], g: usize, stride: f32) -> (Vec<f32>, Vec<f32>, Ve
         );
         let (bw, bh) = (b.w as f32 / stride, b.h as f32 / stride);
         let (ix, iy) = ((cx as usize).min(g - 1), (cy as usize).min(g - 1));
-        let (sx, sy) = ((bw * 0.15).max(0.5), (bh * 0.15).max(0.5));
+        let (sx, sy) = ((bw * sigma).max(0.5), (bh * sigma).max(0.5));
         for y in 0..g {
             for x in 0..g {
                 let (dx, dy) = (x as f32 - ix as f32, y as f32 - iy as f32);
@@ -262,15 +282,25 @@ pub fn targets(boxes: &[BBox], g: usize, stride: f32) -> (Vec<f32>, Vec<f32>, Ve
     (heat, reg, weight)
 }
 
-/// The CenterNet loss of a batch: focal loss on objectness plus L1 regression near centres.
-fn loss(out: Tensor<4>, heat: Tensor<4>, reg: Tensor<4>, weight: Tensor<4>) -> Tensor<1> {
+/// The CenterNet loss of a batch: focal loss on objectness (cells whose target reaches
+/// `positive` are positives) plus L1 regression near centres.
+fn loss(
+    out: Tensor<4>,
+    heat: Tensor<4>,
+    reg: Tensor<4>,
+    weight: Tensor<4>,
+    positive: f32,
+) -> Tensor<1> {
     let [b, _, g, _] = out.dims();
     let logit = out.clone().narrow(1, 0, 1);
     let pred = out.narrow(1, 1, 4);
     let log_p = burn::tensor::activation::log_sigmoid(logit.clone());
     let log_q = burn::tensor::activation::log_sigmoid(logit.neg());
     let p = log_p.clone().exp();
-    let pos = heat.clone().greater_equal_elem(0.999).float();
+    let pos = heat
+        .clone()
+        .greater_equal_elem(positive.clamp(0.05, 0.999))
+        .float();
     let npos = pos.clone().sum().clamp_min(1.0);
     let neg = pos.clone().neg().add_scalar(1.0);
     let lpos = log_p.neg() * p.clone().neg().add_scalar(1.0).powi_scalar(2) * pos;
@@ -281,7 +311,12 @@ fn loss(out: Tensor<4>, heat: Tensor<4>, reg: Tensor<4>, weight: Tensor<4>) -> T
     focal + l1
 }
 
-fn batch_tensors(samples: &[&Sample], config: &HeadConfig, device: &Device) -> [Tensor<4>; 4] {
+fn batch_tensors(
+    samples: &[&Sample],
+    config: &HeadConfig,
+    sigma: f32,
+    device: &Device,
+) -> [Tensor<4>; 4] {
     let g = config.grid();
     let stride = config.size as f32 / g as f32;
     let b = samples.len();
@@ -290,7 +325,7 @@ fn batch_tensors(samples: &[&Sample], config: &HeadConfig, device: &Device) -> [
     let (mut heat, mut reg, mut weight) = (Vec::new(), Vec::new(), Vec::new());
     for s in samples {
         x.extend(stack_maps(&s.maps).0);
-        let (h, r, w) = targets(&s.boxes, g, stride);
+        let (h, r, w) = targets(&s.boxes, g, stride, sigma);
         heat.extend(h);
         reg.extend(r);
         weight.extend(w);
@@ -481,8 +516,15 @@ fn train_head(
         order.shuffle(&mut rng);
         for chunk in order.chunks(batch) {
             let refs: Vec<&Sample> = chunk.iter().map(|&i| &samples[i]).collect();
-            let [x, heat, reg, weight] = batch_tensors(&refs, config, &device);
-            let l = loss(net.forward(x), heat, reg, weight);
+            let [x, heat, reg, weight] = batch_tensors(&refs, config, opts.sigma, &device);
+            let x = if opts.dropout > 0.0 {
+                let keep = (1.0 - opts.dropout).clamp(0.05, 1.0);
+                let mask = x.random_like(burn::tensor::Distribution::Bernoulli(keep));
+                x * mask / keep
+            } else {
+                x
+            };
+            let l = loss(net.forward(x), heat, reg, weight, opts.positive);
             let value: f32 = l
                 .clone()
                 .into_data()
@@ -555,9 +597,12 @@ pub fn train_detector_command(
     config.check()?;
     let backbone = Lite0Direct::load(&models.join(&config.backbone))?;
     let started = Instant::now();
+    // the absolute path, so that `../data` and `/work/data` share a cache
     let key = format!(
         "{} n={} variants={} seed={} size={} taps={:?}",
-        data.display(),
+        std::fs::canonicalize(data)
+            .unwrap_or_else(|_| data.to_path_buf())
+            .display(),
         train.len(),
         opts.variants,
         opts.seed,
@@ -624,7 +669,7 @@ pub fn train_detector_command(
     })
 }
 
-/// The threshold (0.2 to 0.7 by 0.05) with the best F1 at IoU 0.5 on `tune`.
+/// The threshold (0.15 to 0.8 by 0.05) with the best F1 at IoU 0.5 on `tune`.
 fn pick_threshold(
     det: &mut CenterNetDetector,
     tune: &[&VocImage],
@@ -635,8 +680,8 @@ fn pick_threshold(
     let gt = eval_images(tune);
     let report = evaluate(&*det, &gt)?;
     let mut best = (det.config().threshold, -1.0);
-    for k in 0..=10 {
-        let t = 0.2 + 0.05 * k as f32;
+    for k in 0..=13 {
+        let t = 0.15 + 0.05 * k as f32;
         let (r, p) = report.overall_at(t);
         let f1 = if r + p > 0.0 {
             2.0 * r * p / (r + p)
@@ -663,7 +708,7 @@ mod tests {
             w: 64,
             h: 32,
         }; // centre (64, 64) = cell (4, 4)
-        let (heat, reg, w) = targets(&[b], 14, 16.0);
+        let (heat, reg, w) = targets(&[b], 14, 16.0, 0.15);
         let n = 14 * 14;
         let i = 4 * 14 + 4;
         assert_eq!(heat[i], 1.0);
@@ -673,6 +718,24 @@ mod tests {
         assert!((reg[2 * n + i] - 4f32.ln()).abs() < 1e-6);
         assert!((reg[3 * n + i] - 2f32.ln()).abs() < 1e-6);
         assert_eq!(w[0], 0.0);
+    }
+
+    #[test]
+    fn a_wider_gaussian_gives_a_centre_region_of_positives() {
+        // 96 px = 6 cells: sigma 0.05 stays at the half-cell floor (one cell reaches 0.5),
+        // sigma 0.25 is 1.5 cells (the 3 x 3 cells around the centre reach it)
+        let b = BBox {
+            x: 32,
+            y: 32,
+            w: 96,
+            h: 96,
+        };
+        let count = |sigma| {
+            let (heat, _, _) = targets(&[b], 14, 16.0, sigma);
+            heat.iter().filter(|&&v| v >= 0.5).count()
+        };
+        assert_eq!(count(0.05), 1);
+        assert_eq!(count(0.25), 9);
     }
 
     #[test]

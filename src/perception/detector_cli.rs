@@ -14,7 +14,7 @@ use super::centernet_train::{
 };
 use super::config::default_models_dir;
 use super::detector::{Detector, DETECTORS};
-use super::detector_eval::{evaluate, DetectionRow};
+use super::detector_eval::{evaluate, evaluate_prepared, prepared_features, DetectionRow};
 use super::voc::load_voc_dir;
 
 /// `perception train-detector`.
@@ -63,6 +63,15 @@ pub struct TrainDetectorArgs {
     /// 3x3 convolutions of the head (the first plain, the others dilated by 2).
     #[arg(long, default_value_t = 1)]
     pub layers: usize,
+    /// The objectness target's Gaussian deviation as a fraction of the box side.
+    #[arg(long, default_value_t = 0.15)]
+    pub sigma: f32,
+    /// Cells whose objectness target reaches this are positives (1: the centre cell only).
+    #[arg(long, default_value_t = 1.0)]
+    pub positive: f32,
+    /// Dropout on the backbone features while training (0: none).
+    #[arg(long, default_value_t = 0.0)]
+    pub dropout: f64,
 }
 
 /// Runs `perception train-detector`.
@@ -79,6 +88,9 @@ pub fn train_detector(a: &TrainDetectorArgs) -> anyhow::Result<u8> {
         taps: a.taps.clone(),
         mid: a.mid,
         layers: a.layers,
+        sigma: a.sigma,
+        positive: a.positive,
+        dropout: a.dropout,
     };
     let s = train_detector_command(&a.data, &a.models, &a.out, &opts)?;
     println!(
@@ -134,9 +146,20 @@ pub struct EvalDetectorArgs {
     /// Override the centernet head's non-maximum suppression IoU.
     #[arg(long)]
     pub nms_iou: Option<f32>,
+    /// Override the centernet head's test-time flip (`true` or `false`).
+    #[arg(long)]
+    pub flip: Option<bool>,
+    /// Override the centernet head's inference input side (a multiple of 32).
+    #[arg(long)]
+    pub infer_size: Option<u32>,
     /// At most this many images.
     #[arg(long)]
     pub limit: Option<usize>,
+    /// For comparing `centernet` heads: the backbone features of the images (and their
+    /// mirrors) are read from this file when it matches, else computed and written there;
+    /// only the head runs, so the speed printed is not the detector's.
+    #[arg(long)]
+    pub feature_cache: Option<PathBuf>,
     /// Write the rows as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -221,8 +244,14 @@ pub fn eval_detector(a: &EvalDetectorArgs) -> anyhow::Result<u8> {
                 .clone()
                 .unwrap_or_else(|| default_models_dir().join("detector.onnx")),
         };
+        let tuned = a.threshold.is_some()
+            || a.nms_iou.is_some()
+            || a.flip.is_some()
+            || a.infer_size.is_some()
+            || a.feature_cache.is_some();
+        let mut cached = None;
         let det: std::sync::Arc<dyn super::detector::ProductDetector> =
-            if name == "centernet" && (a.threshold.is_some() || a.nms_iou.is_some()) {
+            if name == "centernet" && tuned {
                 let mut d = CenterNetDetector::load(&model)?;
                 if let Some(t) = a.threshold {
                     d.set_threshold(t);
@@ -230,13 +259,29 @@ pub fn eval_detector(a: &EvalDetectorArgs) -> anyhow::Result<u8> {
                 if let Some(v) = a.nms_iou {
                     d.set_nms_iou(v);
                 }
+                if let Some(f) = a.flip {
+                    d.set_flip(f);
+                }
+                if a.infer_size.is_some() {
+                    d.set_infer_size(a.infer_size)?;
+                }
+                if let Some(cache) = &a.feature_cache {
+                    let prepared = prepared_features(&d, &gt, cache)?;
+                    cached = Some(evaluate_prepared(&d, &gt, &prepared)?);
+                }
                 std::sync::Arc::new(d)
             } else {
                 Detector::from_name(name, &model)
                     .map_err(|e| anyhow::anyhow!("{e} (known: {})", DETECTORS.join(", ")))?
                     .load()?
             };
-        let run = evaluate(det.as_ref(), &gt)?;
+        let run = match cached {
+            Some(run) => {
+                println!("(backbone features from the cache: the speed is the head's only)");
+                run
+            }
+            None => evaluate(det.as_ref(), &gt)?,
+        };
         if let Some(p) = &a.dump {
             let p = PathBuf::from(p.to_string_lossy().replace("DETECTOR", name));
             std::fs::write(&p, serde_json::to_string(&run.dump_json())?)

@@ -7,8 +7,8 @@
 //! detectors are class-agnostic ("a product"), so the class of a row is the class of the
 //! image (its folder), not of a box.
 //!
-//! May depend on: (inside perception) detector, encoder, error, shelf; external crates image,
-//! rayon, serde.
+//! May depend on: (inside perception) centernet, detector, encoder, error, shelf; external
+//! crates image, rayon, serde.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -17,6 +17,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::centernet::{CenterNetDetector, Prepared};
 use super::detector::{ProductDetector, ScoredBox};
 use super::encoder::load_rgb;
 use super::error::PerceptionError;
@@ -254,6 +255,165 @@ pub fn evaluate(
     })
 }
 
+/// [`evaluate`] for the `centernet` detector from backbone features already computed
+/// ([`CenterNetDetector::prepare`], one per image, in order): only the head and the decoding
+/// run, so the speed it reports is not the detector's.
+///
+/// Errors: a count that does not match the images, features of another input side.
+pub fn evaluate_prepared(
+    detector: &CenterNetDetector,
+    images: &[EvalImage],
+    prepared: &[Prepared],
+) -> Result<DetectionRun, PerceptionError> {
+    if prepared.len() != images.len() {
+        return Err(PerceptionError::Detector(format!(
+            "{} prepared feature sets for {} images",
+            prepared.len(),
+            images.len()
+        )));
+    }
+    let started = Instant::now();
+    let dets = prepared
+        .par_iter()
+        .map(|p| detector.candidates_prepared(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let seconds = started.elapsed().as_secs_f64();
+    Ok(DetectionRun {
+        detector: "centernet".to_string(),
+        threshold: detector.config().threshold,
+        seconds,
+        seen: images
+            .iter()
+            .zip(dets)
+            .map(|(i, dets)| Seen {
+                image: i.image.clone(),
+                class: i.class.clone(),
+                gt: i.boxes.clone(),
+                dets,
+            })
+            .collect(),
+    })
+}
+
+const PREPARED_MAGIC: &[u8; 8] = b"SBDETP1\n";
+
+/// Backbone features of `images` for `detector` (plain and mirrored), read from `cache` when
+/// it holds the same images at the same input side and taps, else computed and written there.
+///
+/// Errors: an image that cannot be read, a file that cannot be written.
+pub fn prepared_features(
+    detector: &CenterNetDetector,
+    images: &[EvalImage],
+    cache: &std::path::Path,
+) -> Result<Vec<Prepared>, PerceptionError> {
+    let c = detector.config();
+    let mut key = format!("side={} taps={:?}", c.input_side(), c.taps);
+    for i in images {
+        key.push('\n');
+        key.push_str(&i.image.to_string_lossy());
+    }
+    if let Some(p) = read_prepared(cache, &key)? {
+        return Ok(p);
+    }
+    let prepared = images
+        .par_iter()
+        .map(|i| detector.prepare(&load_rgb(&i.image)?, true))
+        .collect::<Result<Vec<_>, _>>()?;
+    write_prepared(cache, &key, &prepared)?;
+    Ok(prepared)
+}
+
+fn write_prepared(
+    path: &std::path::Path,
+    key: &str,
+    prepared: &[Prepared],
+) -> Result<(), PerceptionError> {
+    use std::io::Write;
+    let io = |e| PerceptionError::io(path, e);
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
+    let mut put = |bytes: &[u8]| f.write_all(bytes).map_err(io);
+    let floats = |v: &[f32]| -> Vec<u8> { v.iter().flat_map(|x| x.to_le_bytes()).collect() };
+    put(PREPARED_MAGIC)?;
+    put(&(key.len() as u64).to_le_bytes())?;
+    put(key.as_bytes())?;
+    put(&(prepared.len() as u64).to_le_bytes())?;
+    for p in prepared {
+        for v in [p.width, p.height, p.side, p.h as u32, p.w as u32] {
+            put(&v.to_le_bytes())?;
+        }
+        put(&(p.plain.len() as u64).to_le_bytes())?;
+        put(&floats(&p.plain))?;
+        let m = p.mirrored.as_deref().unwrap_or(&[]);
+        put(&(m.len() as u64).to_le_bytes())?;
+        put(&floats(m))?;
+    }
+    f.flush().map_err(io)
+}
+
+fn read_prepared(
+    path: &std::path::Path,
+    key: &str,
+) -> Result<Option<Vec<Prepared>>, PerceptionError> {
+    use std::io::Read;
+    let Ok(file) = std::fs::File::open(path) else {
+        return Ok(None);
+    };
+    let io = |e| PerceptionError::io(path, e);
+    let mut f = std::io::BufReader::new(file);
+    let u64_ = |f: &mut std::io::BufReader<std::fs::File>| -> Result<u64, PerceptionError> {
+        let mut b = [0u8; 8];
+        f.read_exact(&mut b).map_err(io)?;
+        Ok(u64::from_le_bytes(b))
+    };
+    let mut magic = [0u8; 8];
+    if f.read_exact(&mut magic).is_err() || &magic != PREPARED_MAGIC {
+        return Ok(None);
+    }
+    let klen = u64_(&mut f)? as usize;
+    if klen > 64 << 20 {
+        return Ok(None);
+    }
+    let mut k = vec![0u8; klen];
+    f.read_exact(&mut k).map_err(io)?;
+    if k != key.as_bytes() {
+        return Ok(None);
+    }
+    let n = u64_(&mut f)? as usize;
+    let mut out = Vec::with_capacity(n.min(1 << 16));
+    let floats = |f: &mut std::io::BufReader<std::fs::File>, len: usize| {
+        let mut bytes = vec![0u8; len * 4];
+        f.read_exact(&mut bytes).map_err(io)?;
+        Ok::<Vec<f32>, PerceptionError>(
+            bytes
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect(),
+        )
+    };
+    for _ in 0..n {
+        let mut v = [0u32; 5];
+        for x in &mut v {
+            let mut b = [0u8; 4];
+            f.read_exact(&mut b).map_err(io)?;
+            *x = u32::from_le_bytes(b);
+        }
+        let len = u64_(&mut f)? as usize;
+        let plain = floats(&mut f, len)?;
+        let len = u64_(&mut f)? as usize;
+        let m = floats(&mut f, len)?;
+        out.push(Prepared {
+            width: v[0],
+            height: v[1],
+            side: v[2],
+            h: v[3] as usize,
+            w: v[4] as usize,
+            plain,
+            mirrored: (!m.is_empty()).then_some(m),
+        });
+    }
+    Ok(Some(out))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -265,6 +425,38 @@ mod tests {
             w: 20,
             h: 20,
         }
+    }
+
+    #[test]
+    fn prepared_features_round_trip_and_a_new_key_misses() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("f.bin");
+        let prepared = vec![
+            Prepared {
+                width: 300,
+                height: 200,
+                side: 224,
+                h: 1,
+                w: 2,
+                plain: vec![0.5, -1.0],
+                mirrored: Some(vec![-1.0, 0.5]),
+            },
+            Prepared {
+                width: 1,
+                height: 1,
+                side: 224,
+                h: 1,
+                w: 1,
+                plain: vec![2.0],
+                mirrored: None,
+            },
+        ];
+        write_prepared(&p, "k", &prepared).unwrap();
+        assert_eq!(read_prepared(&p, "k").unwrap().unwrap(), prepared);
+        assert!(read_prepared(&p, "other").unwrap().is_none());
+        assert!(read_prepared(&dir.path().join("none"), "k")
+            .unwrap()
+            .is_none());
     }
 
     #[test]
