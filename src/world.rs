@@ -257,3 +257,13 @@ impl World {
         Some(((a.stand[0] - b.stand[0]).powi(2) + (a.stand[1] - b.stand[1]).powi(2)).sqrt())
     }
 }
+
+/// The location a fleet's robot stands at when a task begins away from its start
+/// (`{robot}-here`): the task's start pose, and its start in the knowledge base.
+///
+/// ```
+/// assert_eq!(shelfbot::world::here_location("bot2"), "bot2-here");
+/// ```
+pub fn here_location(robot: &str) -> String {
+    format!("{robot}-here")
+}

@@ -356,7 +356,8 @@ fn failed_task(opts: &AgentOptions, t: &TaskMsg, reason: String) -> AgentEvent {
 
 /// The scenario of `t` as this robot sees it (the store as it is now, the robot `here` when it
 /// is not at its start) and its knowledge base: the store, the facts perception found false
-/// retracted, the share's goals and, when there are any, the robot back where it started.
+/// retracted, the share's goals and, when there are any or it stands away from its start, the
+/// robot back where it started.
 fn task_knowledge(
     id: &str,
     t: &TaskMsg,
@@ -369,11 +370,17 @@ fn task_knowledge(
         .map(|(i, s)| (i.clone(), (s.bottom, s.orientation)))
         .collect();
     let mut world = scenario.world.with_placements(&placements);
-    // a robot whose last task ended away from its start (a failed share) starts from there
-    if let (Some(b), Some(home)) = (here, world.locations.get_mut(&format!("{id}-start"))) {
-        if (b[0] - home.stand[0]).hypot(b[1] - home.stand[1]) > 0.05 {
-            home.stand = b;
-        }
+    // a robot away from its start (a failed share, a coordinator restart) starts from where
+    // it stands, a location of its own, and still ends the task back at its start
+    let away = match (here, world.locations.get(&format!("{id}-start"))) {
+        (Some(b), Some(home)) => (b[0] - home.stand[0]).hypot(b[1] - home.stand[1]) > 0.05,
+        _ => false,
+    };
+    if let (true, Some(b), Some(home)) = (away, here, world.locations.get(&format!("{id}-start"))) {
+        let mut at = home.clone();
+        at.id = crate::world::here_location(id);
+        at.stand = b;
+        world.locations.insert(at.id.clone(), at);
     }
     let sc = scenario.for_robot(id, world).ok_or_else(|| {
         FleetError::Usage(format!("robot `{id}` is not in the scenario's robots"))
@@ -388,7 +395,7 @@ fn task_knowledge(
     for (p, args) in &t.goal {
         kb.add_goal(Fact::new(p, args), true)?;
     }
-    if !t.goal.is_empty() {
+    if !t.goal.is_empty() || away {
         kb.add_goal(
             Fact::new("robot-at", [id.to_string(), format!("{id}-start")]),
             true,
@@ -409,7 +416,7 @@ fn run_task(
     let here = Some(shared.get().base).filter(|b| *b != [0.0; 3]);
     let (sc, package, kb) = task_knowledge(&opts.id, t, here)?;
     let offset = t.start_time;
-    if t.goal.is_empty() {
+    if kb.goal().is_empty() {
         return Ok(done(opts, t, true, None, offset, vec![], 0));
     }
     std::fs::create_dir_all(&opts.out).map_err(|source| FleetError::Io {

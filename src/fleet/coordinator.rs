@@ -589,6 +589,7 @@ impl Coordinator {
         r.time = r.time.max(time);
         r.track.extend(track);
         let goal = r.goal.clone();
+        let had_goals = !goal.is_empty();
         if ok {
             return;
         }
@@ -608,6 +609,15 @@ impl Coordinator {
             })
             .collect();
         self.reassign(robot, &left, true);
+        // a robot whose share failed stands where it stopped: an empty task sends it home
+        // (the agent adds "back at my start"), out of the others' way
+        if had_goals {
+            if let Some(r) = self.robots.get_mut(robot) {
+                if r.queue.is_empty() {
+                    r.queue.push_back((Vec::new(), String::new()));
+                }
+            }
+        }
     }
 
     /// Whether the store as last reported satisfies `g`.

@@ -462,8 +462,10 @@ fn skills_on_robot(
     Ok((ctx, skills))
 }
 
-/// Where the robot starts: its base at `{robot}-start` and the arm stowed, or, on a resumed
-/// run, where the last checkpoint left them.
+/// Where the robot starts: its base at `{robot}-here` when the world has that location (a
+/// fleet's robot that begins a task away from its start, [`crate::world::here_location`]),
+/// else at `{robot}-start`, and the arm stowed; or, on a resumed run, where the last
+/// checkpoint left them.
 fn start_pose(
     world: &World,
     robot_id: &str,
@@ -474,7 +476,8 @@ fn start_pose(
         None => {
             let start = world
                 .locations
-                .get(&format!("{robot_id}-start"))
+                .get(&crate::world::here_location(robot_id))
+                .or_else(|| world.locations.get(&format!("{robot_id}-start")))
                 .map_or([0.0; 3], |l| l.stand);
             (start, STOW)
         }

@@ -58,7 +58,13 @@ pub fn store_kb(domain: &Domain, scenario: &Scenario) -> Result<KnowledgeBase, K
             kb.add_fact(Fact::new("aligned", [it.id.as_str()]))?;
         }
     }
-    let start = format!("{robot}-start");
+    // a fleet's robot that begins a task away from its start stands at `{robot}-here`
+    let here = crate::world::here_location(robot);
+    let start = if world.locations.contains_key(&here) {
+        here
+    } else {
+        format!("{robot}-start")
+    };
     kb.add_fact(Fact::new("robot-at", [robot.as_str(), start.as_str()]))?;
     kb.add_fact(Fact::new("hand-empty", [robot.as_str()]))?;
     for row in &world.rows {
