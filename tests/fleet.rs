@@ -273,6 +273,16 @@ fn actions_done(out: &Path, id: &str) -> usize {
         .unwrap_or(0)
 }
 
+/// Waits (up to 300 s) until the agents `ids` have finished `n` actions between them.
+fn wait_for_actions(out: &Path, ids: &[&str], n: usize) -> usize {
+    let done = || ids.iter().map(|id| actions_done(out, id)).sum::<usize>();
+    let t = Instant::now();
+    while done() < n && t.elapsed() < Duration::from_secs(300) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    done()
+}
+
 #[test]
 fn a_killed_agent_s_goals_are_finished_by_the_others() {
     let _one = serial();
@@ -280,11 +290,10 @@ fn a_killed_agent_s_goals_are_finished_by_the_others() {
     let three = store(dir.path(), 6, 3, 5);
     let out = dir.path().join("kill");
     let mut f = Fleet::start(&three, &["bot1", "bot2", "bot3"], &out, &[]);
-    let t = Instant::now();
-    while actions_done(&out, "bot2") < 3 && t.elapsed() < Duration::from_secs(300) {
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    assert!(actions_done(&out, "bot2") >= 3, "bot2 never got going");
+    assert!(
+        wait_for_actions(&out, &["bot2"], 3) >= 3,
+        "bot2 never got going"
+    );
     f.agents[1].1.kill().unwrap();
     let (code, r) = f.finish(Duration::from_secs(400));
     assert_lost_robot_run(code, &r, "bot2");
@@ -340,17 +349,7 @@ fn a_restarted_coordinator_takes_the_run_over_from_the_agents() {
     let three = store(dir.path(), 6, 3, 5);
     let out = dir.path().join("restart");
     let mut f = Fleet::start(&three, &["bot1", "bot2", "bot3"], &out, &[]);
-    let done = |out: &Path| -> usize {
-        ["bot1", "bot2", "bot3"]
-            .iter()
-            .map(|id| actions_done(out, id))
-            .sum()
-    };
-    let t = Instant::now();
-    while done(&out) < 4 && t.elapsed() < Duration::from_secs(300) {
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    let before = done(&out);
+    let before = wait_for_actions(&out, &["bot1", "bot2", "bot3"], 4);
     assert!(before >= 4, "the fleet never got going");
     // the coordinator dies mid-run; a new one is started on the same endpoint
     f.coordinator.kill().unwrap();

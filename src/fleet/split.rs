@@ -144,13 +144,7 @@ pub const DRIVE_DETOUR: f64 = 1.5;
 /// A drive costs [`DRIVE_FIXED`] plus [`DRIVE_DETOUR`] times the straight line between the
 /// stand points (calibrated on the mock: the domain's own costs count the straight line only).
 pub fn bundle_cost(world: &World, at: &str, b: &Bundle) -> (f64, String) {
-    let d = |a: &str, c: &str| {
-        if a == c {
-            0.0
-        } else {
-            DRIVE_FIXED + DRIVE_DETOUR * world.distance(a, c).unwrap_or(10.0) * 100.0
-        }
-    };
+    let d = |a: &str, c: &str| drive_cost(world, a, c, 10.0);
     let mut here = at.to_string();
     let mut cost = 0.0;
     for (_, from, to) in &b.moves {
@@ -235,10 +229,16 @@ fn finish_of(world: &World, home: &str, bundles: &[Bundle], seq: &[usize]) -> f6
         total += c;
         here = end;
     }
-    if here != home {
-        total += DRIVE_FIXED + DRIVE_DETOUR * world.distance(&here, home).unwrap_or(0.0) * 100.0;
+    total + drive_cost(world, &here, home, 0.0)
+}
+
+/// A drive's cost (units) between two locations ([`DRIVE_FIXED`] plus [`DRIVE_DETOUR`] times
+/// the straight line; `unknown` metres when the world has no distance for them); 0 in place.
+fn drive_cost(world: &World, a: &str, b: &str, unknown: f64) -> f64 {
+    if a == b {
+        return 0.0;
     }
-    total
+    DRIVE_FIXED + DRIVE_DETOUR * world.distance(a, b).unwrap_or(unknown) * 100.0
 }
 
 /// The estimated makespan of `seqs` (units) and the objective the local search lowers: the
@@ -399,6 +399,22 @@ fn lowest_bid(
 mod tests {
     use super::*;
 
+    /// The example fleet scenario and its robots with their start locations.
+    fn three_robots() -> (crate::scenario::Scenario, Vec<(String, String)>) {
+        let s = crate::scenario::Scenario::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenarios/fleet_three_robots.yaml"
+        ))
+        .unwrap();
+        let robots = s
+            .spec
+            .robots
+            .iter()
+            .map(|r| (r.id.clone(), format!("{}-start", r.id)))
+            .collect();
+        (s, robots)
+    }
+
     fn fact(p: &str, a: &[&str]) -> GoalFact {
         (p.into(), a.iter().map(|s| s.to_string()).collect())
     }
@@ -447,17 +463,7 @@ mod tests {
 
     #[test]
     fn a_large_bundle_is_left_alone_on_its_robot() {
-        let s = crate::scenario::Scenario::load(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/scenarios/fleet_three_robots.yaml"
-        ))
-        .unwrap();
-        let robots: Vec<(String, String)> = s
-            .spec
-            .robots
-            .iter()
-            .map(|r| (r.id.clone(), format!("{}-start", r.id)))
-            .collect();
+        let (s, robots) = three_robots();
         let rows: Vec<String> = s.world.rows.iter().map(|r| r.id.clone()).collect();
         let stand = |r: &str| s.world.locations[r].stand;
         // the small bundles at other shelves than the large one (no shared stand point)
@@ -492,17 +498,7 @@ mod tests {
 
     #[test]
     fn the_auction_spreads_the_work_and_beats_round_robin_or_ties() {
-        let s = crate::scenario::Scenario::load(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/scenarios/fleet_three_robots.yaml"
-        ))
-        .unwrap();
-        let robots: Vec<(String, String)> = s
-            .spec
-            .robots
-            .iter()
-            .map(|r| (r.id.clone(), format!("{}-start", r.id)))
-            .collect();
+        let (s, robots) = three_robots();
         let rows: Vec<String> = s.world.rows.iter().map(|r| r.id.clone()).collect();
         let bundles: Vec<Bundle> = rows
             .iter()

@@ -238,21 +238,13 @@ pub fn evaluate(
         .map(|img| detector.candidates(img))
         .collect::<Result<Vec<_>, _>>()?;
     let seconds = started.elapsed().as_secs_f64();
-    Ok(DetectionRun {
-        detector: detector.name().to_string(),
-        threshold: detector.threshold(),
+    Ok(run_of(
+        detector.name(),
+        detector.threshold(),
         seconds,
-        seen: images
-            .iter()
-            .zip(dets)
-            .map(|(i, dets)| Seen {
-                image: i.image.clone(),
-                class: i.class.clone(),
-                gt: i.boxes.clone(),
-                dets,
-            })
-            .collect(),
-    })
+        images,
+        dets,
+    ))
 }
 
 /// [`evaluate`] for the `centernet` detector from backbone features already computed
@@ -278,9 +270,26 @@ pub fn evaluate_prepared(
         .map(|p| detector.candidates_prepared(p))
         .collect::<Result<Vec<_>, _>>()?;
     let seconds = started.elapsed().as_secs_f64();
-    Ok(DetectionRun {
-        detector: "centernet".to_string(),
-        threshold: detector.config().threshold,
+    Ok(run_of(
+        "centernet",
+        detector.config().threshold,
+        seconds,
+        images,
+        dets,
+    ))
+}
+
+/// A run's record: each image with its ground truth and its candidates.
+fn run_of(
+    detector: &str,
+    threshold: f32,
+    seconds: f64,
+    images: &[EvalImage],
+    dets: Vec<Vec<ScoredBox>>,
+) -> DetectionRun {
+    DetectionRun {
+        detector: detector.to_string(),
+        threshold,
         seconds,
         seen: images
             .iter()
@@ -292,7 +301,7 @@ pub fn evaluate_prepared(
                 dets,
             })
             .collect(),
-    })
+    }
 }
 
 const PREPARED_MAGIC: &[u8; 8] = b"SBDETP1\n";
