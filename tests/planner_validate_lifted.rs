@@ -130,11 +130,12 @@ fn apply(steps: &[PlanStep], objects: &[String], m: &Mutation) -> Vec<PlanStep> 
             }
         }
         Mutation::Arg(i, a, o) => {
-            if let Some(s) = v.get_mut(i % n) {
-                if !s.args.is_empty() && !objects.is_empty() {
-                    let k = a % s.args.len();
-                    s.args[k] = objects[o % objects.len()].clone();
-                }
+            if let Some(s) = v.get_mut(i % n)
+                && !s.args.is_empty()
+                && !objects.is_empty()
+            {
+                let k = a % s.args.len();
+                s.args[k] = objects[o % objects.len()].clone();
             }
         }
         Mutation::Unknown(i) => {

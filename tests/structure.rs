@@ -458,38 +458,38 @@ fn named_paths(code: &str) -> Vec<Vec<String>> {
             path.push(code[j + 2..k].to_string());
             j = k;
         }
-        if code[j..].starts_with("::{") {
-            if let Some(close) = matching_brace(code, j + 2) {
-                let group = &code[j + 3..close];
-                let mut depth = 0;
-                let mut start = 0;
-                let mut items = Vec::new();
-                for (k, ch) in group.char_indices() {
-                    match ch {
-                        '{' => depth += 1,
-                        '}' => depth -= 1,
-                        ',' if depth == 0 => {
-                            items.push(&group[start..k]);
-                            start = k + 1;
-                        }
-                        _ => {}
+        if code[j..].starts_with("::{")
+            && let Some(close) = matching_brace(code, j + 2)
+        {
+            let group = &code[j + 3..close];
+            let mut depth = 0;
+            let mut start = 0;
+            let mut items = Vec::new();
+            for (k, ch) in group.char_indices() {
+                match ch {
+                    '{' => depth += 1,
+                    '}' => depth -= 1,
+                    ',' if depth == 0 => {
+                        items.push(&group[start..k]);
+                        start = k + 1;
                     }
+                    _ => {}
                 }
-                items.push(&group[start..]);
-                for item in items {
-                    let name: String = item
-                        .trim()
-                        .chars()
-                        .take_while(|c| c.is_alphanumeric() || *c == '_')
-                        .collect();
-                    if !name.is_empty() && name != "self" {
-                        let mut p = path.clone();
-                        p.push(name);
-                        out.push(p);
-                    }
-                }
-                j = close;
             }
+            items.push(&group[start..]);
+            for item in items {
+                let name: String = item
+                    .trim()
+                    .chars()
+                    .take_while(|c| c.is_alphanumeric() || *c == '_')
+                    .collect();
+                if !name.is_empty() && name != "self" {
+                    let mut p = path.clone();
+                    p.push(name);
+                    out.push(p);
+                }
+            }
+            j = close;
         }
         out.push(path);
         i = j.max(i + 1);

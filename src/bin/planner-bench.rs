@@ -232,10 +232,10 @@ fn main() {
                 let (outcome, cost, valid) = match &r.outcome {
                     PlanOutcome::Found(plan) => {
                         let valid = Validator::validate(&d, &p, &plan.steps).map(|v| v.valid).unwrap_or(false);
-                        if let Some(f) = &plan_file {
-                            if let Err(e) = std::fs::write(f, plan.to_ipc()) {
-                                eprintln!("cannot write {f}: {e}");
-                            }
+                        if let Some(f) = &plan_file
+                            && let Err(e) = std::fs::write(f, plan.to_ipc())
+                        {
+                            eprintln!("cannot write {f}: {e}");
                         }
                         ("solved", plan.cost, valid)
                     }

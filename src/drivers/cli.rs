@@ -92,10 +92,10 @@ pub fn mock_ur(args: &MockUrArgs) -> anyhow::Result<u8> {
         .worker_threads(2)
         .enable_all()
         .on_thread_start(move || {
-            if let Some(p) = prio {
-                if let Err(e) = super::rt::set_realtime_priority(p) {
-                    tracing::warn!(cause = %e, "mock-ur: no real-time priority for a worker");
-                }
+            if let Some(p) = prio
+                && let Err(e) = super::rt::set_realtime_priority(p)
+            {
+                tracing::warn!(cause = %e, "mock-ur: no real-time priority for a worker");
             }
         })
         .build()?;

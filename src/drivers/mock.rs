@@ -463,19 +463,19 @@ impl MockRobot {
             return;
         };
         let tcp = self.tcp_world_iso();
-        if let Some(item) = self.items.get_mut(&name) {
-            if let Some(p) = item.in_tcp {
-                item.pos = (tcp * p).coords;
-            }
+        if let Some(item) = self.items.get_mut(&name)
+            && let Some(p) = item.in_tcp
+        {
+            item.pos = (tcp * p).coords;
         }
     }
 
     fn step(&mut self, dt: f64) {
         self.time += dt;
-        if let Some(at) = self.pending_stop {
-            if self.time + 1e-12 >= at {
-                self.protective_stop();
-            }
+        if let Some(at) = self.pending_stop
+            && self.time + 1e-12 >= at
+        {
+            self.protective_stop();
         }
         let t = self.time;
         if self

@@ -36,7 +36,7 @@ mod imp {
 
     const SCHED_FIFO: i32 = 1;
 
-    extern "C" {
+    unsafe extern "C" {
         fn sched_setscheduler(pid: i32, policy: i32, param: *const SchedParam) -> i32;
     }
 

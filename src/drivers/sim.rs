@@ -457,10 +457,10 @@ impl BaseSim {
 
     /// Jumps to the last waypoint.
     pub fn finish(&mut self) {
-        if let Some(m) = self.motion.take() {
-            if let Some(last) = m.waypoints.last() {
-                self.pose = *last;
-            }
+        if let Some(m) = self.motion.take()
+            && let Some(last) = m.waypoints.last()
+        {
+            self.pose = *last;
         }
     }
 

@@ -190,12 +190,12 @@ impl Reservations {
     pub fn passed(&mut self, robot: &str, t: f64, cells: &[Cell]) {
         let mut freed = false;
         for &c in cells {
-            if let Some(slot) = self.slots.get_mut(&Resource::Cell(c)) {
-                if slot.holder.as_deref() == Some(robot) {
-                    slot.holder = None;
-                    slot.free_from = slot.free_from.max(t);
-                    freed = true;
-                }
+            if let Some(slot) = self.slots.get_mut(&Resource::Cell(c))
+                && slot.holder.as_deref() == Some(robot)
+            {
+                slot.holder = None;
+                slot.free_from = slot.free_from.max(t);
+                freed = true;
             }
         }
         let Some(&i) = self.open.get(robot).filter(|_| freed) else {

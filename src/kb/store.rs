@@ -198,10 +198,10 @@ impl KnowledgeBase {
             if t == ancestor || ancestor == "object" {
                 return true;
             }
-            if seen.insert(t.clone()) {
-                if let Some(ps) = self.parents.get(&t) {
-                    stack.extend(ps.iter().cloned());
-                }
+            if seen.insert(t.clone())
+                && let Some(ps) = self.parents.get(&t)
+            {
+                stack.extend(ps.iter().cloned());
             }
         }
         false

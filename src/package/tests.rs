@@ -95,8 +95,8 @@ fn ticked(action: &str, args: &[(&str, &str)]) -> Vec<(String, String)> {
         .create_tree(action, bb, Rc::new(ManualClock::default()))
         .unwrap();
     assert_eq!(tree.tick_once().unwrap(), Status::Success, "{action}");
-    let v = seen.borrow().clone();
-    v
+
+    seen.borrow().clone()
 }
 
 #[test]

@@ -6,7 +6,11 @@
 //! 2. Every training image gives `variants` samples: itself and `variants - 1` augmented
 //!    copies (random scale 0.7-1.3 with crop or padding, horizontal flip, brightness,
 //!    contrast and saturation jitter), each run once through the frozen Lite0 backbone; the
-//!    feature maps are kept in memory (and in `cache`, when given, for a rerun).
+//!    feature maps are kept in memory (and in `cache`, when given, for a rerun). With
+//!    `mosaic` > 0 each image also gives that many mosaics ([`mosaic`]): it and three other
+//!    training images, each augmented, shrunk to half size and tiled 2 x 2, so that the
+//!    head sees crowded views of small products (where it missed most, see
+//!    `docs/perception.md`).
 //! 3. The head trains with Adam (cosine learning-rate decay) on a CenterNet loss: focal loss
 //!    on the objectness map against Gaussian peaks at the box centres (positives: the
 //!    cells whose target reaches `positive`, by default only the centre cell), L1 on the
@@ -75,6 +79,8 @@ pub struct DetectorTrainOptions {
     /// zeroed with this probability and the rest scaled up, so that the head cannot lean on
     /// a few channels of the training classes.
     pub dropout: f64,
+    /// Mosaic samples per training image on top of `variants` ([`mosaic`]; 0: none).
+    pub mosaic: usize,
 }
 
 impl Default for DetectorTrainOptions {
@@ -94,6 +100,7 @@ impl Default for DetectorTrainOptions {
             sigma: 0.15,
             positive: 1.0,
             dropout: 0.0,
+            mosaic: 0,
         }
     }
 }
@@ -105,7 +112,7 @@ pub struct DetectorTrainSummary {
     pub weights: PathBuf,
     /// Training images (before augmentation), tune images, validation images.
     pub images: [usize; 3],
-    /// Samples (training images times variants).
+    /// Samples (training images times variants and mosaics).
     pub samples: usize,
     /// Optimiser steps.
     pub steps: usize,
@@ -236,6 +243,43 @@ fn at_size(img: RgbImage, boxes: &[BBox], size: u32) -> (RgbImage, Vec<BBox>) {
             h: ((b.h as f32 * sy) as u32).max(1),
         })
         .collect();
+    (out, boxes)
+}
+
+/// Tiles four images of one side `size` into a 2 x 2 mosaic of the same side: each is
+/// shrunk to half (top left, top right, bottom left, bottom right in that order) and its
+/// boxes follow; boxes left under 4 px on a side are dropped. A crowded view of small
+/// products, as in YOLO's mosaic augmentation.
+///
+/// ```
+/// use image::RgbImage;
+/// use shelfbot::perception::centernet_train::mosaic;
+/// use shelfbot::perception::BBox;
+/// let tile = |v| (RgbImage::from_pixel(224, 224, image::Rgb([v; 3])), vec![BBox { x: 20, y: 40, w: 100, h: 120 }]);
+/// let (img, boxes) = mosaic([tile(10), tile(60), tile(110), tile(160)]);
+/// assert_eq!(img.dimensions(), (224, 224));
+/// assert_eq!(boxes.len(), 4);
+/// assert_eq!(boxes[3], BBox { x: 122, y: 132, w: 50, h: 60 });
+/// assert_eq!(img.get_pixel(200, 200).0, [160; 3]);
+/// ```
+pub fn mosaic(tiles: [(RgbImage, Vec<BBox>); 4]) -> (RgbImage, Vec<BBox>) {
+    let size = tiles[0].0.width().max(2);
+    let half = size / 2;
+    let mut out = RgbImage::new(size, size);
+    let mut boxes = Vec::new();
+    for (k, (img, bs)) in tiles.iter().enumerate() {
+        let (ox, oy) = ((k as u32 % 2) * half, (k as u32 / 2) * half);
+        let small = image::imageops::resize(img, half, half, FilterType::Triangle);
+        image::imageops::replace(&mut out, &small, i64::from(ox), i64::from(oy));
+        let s = half as f32 / img.width().max(1) as f32;
+        boxes.extend(bs.iter().filter_map(|b| {
+            transform_box(b, s, 0.0, 0.0, half as f32).map(|t| BBox {
+                x: t.x + ox,
+                y: t.y + oy,
+                ..t
+            })
+        }));
+    }
     (out, boxes)
 }
 
@@ -455,6 +499,13 @@ fn extract(
                     boxes: b,
                 });
             }
+            for _ in 0..opts.mosaic {
+                let (a, b) = mosaic_of(images, k, (&img, &boxes), config.size, &mut rng)?;
+                out.push(Sample {
+                    maps: backbone.feature_maps(&a, &config.taps)?,
+                    boxes: b,
+                });
+            }
             let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             if d.is_multiple_of(100) {
                 tracing::info!(images = d, of = images.len(), "backbone features");
@@ -463,6 +514,36 @@ fn extract(
         })
         .collect::<Result<_, PerceptionError>>()?;
     Ok(per_image.into_iter().flatten().collect())
+}
+
+/// A mosaic of image `k` (already at `size`) and three other training images drawn by
+/// `rng` (with replacement, never `k`), each augmented first, image `k` in a random quadrant;
+/// with fewer than two images, four copies of image `k`.
+fn mosaic_of(
+    images: &[&VocImage],
+    k: usize,
+    own: (&RgbImage, &[BBox]),
+    size: u32,
+    rng: &mut Pcg64,
+) -> Result<(RgbImage, Vec<BBox>), PerceptionError> {
+    let slot = rng.random_range(0..4);
+    let mut tiles = Vec::with_capacity(4);
+    for t in 0..4 {
+        let (img, boxes) = if t == slot || images.len() < 2 {
+            (own.0.clone(), own.1.to_vec())
+        } else {
+            // another image than `k`
+            let r = rng.random_range(0..images.len() - 1);
+            let other = images[if r >= k { r + 1 } else { r }];
+            let boxes: Vec<BBox> = other.voc.objects.iter().map(|o| o.bbox).collect();
+            at_size(load_rgb(&other.image)?, &boxes, size)
+        };
+        tiles.push(augment(&img, &boxes, rng));
+    }
+    let tiles: [(RgbImage, Vec<BBox>); 4] = tiles
+        .try_into()
+        .map_err(|_| PerceptionError::Model(format!("mosaic of image {k}: not 4 tiles")))?;
+    Ok(mosaic(tiles))
 }
 
 /// Output channels of EfficientNet-Lite0 block `b`.
@@ -599,7 +680,7 @@ pub fn train_detector_command(
     let started = Instant::now();
     // the absolute path, so that `../data` and `/work/data` share a cache
     let key = format!(
-        "{} n={} variants={} seed={} size={} taps={:?}",
+        "{} n={} variants={} seed={} size={} taps={:?}{}",
         std::fs::canonicalize(data)
             .unwrap_or_else(|_| data.to_path_buf())
             .display(),
@@ -607,7 +688,13 @@ pub fn train_detector_command(
         opts.variants,
         opts.seed,
         config.size,
-        config.taps
+        config.taps,
+        // absent when off, so that caches written before mosaics existed still match
+        if opts.mosaic > 0 {
+            format!(" mosaic={}", opts.mosaic)
+        } else {
+            String::new()
+        }
     );
     let cached = match &opts.cache {
         Some(p) => read_cache(p, &key)?,
@@ -764,6 +851,63 @@ mod tests {
                     bb.w > 0 && bb.h > 0 && bb.x + bb.w <= 224 && bb.y + bb.h <= 224,
                     "{bb:?}"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn a_mosaic_tiles_its_own_image_and_others_from_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let one = |name: &str, v: u8, n: u32| {
+            let path = dir.path().join(name);
+            RgbImage::from_pixel(300, 200, Rgb([v, v, v]))
+                .save(&path)
+                .unwrap();
+            let objects = (0..n)
+                .map(|k| crate::perception::voc::VocObject {
+                    class: "box".into(),
+                    bbox: BBox {
+                        x: 10 + 90 * k,
+                        y: 30,
+                        w: 80,
+                        h: 140,
+                    },
+                })
+                .collect();
+            VocImage {
+                image: path.clone(),
+                annotation: path,
+                class: "box".into(),
+                voc: crate::perception::voc::VocAnnotation {
+                    filename: name.into(),
+                    width: 300,
+                    height: 200,
+                    objects,
+                },
+            }
+        };
+        let (a, b) = (one("a.png", 20, 1), one("b.png", 250, 3));
+        let images = [&a, &b];
+        let own = at_size(
+            load_rgb(&a.image).unwrap(),
+            &a.voc.objects.iter().map(|o| o.bbox).collect::<Vec<_>>(),
+            224,
+        );
+        let mut rng = Pcg64::seed_from_u64(5);
+        for _ in 0..10 {
+            let (img, boxes) = mosaic_of(&images, 0, (&own.0, &own.1), 224, &mut rng).unwrap();
+            assert_eq!(img.dimensions(), (224, 224));
+            // the own image (dark) fills one quadrant and the other's (light) the other three,
+            // up to the colour jitter, each with its boxes shrunk to half
+            let dark = [(56, 56), (168, 56), (56, 168), (168, 168)]
+                .iter()
+                .filter(|&&(x, y)| img.get_pixel(x, y).0[0] < 120)
+                .count();
+            assert_eq!(dark, 1);
+            assert!(!boxes.is_empty() && boxes.len() <= 1 + 3 * 3, "{boxes:?}");
+            for bb in &boxes {
+                assert!(bb.w >= 4 && bb.h >= 4 && bb.x + bb.w <= 224 && bb.y + bb.h <= 224);
+                assert!(bb.w <= 112 && bb.h <= 112, "{bb:?}");
             }
         }
     }

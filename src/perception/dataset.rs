@@ -143,14 +143,15 @@ impl Dataset {
                 root.display()
             )));
         }
-        if !root.join("classes.csv").exists() && !root.join("train.txt").exists() {
-            if let Some((classes, entries)) = class_folders(root) {
-                return Ok(Dataset {
-                    root: root.to_path_buf(),
-                    classes,
-                    folders: Some(entries),
-                });
-            }
+        if !root.join("classes.csv").exists()
+            && !root.join("train.txt").exists()
+            && let Some((classes, entries)) = class_folders(root)
+        {
+            return Ok(Dataset {
+                root: root.to_path_buf(),
+                classes,
+                folders: Some(entries),
+            });
         }
         let mut classes = Vec::new();
         let csv = root.join("classes.csv");
@@ -362,12 +363,12 @@ pub fn load_crops_centre(
         pb.inc(1);
     }
     pb.finish_and_clear();
-    if std::fs::create_dir_all(&dir).is_ok() {
-        if let Ok(mut f) = std::fs::File::create(&file) {
-            for c in &out {
-                if f.write_all(c.as_raw()).is_err() {
-                    break;
-                }
+    if std::fs::create_dir_all(&dir).is_ok()
+        && let Ok(mut f) = std::fs::File::create(&file)
+    {
+        for c in &out {
+            if f.write_all(c.as_raw()).is_err() {
+                break;
             }
         }
     }

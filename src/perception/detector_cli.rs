@@ -72,6 +72,10 @@ pub struct TrainDetectorArgs {
     /// Dropout on the backbone features while training (0: none).
     #[arg(long, default_value_t = 0.0)]
     pub dropout: f64,
+    /// Mosaics per training image on top of the variants: it and three other training
+    /// images, augmented, shrunk to half and tiled 2 x 2 (crowded, small products).
+    #[arg(long, default_value_t = 0)]
+    pub mosaic: usize,
 }
 
 /// Runs `perception train-detector`.
@@ -91,6 +95,7 @@ pub fn train_detector(a: &TrainDetectorArgs) -> anyhow::Result<u8> {
         sigma: a.sigma,
         positive: a.positive,
         dropout: a.dropout,
+        mosaic: a.mosaic,
     };
     let s = train_detector_command(&a.data, &a.models, &a.out, &opts)?;
     println!(

@@ -561,10 +561,10 @@ fn flag_rows(dets: &mut [Vec<Det>], judged: &mut [Judged], rules: &Rules) {
         }
         if let Some(r) = j.report.as_ref().filter(|_| appearance) {
             for &k in &r.flagged {
-                if let Some(d) = row.get_mut(k) {
-                    if d.flagged.is_none() {
-                        d.flagged = Some(DetectionRule::AppearanceOutlier);
-                    }
+                if let Some(d) = row.get_mut(k)
+                    && d.flagged.is_none()
+                {
+                    d.flagged = Some(DetectionRule::AppearanceOutlier);
                 }
             }
         }
@@ -608,10 +608,10 @@ fn flag_rows(dets: &mut [Vec<Det>], judged: &mut [Judged], rules: &Rules) {
             }
         }
         for &k in &split.minority {
-            if let Some(d) = dets[ri].get_mut(k) {
-                if d.flagged.is_none() {
-                    d.flagged = Some(DetectionRule::TwoClusters);
-                }
+            if let Some(d) = dets[ri].get_mut(k)
+                && d.flagged.is_none()
+            {
+                d.flagged = Some(DetectionRule::TwoClusters);
             }
         }
     }

@@ -44,12 +44,11 @@ pub fn shared<T: Send + Sync + 'static>(
     // whole
     let lock = || cache.lock().unwrap_or_else(|p| p.into_inner());
     let key = (TypeId::of::<T>(), path.to_path_buf());
-    if let Some((v, d)) = lock().get(&key) {
-        if *v == version {
-            if let Ok(t) = Arc::clone(d).downcast::<T>() {
-                return Ok(t);
-            }
-        }
+    if let Some((v, d)) = lock().get(&key)
+        && *v == version
+        && let Ok(t) = Arc::clone(d).downcast::<T>()
+    {
+        return Ok(t);
     }
     let d = Arc::new(load(path)?);
     let any: Arc<dyn Any + Send + Sync> = d.clone();

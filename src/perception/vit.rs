@@ -471,10 +471,10 @@ impl VitModel {
 
     /// Writes the weights (safetensors) and the config (`<path>.json`).
     pub fn save(&self, path: &Path) -> Result<(), PerceptionError> {
-        if let Some(dir) = path.parent() {
-            if !dir.as_os_str().is_empty() {
-                std::fs::create_dir_all(dir).map_err(|e| PerceptionError::io(dir, e))?;
-            }
+        if let Some(dir) = path.parent()
+            && !dir.as_os_str().is_empty()
+        {
+            std::fs::create_dir_all(dir).map_err(|e| PerceptionError::io(dir, e))?;
         }
         let mut store = SafetensorsStore::from_file(path)
             .overwrite(true)

@@ -359,7 +359,7 @@ fn resume_point(path: &std::path::Path, scenario: &Scenario) -> anyhow::Result<s
 
 /// What a second signal sends before the process exits: a dashboard `stop` to a UR controller
 /// (at most half a second); nothing for the in-process mock, which ends with the process.
-fn stop_command(driver: &super::DriverSpec) -> impl FnOnce() + Send + 'static {
+fn stop_command(driver: &super::DriverSpec) -> impl FnOnce() + Send + 'static + use<> {
     let target = match driver {
         super::DriverSpec::Rtde {
             host,

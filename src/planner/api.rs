@@ -528,11 +528,11 @@ impl Evaluator {
                 }
             }
             Condition::Not(inner) if matches!(**inner, Condition::Atom(_)) => {
-                if !self.eval(c, env, facts) {
-                    if let Condition::Atom(a) = &**inner {
-                        let (p, args) = self.atom_text(a, env);
-                        out.push(format!("(not {})", fmt_atom(&p, &args)));
-                    }
+                if !self.eval(c, env, facts)
+                    && let Condition::Atom(a) = &**inner
+                {
+                    let (p, args) = self.atom_text(a, env);
+                    out.push(format!("(not {})", fmt_atom(&p, &args)));
                 }
             }
             _ => {
@@ -676,13 +676,12 @@ impl Simulator {
                 .map(|a| a.to_ascii_lowercase())
                 .collect::<Vec<_>>(),
         );
-        if let Some(ops) = self.by_label.get(&key) {
-            if let Some(&o) = ops
+        if let Some(ops) = self.by_label.get(&key)
+            && let Some(&o) = ops
                 .iter()
                 .find(|&&o| self.space.applicable(&s.0, &self.task.ops[o as usize]))
-            {
-                return Ok(o);
-            }
+        {
+            return Ok(o);
         }
         let unknown = || Unmet {
             step: step.to_string(),

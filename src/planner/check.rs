@@ -562,10 +562,10 @@ pub(crate) fn domain_errors(d: &Domain) -> Vec<Diag> {
 /// Lints of a domain alone: predicates that nothing uses.
 pub(crate) fn domain_warnings(d: &Domain, p: Option<&Problem>) -> Vec<Diag> {
     let mut c = domain_checker(d);
-    if let Some(p) = p {
-        if let Some(g) = &p.goal {
-            collect_preds(g, &mut c.used_preds);
-        }
+    if let Some(p) = p
+        && let Some(g) = &p.goal
+    {
+        collect_preds(g, &mut c.used_preds);
     }
     let mut out: Vec<Diag> = c
         .diags
@@ -612,18 +612,19 @@ pub(crate) fn problem_diags(d: &Domain, p: &Problem) -> Vec<Diag> {
     for o in &p.objects {
         if constants.contains(o.name.name.as_str()) {
             // Several IPC problems repeat the domain's constants; harmless when the type fits.
-            if let Some((ty, _)) = c.objects.get(&o.name.name) {
-                if !c.types.fits(ty, &o.ty) && !c.types.fits(&o.ty, ty) {
-                    c.diags.push(Diag::new(
-                        type_span(&o.ty),
-                        format!(
-                            "object `{}` repeats a constant of type `{}` with type `{}`",
-                            o.name.name,
-                            type_name(ty),
-                            type_name(&o.ty)
-                        ),
-                    ));
-                }
+            if let Some((ty, _)) = c.objects.get(&o.name.name)
+                && !c.types.fits(ty, &o.ty)
+                && !c.types.fits(&o.ty, ty)
+            {
+                c.diags.push(Diag::new(
+                    type_span(&o.ty),
+                    format!(
+                        "object `{}` repeats a constant of type `{}` with type `{}`",
+                        o.name.name,
+                        type_name(ty),
+                        type_name(&o.ty)
+                    ),
+                ));
             }
             continue;
         }

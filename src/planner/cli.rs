@@ -110,10 +110,10 @@ pub fn check(args: &CheckArgs) -> anyhow::Result<u8> {
         psrc.as_ref().map(|(s, n)| (s.as_str(), n.as_str())),
     );
     let mut diags = diags;
-    if let Some((ps, pn)) = &psrc {
-        if diags.iter().all(|d| d.is_warning()) {
-            diags.extend(super::lint_grounded((&dsrc, &dname), (ps, pn)));
-        }
+    if let Some((ps, pn)) = &psrc
+        && diags.iter().all(|d| d.is_warning())
+    {
+        diags.extend(super::lint_grounded((&dsrc, &dname), (ps, pn)));
     }
     let errors = diags.iter().filter(|d| !d.is_warning()).count();
     let warnings = diags.len() - errors;
@@ -207,10 +207,10 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<u8> {
             imp.cost, imp.length, imp.at_ms, imp.config
         );
         // the best plan so far is on disk at once: a run stopped later keeps it
-        if let Some(f) = &args.plan_file {
-            if let Err(e) = write_atomically(f, &plan.to_ipc()) {
-                write_error.get_or_insert(e);
-            }
+        if let Some(f) = &args.plan_file
+            && let Err(e) = write_atomically(f, &plan.to_ipc())
+        {
+            write_error.get_or_insert(e);
         }
     };
     let result = match Planner::new(config).plan_with(&d, &p, &mut on_plan) {

@@ -679,10 +679,10 @@ fn flatten_effect(
                         .collect::<Result<_, _>>()?,
                 }),
             });
-            if let NumExpr::Fluent(f) = v {
-                if let Some(NCost::Fluent(a)) = cost {
-                    a.pred = ctx.func_id(&f.predicate.name);
-                }
+            if let NumExpr::Fluent(f) = v
+                && let Some(NCost::Fluent(a)) = cost
+            {
+                a.pred = ctx.func_id(&f.predicate.name);
             }
         }
     }
@@ -971,10 +971,10 @@ fn for_each_binding(
 
 fn referenced_vars(lits: &[NLit], out: &mut Vec<u32>) {
     let mut push = |t: &NT| {
-        if let NT::Var(v) = t {
-            if !out.contains(v) {
-                out.push(*v);
-            }
+        if let NT::Var(v) = t
+            && !out.contains(v)
+        {
+            out.push(*v);
         }
     };
     for l in lits {

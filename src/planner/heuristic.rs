@@ -157,10 +157,10 @@ pub fn make(
     task: &GroundTask,
     unit_costs: bool,
 ) -> Result<Box<dyn Heuristic>, PlannerError> {
-    if let Some(opts) = lmcount_options(name) {
-        if !REGISTRY.iter().any(|r| r.name == name) {
-            return Ok(Box::new(LmCount::with_options(task, opts)));
-        }
+    if let Some(opts) = lmcount_options(name)
+        && !REGISTRY.iter().any(|r| r.name == name)
+    {
+        return Ok(Box::new(LmCount::with_options(task, opts)));
     }
     match REGISTRY.iter().find(|r| r.name == name) {
         Some(r) => Ok((r.build)(task, unit_costs)),
@@ -435,10 +435,10 @@ impl Relaxed {
                 let task_op = self.task_op[su];
                 if task_op != u32::MAX {
                     h += self.op_cost[su];
-                    if let Some(p) = pref.as_deref_mut() {
-                        if pre.iter().all(|&q| self.cost[q as usize] == 0.0) {
-                            p.push(task_op);
-                        }
+                    if let Some(p) = pref.as_deref_mut()
+                        && pre.iter().all(|&q| self.cost[q as usize] == 0.0)
+                    {
+                        p.push(task_op);
                     }
                 }
                 for &q in pre {

@@ -417,11 +417,11 @@ impl Reach {
                 return;
             }
             for &e in &o.eff {
-                if let Some(x) = reached.get_mut(e as usize) {
-                    if !*x {
-                        *x = true;
-                        stack.push(e);
-                    }
+                if let Some(x) = reached.get_mut(e as usize)
+                    && !*x
+                {
+                    *x = true;
+                    stack.push(e);
                 }
             }
         };

@@ -408,10 +408,10 @@ fn num_expr(sx: &Sx<'_>) -> R<NumExpr> {
             .map(NumExpr::Number)
             .ok_or_else(|| Diag::expected(*span, "a number or `(function ...)`", &sx.describe())),
         Sx::List(items, span) => {
-            if let Some(h) = items.first().and_then(|h| h.atom()) {
-                if matches!(h, "+" | "-" | "*" | "/") {
-                    return Err(Diag::new(*span, "not supported: arithmetic expressions"));
-                }
+            if let Some(h) = items.first().and_then(|h| h.atom())
+                && matches!(h, "+" | "-" | "*" | "/")
+            {
+                return Err(Diag::new(*span, "not supported: arithmetic expressions"));
             }
             Ok(NumExpr::Fluent(atom_of(items, *span)?))
         }

@@ -299,23 +299,23 @@ impl Checker<'_> {
     /// expansions would overrun a deadline by seconds); the memory estimate every 256th.
     fn stop(&mut self, bytes: impl FnOnce() -> usize) -> bool {
         self.tick = self.tick.wrapping_add(1);
-        if let Some(d) = self.limits.deadline {
-            if Instant::now() >= d {
-                return true;
-            }
+        if let Some(d) = self.limits.deadline
+            && Instant::now() >= d
+        {
+            return true;
         }
-        if let Some(c) = &self.limits.cancel {
-            if c.is_cancelled() {
-                return true;
-            }
+        if let Some(c) = &self.limits.cancel
+            && c.is_cancelled()
+        {
+            return true;
         }
         if self.tick & 255 != 0 {
             return false;
         }
-        if let Some(m) = self.limits.memory_bytes {
-            if bytes() > m {
-                return true;
-            }
+        if let Some(m) = self.limits.memory_bytes
+            && bytes() > m
+        {
+            return true;
         }
         false
     }

@@ -109,10 +109,10 @@ impl Scenario {
                 .map(|l| (l.line(), l.column()))
                 .unwrap_or((0, 0));
             let mut message = e.to_string();
-            if let Some(k) = key_at(text, line, column) {
-                if !message.contains(&format!("`{k}`")) {
-                    message = format!("key `{k}`: {message}");
-                }
+            if let Some(k) = key_at(text, line, column)
+                && !message.contains(&format!("`{k}`"))
+            {
+                message = format!("key `{k}`: {message}");
             }
             ScenarioError::Yaml {
                 path: path.to_path_buf(),
@@ -346,14 +346,14 @@ fn check_item_groups(spec: &ScenarioFile, path: &Path, known: &Known) -> Result<
 fn check_placement(spec: &ScenarioFile, path: &Path, known: &Known) -> Result<(), ScenarioError> {
     let mut placed: HashSet<&str> = HashSet::new();
     for r in spec.shelves.iter().flat_map(|s| &s.rows) {
-        if let Some(g) = &r.group {
-            if !known.groups.contains(g.value.as_str()) {
-                return Err(invalid(
-                    path,
-                    g,
-                    format!("row `{}`: unknown group `{}`", r.id.value, g.value),
-                ));
-            }
+        if let Some(g) = &r.group
+            && !known.groups.contains(g.value.as_str())
+        {
+            return Err(invalid(
+                path,
+                g,
+                format!("row `{}`: unknown group `{}`", r.id.value, g.value),
+            ));
         }
         for slot in r.slots.iter().flatten() {
             if !known.items.contains(slot.value.as_str()) {

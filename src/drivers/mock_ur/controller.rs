@@ -417,10 +417,10 @@ impl Controller {
 
     /// Writes one input variable (from a client's data package).
     pub fn write_input(&mut self, name: &str, v: &Value) {
-        if let Some(w) = &self.watchdog {
-            if w.var == name {
-                self.watchdog_last = self.time;
-            }
+        if let Some(w) = &self.watchdog
+            && w.var == name
+        {
+            self.watchdog_last = self.time;
         }
         let as_u8 = |v: &Value| v.as_i64().unwrap_or(0) as u8;
         if let Some(i) = reg_index(name, "input_int_register_") {
@@ -621,19 +621,19 @@ impl Controller {
     pub fn step(&mut self, dt: f64) -> Snapshot {
         self.tick += 1;
         self.time += dt;
-        if let Some((at, kind)) = self.pending.clone() {
-            if self.time + 1e-12 >= at {
-                self.pending = None;
-                self.start_program(kind);
-            }
+        if let Some((at, kind)) = self.pending.clone()
+            && self.time + 1e-12 >= at
+        {
+            self.pending = None;
+            self.start_program(kind);
         }
         self.run_program();
         self.arm.step(dt);
-        if let Some(w) = &self.watchdog {
-            if self.time - self.watchdog_last > 1.0 / w.min_freq {
-                let var = w.var.clone();
-                self.stop_program(&format!("RTDE watchdog: {var} not updated"));
-            }
+        if let Some(w) = &self.watchdog
+            && self.time - self.watchdog_last > 1.0 / w.min_freq
+        {
+            let var = w.var.clone();
+            self.stop_program(&format!("RTDE watchdog: {var} not updated"));
         }
         self.snapshot()
     }

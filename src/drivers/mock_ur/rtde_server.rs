@@ -64,11 +64,10 @@ pub async fn serve(
         tokio::select! {
             pkg = reader.read_package() => match pkg {
                 Ok(Some(p)) => {
-                    if let Some(reply) = c.handle(&p) {
-                        if let Err(e) = writer.write_reply(&reply).await {
+                    if let Some(reply) = c.handle(&p)
+                        && let Err(e) = writer.write_reply(&reply).await {
                             break Err(e);
                         }
-                    }
                 }
                 Ok(None) => break Ok(()),
                 Err(e) => break Err(e),

@@ -164,7 +164,8 @@ impl Robot for RtdeRobot {
     fn recover(&mut self) -> Result<(), Error> {
         let c = self.control.clone();
         let cfg = self.cfg.clone();
-        let r = block(
+
+        block(
             &self.rt,
             async move {
                 let mut d = Dashboard::connect(&cfg.addr(cfg.dashboard_port), cfg.timeout).await?;
@@ -189,7 +190,6 @@ impl Robot for RtdeRobot {
                 c.ensure_program().await
             },
             Duration::from_secs(20),
-        );
-        r
+        )
     }
 }

@@ -278,15 +278,15 @@ impl Blackboard {
     /// Whether `key` is set (in its resolved scope).
     pub fn contains(&self, key: &str) -> bool {
         let (bb, k) = self.resolve(key);
-        let found = bb.0.entries.borrow().contains_key(&k);
-        found
+
+        bb.0.entries.borrow().contains_key(&k)
     }
 
     /// Removes `key`; returns whether it was set.
     pub fn remove(&self, key: &str) -> bool {
         let (bb, k) = self.resolve(key);
-        let removed = bb.0.entries.borrow_mut().remove(&k).is_some();
-        removed
+
+        bb.0.entries.borrow_mut().remove(&k).is_some()
     }
 
     /// The keys set locally in this scope, sorted.

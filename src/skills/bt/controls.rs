@@ -205,11 +205,11 @@ impl Reactive {
                 _ => None,
             };
             let result = self.children[i].tick(ctx);
-            if let Some(r) = &pending {
-                if !ctx.take_pending_halt(r) {
-                    // Something started inside child i and halted the running child.
-                    self.running = None;
-                }
+            if let Some(r) = &pending
+                && !ctx.take_pending_halt(r)
+            {
+                // Something started inside child i and halted the running child.
+                self.running = None;
             }
             let status = result?;
             if status != Status::Skipped {

@@ -658,20 +658,20 @@ fn attributes(
                 })
             }
             k => {
-                if let (Some(ports), false) = (&reg.ports, substituted) {
-                    if !ports.iter().any(|p| p == k) {
-                        return Err(BtError::Invalid {
-                            at: at.clone(),
-                            message: format!(
-                                "`{id}` has no port `{k}` (ports: {})",
-                                if ports.is_empty() {
-                                    "none".to_string()
-                                } else {
-                                    ports.join(", ")
-                                }
-                            ),
-                        });
-                    }
+                if let (Some(ports), false) = (&reg.ports, substituted)
+                    && !ports.iter().any(|p| p == k)
+                {
+                    return Err(BtError::Invalid {
+                        at: at.clone(),
+                        message: format!(
+                            "`{id}` has no port `{k}` (ports: {})",
+                            if ports.is_empty() {
+                                "none".to_string()
+                            } else {
+                                ports.join(", ")
+                            }
+                        ),
+                    });
                 }
                 raw.insert(k.to_string(), v.clone());
             }

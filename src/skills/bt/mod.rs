@@ -345,15 +345,15 @@ impl NodeRef {
         let kind = n.node.kind();
         let prev = n.state;
         if prev != NodeState::Running {
-            if let Some(skip) = &n.skip_if {
-                if skip.ports.eval_bool(&skip.raw)? {
-                    let (uid, path, name) = (n.uid, n.path.clone(), n.name.clone());
-                    n.state = NodeState::Skipped;
-                    ctx.log
-                        .record(ctx.clock.now(), uid, &path, &name, prev, NodeState::Skipped);
-                    ctx.log.count_tick(uid, Status::Skipped);
-                    return Ok(Status::Skipped);
-                }
+            if let Some(skip) = &n.skip_if
+                && skip.ports.eval_bool(&skip.raw)?
+            {
+                let (uid, path, name) = (n.uid, n.path.clone(), n.name.clone());
+                n.state = NodeState::Skipped;
+                ctx.log
+                    .record(ctx.clock.now(), uid, &path, &name, prev, NodeState::Skipped);
+                ctx.log.count_tick(uid, Status::Skipped);
+                return Ok(Status::Skipped);
             }
             if kind == NodeKind::Action {
                 ctx.before_start();

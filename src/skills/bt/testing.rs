@@ -112,10 +112,10 @@ impl Scripted {
     }
 
     fn event(&self, what: &str) {
-        if let Some((label, trace)) = &self.trace {
-            if let Ok(mut t) = trace.try_borrow_mut() {
-                t.push(format!("{what}:{label}"));
-            }
+        if let Some((label, trace)) = &self.trace
+            && let Ok(mut t) = trace.try_borrow_mut()
+        {
+            t.push(format!("{what}:{label}"));
         }
     }
 }

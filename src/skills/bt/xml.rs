@@ -99,13 +99,13 @@ pub(crate) fn parse(source: &str, text: &str) -> Result<XmlFile, BtError> {
         .count();
     for child in root.children() {
         if child.is_text() {
-            if let Some(t) = child.text() {
-                if !t.trim().is_empty() {
-                    return Err(invalid(
-                        loc(&doc, source, child.range().start),
-                        "unexpected text in <root>",
-                    ));
-                }
+            if let Some(t) = child.text()
+                && !t.trim().is_empty()
+            {
+                return Err(invalid(
+                    loc(&doc, source, child.range().start),
+                    "unexpected text in <root>",
+                ));
             }
             continue;
         }

@@ -56,12 +56,11 @@ impl Interrupt {
     /// The reason, when a stop is requested at robot time `robot_time`.
     pub fn check(&self, robot_time: f64) -> Option<String> {
         let mut s = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        if s.reason.is_none() {
-            if let Some((t, why)) = &s.at {
-                if robot_time >= *t {
-                    s.reason = Some(why.clone());
-                }
-            }
+        if s.reason.is_none()
+            && let Some((t, why)) = &s.at
+            && robot_time >= *t
+        {
+            s.reason = Some(why.clone());
         }
         s.reason.clone()
     }

@@ -338,12 +338,12 @@ impl SkillSet for ScriptedSkills {
         for (p, a) in names.iter().zip(&step.args) {
             bb.set_named(p, a.clone());
         }
-        if step.action == "put-down" && self.active.is_none() {
-            if let Some(row) = step.args.get(2) {
-                if let Some(o) = self.scans.remove(row) {
-                    self.pending.extend(o);
-                }
-            }
+        if step.action == "put-down"
+            && self.active.is_none()
+            && let Some(row) = step.args.get(2)
+            && let Some(o) = self.scans.remove(row)
+        {
+            self.pending.extend(o);
         }
         if !factory.tree_ids().contains(&step.action) {
             return Err(ExecError::NoSkill {

@@ -116,10 +116,10 @@ impl JointTrajectory {
                     out.0 = pt.waypoints[n];
                 } else if f > 0.0 {
                     let pose = interpolate_pose(&pt.from, &pt.to, s);
-                    if let Some(q) = ur5e::ik_with_limits(&pose, &out.0, &pt.limits).first() {
-                        if joints_max_diff(q, &out.0) < 1e-3 {
-                            out.0 = *q;
-                        }
+                    if let Some(q) = ur5e::ik_with_limits(&pose, &out.0, &pt.limits).first()
+                        && joints_max_diff(q, &out.0) < 1e-3
+                    {
+                        out.0 = *q;
                     }
                 }
                 out

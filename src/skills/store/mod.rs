@@ -351,10 +351,10 @@ impl StoreCtx {
         if k + 1 >= self.drive.len() {
             self.drive.clear();
         }
-        if !left.is_empty() {
-            if let Some(t) = self.traffic.as_mut() {
-                t.passed(st.time, &left);
-            }
+        if !left.is_empty()
+            && let Some(t) = self.traffic.as_mut()
+        {
+            t.passed(st.time, &left);
         }
     }
 
@@ -422,10 +422,9 @@ impl StoreCtx {
             .nav_goal
             .as_ref()
             .and_then(|g| self.world.locations.get(g))
+            && near(g)
         {
-            if near(g) {
-                return Some(g.id.clone());
-            }
+            return Some(g.id.clone());
         }
         self.world
             .locations

@@ -172,20 +172,20 @@ impl Staged {
                 Observation::default(),
             ));
         }
-        if !self.path.is_empty() {
-            if let Some(cell) = self.obstacle_ahead(c, &st.base) {
-                let _ = c.robot().move_base(&[], BASE_SPEED);
-                c.learn_blocked(cell);
-                return Some(self.fail(
-                    c,
-                    FailureKind::AisleBlocked,
-                    format!(
-                        "{}: the aisle is blocked at cell ({}, {}); the base stopped at ({:.2}, {:.2})",
-                        self.name, cell.0, cell.1, st.base.x, st.base.y
-                    ),
-                    Observation::default(),
-                ));
-            }
+        if !self.path.is_empty()
+            && let Some(cell) = self.obstacle_ahead(c, &st.base)
+        {
+            let _ = c.robot().move_base(&[], BASE_SPEED);
+            c.learn_blocked(cell);
+            return Some(self.fail(
+                c,
+                FailureKind::AisleBlocked,
+                format!(
+                    "{}: the aisle is blocked at cell ({}, {}); the base stopped at ({:.2}, {:.2})",
+                    self.name, cell.0, cell.1, st.base.x, st.base.y
+                ),
+                Observation::default(),
+            ));
         }
         if !st.moving {
             return None;
@@ -606,10 +606,10 @@ pub fn swept_cells(grid: &OccupancyGrid, from: (f64, f64), path: &[BasePose]) ->
 pub fn swept_samples(grid: &OccupancyGrid, from: (f64, f64), path: &[BasePose]) -> Vec<Cell> {
     let mut out: Vec<Cell> = Vec::new();
     let mut push = |x: f64, y: f64| {
-        if let Some(cell) = grid.cell_of(x, y) {
-            if out.last() != Some(&cell) {
-                out.push(cell);
-            }
+        if let Some(cell) = grid.cell_of(x, y)
+            && out.last() != Some(&cell)
+        {
+            out.push(cell);
         }
     };
     push(from.0, from.1);
