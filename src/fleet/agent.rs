@@ -211,13 +211,13 @@ fn listen_coordinator(
 ) {
     std::thread::spawn(move || {
         while !stop.load(Ordering::Relaxed) {
-            if let Ok(Some(_)) = beats.recv_timeout(Duration::from_millis(100)) {
-                if !shared.cut() {
-                    *shared
-                        .last_coordinator
-                        .lock()
-                        .unwrap_or_else(|p| p.into_inner()) = Instant::now();
-                }
+            if let Ok(Some(_)) = beats.recv_timeout(Duration::from_millis(100))
+                && !shared.cut()
+            {
+                *shared
+                    .last_coordinator
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner()) = Instant::now();
             }
         }
     });

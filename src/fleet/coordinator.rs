@@ -229,10 +229,11 @@ fn agent_states(net: &Net, keys: &Keys, ids: &[String]) -> Vec<AgentState> {
         if let Ok(replies) = net.session.get(&key).timeout(STATE_WAIT).wait() {
             while let Ok(reply) = replies.recv() {
                 let Ok(sample) = reply.result() else { continue };
-                if let Some(st) = net.read::<AgentState>(&key, &sample.payload().to_bytes()) {
-                    if ids.contains(&st.robot) && !out.iter().any(|o| o.robot == st.robot) {
-                        out.push(st);
-                    }
+                if let Some(st) = net.read::<AgentState>(&key, &sample.payload().to_bytes())
+                    && ids.contains(&st.robot)
+                    && !out.iter().any(|o| o.robot == st.robot)
+                {
+                    out.push(st);
                 }
             }
         }
@@ -611,12 +612,11 @@ impl Coordinator {
         self.reassign(robot, &left, true);
         // a robot whose share failed stands where it stopped: an empty task sends it home
         // (the agent adds "back at my start"), out of the others' way
-        if had_goals {
-            if let Some(r) = self.robots.get_mut(robot) {
-                if r.queue.is_empty() {
-                    r.queue.push_back((Vec::new(), String::new()));
-                }
-            }
+        if had_goals
+            && let Some(r) = self.robots.get_mut(robot)
+            && r.queue.is_empty()
+        {
+            r.queue.push_back((Vec::new(), String::new()));
         }
     }
 
@@ -842,11 +842,11 @@ impl Coordinator {
         }
         goals.extend(r.queue.drain(..).flat_map(|(g, _)| g));
         let (time, base, held) = (r.time, r.base, r.held.take());
-        if let Some(i) = held {
-            if let Some(s) = self.rest.get(&i).cloned() {
-                self.items.insert(i.clone(), s);
-                self.moved_by.insert(i, "coordinator".into());
-            }
+        if let Some(i) = held
+            && let Some(s) = self.rest.get(&i).cloned()
+        {
+            self.items.insert(i.clone(), s);
+            self.moved_by.insert(i, "coordinator".into());
         }
         // the robot is taken out of the aisle: its cells are freed with the rest (keeping its
         // cell would shut a row whose stand it died at to everyone)
@@ -1095,12 +1095,12 @@ impl Coordinator {
             .get(&waiter)
             .map(|r| r.wanted.clone())
             .unwrap_or_default();
-        if let Some(h) = self.robots.get_mut(&holder) {
-            if h.yield_for.is_none() {
-                tracing::info!(?cycle, waiter = %waiter, holder = %holder, "deadlock found");
-                h.yields += 1;
-                h.yield_for = Some(clear);
-            }
+        if let Some(h) = self.robots.get_mut(&holder)
+            && h.yield_for.is_none()
+        {
+            tracing::info!(?cycle, waiter = %waiter, holder = %holder, "deadlock found");
+            h.yields += 1;
+            h.yield_for = Some(clear);
         }
     }
 
