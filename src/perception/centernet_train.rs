@@ -483,11 +483,9 @@ fn extract(
         .par_iter()
         .enumerate()
         .map(|(k, im)| {
-            let img = load_rgb(&im.image)?;
-            let boxes: Vec<BBox> = im.voc.objects.iter().map(|o| o.bbox).collect();
-            let (img, boxes) = at_size(img, &boxes, config.size);
+            let (img, boxes) = sized(im, config.size)?;
             let mut rng = Pcg64::seed_from_u64(opts.seed ^ (k as u64).wrapping_mul(0x9E37_79B9));
-            let mut out = Vec::with_capacity(opts.variants.max(1));
+            let mut out = Vec::with_capacity(opts.variants.max(1) + opts.mosaic);
             for v in 0..opts.variants.max(1) {
                 let (a, b) = if v == 0 {
                     (img.clone(), boxes.clone())
@@ -527,23 +525,24 @@ fn mosaic_of(
     rng: &mut Pcg64,
 ) -> Result<(RgbImage, Vec<BBox>), PerceptionError> {
     let slot = rng.random_range(0..4);
-    let mut tiles = Vec::with_capacity(4);
-    for t in 0..4 {
-        let (img, boxes) = if t == slot || images.len() < 2 {
-            (own.0.clone(), own.1.to_vec())
+    let mut tiles: [(RgbImage, Vec<BBox>); 4] = Default::default();
+    for (t, tile) in tiles.iter_mut().enumerate() {
+        *tile = if t == slot || images.len() < 2 {
+            augment(own.0, own.1, rng)
         } else {
             // another image than `k`
             let r = rng.random_range(0..images.len() - 1);
-            let other = images[if r >= k { r + 1 } else { r }];
-            let boxes: Vec<BBox> = other.voc.objects.iter().map(|o| o.bbox).collect();
-            at_size(load_rgb(&other.image)?, &boxes, size)
+            let (img, boxes) = sized(images[if r >= k { r + 1 } else { r }], size)?;
+            augment(&img, &boxes, rng)
         };
-        tiles.push(augment(&img, &boxes, rng));
     }
-    let tiles: [(RgbImage, Vec<BBox>); 4] = tiles
-        .try_into()
-        .map_err(|_| PerceptionError::Model(format!("mosaic of image {k}: not 4 tiles")))?;
     Ok(mosaic(tiles))
+}
+
+/// A training image and its boxes, decoded and brought to `size` ([`at_size`]).
+fn sized(im: &VocImage, size: u32) -> Result<(RgbImage, Vec<BBox>), PerceptionError> {
+    let boxes: Vec<BBox> = im.voc.objects.iter().map(|o| o.bbox).collect();
+    Ok(at_size(load_rgb(&im.image)?, &boxes, size))
 }
 
 /// Output channels of EfficientNet-Lite0 block `b`.
@@ -888,11 +887,7 @@ mod tests {
         };
         let (a, b) = (one("a.png", 20, 1), one("b.png", 250, 3));
         let images = [&a, &b];
-        let own = at_size(
-            load_rgb(&a.image).unwrap(),
-            &a.voc.objects.iter().map(|o| o.bbox).collect::<Vec<_>>(),
-            224,
-        );
+        let own = sized(&a, 224).unwrap();
         let mut rng = Pcg64::seed_from_u64(5);
         for _ in 0..10 {
             let (img, boxes) = mosaic_of(&images, 0, (&own.0, &own.1), 224, &mut rng).unwrap();
